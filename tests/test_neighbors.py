@@ -1,0 +1,128 @@
+"""Neighbour search against a brute-force NumPy search, open and periodic, 1D/2D/3D."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from wsph.neighbors import NeighborGrid, Periodicity, minimum_image, pad_positions
+
+MAX_NEIGHBOURS = 256
+
+
+def make_list_kernel(periodic):
+    @wp.kernel
+    def neighbour_list(
+        grid: wp.uint64,
+        radius: float,
+        per: Periodicity,
+        x: wp.array(dtype=wp.vec3),
+        count: wp.array(dtype=int),
+        nbrs: wp.array2d(dtype=int),
+    ):
+        # the loop pattern documented in wsph.neighbors
+        i = wp.tid()
+        query = wp.hash_grid_query(grid, x[i], radius)
+        j = int(0)
+        c = int(0)
+        while wp.hash_grid_query_next(query, j):
+            dx = x[i] - x[j]
+            if wp.static(periodic):
+                dx = minimum_image(dx, per)
+            if wp.length(dx) <= radius:
+                if c < MAX_NEIGHBOURS:
+                    nbrs[i, c] = j
+                c += 1
+        count[i] = c
+
+    return neighbour_list
+
+
+KERNELS = {p: make_list_kernel(p) for p in (False, True)}
+
+
+def gpu_neighbours(points, radius, dim, lo, hi, periodic, device):
+    n = len(points)
+    x = wp.array(pad_positions(points), dtype=wp.vec3, device=device)
+    grid = NeighborGrid(n, radius, dim, box_lo=lo, box_hi=hi, periodic=periodic, device=device)
+    grid.build(x)
+    count = wp.zeros(n, dtype=int, device=device)
+    nbrs = wp.full((n, MAX_NEIGHBOURS), -1, dtype=int, device=device)
+    wp.launch(KERNELS[grid.is_periodic], n, inputs=[grid.id, radius, grid.periodicity, x, count, nbrs], device=device)
+    count, nbrs = count.numpy(), nbrs.numpy()
+    assert count.max() <= MAX_NEIGHBOURS
+    return [set(nbrs[i, : count[i]].tolist()) for i in range(n)], count
+
+
+def brute_force_distances(points, lo, hi, periodic):
+    p = np.asarray(points, dtype=np.float64)
+    d = p[:, None, :] - p[None, :, :]
+    if periodic is not None:
+        length = np.asarray(hi) - np.asarray(lo)
+        for a, flag in enumerate(periodic):
+            if flag:
+                d[..., a] -= length[a] * np.round(d[..., a] / length[a])
+    return np.linalg.norm(d, axis=-1)
+
+
+def check_against_brute_force(points, radius, dim, lo=None, hi=None, periodic=None, device="cpu"):
+    found, count = gpu_neighbours(points, radius, dim, lo, hi, periodic, device)
+    dist = brute_force_distances(points, lo, hi, periodic)
+    band = 1e-5 * radius  # float32 vs float64 distances: pairs this close to the radius may go either way
+    for i, f in enumerate(found):
+        must = set(np.nonzero(dist[i] < radius - band)[0].tolist())
+        may = set(np.nonzero(dist[i] <= radius + band)[0].tolist())
+        assert must <= f, f"particle {i}: missing {sorted(must - f)}"
+        assert f <= may, f"particle {i}: spurious {sorted(f - may)}"
+        assert len(f) == count[i], f"particle {i}: a neighbour was visited twice"
+    return count
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("periodic", [False, True])
+def test_random_points_match_brute_force(dim, periodic, device, rng):
+    n = {1: 400, 2: 900, 3: 1500}[dim]
+    lo, hi = np.full(dim, -0.5), np.full(dim, 0.5)
+    pts = rng.uniform(lo, hi, size=(n, dim))
+    radius = {1: 0.02, 2: 0.07, 3: 0.13}[dim]
+    count = check_against_brute_force(pts, radius, dim, lo, hi, [periodic] * dim, device)
+    assert count.min() >= 1  # self is always a neighbour
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_cell_and_box_boundaries_and_duplicates(dim, device, rng):
+    """Points exactly on cell faces and on the box faces, and duplicated points."""
+    lo, hi = np.zeros(dim), np.full(dim, 1.0)
+    radius = 0.1  # 10 cells per axis: cell faces at multiples of 0.1
+    faces = np.arange(0.0, 1.0, 0.1)
+    k = {1: 10, 2: 10, 3: 6}[dim]
+    on_faces = np.stack(np.meshgrid(*[faces[:k]] * dim, indexing="ij"), axis=-1).reshape(-1, dim)
+    near = on_faces + rng.choice([0.0, 0.05, 0.0999], size=on_faces.shape)
+    pts = np.concatenate([on_faces, near, on_faces[:20], np.full((3, dim), 1.0 - 1e-7)])
+    for periodic in (False, True):
+        check_against_brute_force(pts, radius * 1.0001, dim, lo, hi, [periodic] * dim, device)
+
+
+def test_periodic_wrap_finds_neighbours_across_faces():
+    pts = np.array([[0.01, 0.5], [0.99, 0.5], [0.5, 0.995], [0.5, 0.002]])
+    found, _ = gpu_neighbours(pts, 0.05, 2, [0, 0], [1, 1], [True, True], "cpu")
+    assert found[0] == {0, 1} and found[2] == {2, 3}
+
+
+def test_mixed_periodic_axes_and_unequal_box(rng):
+    """Periodic in x only, and a 2:1 box periodic on both axes."""
+    pts = rng.uniform([0, 0], [2, 1], size=(800, 2))
+    check_against_brute_force(pts, 0.09, 2, [0, 0], [2, 1], [True, False])
+    check_against_brute_force(pts, 0.09, 2, [0, 0], [2, 1], [True, True])
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="radius"):
+        NeighborGrid(10, 0.0, 2)
+    with pytest.raises(ValueError, match="dim"):
+        NeighborGrid(10, 0.1, 4)
+    with pytest.raises(ValueError, match="box_lo and box_hi are required"):
+        NeighborGrid(10, 0.1, 2, periodic=[True, False])
+    with pytest.raises(ValueError, match="at least 3 query radii"):
+        NeighborGrid(10, 0.5, 1, box_lo=[0], box_hi=[1], periodic=[True])
+    with pytest.raises(ValueError, match="capacity"):
+        NeighborGrid(0, 0.1, 2)
