@@ -1,0 +1,165 @@
+"""Compressible gas: EOS, conservation, the shock tube against the exact Riemann solution."""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+from wsph import eos, parallel
+from wsph.riemann import State, solve
+from wsph.scenes.shock_tube import ShockTube, parse_state
+from wsph.solver import Solver, SolverConfig
+from wsph.state import ParticleState
+
+
+def test_ideal_gas_eos_and_temperature():
+    assert eos.gamma_from_dof(3) == pytest.approx(5 / 3)
+    assert eos.gamma_from_dof(5) == pytest.approx(1.4)
+    assert eos.ideal_gas(dof=3).gamma == pytest.approx(5 / 3)
+    gas = eos.ideal_gas(1.4)
+    assert gas.pressure_np(2.0, 2.5) == pytest.approx(2.0)  # (gamma - 1) rho u
+    # e = 3/2 k T / (mu m_H) for a monatomic gas: T from u inverts it
+    T = 1.0e4
+    u = 1.5 * eos.K_B * T / (0.5 * eos.M_H)
+    assert eos.temperature(u, 5 / 3, 0.5) == pytest.approx(T, rel=1e-12)
+    with pytest.raises(ValueError, match="gamma must be > 1"):
+        eos.ideal_gas(1.0)
+    with pytest.raises(ValueError, match="dof must be positive"):
+        eos.gamma_from_dof(0)
+
+
+@pytest.mark.parametrize(
+    "left,right,gamma,expected",
+    [  # ../shared/reference/README.md (Sod), Toro (2009) Table 4.2 (tests 2-5)
+        ((1, 0, 1), (0.125, 0, 0.1), 1.4, (0.30313, 0.92745, 0.42632, 0.26557)),
+        ((1, 0, 1), (0.125, 0, 0.1), 5 / 3, (0.29395, 0.84119, 0.47969, 0.22981)),
+        ((1, -2, 0.4), (1, 2, 0.4), 1.4, (0.00189, 0.0, 0.02185, 0.02185)),
+        ((1, 0, 1000), (1, 0, 0.01), 1.4, (460.894, 19.5975, 0.57506, 5.99924)),
+        ((5.99924, 19.5975, 460.894), (5.99242, -6.19633, 46.0950), 1.4, (1691.64, 8.68975, 14.2823, 31.0426)),
+    ],
+)
+def test_exact_riemann_solver(left, right, gamma, expected):
+    sol = solve(State(*left), State(*right), gamma)
+    got = (sol.p_star, sol.u_star, sol.rho_star_left, sol.rho_star_right)
+    np.testing.assert_allclose(got, expected, rtol=2e-4, atol=1e-5)
+
+
+def test_riemann_shock_speed_and_vacuum():
+    sol = solve(State(1, 0, 1), State(0.125, 0, 0.1), 1.4)
+    assert sol.wave_speeds["right_shock"] == pytest.approx(1.75216, rel=1e-5)
+    vac = solve(State(1, -20, 1), State(1, 20, 1), 1.4)
+    assert vac.vacuum
+    rho, _, p = vac.sample(np.array([-30.0, 0.0, 30.0]))
+    assert rho.tolist() == [1.0, 0.0, 1.0] and p[1] == 0.0
+
+
+def test_parse_state():
+    assert parse_state("1,0,1", "--left") == State(1.0, 0.0, 1.0)
+    for bad in ("1,0", "a,b,c", "1,0,-1", "0,0,1", "1,nan,1"):
+        with pytest.raises(ValueError, match="--left"):
+            parse_state(bad, "--left")
+
+
+def random_gas_cloud(dim, n, rng, switch="none", conductivity=0.0):
+    x = np.zeros((n, 3))
+    x[:, :dim] = rng.uniform(-0.5, 0.5, (n, dim))
+    v = np.zeros((n, 3))
+    v[:, :dim] = rng.normal(0.0, 0.5, (n, dim))
+    m = np.full(n, 1.0 / n)
+    rho = np.ones(n)
+    u = rng.uniform(0.5, 2.0, n)
+    cfg = SolverConfig(dim=dim, eos=eos.ideal_gas(5 / 3), switch=switch, conductivity=conductivity,
+                       balsara=dim > 1)
+    key = cfg.kernel_key()
+    state = ParticleState(x, v, m, rho, cfg.smoothing_length(m, rho), internal_energy=u,
+                          with_alpha=key.switch, with_div_v=key.switch or key.balsara, with_curl_v=key.balsara,
+                          device="cpu")
+    return Solver(cfg, state)
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_momentum_and_energy_conserved(dim, rng):
+    """A random, colliding and expanding gas cloud: every pair term is antisymmetric."""
+    solver = random_gas_cloud(dim, {1: 300, 2: 800, 3: 1200}[dim], rng, switch="morris_monaghan", conductivity=1.0)
+    p0, e0 = solver.momentum(), solver.total_energy()
+    scale = np.sum(solver.state.numpy("m") * np.linalg.norm(solver.state.numpy("v"), axis=1))
+    for _ in range(60):
+        solver.step(0.5 * solver.stable_dt())
+    assert np.max(np.abs(solver.momentum() - p0)) < 1e-5 * scale  # float32 round-off
+    # leapfrog conserves energy to O(dt^2): this bound is a measured 10x above what it does
+    assert abs(solver.total_energy() - e0) < 2e-4 * e0
+
+
+def test_threads_give_bit_identical_results(rng):
+    results = []
+    for threads in (1, 2, 3):
+        parallel.set_num_threads(threads)
+        solver = random_gas_cloud(2, 6000, np.random.default_rng(7))
+        for _ in range(3):
+            solver.step(solver.stable_dt())
+        results.append((solver.state.numpy("x"), solver.state.numpy("u"), solver.state.numpy("rho")))
+    parallel.set_num_threads(max(1, __import__("os").cpu_count() or 1))
+    for other in results[1:]:
+        for a, b in zip(results[0], other):
+            assert np.array_equal(a, b)
+
+
+def run_tube(**kwargs):
+    scene = ShockTube(**kwargs)
+    cfg, state = scene.build("cpu")
+    solver = Solver(cfg, state)
+    e0 = solver.total_energy()
+    solver.advance_to(scene.t_end)
+    return scene, solver, e0
+
+
+def test_sod_1000_particles_meets_targets():
+    """Issue targets: L1(rho) <= 0.003 and L1(u) <= 0.01 over [-0.4, 0.4] at t = 0.2; energy to 1e-3."""
+    scene, solver, e0 = run_tube(particles=1000)
+    score = scene.score(solver.state, solver.time)
+    assert score["l1_density"] <= 0.003, score
+    assert score["l1_velocity"] <= 0.01, score
+    assert abs(solver.total_energy() - e0) / e0 < 1e-3
+    assert solver.state.numpy("p").min() > 0.0
+
+
+@pytest.mark.parametrize(
+    "left,right",
+    [
+        ("1,0.75,1", "0.125,0,0.1"),  # Toro test 1: sonic rarefaction
+        ("1,-2,0.4", "1,2,0.4"),  # Toro test 2: near-vacuum double rarefaction
+        ("1,0,1000", "1,0,0.01"),  # Toro test 3: pressure ratio 1e5
+        ("1,2,0.1", "1,-2,0.1"),  # colliding streams
+    ],
+)
+def test_other_riemann_problems_positive_and_close(left, right):
+    t_end = 0.012 if "1000" in left else 0.1
+    scene, solver, e0 = run_tube(left=parse_state(left, "--left"), right=parse_state(right, "--right"),
+                                 particles=400, t_end=t_end)
+    assert solver.state.numpy("p").min() >= 0.0 and solver.state.numpy("u").min() >= 0.0
+    assert np.all(np.isfinite(solver.state.numpy("x")))
+    score = scene.score(solver.state, solver.time)
+    sol = solve(scene.left, scene.right, scene.gamma)
+    rho_scale = max(scene.left.rho, scene.right.rho, sol.rho_star_left, sol.rho_star_right)
+    # a coarse (400 particle) run is still within a few per cent of the exact solution on average
+    assert score["l1_density"] < 0.05 * rho_scale, score
+    # nothing in [-0.4, 0.4] disturbed by the ends: the far-field state holds where no wave has reached
+    x = solver.state.numpy("x")[:, 0]
+    reach = sol.max_speed() * solver.time
+    far = (np.abs(x) <= 0.4) & (np.abs(x) > reach + 0.05)
+    if far.any():
+        rho_e, _, _ = scene.exact(x[far], solver.time)
+        assert np.max(np.abs(solver.state.numpy("rho")[far] - rho_e) / rho_e) < 0.02
+
+
+@pytest.mark.slow
+def test_sod_converges_with_resolution():
+    """L1(rho) falls at order >= 0.8 from 250 to 4000 particles (issue target)."""
+    ns = [250, 500, 1000, 2000, 4000]
+    errors = []
+    for n in ns:
+        scene, solver, _ = run_tube(particles=n)
+        errors.append(scene.score(solver.state, solver.time)["l1_density"])
+    order = -np.polyfit(np.log(ns), np.log(errors), 1)[0]
+    assert order >= 0.8, (errors, order)

@@ -1,0 +1,142 @@
+"""The 1D shock tube: the general Riemann problem of an ideal gas, scored against the exact solution.
+
+Domain [-0.5, 0.5] with the interface at x = 0; equal-mass particles, so the
+spacing ratio follows the density ratio.  Beyond each end a layer of fixed
+ghost particles keeps the far-field state and moves with its velocity, so the
+ends neither reflect nor leak waves and nothing in [-0.4, 0.4] is disturbed
+by them.  Reference: :mod:`wsph.riemann` (Toro 2009, ch. 4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import eos as _eos
+from ..riemann import State, solve
+from ..solver import SolverConfig
+from ..state import ParticleState
+
+SOD_LEFT = State(1.0, 0.0, 1.0)
+SOD_RIGHT = State(0.125, 0.0, 0.1)
+SCORE_RANGE = (-0.4, 0.4)
+
+
+def parse_state(text: str, name: str) -> State:
+    """Parse ``"rho,u,p"`` into a :class:`State`; ``name`` is the option for error messages."""
+    parts = str(text).split(",")
+    try:
+        values = [float(v) for v in parts]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name} must be three numbers rho,u,p (e.g. 1,0,1), got {text!r}")
+    if values[0] <= 0.0 or values[2] <= 0.0:
+        raise ValueError(f"{name}: density and pressure must be positive, got {text!r}")
+    return State(*values)
+
+
+@dataclass(frozen=True)
+class ShockTube:
+    """A Riemann problem set up as SPH particles.
+
+    Attributes:
+        left, right: states on either side of x = 0.
+        gamma: adiabatic index (> 1).
+        particles: fluid particles in [-0.5, 0.5].
+        t_end: end time [s].
+        kernel, h_factor, switch, conductivity, viscosity, alpha: solver choices (see SolverConfig).
+    """
+
+    left: State = SOD_LEFT
+    right: State = SOD_RIGHT
+    gamma: float = 1.4
+    particles: int = 1000
+    t_end: float = 0.2
+    kernel: str = "wendland_c4"
+    h_factor: float | None = None
+    viscosity: str = "artificial"
+    alpha: float = 1.0
+    switch: str = "morris_monaghan"
+    conductivity: float = 1.0
+
+    def __post_init__(self):
+        solve(self.left, self.right, self.gamma)  # validates the states and gamma
+        if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 20:
+            raise ValueError(f"particles must be an integer >= 20, got {self.particles!r}")
+        if not (math.isfinite(self.t_end) and self.t_end > 0.0):
+            raise ValueError(f"t_end must be positive and finite, got {self.t_end!r}")
+
+    def config(self) -> SolverConfig:
+        return SolverConfig(
+            dim=1,
+            eos=_eos.ideal_gas(self.gamma),
+            kernel=self.kernel,
+            h_factor=self.h_factor,
+            adaptive_h=True,
+            viscosity=self.viscosity,
+            alpha=self.alpha,
+            switch=self.switch,
+            conductivity=self.conductivity,
+        )
+
+    def build(self, device=None) -> tuple[SolverConfig, ParticleState]:
+        cfg = self.config()
+        L, R = self.left, self.right
+        mass = 0.5 * (L.rho + R.rho) / self.particles
+        ghost_reach = cfg.search_factor * cfg.support * cfg.h_factor * 1.5 + 2.0  # in particle spacings
+        xs, vs, rhos, fixed = [], [], [], []
+        for state, sign in ((L, -1.0), (R, 1.0)):
+            dx = mass / state.rho
+            n_fluid = int(round(0.5 / dx))
+            n_ghost = int(math.ceil(ghost_reach))
+            k = np.arange(n_fluid + n_ghost)
+            x = sign * (k + 0.5) * (0.5 / n_fluid)
+            xs.append(x)
+            vs.append(np.full(x.shape, state.u))
+            rhos.append(np.full(x.shape, state.rho))
+            fixed.append(k >= n_fluid)
+        x = np.concatenate(xs)
+        v = np.concatenate(vs)
+        rho = np.concatenate(rhos)
+        is_fixed = np.concatenate(fixed)
+        # actual particle mass per side so that each side holds exactly its mass 0.5 rho
+        m = np.where(x < 0, 0.5 * L.rho / np.sum((x < 0) & ~is_fixed), 0.5 * R.rho / np.sum((x > 0) & ~is_fixed))
+        p = np.where(x < 0, L.p, R.p)
+        u = p / ((self.gamma - 1.0) * rho)
+        order = np.argsort(is_fixed, kind="stable")  # fixed particles last
+        pos = np.zeros((x.size, 3))
+        pos[:, 0] = x[order]
+        vel = np.zeros((x.size, 3))
+        vel[:, 0] = v[order]
+        h = cfg.smoothing_length(m[order], rho[order])
+        key = cfg.kernel_key()
+        state = ParticleState(
+            pos, vel, m[order], rho[order], h, internal_energy=u[order], n_fixed=int(is_fixed.sum()),
+            with_alpha=key.switch, alpha0=cfg.alpha, with_div_v=key.switch or key.balsara,
+            with_curl_v=key.balsara, device=device,
+        )
+        return cfg, state
+
+    def exact(self, x, t):
+        """Exact density, velocity and pressure at positions ``x`` and time ``t``."""
+        sol = solve(self.left, self.right, self.gamma)
+        return sol.sample(np.asarray(x) / t)
+
+    def score(self, state: ParticleState, t: float) -> dict:
+        """L1 errors of density, velocity and pressure averaged over x in [-0.4, 0.4] (weights m/rho)."""
+        x = state.numpy("x")[:, 0]
+        rho = state.numpy("rho")
+        u = state.numpy("v")[:, 0]
+        p = state.numpy("p")
+        sel = (x >= SCORE_RANGE[0]) & (x <= SCORE_RANGE[1])
+        weight = (state.numpy("m") / rho)[sel]
+        r_e, u_e, p_e = self.exact(x[sel], t)
+        total = weight.sum()
+        return {
+            "l1_density": float(np.sum(weight * np.abs(rho[sel] - r_e)) / total),
+            "l1_velocity": float(np.sum(weight * np.abs(u[sel] - u_e)) / total),
+            "l1_pressure": float(np.sum(weight * np.abs(p[sel] - p_e)) / total),
+        }

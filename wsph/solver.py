@@ -1,0 +1,284 @@
+"""The SPH solver: a frozen configuration, the kernels it specialises, and the time loop.
+
+:class:`SolverConfig` says which physics a scene models; :class:`Solver` builds
+the Warp kernels for exactly that (:mod:`wsph.solver_kernels`), owns the
+particle state and the neighbour grid, and advances them with kick-drift-kick
+leapfrog.  ``Solver.step(dt)`` allocates nothing, copies nothing to the host
+and takes a Python float, so it can be captured in a graph; the adaptive time
+step is read with :meth:`Solver.stable_dt`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from . import kernels as _kernels
+from . import parallel
+from .eos import EquationOfState
+from .neighbors import NeighborGrid
+from .solver_kernels import KernelKey, SphParams, build
+from .state import ParticleState
+
+__all__ = ["SolverConfig", "Solver", "DEFAULT_H_FACTOR"]
+
+# h / (m/rho)^(1/d) by kernel: support radius in units of the particle spacing (support h kernels);
+# for the Gaussian (support 3h) h itself.  Cubic: 2.4 = 2 x 1.2, the usual h = 1.2 dx of support-2h codes.
+DEFAULT_H_FACTOR = {
+    "cubic_spline": 2.4,
+    "quintic_spline": 3.0,
+    "wendland_c2": 2.6,
+    "wendland_c4": 3.0,
+    "wendland_c6": 3.4,
+    "gaussian": 1.0,
+}
+
+VISCOSITIES = ("none", "artificial")
+SWITCHES = ("none", "morris_monaghan")
+
+
+def _check_range(name, value, lo, hi=math.inf, lo_open=False):
+    value = float(value)
+    ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
+    if not ok:
+        bracket = "(" if lo_open else "["
+        raise ValueError(f"{name} must be in {bracket}{lo}, {hi}], got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """Which physics to model, and its constants.
+
+    Attributes:
+        dim: spatial dimension, 1, 2 or 3.
+        eos: equation of state (:mod:`wsph.eos`); an energy equation is integrated iff ``eos.has_energy``.
+        kernel: smoothing kernel name (:func:`wsph.kernels.names`).
+        h_factor: ``h = h_factor (m/rho)^(1/d)``, h being the kernel scale (the support radius for the
+            compact kernels); default from :data:`DEFAULT_H_FACTOR`.
+        adaptive_h: solve h per particle with its density (grad-h SPH) instead of keeping it fixed.
+        viscosity: ``"artificial"`` (signal-velocity form, Monaghan 1997) or ``"none"``.
+        alpha, beta: viscosity parameters (alpha the constant value, or the switch's maximum).
+        switch: ``"none"`` or ``"morris_monaghan"`` (time-dependent alpha in [alpha_min, alpha]).
+        alpha_min: floor of the switch.
+        balsara: multiply alpha by the Balsara (1995) limiter (suppresses viscosity in shear flows).
+        conductivity: artificial conductivity coefficient alpha_u (Price 2008); 0 switches it off.
+        gravity: uniform acceleration [m/s^2] (``dim`` components) or None.
+        box_lo, box_hi: domain corners [m]; needed for periodic axes.
+        periodic: per-axis periodic flags.
+        courant: Courant factor C in ``dt = C (H/2) / v_sig`` (H the support radius).
+        force_factor: factor in ``dt = f sqrt((H/2) / |a|)``.
+        search_factor: with adaptive h, pairs with ``r < s min(H_a, H_b)`` interact (s >= 1).
+        h_tolerance: relative convergence tolerance of the h iteration.
+    """
+
+    dim: int
+    eos: EquationOfState
+    kernel: str = _kernels.DEFAULT
+    h_factor: float | None = None
+    adaptive_h: bool = True
+    viscosity: str = "artificial"
+    alpha: float = 1.0
+    beta: float = 2.0
+    switch: str = "none"
+    alpha_min: float = 0.1
+    balsara: bool = False
+    conductivity: float = 0.0
+    gravity: tuple | None = None
+    box_lo: tuple | None = None
+    box_hi: tuple | None = None
+    periodic: tuple | None = None
+    courant: float = 0.3
+    force_factor: float = 0.25
+    search_factor: float = 1.25
+    h_tolerance: float = 1e-4
+    extra: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        if self.dim not in (1, 2, 3):
+            raise ValueError(f"dim must be 1, 2 or 3, got {self.dim!r}")
+        if not isinstance(self.eos, EquationOfState):
+            raise TypeError("eos must be a wsph.eos.EquationOfState (e.g. wsph.eos.ideal_gas(1.4))")
+        _kernels.get(self.kernel)
+        if self.h_factor is None:
+            object.__setattr__(self, "h_factor", DEFAULT_H_FACTOR[self.kernel])
+        _check_range("h_factor", self.h_factor, 0.0, 20.0, lo_open=True)
+        if self.viscosity not in VISCOSITIES:
+            raise ValueError(f"viscosity must be one of {VISCOSITIES}, got {self.viscosity!r}")
+        if self.switch not in SWITCHES:
+            raise ValueError(f"switch must be one of {SWITCHES}, got {self.switch!r}")
+        _check_range("alpha", self.alpha, 0.0, 10.0)
+        _check_range("beta", self.beta, 0.0, 20.0)
+        _check_range("alpha_min", self.alpha_min, 0.0, self.alpha)
+        _check_range("conductivity", self.conductivity, 0.0, 10.0)
+        _check_range("courant", self.courant, 0.0, 10.0, lo_open=True)
+        _check_range("force_factor", self.force_factor, 0.0, 10.0, lo_open=True)
+        _check_range("search_factor", self.search_factor, 1.0, 4.0)
+        _check_range("h_tolerance", self.h_tolerance, 0.0, 0.1, lo_open=True)
+        if self.gravity is not None and len(self.gravity) != self.dim:
+            raise ValueError(f"gravity must have {self.dim} components, got {len(self.gravity)}")
+        if self.periodic is not None and len(self.periodic) != self.dim:
+            raise ValueError(f"periodic must have {self.dim} flags, got {len(self.periodic)}")
+
+    @property
+    def support(self) -> float:
+        """Kernel support radius in units of h."""
+        return _kernels.get(self.kernel).support
+
+    @property
+    def is_periodic(self) -> bool:
+        return bool(self.periodic) and any(self.periodic)
+
+    def kernel_key(self) -> KernelKey:
+        """The part of the configuration that changes the generated code."""
+        viscous = self.viscosity == "artificial"
+        return KernelKey(
+            dim=self.dim,
+            kernel=self.kernel,
+            eos=self.eos.name,
+            energy=self.eos.has_energy,
+            viscosity=viscous,
+            switch=viscous and self.switch != "none",
+            balsara=viscous and self.balsara and self.dim > 1,
+            conductivity=self.eos.has_energy and self.conductivity > 0.0,
+            gravity=self.gravity is not None and any(g != 0.0 for g in self.gravity),
+            periodic=self.is_periodic,
+            adaptive_h=self.adaptive_h,
+        )
+
+    def smoothing_length(self, mass, density):
+        """``h = h_factor (m/rho)^(1/d)`` [m] (NumPy)."""
+        return self.h_factor * (np.asarray(mass, dtype=np.float64) / np.asarray(density)) ** (1.0 / self.dim)
+
+
+class Solver:
+    """Advances a :class:`ParticleState` under the physics of a :class:`SolverConfig`.
+
+    Args:
+        config: what to model.
+        state: the particles (fixed ones at the end).
+        device: Warp device; must match the state's.
+    """
+
+    def __init__(self, config: SolverConfig, state: ParticleState, device=None):
+        self.config = config
+        self.state = state
+        self.device = wp.get_device(device) if device is not None else state.device
+        if self.device != state.device:
+            raise ValueError(f"state is on {state.device}, solver asked for {self.device}")
+        key = config.kernel_key()
+        if key.energy != state.has_energy:
+            raise ValueError("the state must carry internal energy exactly when the EOS has an energy equation")
+        if key.switch and state.alpha.shape[0] != state.n:
+            raise ValueError("a viscosity switch needs a state built with with_alpha=True")
+        if (key.switch or key.balsara) and state.div_v.shape[0] != state.n:
+            raise ValueError("a viscosity switch or limiter needs a state built with with_div_v=True")
+        if key.balsara and state.curl_v.shape[0] != state.n:
+            raise ValueError("the Balsara limiter needs a state built with with_curl_v=True")
+        self.key = key
+        self.kernels = build(key)
+        h0 = state.h.numpy()
+        cell = float(np.median(h0)) * config.support
+        self.grid = NeighborGrid(
+            state.n, cell, config.dim,
+            box_lo=config.box_lo if config.is_periodic else None,
+            box_hi=config.box_hi if config.is_periodic else None,
+            periodic=config.periodic if config.is_periodic else None,
+            device=self.device,
+        )
+        self.params = self._params()
+        self._dt_out = wp.zeros(1, dtype=float, device=self.device)
+        self.time = 0.0
+        self.steps = 0
+        parallel.launch(self.kernels["equation_of_state"], state.n, [self.params, state.rho, state.u, state.p, state.c],
+                        self.device)  # the fixed particles keep these
+        self._evaluate()
+
+    def _params(self) -> SphParams:
+        c = self.config
+        p = SphParams()
+        p.grid = self.grid.id
+        p.per = self.grid.periodicity
+        lo = list(c.box_lo or [0.0] * c.dim) + [0.0] * (3 - c.dim)
+        p.box_lo = wp.vec3(*lo)
+        p.n_active = self.state.n_active
+        p.support = c.support
+        p.h_factor = c.h_factor
+        p.search = c.search_factor
+        p.h_tol = c.h_tolerance
+        p.alpha = c.alpha
+        p.beta = c.beta
+        p.alpha_min = c.alpha_min
+        p.alpha_max = c.alpha
+        p.alpha_u = c.conductivity
+        p.courant = c.courant
+        p.force_factor = c.force_factor
+        g = list(c.gravity or [0.0] * c.dim) + [0.0] * (3 - c.dim)
+        p.gravity = wp.vec3(*g)
+        p.eos = c.eos.params()
+        return p
+
+    def _evaluate(self) -> None:
+        """Neighbour grid, density and EOS, forces: the right-hand side at the current positions."""
+        s, k, p, dev = self.state, self.kernels, self.params, self.device
+        self.grid.build(s.x)
+        n = s.n_active
+        parallel.launch(
+            k["density"], n,
+            [p, s.x, s.v_pred, s.m, s.h, s.rho, s.omega, s.div_v, s.curl_v], dev,
+        )
+        parallel.launch(k["equation_of_state"], n, [p, s.rho, s.u_pred, s.p, s.c], dev)
+        parallel.launch(
+            k["force"], n,
+            [p, s.x, s.v_pred, s.m, s.u_pred, s.h, s.rho, s.omega, s.p, s.c, s.alpha, s.div_v, s.curl_v,
+             s.a, s.du, s.dt_p], dev,
+        )
+
+    def step(self, dt: float) -> None:
+        """Advance by ``dt`` [s] with kick-drift-kick leapfrog (no host synchronisation)."""
+        s, k, p, dev = self.state, self.kernels, self.params, self.device
+        parallel.launch(k["kick_drift"], s.n, [p, dt, s.x, s.v, s.a, s.v_pred, s.u, s.du, s.u_pred], dev)
+        self._evaluate()
+        parallel.launch(k["kick"], s.n_active, [p, dt, s.v, s.a, s.u, s.du, s.alpha, s.h, s.c, s.div_v], dev)
+        self.time += dt
+        self.steps += 1
+
+    def stable_dt(self) -> float:
+        """The largest stable time step [s] (Courant and force criteria) at the current state."""
+        wp.launch(self.kernels["min_dt"], 1, inputs=[self.state.n_active, self.state.dt_p, self._dt_out],
+                  device=self.device)
+        return float(self._dt_out.numpy()[0])
+
+    def advance_to(self, t_end: float, dt: float | None = None, callback=None) -> None:
+        """Step until ``time == t_end``: adaptive steps (or fixed ``dt``), the last one cut to land on t_end.
+
+        ``callback(solver)`` runs after every step.
+        """
+        while self.time < t_end * (1.0 - 1e-12):
+            step = dt if dt is not None else self.stable_dt()
+            self.step(min(step, t_end - self.time))
+            if callback is not None:
+                callback(self)
+
+    def kinetic_energy(self) -> float:
+        """Total kinetic energy of the active particles [J], in float64."""
+        v = self.state.numpy("v").astype(np.float64)
+        m = self.state.numpy("m").astype(np.float64)
+        return float(0.5 * np.sum(m * np.sum(v * v, axis=1)))
+
+    def total_energy(self) -> float:
+        """Kinetic plus internal energy of the active particles [J], in float64."""
+        e = self.kinetic_energy()
+        if self.state.has_energy:
+            m = self.state.numpy("m").astype(np.float64)
+            e += float(np.sum(m * self.state.numpy("u").astype(np.float64)))
+        return e
+
+    def momentum(self) -> np.ndarray:
+        """Total momentum of the active particles [kg m/s], float64, 3 components."""
+        v = self.state.numpy("v").astype(np.float64)
+        m = self.state.numpy("m").astype(np.float64)
+        return np.sum(m[:, None] * v, axis=0)

@@ -1,0 +1,376 @@
+"""Warp kernels of the SPH solver, generated once per physics configuration.
+
+:func:`build` specialises every kernel on a :class:`KernelKey` — dimension,
+smoothing kernel, EOS, and which terms are on — so a term a scene does not
+model is not compiled and costs nothing at run time.  Each kernel only loops
+and gathers; the physics lives in :mod:`wsph.terms`, :mod:`wsph.eos` and
+:mod:`wsph.kernels`.  Kernels are cached per key for the life of the process
+and Warp's kernel cache keeps the compiled code across runs.
+
+Equations (Price 2012, JCP 231, 759; Price et al. 2018, PASA 35, e031):
+
+* density, grad-h:  ``rho_a = sum_b m_b W_ab(h_a)``, ``h_a = eta (m_a/rho_a)^(1/d)``
+  solved by Newton-Raphson, ``Omega_a = 1 + h_a/(d rho_a) sum_b m_b dW_ab/dh``;
+* momentum:  ``dv_a/dt = g - sum_b m_b [(P_a + q_a)/(Omega_a rho_a^2) grad_a W_ab(h_a)
+  + (P_b + q_b)/(Omega_b rho_b^2) grad_a W_ab(h_b)]`` with the viscous pressures q;
+* energy:  ``du_a/dt = (P_a + q_a)/(Omega_a rho_a^2) sum_b m_b v_ab . grad_a W_ab(h_a)
+  + conductivity``, the SPH form of the seed's ``de/dt = -(P/rho) div v`` plus shock heating;
+* conductivity (Price 2008):  ``sum_b m_b alpha_u v_sig^u (u_a - u_b) 1/2 [F_ab(h_a)/(Omega_a rho_a)
+  + F_ab(h_b)/(Omega_b rho_b)]``.
+
+With adaptive h the pairs that interact are those with ``r < max(H_a, H_b)``
+and ``r < s min(H_a, H_b)`` (H the support radius, s the search factor): a set
+symmetric in a and b, so momentum and energy stay conserved to round-off while
+each particle queries only ``s H_a``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import warp as wp
+
+from . import eos as _eos
+from . import kernels as _kernels
+from .neighbors import Periodicity, separation
+from .terms import (
+    balsara,
+    conductivity_signal_velocity,
+    dw_dh,
+    morris_monaghan_alpha,
+    viscous_pressure,
+    viscous_signal_velocity,
+)
+
+MAX_H_ITERATIONS = 30
+
+
+@wp.struct
+class SphParams:
+    """Run-time constants of the solver kernels (see :class:`wsph.solver.SolverConfig`)."""
+
+    grid: wp.uint64
+    per: Periodicity
+    box_lo: wp.vec3
+    n_active: int
+    support: float  # support radius / h
+    h_factor: float  # h = h_factor (m/rho)^(1/d)
+    search: float  # search factor s >= 1 (adaptive h)
+    h_tol: float
+    alpha: float
+    beta: float
+    alpha_min: float
+    alpha_max: float
+    alpha_u: float
+    courant: float
+    force_factor: float
+    gravity: wp.vec3
+    eos: _eos.EosParams
+
+
+@dataclass(frozen=True)
+class KernelKey:
+    """Everything that changes the generated code."""
+
+    dim: int
+    kernel: str
+    eos: str
+    energy: bool
+    viscosity: bool
+    switch: bool
+    balsara: bool
+    conductivity: bool
+    gravity: bool
+    periodic: bool
+    adaptive_h: bool
+
+
+@lru_cache(maxsize=None)
+def build(key: KernelKey) -> dict:
+    """The solver's kernels for ``key``: kick_drift, density, equation_of_state, force, kick, min_dt."""
+    kernel = _kernels.get(key.kernel)
+    W = kernel.w(key.dim)
+    DWDR = kernel.dwdr(key.dim)
+    sep = separation(key.periodic)
+    eos = {
+        "ideal_gas": _eos.ideal_gas(1.4),
+        "isothermal": _eos.isothermal(1.0),
+        "tait": _eos.tait(1.0, 1.0),
+        "linear": _eos.linear(1.0, 1.0),
+    }[key.eos]
+    pressure = eos.pressure
+    sound_speed = eos.sound_speed
+    DIMF = float(key.dim)
+    ENERGY = key.energy
+    VISC = key.viscosity
+    SWITCH = key.switch
+    BALSARA = key.balsara
+    COND = key.conductivity and key.energy
+    GRAVITY = key.gravity
+    PERIODIC = key.periodic
+    ADAPTIVE = key.adaptive_h
+    NEED_DIV = key.switch or key.balsara
+    HALF_SUPPORT = 0.5  # Courant length = half the support radius (Price's h for support-2h kernels)
+
+    def kick_drift(
+        offset: int,
+        p: SphParams,
+        dt: float,
+        x: wp.array(dtype=wp.vec3),
+        v: wp.array(dtype=wp.vec3),
+        a: wp.array(dtype=wp.vec3),
+        v_pred: wp.array(dtype=wp.vec3),
+        u: wp.array(dtype=float),
+        du: wp.array(dtype=float),
+        u_pred: wp.array(dtype=float),
+    ):
+        i = wp.tid() + offset
+        vi = v[i]
+        if i < p.n_active:
+            vi = vi + (0.5 * dt) * a[i]
+            v[i] = vi
+            v_pred[i] = vi + (0.5 * dt) * a[i]
+            if wp.static(ENERGY):
+                ui = wp.max(u[i] + 0.5 * dt * du[i], 0.0)
+                u[i] = ui
+                u_pred[i] = wp.max(ui + 0.5 * dt * du[i], 0.0)
+        xi = x[i] + dt * vi
+        if wp.static(PERIODIC):
+            d = xi - p.box_lo
+            d = d - wp.cw_mul(p.per.length, wp.vec3(
+                wp.floor(d[0] * p.per.inv_length[0]),
+                wp.floor(d[1] * p.per.inv_length[1]),
+                wp.floor(d[2] * p.per.inv_length[2]),
+            ))
+            xi = p.box_lo + d
+        x[i] = xi
+
+    def density(
+        offset: int,
+        p: SphParams,
+        x: wp.array(dtype=wp.vec3),
+        v: wp.array(dtype=wp.vec3),
+        m: wp.array(dtype=float),
+        h: wp.array(dtype=float),
+        rho: wp.array(dtype=float),
+        omega: wp.array(dtype=float),
+        div_v: wp.array(dtype=float),
+        curl_v: wp.array(dtype=float),
+    ):
+        i = wp.tid() + offset
+        xi = x[i]
+        vi = v[i]
+        hi = h[i]
+        rho_s = float(0.0)
+        drho_dh = float(0.0)
+        sum_div = float(0.0)
+        sum_curl = wp.vec3(0.0, 0.0, 0.0)
+        iterations = int(1)
+        if wp.static(ADAPTIVE):
+            iterations = MAX_H_ITERATIONS
+        for it in range(iterations):
+            radius = p.support * hi
+            rho_s = float(0.0)
+            drho_dh = float(0.0)
+            sum_div = float(0.0)
+            sum_curl = wp.vec3(0.0, 0.0, 0.0)
+            query = wp.hash_grid_query(p.grid, xi, radius)
+            j = int(0)
+            while wp.hash_grid_query_next(query, j):
+                dx = sep(xi - x[j], p.per)
+                r = wp.length(dx)
+                if r <= radius:
+                    mj = m[j]
+                    wij = W(r, hi)
+                    rho_s += mj * wij
+                    if wp.static(ADAPTIVE or NEED_DIV):
+                        fij = DWDR(r, hi)
+                        if wp.static(ADAPTIVE):
+                            drho_dh += mj * dw_dh(wij, fij, r, hi, DIMF)
+                        if wp.static(NEED_DIV):
+                            if r > 0.0:
+                                g = dx * (fij / r)
+                                vij = vi - v[j]
+                                sum_div += mj * wp.dot(vij, g)
+                                sum_curl += mj * wp.cross(vij, g)
+            if wp.static(ADAPTIVE):
+                # Newton-Raphson on f(h) = rho_sum(h) - m (eta/h)^d
+                rho_h = m[i] * wp.pow(p.h_factor / hi, DIMF)
+                f = rho_s - rho_h
+                df = drho_dh + DIMF * rho_h / hi
+                # fixed-point value h = eta (m/rho_sum)^(1/d): the fallback when Newton is not safe
+                h_new = p.h_factor * wp.pow(m[i] / rho_s, 1.0 / DIMF)
+                if df > 0.0:
+                    h_newton = hi - f / df
+                    if h_newton > 0.7 * hi and h_newton < 1.5 * hi:
+                        h_new = h_newton
+                if wp.abs(h_new - hi) < p.h_tol * hi:
+                    break
+                if it < iterations - 1:
+                    hi = h_new
+        om = float(1.0)
+        if wp.static(ADAPTIVE):
+            om = 1.0 + hi / (DIMF * rho_s) * drho_dh
+            if om < 0.2:
+                om = 0.2
+        h[i] = hi
+        rho[i] = rho_s
+        omega[i] = om
+        if wp.static(NEED_DIV):
+            scale = -1.0 / (om * rho_s)
+            div_v[i] = scale * sum_div
+            if wp.static(BALSARA):
+                curl_v[i] = wp.length(scale * sum_curl)
+
+    def equation_of_state(
+        offset: int,
+        p: SphParams,
+        rho: wp.array(dtype=float),
+        u: wp.array(dtype=float),
+        pres: wp.array(dtype=float),
+        cs: wp.array(dtype=float),
+    ):
+        i = wp.tid() + offset
+        ui = float(0.0)
+        if wp.static(ENERGY):
+            ui = u[i]
+        pi = pressure(rho[i], ui, p.eos)
+        pres[i] = pi
+        cs[i] = sound_speed(rho[i], ui, pi, p.eos)
+
+    def force(
+        offset: int,
+        p: SphParams,
+        x: wp.array(dtype=wp.vec3),
+        v: wp.array(dtype=wp.vec3),
+        m: wp.array(dtype=float),
+        u: wp.array(dtype=float),
+        h: wp.array(dtype=float),
+        rho: wp.array(dtype=float),
+        omega: wp.array(dtype=float),
+        pres: wp.array(dtype=float),
+        cs: wp.array(dtype=float),
+        alpha: wp.array(dtype=float),
+        div_v: wp.array(dtype=float),
+        curl_v: wp.array(dtype=float),
+        acc: wp.array(dtype=wp.vec3),
+        du: wp.array(dtype=float),
+        dt_p: wp.array(dtype=float),
+    ):
+        i = wp.tid() + offset
+        xi = x[i]
+        vi = v[i]
+        hi = h[i]
+        rhoi = rho[i]
+        ci = cs[i]
+        big_hi = p.support * hi
+        ell = HALF_SUPPORT * big_hi
+        pa = pres[i] / (omega[i] * rhoi * rhoi)
+        alpha_i = p.alpha
+        if wp.static(SWITCH):
+            alpha_i = alpha[i]
+        if wp.static(BALSARA):
+            alpha_i = alpha_i * balsara(div_v[i], curl_v[i], ci, ell)
+        ui = float(0.0)
+        if wp.static(ENERGY or COND):
+            ui = u[i]
+        a_sum = wp.vec3(0.0, 0.0, 0.0)
+        du_sum = float(0.0)
+        v_sig_max = ci
+        radius = big_hi
+        if wp.static(ADAPTIVE):
+            radius = p.search * big_hi
+        query = wp.hash_grid_query(p.grid, xi, radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            if j != i:
+                dx = sep(xi - x[j], p.per)
+                r = wp.length(dx)
+                hj = h[j]
+                big_hj = p.support * hj
+                inside = r <= big_hi
+                if wp.static(ADAPTIVE):
+                    inside = (r <= wp.max(big_hi, big_hj)) and (r <= p.search * wp.min(big_hi, big_hj))
+                if inside and r > 0.0:
+                    rhat = dx / r
+                    fi = DWDR(r, hi)
+                    fj = fi
+                    if wp.static(ADAPTIVE):
+                        fj = DWDR(r, hj)
+                    rhoj = rho[j]
+                    mj = m[j]
+                    vij = vi - v[j]
+                    w = wp.dot(vij, rhat)
+                    qi = float(0.0)
+                    qj = float(0.0)
+                    if wp.static(VISC):
+                        alpha_j = p.alpha
+                        if wp.static(SWITCH):
+                            alpha_j = alpha[j]
+                        if wp.static(BALSARA):
+                            alpha_j = alpha_j * balsara(div_v[j], curl_v[j], cs[j], HALF_SUPPORT * big_hj)
+                        qi = viscous_pressure(rhoi, viscous_signal_velocity(alpha_i, ci, p.beta, w), w)
+                        qj = viscous_pressure(rhoj, viscous_signal_velocity(alpha_j, cs[j], p.beta, w), w)
+                    ai = pa + qi / (omega[i] * rhoi * rhoi)
+                    aj = (pres[j] + qj) / (omega[j] * rhoj * rhoj)
+                    a_sum -= mj * (ai * fi + aj * fj) * rhat
+                    if wp.static(ENERGY):
+                        du_sum += mj * ai * fi * w
+                        if wp.static(COND):
+                            vsu = conductivity_signal_velocity(pres[i], pres[j], rhoi, rhoj)
+                            du_sum += mj * p.alpha_u * vsu * (ui - u[j]) * 0.5 * (
+                                fi / (omega[i] * rhoi) + fj / (omega[j] * rhoj)
+                            )
+                    v_sig_max = wp.max(v_sig_max, ci + cs[j] + p.beta * wp.max(-w, 0.0))
+        if wp.static(GRAVITY):
+            a_sum += p.gravity
+        acc[i] = a_sum
+        if wp.static(ENERGY):
+            du[i] = du_sum
+        dt_i = p.courant * ell / v_sig_max
+        amag = wp.length(a_sum)
+        if amag > 0.0:
+            dt_i = wp.min(dt_i, p.force_factor * wp.sqrt(ell / amag))
+        dt_p[i] = dt_i
+
+    def kick(
+        offset: int,
+        p: SphParams,
+        dt: float,
+        v: wp.array(dtype=wp.vec3),
+        a: wp.array(dtype=wp.vec3),
+        u: wp.array(dtype=float),
+        du: wp.array(dtype=float),
+        alpha: wp.array(dtype=float),
+        h: wp.array(dtype=float),
+        cs: wp.array(dtype=float),
+        div_v: wp.array(dtype=float),
+    ):
+        i = wp.tid() + offset
+        v[i] = v[i] + (0.5 * dt) * a[i]
+        if wp.static(ENERGY):
+            u[i] = wp.max(u[i] + 0.5 * dt * du[i], 0.0)
+        if wp.static(SWITCH):
+            ell = HALF_SUPPORT * p.support * h[i]
+            alpha[i] = morris_monaghan_alpha(alpha[i], div_v[i], cs[i], ell, p.alpha_min, p.alpha_max, dt)
+
+    def min_dt(n: int, dt_p: wp.array(dtype=float), out: wp.array(dtype=float)):
+        best = float(1.0e30)
+        for k in range(n):
+            best = wp.min(best, dt_p[k])
+        out[0] = best
+
+    suffix = "_".join(
+        [f"{key.dim}d", key.kernel, key.eos]
+        + [name for name, on in (
+            ("energy", ENERGY), ("visc", VISC), ("switch", SWITCH), ("balsara", BALSARA),
+            ("cond", COND), ("gravity", GRAVITY), ("periodic", PERIODIC), ("adaptive", ADAPTIVE),
+        ) if on]
+    )
+    built = {}
+    for fn in (kick_drift, density, equation_of_state, force, kick, min_dt):
+        name = fn.__name__
+        fn.__name__ = fn.__qualname__ = f"sph_{name}_{suffix}"
+        built[name] = wp.kernel(fn, enable_backward=False, module="unique")
+    return built

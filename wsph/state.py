@@ -1,0 +1,130 @@
+"""Per-particle state: documented ``wp.array``s, one per quantity.
+
+The first ``n_active`` particles evolve; the remaining ``n_fixed`` (ghosts that
+keep a far-field state, or wall particles) move with their given velocity and
+keep their density, smoothing length, pressure and sound speed.  Arrays of
+physics a configuration does not model (internal energy without an energy
+equation, viscosity switches without a switch) have length 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+__all__ = ["ParticleState"]
+
+
+def _finite(name, arr):
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (found NaN or Inf)")
+    return arr
+
+
+class ParticleState:
+    """Arrays of a particle set, all on one device.
+
+    Attributes:
+        x: positions [m], shape (n,), wp.vec3 (unused components 0 in 1D/2D).
+        v: velocities [m/s], (n,), wp.vec3.
+        a: accelerations [m/s^2], (n,), wp.vec3.
+        m: masses [kg] (per unit length/area in 1D/2D), (n,), float32.
+        rho: densities [kg/m^dim], (n,), float32.
+        h: smoothing lengths [m] (the kernel scale; support radius for compact kernels), (n,), float32.
+        omega: grad-h correction Omega = 1 - dh/drho sum dW/dh [-], (n,), float32 (1 with fixed h).
+        p: pressures [Pa], (n,), float32.
+        c: sound speeds [m/s], (n,), float32.
+        u: specific internal energies [J/kg], (n,) with an energy equation, else (0,).
+        du: du/dt [W/kg], like ``u``.
+        alpha: artificial viscosity parameters [-], (n,) with a switch, else (0,).
+        div_v: velocity divergence [1/s], (n,) where a switch or limiter needs it, else (0,).
+        curl_v: |curl v| [1/s], like ``div_v`` but only with the Balsara limiter.
+        v_pred, u_pred: velocities and energies predicted to the end of the step for the force pass.
+        dt_p: per-particle stable time step [s], (n,).
+        ids: stable particle ids, (n,), int32.
+    """
+
+    def __init__(
+        self,
+        positions,
+        velocities,
+        masses,
+        densities,
+        smoothing_lengths,
+        internal_energy=None,
+        n_fixed: int = 0,
+        with_alpha: bool = False,
+        alpha0: float = 1.0,
+        with_div_v: bool = False,
+        with_curl_v: bool = False,
+        device=None,
+    ):
+        x = _finite("positions", np.asarray(positions, dtype=np.float32))
+        n = x.shape[0]
+        if x.ndim != 2 or x.shape[1] != 3:
+            raise ValueError(f"positions must have shape (n, 3), got {x.shape}")
+        if n == 0:
+            raise ValueError("the particle set is empty")
+        if not (0 <= n_fixed < n):
+            raise ValueError(f"n_fixed must be in [0, {n - 1}], got {n_fixed}")
+
+        def per_particle(name, values, shape=()):
+            arr = np.asarray(values, dtype=np.float32)
+            if arr.ndim == 0:
+                arr = np.full((n, *shape), arr, dtype=np.float32)
+            if arr.shape != (n, *shape):
+                raise ValueError(f"{name} must have shape {(n, *shape)}, got {arr.shape}")
+            return _finite(name, arr)
+
+        vel = per_particle("velocities", velocities, (3,))
+        m = per_particle("masses", masses)
+        rho = per_particle("densities", densities)
+        h = per_particle("smoothing_lengths", smoothing_lengths)
+        for name, arr in (("masses", m), ("densities", rho), ("smoothing_lengths", h)):
+            if np.any(arr <= 0.0):
+                raise ValueError(f"{name} must be positive")
+        self.device = wp.get_device(device)
+        self.n = n
+        self.n_fixed = int(n_fixed)
+        self.n_active = n - self.n_fixed
+        d = self.device
+
+        def arr(values, dtype=float):
+            return wp.array(values, dtype=dtype, device=d)
+
+        def empty(dtype=float):
+            return wp.zeros(0, dtype=dtype, device=d)
+
+        self.x = arr(x, wp.vec3)
+        self.v = arr(vel, wp.vec3)
+        self.a = wp.zeros(n, dtype=wp.vec3, device=d)
+        self.v_pred = arr(vel, wp.vec3)
+        self.m = arr(m)
+        self.rho = arr(rho)
+        self.h = arr(h)
+        self.omega = wp.ones(n, dtype=float, device=d)
+        self.p = wp.zeros(n, dtype=float, device=d)
+        self.c = wp.zeros(n, dtype=float, device=d)
+        self.dt_p = wp.zeros(n, dtype=float, device=d)
+        if internal_energy is not None:
+            u = per_particle("internal_energy", internal_energy)
+            if np.any(u < 0.0):
+                raise ValueError("internal_energy must be non-negative")
+            self.u = arr(u)
+            self.u_pred = arr(u)
+            self.du = wp.zeros(n, dtype=float, device=d)
+        else:
+            self.u, self.u_pred, self.du = empty(), empty(), empty()
+        self.alpha = wp.full(n, float(alpha0), dtype=float, device=d) if with_alpha else empty()
+        self.div_v = wp.zeros(n, dtype=float, device=d) if with_div_v else empty()
+        self.curl_v = wp.zeros(n, dtype=float, device=d) if with_curl_v else empty()
+        self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=d)
+
+    @property
+    def has_energy(self) -> bool:
+        return self.u.shape[0] > 0
+
+    def numpy(self, name: str, active_only: bool = True) -> np.ndarray:
+        """A copy of array ``name`` on the host (the active particles only by default)."""
+        values = getattr(self, name).numpy()
+        return values[: self.n_active] if active_only and values.shape[0] == self.n else values
