@@ -1,11 +1,17 @@
-"""The ``wsph`` command line: ``wsph --version``, ``wsph kernels``, ``wsph run``, ``wsph scenes``."""
+"""The ``wsph`` command line: ``wsph run``, ``wsph scenes``, ``wsph kernels``, ``wsph --version``."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import os
 import sys
 
 from . import __version__
+
+
+class UsageError(Exception):
+    """Bad input from the command line: reported in one line, exit status 2."""
 
 
 def _cmd_kernels(args) -> int:
@@ -19,23 +25,140 @@ def _cmd_kernels(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _cmd_scenes(args) -> int:
+    from . import scenes
+
+    for name in scenes.names():
+        cls = scenes.get(name)
+        print(f"{name}: {(cls.__doc__ or '').strip().splitlines()[0]}")
+        scene = cls()
+        key = scene.config().kernel_key()
+        physics = [f"{key.dim}D", f"kernel {key.kernel}", f"EOS {key.eos}",
+                   "energy equation" if key.energy else "no energy equation",
+                   "artificial viscosity" if key.viscosity else "no viscosity"]
+        physics += [label for label, on in (("viscosity switch", key.switch), ("Balsara limiter", key.balsara),
+                                             ("conductivity", key.conductivity), ("gravity", key.gravity),
+                                             ("periodic", key.periodic), ("adaptive h", key.adaptive_h)) if on]
+        print(f"  physics: {', '.join(physics)}")
+        for f in _scene_fields(cls):
+            print(f"  --{f.name.replace('_', '-'):<14} default {getattr(scene, f.name)}")
+    return 0
+
+
+def _converter(type_name: str, flag: str):
+    """An argparse ``type`` for a scene field annotated ``type_name``; errors name the flag."""
+    from .scenes.shock_tube import parse_state
+
+    def convert(text):
+        try:
+            if type_name == "State":
+                return parse_state(text, flag)
+            if type_name.startswith("int"):
+                return int(text)
+            if type_name.startswith("float"):
+                return float(text)
+            if type_name == "bool":
+                if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                    raise ValueError
+                return text.lower() in ("true", "1", "yes")
+        except ValueError as exc:
+            message = str(exc) if type_name == "State" else f"{flag} expects {type_name.split()[0]}, got {text!r}"
+            raise argparse.ArgumentTypeError(message) from None
+        return text
+
+    return convert
+
+
+def _scene_fields(cls):
+    return [f for f in dataclasses.fields(cls) if f.init]
+
+
+def _scene_kwargs(args, cls) -> dict:
+    return {f.name: getattr(args, f.name) for f in _scene_fields(cls) if getattr(args, f.name) is not None}
+
+
+def _cmd_run(args) -> int:
+    import warp as wp
+
+    from . import parallel, scenes
+    from .simulation import run_scene
+    from .usd import check_output_path
+
+    try:
+        cls = scenes.get(args.scene)
+        scene = cls(**_scene_kwargs(args, cls))
+        out = check_output_path(args.out or f"{args.scene}.usdc")
+        if args.threads is not None:
+            parallel.set_num_threads(args.threads)
+        if args.fps <= 0 or args.fps != args.fps:
+            raise ValueError(f"--fps must be positive, got {args.fps}")
+        if args.device not in [str(d) for d in wp.get_devices()]:
+            raise ValueError(f"--device must be one of {', '.join(str(d) for d in wp.get_devices())}, "
+                             f"got {args.device!r}")
+    except (ValueError, TypeError) as exc:
+        raise UsageError(str(exc)) from None
+    result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device)
+    print(f"wrote {out}: {result.frames} frames; {result.summary()}")
+    return 0
+
+
+def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
+    """The parser; ``wsph run`` gets the options of ``scene_name`` (each field of the scene's dataclass)."""
+    from . import scenes
+
     parser = argparse.ArgumentParser(prog="wsph", description="Smoothed particle hydrodynamics on NVIDIA Warp.")
     parser.add_argument("--version", action="version", version=f"wsph {__version__}")
     sub = parser.add_subparsers(dest="command")
     p = sub.add_parser("kernels", help="list the smoothing kernels")
     p.set_defaults(func=_cmd_kernels)
+    p = sub.add_parser("scenes", help="list the scenes, their parameters and the physics they model")
+    p.set_defaults(func=_cmd_scenes)
+    p = sub.add_parser("run", help="run a scene and write its frames to USD",
+                       description="Run a scene; `wsph run SCENE --help` lists that scene's own options.")
+    p.add_argument("scene", nargs="?", default=scenes.DEFAULT, help=f"scene name (default {scenes.DEFAULT})")
+    p.add_argument("--fps", type=float, default=50.0, help="frames per second of simulation time (default 50)")
+    p.add_argument("--out", help="output .usdc/.usda/.usd (default SCENE.usdc)")
+    p.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    p.add_argument("--device", default="cpu", help="Warp device (default cpu)")
+    try:
+        cls = scenes.get(scene_name or scenes.DEFAULT)
+    except ValueError:
+        cls = None  # reported by the run command itself
+    if cls is not None:
+        defaults = cls()
+        group = p.add_argument_group(f"{scene_name or scenes.DEFAULT} options")
+        for f in _scene_fields(cls):
+            flag = "--" + f.name.replace("_", "-")
+            group.add_argument(flag, dest=f.name, type=_converter(str(f.type), flag),
+                               help=f"default {getattr(defaults, f.name)}")
+    p.set_defaults(func=_cmd_run)
     return parser
 
 
+def _scene_name(argv) -> str | None:
+    """The scene named right after ``run`` in ``argv`` (``wsph run [SCENE] [options]``), if any."""
+    if "run" not in argv:
+        return None
+    rest = argv[argv.index("run") + 1:]
+    return rest[0] if rest and not rest[0].startswith("-") else None
+
+
 def main(argv=None) -> int:
-    """Entry point; returns the exit status (0 on success)."""
-    parser = build_parser()
+    """Entry point; returns the exit status (0 success, 2 bad input)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(_scene_name(argv))
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0
-    return args.func(args)
+    try:
+        return args.func(args)
+    except UsageError as exc:
+        print(f"wsph {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"wsph {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -24,6 +24,9 @@ class State:
     u: float
     p: float
 
+    def __str__(self) -> str:
+        return f"{self.rho:g},{self.u:g},{self.p:g}"
+
 
 def _check(name, s: State, allow_vacuum=False):
     for field, value in (("rho", s.rho), ("u", s.u), ("p", s.p)):

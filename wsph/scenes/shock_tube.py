@@ -48,6 +48,7 @@ class ShockTube:
         particles: fluid particles in [-0.5, 0.5].
         t_end: end time [s].
         kernel, h_factor, switch, conductivity, viscosity, alpha: solver choices (see SolverConfig).
+        mu: mean molecular weight for the temperature written to USD (0.5: ionised hydrogen).
     """
 
     left: State = SOD_LEFT
@@ -61,6 +62,7 @@ class ShockTube:
     alpha: float = 1.0
     switch: str = "morris_monaghan"
     conductivity: float = 1.0
+    mu: float = 0.5
 
     def __post_init__(self):
         solve(self.left, self.right, self.gamma)  # validates the states and gamma
@@ -68,6 +70,9 @@ class ShockTube:
             raise ValueError(f"particles must be an integer >= 20, got {self.particles!r}")
         if not (math.isfinite(self.t_end) and self.t_end > 0.0):
             raise ValueError(f"t_end must be positive and finite, got {self.t_end!r}")
+        if not (math.isfinite(self.mu) and self.mu > 0.0):
+            raise ValueError(f"mu must be positive and finite, got {self.mu!r}")
+        self.config()  # validates the solver choices
 
     def config(self) -> SolverConfig:
         return SolverConfig(

@@ -1,0 +1,113 @@
+"""USD output (checked with pxr and OpenUSD's validators) and the wsph command line."""
+
+import numpy as np
+import pytest
+from pxr import Usd, UsdGeom, UsdValidation
+
+from wsph import cli
+from wsph.usd import UsdWriter
+
+
+def validation_errors(stage):
+    ctx = UsdValidation.ValidationContext(UsdValidation.ValidationRegistry().GetOrLoadAllValidators())
+    return [e for e in ctx.Validate(stage) if e.GetType() == UsdValidation.ValidationErrorType.Error]
+
+
+def test_writer_from_plain_arrays(tmp_path, rng):
+    path = tmp_path / "cloud.usda"
+    n = 50
+    w = UsdWriter(path, fps=10, masses=np.ones(n), fields=["density"], metadata={"scene": "test"})
+    for k in range(4):
+        x = rng.uniform(size=(n, 3))
+        w.write_frame(k / 10, x, np.zeros((n, 3)), np.full(n, 0.1), {"density": np.full(n, float(k))})
+    w.close()
+    stage = Usd.Stage.Open(str(path))
+    assert validation_errors(stage) == []
+    pts = UsdGeom.Points(stage.GetPrimAtPath("/World/fluid"))
+    assert pts.GetPointsAttr().GetTimeSamples() == [0.0, 1.0, 2.0, 3.0]
+    assert stage.GetTimeCodesPerSecond() == 10.0
+    assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    density = UsdGeom.PrimvarsAPI(pts).GetPrimvar("density")
+    assert np.all(np.array(density.Get(2.0)) == 2.0)
+    assert density.GetInterpolation() == UsdGeom.Tokens.vertex
+    assert stage.GetRootLayer().customLayerData["scene"] == "test"
+
+
+def test_writer_rejects_bad_paths(tmp_path):
+    with pytest.raises(ValueError, match="must end in"):
+        UsdWriter(tmp_path / "x.txt", fps=1, masses=[1.0])
+    with pytest.raises(ValueError, match="does not exist"):
+        UsdWriter(tmp_path / "missing" / "x.usdc", fps=1, masses=[1.0])
+    with pytest.raises(ValueError, match="fps"):
+        UsdWriter(tmp_path / "x.usdc", fps=0, masses=[1.0])
+    assert not (tmp_path / "x.usdc").exists()
+
+
+def test_shock_tube_usd(tmp_path, capsys):
+    out = tmp_path / "tube.usdc"
+    rc = cli.main(["run", "shock-tube", "--particles", "200", "--t-end", "0.1", "--fps", "100",
+                   "--out", str(out)])
+    assert rc == 0
+    assert "l1_density" in capsys.readouterr().out
+    stage = Usd.Stage.Open(str(out))
+    assert validation_errors(stage) == []
+    assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.y
+    assert stage.GetDefaultPrim().GetPath() == "/World"
+    fluid = UsdGeom.Points(stage.GetPrimAtPath("/World/fluid"))
+    codes = fluid.GetPointsAttr().GetTimeSamples()
+    assert len(codes) == 11  # t = 0, 0.01, ..., 0.1
+    np.testing.assert_allclose(np.array(codes) / stage.GetTimeCodesPerSecond(), np.linspace(0, 0.1, 11))
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (codes[0], codes[-1])
+    n = len(fluid.GetPointsAttr().Get(codes[-1]))
+    assert 195 <= n <= 205
+    for attr in (fluid.GetVelocitiesAttr(), fluid.GetWidthsAttr(), fluid.GetIdsAttr(), fluid.GetExtentAttr()):
+        assert attr.GetTimeSamples() == codes
+    assert list(fluid.GetIdsAttr().Get(codes[0])) == list(fluid.GetIdsAttr().Get(codes[-1]))
+    primvars = {p.GetPrimvarName() for p in UsdGeom.PrimvarsAPI(fluid).GetPrimvars()}
+    assert {"density", "pressure", "internalEnergy", "temperature", "mass"} <= primvars
+    assert UsdGeom.PrimvarsAPI(fluid).GetPrimvar("mass").GetAttr().GetTimeSamples() == []
+    assert stage.GetPrimAtPath("/World/boundary").IsValid()  # the ghost particles
+    meta = stage.GetRootLayer().customLayerData["wsph"]
+    assert meta["scene"] == "shock-tube" and meta["parameters"]["particles"] == 200
+    assert meta["parameters"]["left"] == "1,0,1" and meta["kernel"] == "wendland_c4"
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["run", "nosuch"], "scene must be one of"),
+        (["run", "--particles", "5"], "particles must be"),
+        (["run", "--particles", "abc"], "--particles expects int"),
+        (["run", "--kernel", "nope"], "kernel must be one of"),
+        (["run", "--gamma", "1"], "gamma must be > 1"),
+        (["run", "--left", "1,0"], "--left must be three numbers"),
+        (["run", "--right", "1,0,-1"], "--right: density and pressure must be positive"),
+        (["run", "--t-end", "-1"], "t_end must be positive"),
+        (["run", "--fps", "0"], "--fps must be positive"),
+        (["run", "--device", "tpu"], "--device must be one of"),
+        (["run", "--out", "{tmp}/x.txt"], "must end in"),
+        (["run", "--out", "{tmp}/missing/x.usdc"], "does not exist"),
+    ],
+)
+def test_bad_command_line_input(args, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    try:
+        rc = cli.main(args)
+    except SystemExit as exc:  # argparse rejects malformed values itself, with status 2
+        rc = exc.code
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # no output file left behind
+
+
+def test_version_and_kernels(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["--version"])
+    assert "wsph" in capsys.readouterr().out
+    assert cli.main(["kernels"]) == 0
+    assert "wendland_c4" in capsys.readouterr().out
+    assert cli.main(["scenes"]) == 0
+    assert "shock-tube" in capsys.readouterr().out

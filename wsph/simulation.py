@@ -1,0 +1,121 @@
+"""Run a scene: solver, frames to USD, progress, and a summary scored against the scene's reference."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+from . import __version__
+from .eos import temperature
+from .solver import Solver
+from .usd import UsdWriter, check_output_path
+
+
+@dataclasses.dataclass
+class RunResult:
+    """What a run did: steps, wall time [s], particles, final time [s], score, frames written."""
+
+    steps: int
+    wall_time: float
+    particles: int
+    time: float
+    score: dict
+    frames: int
+
+    def summary(self) -> str:
+        rate = self.particles * self.steps / max(self.wall_time, 1e-12)
+        parts = [f"{self.steps} steps", f"{self.wall_time:.2f} s wall", f"{self.particles} particles",
+                 f"{rate:.3g} particle-steps/s"]
+        parts += [f"{k} {v:.4g}" for k, v in self.score.items()]
+        return ", ".join(parts)
+
+
+def _frame_fields(solver: Solver, mu: float, sl: slice) -> dict:
+    s = solver.state
+    fields = {"density": s.rho.numpy()[sl], "pressure": s.p.numpy()[sl]}
+    if s.has_energy:
+        u = s.u.numpy()[sl]
+        fields["internalEnergy"] = u
+        fields["temperature"] = temperature(u, solver.config.eos.gamma, mu).astype(np.float32)
+    return fields
+
+
+def _widths(solver: Solver, sl: slice) -> np.ndarray:
+    s = solver.state
+    return (s.m.numpy()[sl] / s.rho.numpy()[sl]) ** (1.0 / solver.config.dim)
+
+
+def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progress: bool | None = None,
+              extra_metadata=None) -> RunResult:
+    """Run ``scene`` to its ``t_end``, writing frames every 1/fps [s] of simulation time to ``out``.
+
+    ``progress``: show a tqdm bar (default: when stderr is a terminal).
+    """
+    fps = float(fps)
+    if not (math.isfinite(fps) and fps > 0.0):
+        raise ValueError(f"fps must be positive and finite, got {fps!r}")
+    if out is not None:
+        out = check_output_path(out)
+    cfg, state = scene.build(device)
+    solver = Solver(cfg, state)
+    mu = getattr(scene, "mu", 1.0)
+    fluid, fixed = slice(0, state.n_active), slice(state.n_active, state.n)
+    writer = None
+    if out is not None:
+        params = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene)}
+        meta = {"wsph": {"scene": name, "parameters": params, "kernel": cfg.kernel, "fps": fps,
+                         "wsph_version": __version__, "warp_version": wp.config.version}}
+        if extra_metadata:
+            meta["wsph"].update(extra_metadata)
+        ids = state.ids.numpy()
+        m = state.m.numpy()
+        writer = UsdWriter(out, fps, m[fluid], fields=list(_frame_fields(solver, mu, fluid)), ids=ids[fluid],
+                           boundary_masses=m[fixed] if state.n_fixed else None, boundary_ids=ids[fixed],
+                           metadata=meta)
+
+    def write(t):
+        if writer is None:
+            return
+        x, v = state.x.numpy(), state.v.numpy()
+        boundary = None
+        if state.n_fixed:
+            boundary = {"positions": x[fixed], "velocities": v[fixed], "widths": _widths(solver, fixed),
+                        "fields": _frame_fields(solver, mu, fixed)}
+        writer.write_frame(t, x[fluid], v[fluid], _widths(solver, fluid), _frame_fields(solver, mu, fluid),
+                           boundary)
+
+    n_frames = int(math.floor(scene.t_end * fps + 1e-9))
+    frame_times = [k / fps for k in range(1, n_frames + 1)]
+    if not frame_times or frame_times[-1] < scene.t_end * (1 - 1e-9):
+        frame_times.append(scene.t_end)
+    show = sys.stderr.isatty() if progress is None else progress
+    bar = None
+    if show:
+        from tqdm import tqdm
+
+        bar = tqdm(total=scene.t_end, unit="s(sim)", bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s "
+                   "[{elapsed}<{remaining}] {postfix}", file=sys.stderr)
+    start = time.perf_counter()
+    try:
+        write(0.0)
+        for k, t_frame in enumerate(frame_times):
+            solver.advance_to(t_frame)
+            write(solver.time)
+            if bar is not None:
+                bar.update(solver.time - bar.n)
+                rate = solver.steps / max(time.perf_counter() - start, 1e-9)
+                bar.set_postfix_str(f"frames {k + 2}, {rate:.0f} steps/s")
+    finally:
+        if writer is not None:
+            writer.close()
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - start
+    score = scene.score(state, solver.time) if hasattr(scene, "score") else {}
+    return RunResult(solver.steps, wall, state.n_active, solver.time, score,
+                     writer.frames if writer is not None else 0)
