@@ -209,6 +209,10 @@ class Solver:
         p.h_factor = c.h_factor
         p.search = c.search_factor
         p.h_tol = c.h_tolerance
+        p.h_max = 1.0e30
+        if c.is_periodic:
+            shortest = min(length for length, on in zip(self.grid.box_length, c.periodic) if on)
+            p.h_max = (shortest - self.grid.cell_width) / (2.0 * c.support * c.search_factor)
         p.alpha = c.alpha
         p.beta = c.beta
         p.alpha_min = c.alpha_min

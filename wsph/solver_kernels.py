@@ -58,6 +58,7 @@ class SphParams:
     h_factor: float  # h = h_factor (m/rho)^(1/d)
     search: float  # search factor s >= 1 (adaptive h)
     h_tol: float
+    h_max: float  # largest h a periodic box allows (queries must not wrap onto themselves)
     alpha: float
     beta: float
     alpha_min: float
@@ -205,6 +206,7 @@ def build(key: KernelKey) -> dict:
                     h_newton = hi - f / df
                     if h_newton > 0.7 * hi and h_newton < 1.5 * hi:
                         h_new = h_newton
+                h_new = wp.min(h_new, p.h_max)
                 if wp.abs(h_new - hi) < p.h_tol * hi:
                     break
                 if it < iterations - 1:

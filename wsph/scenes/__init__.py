@@ -8,12 +8,14 @@ compiled or run.
 
 from __future__ import annotations
 
+from .sedov import Sedov
 from .shock_tube import ShockTube
 
 __all__ = ["names", "get", "DEFAULT"]
 
 _REGISTRY = {
     "shock-tube": ShockTube,
+    "sedov": Sedov,
 }
 DEFAULT = "shock-tube"
 
