@@ -192,7 +192,7 @@ def run_sedov(**kwargs):
 @pytest.mark.parametrize("gamma,radius_bound,peak_bound", [(5 / 3, 0.03, 0.70), (1.4, 0.045, 0.55)])
 def test_sedov_2d(gamma, radius_bound, peak_bound):
     """100 x 100 particles, t = 0.1. The issue's targets (gamma 5/3) are 1.5% radius and 75% peak; measured
-    here -2.7% and 73% (gamma 1.4: -3.9%, 59%): the bounds assert what wsph reaches now; the shortfall is
+    here -2.7% and 73% (gamma 1.4: -3.2%, 59%): the bounds assert what wsph reaches now; the shortfall is
     stated in the issue note."""
     scene, solver, e0 = run_sedov(dim=2, particles=10000, gamma=gamma)
     score = scene.score(solver.state, solver.time)

@@ -95,7 +95,11 @@ class Sedov:
         return cfg, state
 
     def score(self, state, t) -> dict:
-        """Shock radius (peak of the radially binned density) and peak density against the exact values."""
+        """Shock radius and peak density against the exact values.
+
+        The radius is the peak of the density binned in rings (shells) one lattice spacing wide, located
+        to a fraction of a bin by the vertex of the parabola through the largest bin and its neighbours.
+        """
         x = state.numpy("x")[:, : self.dim].astype(np.float64)
         r = np.linalg.norm(x, axis=1)
         rho = state.numpy("rho").astype(np.float64)
@@ -108,6 +112,11 @@ class Sedov:
         k = int(np.argmax(binned))
         ref = self.reference()
         radius = 0.5 * (bins[k] + bins[k + 1])
+        if 0 < k < len(bins) - 1:
+            y0, y1, y2 = binned[k - 1], binned[k], binned[k + 1]
+            curvature = y0 - 2.0 * y1 + y2
+            if curvature < 0.0:
+                radius += 0.5 * (y0 - y2) / curvature * width
         exact = ref.shock_radius(self.energy, t)
         return {
             "shock_radius_error": float(radius / exact - 1.0),
