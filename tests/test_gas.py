@@ -71,10 +71,7 @@ def random_gas_cloud(dim, n, rng, switch="none", conductivity=0.0):
     u = rng.uniform(0.5, 2.0, n)
     cfg = SolverConfig(dim=dim, eos=eos.ideal_gas(5 / 3), switch=switch, conductivity=conductivity,
                        balsara=dim > 1)
-    key = cfg.kernel_key()
-    state = ParticleState(x, v, m, rho, cfg.smoothing_length(m, rho), internal_energy=u,
-                          with_alpha=key.switch, with_div_v=key.switch or key.balsara, with_curl_v=key.balsara,
-                          device="cpu")
+    state = ParticleState.for_config(cfg, x, v, m, rho, internal_energy=u, device="cpu")
     return Solver(cfg, state)
 
 

@@ -93,6 +93,32 @@ def _linear_pressure(rho: float, u: float, p: EosParams) -> float:
     return p.c0 * p.c0 * (rho - p.rho0)
 
 
+@wp.func
+def _tait_density(pressure: float, p: EosParams) -> float:
+    # inverse of the Tait EOS: rho = rho0 (1 + P/B)^(1/gamma), P clamped above -B
+    b = p.rho0 * p.c0 * p.c0 / p.gamma
+    return p.rho0 * wp.pow(wp.max(1.0 + pressure / b, 1.0e-6), 1.0 / p.gamma)
+
+
+@wp.func
+def _linear_density(pressure: float, p: EosParams) -> float:
+    return p.rho0 + pressure / (p.c0 * p.c0)
+
+
+@wp.func
+def _isothermal_density(pressure: float, p: EosParams) -> float:
+    return pressure / (p.c0 * p.c0)
+
+
+# name -> (pressure, sound_speed, density from pressure or None), the funcs generated kernels capture
+FUNCTIONS = {
+    "ideal_gas": (_ideal_pressure, _ideal_sound_speed, None),
+    "isothermal": (_isothermal_pressure, _constant_sound_speed, _isothermal_density),
+    "tait": (_tait_pressure, _tait_sound_speed, _tait_density),
+    "linear": (_linear_pressure, _constant_sound_speed, _linear_density),
+}
+
+
 @dataclass(frozen=True)
 class EquationOfState:
     """An EOS: its Warp funcs, whether it needs the energy equation, and its constants."""
@@ -102,8 +128,21 @@ class EquationOfState:
     c0: float
     rho0: float
     has_energy: bool
-    pressure: object  # @wp.func (rho, u, EosParams) -> P
-    sound_speed: object  # @wp.func (rho, u, P, EosParams) -> c
+
+    @property
+    def pressure(self):
+        """``@wp.func (rho, u, EosParams) -> P``."""
+        return FUNCTIONS[self.name][0]
+
+    @property
+    def sound_speed(self):
+        """``@wp.func (rho, u, P, EosParams) -> c``."""
+        return FUNCTIONS[self.name][1]
+
+    @property
+    def density(self):
+        """``@wp.func (P, EosParams) -> rho`` for the barotropic EOSs (None for the ideal gas)."""
+        return FUNCTIONS[self.name][2]
 
     def params(self) -> EosParams:
         p = EosParams()
@@ -144,28 +183,24 @@ def ideal_gas(gamma: float | None = None, dof: float | None = None) -> EquationO
     gamma = float(gamma)
     if not (math.isfinite(gamma) and gamma > 1.0):
         raise ValueError(f"gamma must be > 1, got {gamma!r}")
-    return EquationOfState("ideal_gas", gamma, 0.0, 0.0, True, _ideal_pressure, _ideal_sound_speed)
+    return EquationOfState("ideal_gas", gamma, 0.0, 0.0, True)
 
 
 def isothermal(sound_speed: float) -> EquationOfState:
     """Isothermal gas, ``P = c_s^2 rho`` with ``c_s`` = ``sound_speed`` [m/s] (> 0)."""
     c = _positive("sound_speed", sound_speed)
-    return EquationOfState("isothermal", 1.0, c, 0.0, False, _isothermal_pressure, _constant_sound_speed)
+    return EquationOfState("isothermal", 1.0, c, 0.0, False)
 
 
 def tait(rho0: float, c0: float, gamma: float = 7.0) -> EquationOfState:
     """Tait liquid, ``P = B ((rho/rho0)^gamma - 1)``, ``B = rho0 c0^2 / gamma``."""
     gamma = _positive("gamma", gamma)
-    return EquationOfState(
-        "tait", gamma, _positive("c0", c0), _positive("rho0", rho0), False, _tait_pressure, _tait_sound_speed
-    )
+    return EquationOfState("tait", gamma, _positive("c0", c0), _positive("rho0", rho0), False)
 
 
 def linear(rho0: float, c0: float) -> EquationOfState:
     """Linear weakly compressible liquid, ``P = c0^2 (rho - rho0)``."""
-    return EquationOfState(
-        "linear", 1.0, _positive("c0", c0), _positive("rho0", rho0), False, _linear_pressure, _constant_sound_speed
-    )
+    return EquationOfState("linear", 1.0, _positive("c0", c0), _positive("rho0", rho0), False)
 
 
 def temperature(u, gamma: float, mu: float):

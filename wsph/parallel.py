@@ -18,7 +18,8 @@ import warp as wp
 
 __all__ = ["set_num_threads", "get_num_threads", "launch"]
 
-MIN_CHUNK = 2048  # fewer particles per thread than this are not worth a thread
+PAIR_CHUNK = 256  # neighbour-loop kernels: fewer particles per thread than this are not worth a thread
+LIGHT_CHUNK = 32768  # per-particle kernels with no neighbour loop
 
 _lock = threading.Lock()
 _state = {"threads": max(1, os.cpu_count() or 1), "pool": None, "loaded": set()}
@@ -47,26 +48,29 @@ def _pool() -> ThreadPoolExecutor:
         return _state["pool"]
 
 
-def launch(kernel, n: int, inputs: list, device) -> None:
-    """Launch ``kernel`` over particles ``0..n-1``, split over the worker threads on the CPU.
+def launch(kernel, n: int, inputs: list, device, start: int = 0, light: bool = False) -> None:
+    """Launch ``kernel`` over particles ``start..start+n-1``, split over the worker threads on the CPU.
 
     Args:
         kernel: a Warp kernel whose first argument is ``offset: int``.
         n: number of particles.
         inputs: the kernel's remaining arguments.
         device: Warp device.
+        start: index of the first particle.
+        light: a cheap per-particle kernel (no neighbour loop): split only over many particles.
     """
     device = wp.get_device(device)
-    threads = min(_state["threads"], max(1, n // MIN_CHUNK)) if device.is_cpu else 1
+    chunk = LIGHT_CHUNK if light else PAIR_CHUNK
+    threads = min(_state["threads"], max(1, n // chunk)) if device.is_cpu else 1
     if threads == 1:
-        wp.launch(kernel, n, inputs=[0, *inputs], device=device)
+        wp.launch(kernel, n, inputs=[start, *inputs], device=device)
         return
     key = (kernel.module.name, str(device))
     if key not in _state["loaded"]:
         # load (and compile) before any worker thread touches the module
         wp.load_module(kernel.module, device=device)
         _state["loaded"].add(key)
-    bounds = [n * t // threads for t in range(threads + 1)]
+    bounds = [start + n * t // threads for t in range(threads + 1)]
     futures = [
         _pool().submit(wp.launch, kernel, bounds[t + 1] - bounds[t], inputs=[bounds[t], *inputs], device=device)
         for t in range(threads)

@@ -67,7 +67,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     fluid, fixed = slice(0, state.n_active), slice(state.n_active, state.n)
     writer = None
     if out is not None:
-        params = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene)}
+        params = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.init}
         meta = {"wsph": {"scene": name, "parameters": params, "kernel": cfg.kernel, "fps": fps,
                          "wsph_version": __version__, "warp_version": wp.config.version}}
         if extra_metadata:
@@ -103,8 +103,10 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     start = time.perf_counter()
     try:
         write(0.0)
+        monitor = getattr(scene, "monitor", None)
+        callback = (lambda so: monitor(so.state, so.time)) if monitor is not None else None
         for k, t_frame in enumerate(frame_times):
-            solver.advance_to(t_frame)
+            solver.advance_to(t_frame, callback=callback)
             write(solver.time)
             if bar is not None:
                 bar.update(solver.time - bar.n)

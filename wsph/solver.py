@@ -11,7 +11,7 @@ step is read with :meth:`Solver.stable_dt`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -37,6 +37,7 @@ DEFAULT_H_FACTOR = {
 }
 
 VISCOSITIES = ("none", "artificial")
+DENSITIES = ("summation", "continuity")
 SWITCHES = ("none", "morris_monaghan")
 
 
@@ -73,6 +74,15 @@ class SolverConfig:
         force_factor: factor in ``dt = f sqrt((H/2) / |a|)``.
         search_factor: with adaptive h, pairs with ``r < s min(H_a, H_b)`` interact (s >= 1).
         h_tolerance: relative convergence tolerance of the h iteration.
+        density: ``"summation"`` or ``"continuity"`` (the seed's drho/dt = -rho div v; fixed h only).
+        delta: delta-SPH density diffusion coefficient (continuity only; 0 = off; 0.1 is usual).
+        nu: kinematic viscosity [m^2/s] of the laminar (Morris 1997) term; 0 = off.
+        walls: the fixed particles are walls (pressure extrapolated from the fluid, Adami et al. 2012);
+            otherwise they are ghosts that keep their state.
+        no_slip: walls are no-slip for the viscous terms (else free-slip).
+        settle_time: for t < settle_time [s] velocities are damped at ``settle_rate`` [1/s] (a settling
+            phase that lets a set-up relax to equilibrium; 0 = none).
+        settle_rate: damping rate of the settling phase [1/s].
     """
 
     dim: int
@@ -95,7 +105,13 @@ class SolverConfig:
     force_factor: float = 0.25
     search_factor: float = 1.25
     h_tolerance: float = 1e-4
-    extra: dict = field(default_factory=dict, compare=False)
+    density: str = "summation"
+    delta: float = 0.0
+    nu: float = 0.0
+    walls: bool = False
+    no_slip: bool = False
+    settle_time: float = 0.0
+    settle_rate: float = 0.0
 
     def __post_init__(self):
         if self.dim not in (1, 2, 3):
@@ -118,6 +134,16 @@ class SolverConfig:
         _check_range("force_factor", self.force_factor, 0.0, 10.0, lo_open=True)
         _check_range("search_factor", self.search_factor, 1.0, 4.0)
         _check_range("h_tolerance", self.h_tolerance, 0.0, 0.1, lo_open=True)
+        if self.density not in DENSITIES:
+            raise ValueError(f"density must be one of {DENSITIES}, got {self.density!r}")
+        if self.density == "continuity" and self.adaptive_h:
+            raise ValueError("density='continuity' needs adaptive_h=False (h is fixed)")
+        _check_range("delta", self.delta, 0.0, 1.0)
+        _check_range("nu", self.nu, 0.0)
+        _check_range("settle_time", self.settle_time, 0.0)
+        _check_range("settle_rate", self.settle_rate, 0.0)
+        if self.walls and self.eos.density is None:
+            raise ValueError("walls need a barotropic EOS (tait, linear or isothermal)")
         if self.gravity is not None and len(self.gravity) != self.dim:
             raise ValueError(f"gravity must have {self.dim} components, got {len(self.gravity)}")
         if self.periodic is not None and len(self.periodic) != self.dim:
@@ -147,6 +173,12 @@ class SolverConfig:
             gravity=self.gravity is not None and any(g != 0.0 for g in self.gravity),
             periodic=self.is_periodic,
             adaptive_h=self.adaptive_h,
+            continuity=self.density == "continuity",
+            density_diffusion=self.density == "continuity" and self.delta > 0.0,
+            laminar=self.nu > 0.0,
+            walls=self.walls,
+            no_slip=self.walls and self.no_slip,
+            damping=self.settle_time > 0.0 and self.settle_rate > 0.0,
         )
 
     def smoothing_length(self, mass, density):
@@ -178,6 +210,12 @@ class Solver:
             raise ValueError("a viscosity switch or limiter needs a state built with with_div_v=True")
         if key.balsara and state.curl_v.shape[0] != state.n:
             raise ValueError("the Balsara limiter needs a state built with with_curl_v=True")
+        if key.continuity and state.drho.shape[0] != state.n:
+            raise ValueError("the continuity equation needs a state built with with_density_rate=True")
+        if key.no_slip and state.v_wall.shape[0] != state.n:
+            raise ValueError("no-slip walls need a state built with with_wall_velocity=True")
+        if key.walls and state.n_fixed == 0:
+            raise ValueError("walls=True needs wall particles (n_fixed > 0)")
         self.key = key
         self.kernels = build(key)
         h0 = state.h.numpy()
@@ -193,8 +231,9 @@ class Solver:
         self._dt_out = wp.zeros(1, dtype=float, device=self.device)
         self.time = 0.0
         self.steps = 0
-        parallel.launch(self.kernels["equation_of_state"], state.n, [self.params, state.rho, state.u, state.p, state.c],
-                        self.device)  # the fixed particles keep these
+        self._rho_eval = state.rho_pred if key.continuity else state.rho  # the density the force pass reads
+        parallel.launch(self.kernels["equation_of_state"], state.n,
+                        [self.params, state.rho, state.u, state.p, state.c], self.device, light=True)  # ghosts keep
         self._evaluate()
 
     def _params(self) -> SphParams:
@@ -218,6 +257,9 @@ class Solver:
         p.alpha_min = c.alpha_min
         p.alpha_max = c.alpha
         p.alpha_u = c.conductivity
+        p.delta = c.delta
+        p.nu = c.nu
+        p.damping = c.settle_rate
         p.courant = c.courant
         p.force_factor = c.force_factor
         g = list(c.gravity or [0.0] * c.dim) + [0.0] * (3 - c.dim)
@@ -230,23 +272,30 @@ class Solver:
         s, k, p, dev = self.state, self.kernels, self.params, self.device
         self.grid.build(s.x)
         n = s.n_active
-        parallel.launch(
-            k["density"], n,
-            [p, s.x, s.v_pred, s.m, s.h, s.rho, s.omega, s.div_v, s.curl_v], dev,
-        )
-        parallel.launch(k["equation_of_state"], n, [p, s.rho, s.u_pred, s.p, s.c], dev)
+        rho = self._rho_eval
+        if not self.key.continuity:
+            parallel.launch(k["density"], n, [p, s.x, s.v_pred, s.m, s.h, s.rho, s.omega, s.div_v, s.curl_v], dev)
+        parallel.launch(k["equation_of_state"], n, [p, rho, s.u_pred, s.p, s.c], dev, light=True)
+        if self.key.walls:
+            parallel.launch(k["wall_state"], s.n_fixed, [p, s.x, s.v, s.a, s.h, rho, s.p, s.c, s.v_wall], dev,
+                            start=n)
         parallel.launch(
             k["force"], n,
-            [p, s.x, s.v_pred, s.m, s.u_pred, s.h, s.rho, s.omega, s.p, s.c, s.alpha, s.div_v, s.curl_v,
-             s.a, s.du, s.dt_p], dev,
+            [p, s.x, s.v_pred, s.m, s.u_pred, s.h, rho, s.omega, s.p, s.c, s.alpha, s.div_v, s.curl_v,
+             s.v_wall, s.a, s.du, s.drho, s.dt_p], dev,
         )
 
     def step(self, dt: float) -> None:
         """Advance by ``dt`` [s] with kick-drift-kick leapfrog (no host synchronisation)."""
         s, k, p, dev = self.state, self.kernels, self.params, self.device
-        parallel.launch(k["kick_drift"], s.n, [p, dt, s.x, s.v, s.a, s.v_pred, s.u, s.du, s.u_pred], dev)
+        if self.key.damping and self.time >= self.config.settle_time:
+            p.damping = 0.0
+        parallel.launch(k["kick_drift"], s.n,
+                        [p, dt, s.x, s.v, s.a, s.v_pred, s.u, s.du, s.u_pred, s.rho, s.drho, s.rho_pred], dev,
+                        light=True)
         self._evaluate()
-        parallel.launch(k["kick"], s.n_active, [p, dt, s.v, s.a, s.u, s.du, s.alpha, s.h, s.c, s.div_v], dev)
+        parallel.launch(k["kick"], s.n_active,
+                        [p, dt, s.v, s.a, s.u, s.du, s.alpha, s.h, s.c, s.div_v, s.rho, s.drho], dev, light=True)
         self.time += dt
         self.steps += 1
 

@@ -18,6 +18,16 @@ Equations (Price 2012, JCP 231, 759; Price et al. 2018, PASA 35, e031):
 * conductivity (Price 2008):  ``sum_b m_b alpha_u v_sig^u (u_a - u_b) 1/2 [F_ab(h_a)/(Omega_a rho_a)
   + F_ab(h_b)/(Omega_b rho_b)]``.
 
+Liquids (weakly compressible SPH, fixed h): density by the seed's continuity
+equation ``drho_a/dt = sum_b m_b v_ab . grad_a W_ab`` plus delta-SPH diffusion
+(Molteni & Colagrossi 2009) ``delta (H/2) c0 sum_b V_b 2 (rho_a - rho_b - rho^H_ab) F_ab / r_ab``
+with the hydrostatic part ``rho^H_ab = -rho0 g . r_ab / c0^2`` removed (Fourtakas et al. 2019);
+laminar viscosity (Morris, Fox & Zhu 1997)
+``sum_b m_b nu (rho_a + rho_b)/(rho_a rho_b) F_ab r_ab / (r_ab^2 + 0.01 (H/2)^2) v_ab``; and wall
+particles whose pressure is extrapolated from the fluid (Adami, Hu & Adams 2012, eq. 27)
+``p_w = (sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf) / sum_f W_wf``, clamped at 0, with
+density from the inverse EOS and, for no-slip, velocity ``2 v_w - sum_f v_f W_wf / sum_f W_wf``.
+
 With adaptive h the pairs that interact are those with ``r < max(H_a, H_b)``
 and ``r < s min(H_a, H_b)`` (H the support radius, s the search factor): a set
 symmetric in a and b, so momentum and energy stay conserved to round-off while
@@ -64,6 +74,9 @@ class SphParams:
     alpha_min: float
     alpha_max: float
     alpha_u: float
+    delta: float  # delta-SPH coefficient
+    nu: float  # kinematic viscosity [m^2/s] (laminar)
+    damping: float  # velocity damping rate [1/s] of a settling phase (0 after it)
     courant: float
     force_factor: float
     gravity: wp.vec3
@@ -85,23 +98,22 @@ class KernelKey:
     gravity: bool
     periodic: bool
     adaptive_h: bool
+    continuity: bool = False
+    density_diffusion: bool = False
+    laminar: bool = False
+    walls: bool = False
+    no_slip: bool = False
+    damping: bool = False
 
 
 @lru_cache(maxsize=None)
 def build(key: KernelKey) -> dict:
-    """The solver's kernels for ``key``: kick_drift, density, equation_of_state, force, kick, min_dt."""
+    """The solver's kernels for ``key``: kick_drift, [density], equation_of_state, [wall_state], force, kick, min_dt."""
     kernel = _kernels.get(key.kernel)
     W = kernel.w(key.dim)
     DWDR = kernel.dwdr(key.dim)
     sep = separation(key.periodic)
-    eos = {
-        "ideal_gas": _eos.ideal_gas(1.4),
-        "isothermal": _eos.isothermal(1.0),
-        "tait": _eos.tait(1.0, 1.0),
-        "linear": _eos.linear(1.0, 1.0),
-    }[key.eos]
-    pressure = eos.pressure
-    sound_speed = eos.sound_speed
+    pressure, sound_speed, density_of = _eos.FUNCTIONS[key.eos]
     DIMF = float(key.dim)
     ENERGY = key.energy
     VISC = key.viscosity
@@ -112,6 +124,12 @@ def build(key: KernelKey) -> dict:
     PERIODIC = key.periodic
     ADAPTIVE = key.adaptive_h
     NEED_DIV = key.switch or key.balsara
+    CONT = key.continuity
+    DIFFUSION = key.density_diffusion and key.continuity
+    LAMINAR = key.laminar
+    WALLS = key.walls
+    NO_SLIP = key.walls and key.no_slip
+    DAMPING = key.damping
     HALF_SUPPORT = 0.5  # Courant length = half the support radius (Price's h for support-2h kernels)
 
     def kick_drift(
@@ -125,6 +143,9 @@ def build(key: KernelKey) -> dict:
         u: wp.array(dtype=float),
         du: wp.array(dtype=float),
         u_pred: wp.array(dtype=float),
+        rho: wp.array(dtype=float),
+        drho: wp.array(dtype=float),
+        rho_pred: wp.array(dtype=float),
     ):
         i = wp.tid() + offset
         vi = v[i]
@@ -136,6 +157,10 @@ def build(key: KernelKey) -> dict:
                 ui = wp.max(u[i] + 0.5 * dt * du[i], 0.0)
                 u[i] = ui
                 u_pred[i] = wp.max(ui + 0.5 * dt * du[i], 0.0)
+            if wp.static(CONT):
+                ri = rho[i] + 0.5 * dt * drho[i]
+                rho[i] = ri
+                rho_pred[i] = ri + 0.5 * dt * drho[i]
         xi = x[i] + dt * vi
         if wp.static(PERIODIC):
             d = xi - p.box_lo
@@ -241,6 +266,53 @@ def build(key: KernelKey) -> dict:
         pres[i] = pi
         cs[i] = sound_speed(rho[i], ui, pi, p.eos)
 
+    def wall_state(
+        offset: int,
+        p: SphParams,
+        x: wp.array(dtype=wp.vec3),
+        v: wp.array(dtype=wp.vec3),
+        a: wp.array(dtype=wp.vec3),
+        h: wp.array(dtype=float),
+        rho: wp.array(dtype=float),
+        pres: wp.array(dtype=float),
+        cs: wp.array(dtype=float),
+        v_wall: wp.array(dtype=wp.vec3),
+    ):
+        # one wall particle w = offset + tid (offset >= n_active): gather the fluid around it
+        i = wp.tid() + offset
+        xi = x[i]
+        hi = h[i]
+        radius = p.support * hi
+        sum_w = float(0.0)
+        sum_p = float(0.0)
+        sum_rho_r = wp.vec3(0.0, 0.0, 0.0)
+        sum_v = wp.vec3(0.0, 0.0, 0.0)
+        query = wp.hash_grid_query(p.grid, xi, radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            if j < p.n_active:
+                dx = sep(xi - x[j], p.per)
+                r = wp.length(dx)
+                if r <= radius:
+                    wij = W(r, hi)
+                    sum_w += wij
+                    sum_p += pres[j] * wij
+                    sum_rho_r += rho[j] * wij * dx
+                    if wp.static(NO_SLIP):
+                        sum_v += wij * v[j]
+        pw = float(0.0)
+        vw = v[i]
+        if sum_w > 0.0:
+            pw = wp.max((sum_p + wp.dot(p.gravity - a[i], sum_rho_r)) / sum_w, 0.0)
+            if wp.static(NO_SLIP):
+                vw = 2.0 * v[i] - sum_v / sum_w
+        pres[i] = pw
+        rw = density_of(pw, p.eos)
+        rho[i] = rw
+        cs[i] = sound_speed(rw, 0.0, pw, p.eos)
+        if wp.static(NO_SLIP):
+            v_wall[i] = vw
+
     def force(
         offset: int,
         p: SphParams,
@@ -256,8 +328,10 @@ def build(key: KernelKey) -> dict:
         alpha: wp.array(dtype=float),
         div_v: wp.array(dtype=float),
         curl_v: wp.array(dtype=float),
+        v_wall: wp.array(dtype=wp.vec3),
         acc: wp.array(dtype=wp.vec3),
         du: wp.array(dtype=float),
+        drho: wp.array(dtype=float),
         dt_p: wp.array(dtype=float),
     ):
         i = wp.tid() + offset
@@ -279,6 +353,7 @@ def build(key: KernelKey) -> dict:
             ui = u[i]
         a_sum = wp.vec3(0.0, 0.0, 0.0)
         du_sum = float(0.0)
+        drho_sum = float(0.0)
         v_sig_max = ci
         radius = big_hi
         if wp.static(ADAPTIVE):
@@ -304,6 +379,32 @@ def build(key: KernelKey) -> dict:
                     mj = m[j]
                     vij = vi - v[j]
                     w = wp.dot(vij, rhat)
+                    fluid_j = True
+                    if wp.static(WALLS):
+                        fluid_j = j < p.n_active
+                    if wp.static(CONT):
+                        drho_sum += mj * w * fi
+                        if wp.static(DIFFUSION):
+                            if fluid_j:
+                                rho_h = -p.eos.rho0 * wp.dot(p.gravity, dx) / (p.eos.c0 * p.eos.c0)
+                                drho_sum += p.delta * ell * p.eos.c0 * (mj / rhoj) * 2.0 * (
+                                    rhoi - rhoj - rho_h) * fi / r
+                    # viscous velocity difference: walls count only with no-slip, with their mirrored velocity
+                    vis_v = vij
+                    viscous = True
+                    if wp.static(WALLS):
+                        if not fluid_j:
+                            viscous = False
+                            if wp.static(NO_SLIP):
+                                viscous = True
+                                vis_v = vi - v_wall[j]
+                    if wp.static(LAMINAR):
+                        if viscous:
+                            a_sum += mj * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * fi * r / (
+                                r * r + 0.01 * ell * ell) * vis_v
+                    w_visc = wp.dot(vis_v, rhat)
+                    if not viscous:
+                        w_visc = 0.0
                     qi = float(0.0)
                     qj = float(0.0)
                     if wp.static(VISC):
@@ -312,8 +413,9 @@ def build(key: KernelKey) -> dict:
                             alpha_j = alpha[j]
                         if wp.static(BALSARA):
                             alpha_j = alpha_j * balsara(div_v[j], curl_v[j], cs[j], HALF_SUPPORT * big_hj)
-                        qi = viscous_pressure(rhoi, viscous_signal_velocity(alpha_i, ci, p.beta, w), w)
-                        qj = viscous_pressure(rhoj, viscous_signal_velocity(alpha_j, cs[j], p.beta, w), w)
+                        qi = viscous_pressure(rhoi, viscous_signal_velocity(alpha_i, ci, p.beta, w_visc), w_visc)
+                        qj = viscous_pressure(rhoj, viscous_signal_velocity(alpha_j, cs[j], p.beta, w_visc),
+                                              w_visc)
                     ai = pa + qi / (omega[i] * rhoi * rhoi)
                     aj = (pres[j] + qj) / (omega[j] * rhoj * rhoj)
                     a_sum -= mj * (ai * fi + aj * fj) * rhat
@@ -330,7 +432,11 @@ def build(key: KernelKey) -> dict:
         acc[i] = a_sum
         if wp.static(ENERGY):
             du[i] = du_sum
+        if wp.static(CONT):
+            drho[i] = drho_sum
         dt_i = p.courant * ell / v_sig_max
+        if wp.static(LAMINAR):
+            dt_i = wp.min(dt_i, 0.125 * ell * ell / p.nu)
         amag = wp.length(a_sum)
         if amag > 0.0:
             dt_i = wp.min(dt_i, p.force_factor * wp.sqrt(ell / amag))
@@ -348,11 +454,18 @@ def build(key: KernelKey) -> dict:
         h: wp.array(dtype=float),
         cs: wp.array(dtype=float),
         div_v: wp.array(dtype=float),
+        rho: wp.array(dtype=float),
+        drho: wp.array(dtype=float),
     ):
         i = wp.tid() + offset
-        v[i] = v[i] + (0.5 * dt) * a[i]
+        vi = v[i] + (0.5 * dt) * a[i]
+        if wp.static(DAMPING):
+            vi = vi / (1.0 + dt * p.damping)  # settling phase: implicit velocity damping
+        v[i] = vi
         if wp.static(ENERGY):
             u[i] = wp.max(u[i] + 0.5 * dt * du[i], 0.0)
+        if wp.static(CONT):
+            rho[i] = rho[i] + 0.5 * dt * drho[i]
         if wp.static(SWITCH):
             ell = HALF_SUPPORT * p.support * h[i]
             alpha[i] = morris_monaghan_alpha(alpha[i], div_v[i], cs[i], ell, p.alpha_min, p.alpha_max, dt)
@@ -368,10 +481,17 @@ def build(key: KernelKey) -> dict:
         + [name for name, on in (
             ("energy", ENERGY), ("visc", VISC), ("switch", SWITCH), ("balsara", BALSARA),
             ("cond", COND), ("gravity", GRAVITY), ("periodic", PERIODIC), ("adaptive", ADAPTIVE),
+            ("continuity", CONT), ("diffusion", DIFFUSION), ("laminar", LAMINAR), ("walls", WALLS),
+            ("noslip", NO_SLIP), ("damping", DAMPING),
         ) if on]
     )
     built = {}
-    for fn in (kick_drift, density, equation_of_state, force, kick, min_dt):
+    functions = [kick_drift, equation_of_state, force, kick, min_dt]
+    if not CONT:
+        functions.append(density)
+    if WALLS:
+        functions.append(wall_state)
+    for fn in functions:
         name = fn.__name__
         fn.__name__ = fn.__qualname__ = f"sph_{name}_{suffix}"
         built[name] = wp.kernel(fn, enable_backward=False, module="unique")

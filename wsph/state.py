@@ -40,6 +40,8 @@ class ParticleState:
         div_v: velocity divergence [1/s], (n,) where a switch or limiter needs it, else (0,).
         curl_v: |curl v| [1/s], like ``div_v`` but only with the Balsara limiter.
         v_pred, u_pred: velocities and energies predicted to the end of the step for the force pass.
+        drho, rho_pred: drho/dt [kg/m^dim/s] and the predicted density, with the continuity equation, else (0,).
+        v_wall: mirrored wall velocities [m/s] (Adami et al. 2012), with no-slip walls, else (0,).
         dt_p: per-particle stable time step [s], (n,).
         ids: stable particle ids, (n,), int32.
     """
@@ -57,6 +59,8 @@ class ParticleState:
         alpha0: float = 1.0,
         with_div_v: bool = False,
         with_curl_v: bool = False,
+        with_density_rate: bool = False,
+        with_wall_velocity: bool = False,
         device=None,
     ):
         x = _finite("positions", np.asarray(positions, dtype=np.float32))
@@ -118,7 +122,22 @@ class ParticleState:
         self.alpha = wp.full(n, float(alpha0), dtype=float, device=d) if with_alpha else empty()
         self.div_v = wp.zeros(n, dtype=float, device=d) if with_div_v else empty()
         self.curl_v = wp.zeros(n, dtype=float, device=d) if with_curl_v else empty()
+        self.drho = wp.zeros(n, dtype=float, device=d) if with_density_rate else empty()
+        self.rho_pred = arr(rho) if with_density_rate else empty()
+        self.v_wall = wp.zeros(n, dtype=wp.vec3, device=d) if with_wall_velocity else empty(wp.vec3)
         self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=d)
+
+    @classmethod
+    def for_config(cls, config, positions, velocities, masses, densities, internal_energy=None, n_fixed=0,
+                   device=None):
+        """A state carrying exactly the arrays ``config`` needs, with h from ``config.smoothing_length``."""
+        key = config.kernel_key()
+        return cls(
+            positions, velocities, masses, densities, config.smoothing_length(masses, densities),
+            internal_energy=internal_energy, n_fixed=n_fixed, with_alpha=key.switch, alpha0=config.alpha,
+            with_div_v=key.switch or key.balsara, with_curl_v=key.balsara, with_density_rate=key.continuity,
+            with_wall_velocity=key.no_slip, device=device,
+        )
 
     @property
     def has_energy(self) -> bool:

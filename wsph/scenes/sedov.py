@@ -88,10 +88,7 @@ class Sedov:
         r = np.linalg.norm(grid, axis=1)
         w = _kernels.evaluate(cfg.kernel, r, float(h[0]), self.dim).astype(np.float64)
         u = BACKGROUND_PRESSURE / ((self.gamma - 1.0) * rho) + self.energy * w / np.sum(m * w)
-        key = cfg.kernel_key()
-        state = ParticleState(x, np.zeros_like(x), m, rho, h, internal_energy=u, with_alpha=key.switch,
-                              alpha0=cfg.alpha, with_div_v=key.switch or key.balsara, with_curl_v=key.balsara,
-                              device=device)
+        state = ParticleState.for_config(cfg, x, np.zeros_like(x), m, rho, internal_energy=u, device=device)
         return cfg, state
 
     def score(self, state, t) -> dict:

@@ -116,13 +116,8 @@ class ShockTube:
         pos[:, 0] = x[order]
         vel = np.zeros((x.size, 3))
         vel[:, 0] = v[order]
-        h = cfg.smoothing_length(m[order], rho[order])
-        key = cfg.kernel_key()
-        state = ParticleState(
-            pos, vel, m[order], rho[order], h, internal_energy=u[order], n_fixed=int(is_fixed.sum()),
-            with_alpha=key.switch, alpha0=cfg.alpha, with_div_v=key.switch or key.balsara,
-            with_curl_v=key.balsara, device=device,
-        )
+        state = ParticleState.for_config(cfg, pos, vel, m[order], rho[order], internal_energy=u[order],
+                                         n_fixed=int(is_fixed.sum()), device=device)
         return cfg, state
 
     def exact(self, x, t):

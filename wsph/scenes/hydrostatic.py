@@ -1,0 +1,104 @@
+"""Hydrostatic tank: water H deep in a tank 2H wide (2D), at rest under gravity.
+
+Reference: ``p(y) = rho0 g (H - y)``.  The water starts on a lattice with the
+hydrostatic density and settles; the score compares the pressure in the
+interior (more than one kernel support from the walls and the surface)
+with the exact profile and reports the largest speed relative to sqrt(g H).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import eos as _eos
+from ..solver import SolverConfig
+from ..state import ParticleState
+from .tank import lattice, layers_for, pad3, wall_layers
+
+
+@dataclass(frozen=True)
+class Hydrostatic:
+    """Water at rest in a 2D tank.
+
+    Attributes:
+        particles: approximate number of fluid particles.
+        t_end: end time [s].
+        depth: water depth H [m]; the tank is 2H wide and 1.5H high.
+        rho0, g: water density [kg/m^3] and gravity [m/s^2].
+        kernel, alpha, delta: solver choices.
+        c0_factor: c0 = c0_factor x sqrt(g H).
+        settle_time: velocities are damped for this long [s] while the lattice relaxes to equilibrium.
+    """
+
+    particles: int = 2000
+    t_end: float = 2.0
+    depth: float = 1.0
+    rho0: float = 1000.0
+    g: float = 9.81
+    kernel: str = "wendland_c4"
+    alpha: float = 0.1
+    delta: float = 0.1
+    c0_factor: float = 10.0
+    settle_time: float = 1.0
+
+    def __post_init__(self):
+        if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 50:
+            raise ValueError(f"particles must be an integer >= 50, got {self.particles!r}")
+        for name in ("t_end", "depth", "rho0", "g", "c0_factor"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        self.config()
+
+    @property
+    def spacing(self) -> float:
+        return math.sqrt(2.0 * self.depth * self.depth / self.particles)
+
+    @property
+    def c0(self) -> float:
+        return self.c0_factor * math.sqrt(self.g * self.depth)
+
+    def config(self) -> SolverConfig:
+        return SolverConfig(
+            dim=2, eos=_eos.tait(self.rho0, self.c0), kernel=self.kernel, adaptive_h=False,
+            density="continuity", delta=self.delta, alpha=self.alpha, beta=0.0, walls=True,
+            gravity=(0.0, -self.g), courant=0.4, settle_time=self.settle_time,
+            settle_rate=4.0 * math.sqrt(self.g / self.depth),
+        )
+
+    def build(self, device=None):
+        cfg = self.config()
+        dx = self.spacing
+        H = self.depth
+        fluid = lattice([0.0, 0.0], [2 * H, H], dx)
+        layers = layers_for(cfg.support * cfg.h_factor * dx, dx)
+        walls = wall_layers([0.0, 0.0], [2 * H, 1.5 * H], dx, layers, open_top=True)
+        eos = cfg.eos
+        b = eos.rho0 * eos.c0**2 / eos.gamma
+        rho_fluid = self.rho0 * (1.0 + self.rho0 * self.g * (H - fluid[:, 1]) / b) ** (1.0 / eos.gamma)
+        x = pad3(np.concatenate([fluid, walls]))
+        rho = np.concatenate([rho_fluid, np.full(len(walls), self.rho0)])
+        m = np.full(len(x), self.rho0 * dx * dx)
+        state = ParticleState(x, np.zeros_like(x), m, rho, np.full(len(x), cfg.h_factor * dx),
+                              n_fixed=len(walls), with_density_rate=True, device=device)
+        return cfg, state
+
+    def score(self, state, t) -> dict:
+        """Interior pressure error relative to rho0 g H, and the largest speed over sqrt(g H)."""
+        x = state.numpy("x")
+        p = state.numpy("p").astype(np.float64)
+        cfg = self.config()
+        margin = cfg.support * cfg.h_factor * self.spacing
+        H = self.depth
+        inner = (x[:, 0] > margin) & (x[:, 0] < 2 * H - margin) & (x[:, 1] > margin) & (x[:, 1] < H - margin)
+        exact = self.rho0 * self.g * (H - x[inner, 1])
+        scale = self.rho0 * self.g * H
+        speed = np.linalg.norm(state.numpy("v"), axis=1).max()
+        return {
+            "pressure_error_max": float(np.max(np.abs(p[inner] - exact)) / scale),
+            "pressure_error_mean": float(np.mean(np.abs(p[inner] - exact)) / scale),
+            "max_speed_fraction": float(speed / math.sqrt(self.g * H)),
+        }

@@ -1,0 +1,42 @@
+"""Shared geometry of the liquid scenes: lattices of fluid particles and layers of wall particles."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def lattice(lo, hi, dx) -> np.ndarray:
+    """Cell-centred lattice points of spacing ``dx`` filling the box [lo, hi] (any dimension)."""
+    axes = [(np.arange(int(round((b - a) / dx))) + 0.5) * dx + a for a, b in zip(lo, hi)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(lo))
+
+
+def wall_layers(lo, hi, dx, layers, open_top=True) -> np.ndarray:
+    """Wall particles in ``layers`` lattice layers outside the box [lo, hi] (axis 1 is up).
+
+    The walls cover every face but, with ``open_top``, the top (max of axis 1); the box interior is
+    left free for the fluid.
+    """
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+    pad = layers * dx
+    outer_lo = lo - pad
+    outer_hi = hi + pad
+    if open_top:
+        outer_hi[1] = hi[1]
+    pts = lattice(outer_lo, outer_hi, dx)
+    inside = np.all((pts > lo) & (pts < hi), axis=1)
+    return pts[~inside]
+
+
+def layers_for(support_radius: float, dx: float) -> int:
+    """Wall layers needed so a fluid particle at the wall sees a full kernel support of wall."""
+    return int(math.ceil(support_radius / dx - 1e-9))
+
+
+def pad3(points) -> np.ndarray:
+    out = np.zeros((points.shape[0], 3))
+    out[:, : points.shape[1]] = points
+    return out
