@@ -97,7 +97,13 @@ def _cmd_run(args) -> int:
                              f"got {args.device!r}")
     except (ValueError, TypeError) as exc:
         raise UsageError(str(exc)) from None
-    result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device)
+    from .solver import SimulationDiverged
+
+    try:
+        result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device)
+    except SimulationDiverged as exc:
+        print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
+        return 1
     print(f"wrote {out}: {result.frames} frames; {result.summary()}")
     return 0
 
@@ -108,6 +114,7 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="wsph", description="Smoothed particle hydrodynamics on NVIDIA Warp.")
     parser.add_argument("--version", action="version", version=f"wsph {__version__}")
+    parser.add_argument("--verbose", action="store_true", help="show Warp's initialisation and compile messages")
     sub = parser.add_subparsers(dest="command")
     p = sub.add_parser("kernels", help="list the smoothing kernels")
     p.set_defaults(func=_cmd_kernels)
@@ -148,6 +155,10 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(_scene_name(argv))
     args = parser.parse_args(argv)
+    if not args.verbose:
+        import warp as wp
+
+        wp.config.quiet = True  # the command line is an application: its own choice, not the library's
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0

@@ -23,7 +23,23 @@ from .neighbors import NeighborGrid
 from .solver_kernels import KernelKey, SphParams, build
 from .state import ParticleState
 
-__all__ = ["SolverConfig", "Solver", "DEFAULT_H_FACTOR"]
+__all__ = ["SolverConfig", "Solver", "SimulationDiverged", "DEFAULT_H_FACTOR"]
+
+HEALTH_CAUSES = {
+    1: "a position or velocity is not finite",
+    2: "a density is not finite or not positive",
+    3: "a pressure or internal energy is negative or not finite",
+    4: "a particle left the closed domain",
+}
+
+
+class SimulationDiverged(RuntimeError):
+    """A run went unstable. Attributes: step, time [s], particle (index, or -1), cause (text)."""
+
+    def __init__(self, step: int, time: float, particle: int, cause: str):
+        self.step, self.time, self.particle, self.cause = step, time, particle, cause
+        where = f", first bad particle {particle}" if particle >= 0 else ""
+        super().__init__(f"simulation diverged at step {step}, t = {time:.6g} s{where}: {cause}")
 
 # h / (m/rho)^(1/d) by kernel: support radius in units of the particle spacing (support h kernels);
 # for the Gaussian (support 3h) h itself.  Cubic: 2.4 = 2 x 1.2, the usual h = 1.2 dx of support-2h codes.
@@ -68,7 +84,8 @@ class SolverConfig:
         balsara: multiply alpha by the Balsara (1995) limiter (suppresses viscosity in shear flows).
         conductivity: artificial conductivity coefficient alpha_u (Price 2008); 0 switches it off.
         gravity: uniform acceleration [m/s^2] (``dim`` components) or None.
-        box_lo, box_hi: domain corners [m]; needed for periodic axes.
+        box_lo, box_hi: domain corners [m]; needed for periodic axes. On open (non-periodic) axes they
+            bound a closed domain that no particle may leave (``math.inf`` for an open side).
         periodic: per-axis periodic flags.
         courant: Courant factor C in ``dt = C (H/2) / v_sig`` (H the support radius).
         force_factor: factor in ``dt = f sqrt((H/2) / |a|)``.
@@ -229,6 +246,17 @@ class Solver:
         )
         self.params = self._params()
         self._dt_out = wp.zeros(1, dtype=float, device=self.device)
+        self._health = wp.zeros(2, dtype=int, device=self.device)
+        lo = [-math.inf] * 3
+        hi = [math.inf] * 3
+        if config.box_lo is not None and config.box_hi is not None:
+            slack = 1e-6 * max(abs(b) for b in (*config.box_lo, *config.box_hi) if math.isfinite(b))
+            for a in range(config.dim):
+                if not (config.periodic and config.periodic[a]):
+                    lo[a] = config.box_lo[a] - slack
+                    hi[a] = config.box_hi[a] + slack
+        self._domain = (wp.vec3(*lo), wp.vec3(*hi))
+        self._dt0 = None
         self.time = 0.0
         self.steps = 0
         self._rho_eval = state.rho_pred if key.continuity else state.rho  # the density the force pass reads
@@ -305,16 +333,42 @@ class Solver:
                   device=self.device)
         return float(self._dt_out.numpy()[0])
 
-    def advance_to(self, t_end: float, dt: float | None = None, callback=None) -> None:
+    def check(self, dt: float | None = None) -> None:
+        """Raise :class:`SimulationDiverged` if any particle is unhealthy (see the ``health`` kernel)."""
+        s = self.state
+        wp.launch(self.kernels["health"], 1, inputs=[s.n_active, self.params, *self._domain, s.x, s.v,
+                                                      self._rho_eval, s.p, s.u, self._health], device=self.device)
+        code, index = (int(v) for v in self._health.numpy())
+        if code:
+            cause = HEALTH_CAUSES[code]
+            stable = self.stable_dt()
+            if dt is not None and math.isfinite(stable) and dt > stable:
+                cause += f"; the fixed time step {dt:.3g} s exceeds the stable {stable:.3g} s (Courant condition)"
+            else:
+                cause += "; likely the time step is too large for the Courant condition (lower courant)"
+            raise SimulationDiverged(self.steps, self.time, index, cause)
+
+    def advance_to(self, t_end: float, dt: float | None = None, callback=None, check_every: int = 10) -> None:
         """Step until ``time == t_end``: adaptive steps (or fixed ``dt``), the last one cut to land on t_end.
 
-        ``callback(solver)`` runs after every step.
+        ``callback(solver)`` runs after every step; every ``check_every`` steps and at the end the state
+        is checked (:meth:`check`), and a time step that collapses below 1e-6 of the first one raises
+        :class:`SimulationDiverged`.
         """
         while self.time < t_end * (1.0 - 1e-12):
             step = dt if dt is not None else self.stable_dt()
+            if self._dt0 is None:
+                self._dt0 = step
+            if not (math.isfinite(step) and step > 1e-6 * self._dt0):
+                self.check(dt)
+                raise SimulationDiverged(self.steps, self.time, -1,
+                                         f"the time step collapsed to {step:.3g} s (from {self._dt0:.3g} s)")
             self.step(min(step, t_end - self.time))
             if callback is not None:
                 callback(self)
+            if check_every and self.steps % check_every == 0:
+                self.check(dt)
+        self.check(dt)
 
     def kinetic_energy(self) -> float:
         """Total kinetic energy of the active particles [J], in float64."""

@@ -108,7 +108,8 @@ class KernelKey:
 
 @lru_cache(maxsize=None)
 def build(key: KernelKey) -> dict:
-    """The solver's kernels for ``key``: kick_drift, [density], equation_of_state, [wall_state], force, kick, min_dt."""
+    """The solver's kernels for ``key``: kick_drift, [density], equation_of_state, [wall_state], force, kick, min_dt,
+    health."""
     kernel = _kernels.get(key.kernel)
     W = kernel.w(key.dim)
     DWDR = kernel.dwdr(key.dim)
@@ -470,6 +471,45 @@ def build(key: KernelKey) -> dict:
             ell = HALF_SUPPORT * p.support * h[i]
             alpha[i] = morris_monaghan_alpha(alpha[i], div_v[i], cs[i], ell, p.alpha_min, p.alpha_max, dt)
 
+    def health(
+        n: int,
+        p: SphParams,
+        lo: wp.vec3,
+        hi: wp.vec3,
+        x: wp.array(dtype=wp.vec3),
+        v: wp.array(dtype=wp.vec3),
+        rho: wp.array(dtype=float),
+        pres: wp.array(dtype=float),
+        u: wp.array(dtype=float),
+        out: wp.array(dtype=int),
+    ):
+        # out = (code, particle) of the first bad particle; code 0 = healthy. Codes: 1 non-finite
+        # position or velocity, 2 non-finite or non-positive density, 3 non-finite or negative
+        # pressure / internal energy (gas), 4 outside the closed domain [lo, hi]
+        for i in range(n):
+            xi = x[i]
+            vi = v[i]
+            code = int(0)
+            if not (wp.isfinite(xi) and wp.isfinite(vi)):
+                code = 1
+            elif not (wp.isfinite(rho[i]) and rho[i] > 0.0):
+                code = 2
+            elif not wp.isfinite(pres[i]):
+                code = 3
+            else:
+                if wp.static(ENERGY):
+                    if pres[i] < 0.0 or not (wp.isfinite(u[i]) and u[i] >= 0.0):
+                        code = 3
+                for k in range(3):
+                    if xi[k] < lo[k] or xi[k] > hi[k]:
+                        code = 4
+            if code != 0:
+                out[0] = code
+                out[1] = i
+                return
+        out[0] = 0
+        out[1] = -1
+
     def min_dt(n: int, dt_p: wp.array(dtype=float), out: wp.array(dtype=float)):
         best = float(1.0e30)
         for k in range(n):
@@ -486,7 +526,7 @@ def build(key: KernelKey) -> dict:
         ) if on]
     )
     built = {}
-    functions = [kick_drift, equation_of_state, force, kick, min_dt]
+    functions = [kick_drift, equation_of_state, force, kick, min_dt, health]
     if not CONT:
         functions.append(density)
     if WALLS:

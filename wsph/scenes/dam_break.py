@@ -47,6 +47,7 @@ class DamBreak:
         depth: tank depth in 3D [m] (default L).
         rho0: water density [kg/m^3].
         g: gravity [m/s^2].
+        courant: Courant factor of the time step (dt = C (H/2) / v_sig).
         kernel: smoothing kernel.
         alpha: artificial viscosity (signal-velocity form, beta = 0).
         delta: delta-SPH density diffusion coefficient.
@@ -60,6 +61,7 @@ class DamBreak:
     depth: float | None = None
     rho0: float = 1000.0
     g: float = 9.81
+    courant: float = 0.4
     kernel: str = "wendland_c4"
     alpha: float = 0.1
     delta: float = 0.1
@@ -101,8 +103,14 @@ class DamBreak:
         return SolverConfig(
             dim=self.dim, eos=_eos.tait(self.rho0, self.c0), kernel=self.kernel, adaptive_h=False,
             density="continuity", delta=self.delta, alpha=self.alpha, beta=0.0, walls=True,
-            gravity=(0.0, -self.g) + ((0.0,) if self.dim == 3 else ()), courant=0.4,
+            gravity=(0.0, -self.g) + ((0.0,) if self.dim == 3 else ()), courant=self.courant,
+            box_lo=(0.0,) * self.dim, box_hi=tuple(self.tank),  # closed tank, open top
         )
+
+    @property
+    def tank(self):
+        """The tank's inner upper corner [m] (its top is open: inf)."""
+        return [4 * self.width, math.inf] + ([self.column[2]] if self.dim == 3 else [])
 
     def build(self, device=None):
         cfg = self.config()
@@ -110,7 +118,7 @@ class DamBreak:
         L = self.width
         col = self.column
         fluid = lattice([0.0] * self.dim, col, dx)
-        tank_hi = [4 * L, 3 * L] + ([col[2]] if self.dim == 3 else [])
+        tank_hi = [4 * L, 3 * L] + ([col[2]] if self.dim == 3 else [])  # walls 3L high
         layers = layers_for(cfg.support * cfg.h_factor * dx, dx)
         walls = wall_layers([0.0] * self.dim, tank_hi, dx, layers, open_top=True)
         eos = cfg.eos

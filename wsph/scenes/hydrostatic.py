@@ -28,6 +28,7 @@ class Hydrostatic:
         t_end: end time [s].
         depth: water depth H [m]; the tank is 2H wide and 1.5H high.
         rho0, g: water density [kg/m^3] and gravity [m/s^2].
+        courant: Courant factor of the time step.
         kernel, alpha, delta: solver choices.
         c0_factor: c0 = c0_factor x sqrt(g H).
         settle_time: velocities are damped for this long [s] while the lattice relaxes to equilibrium.
@@ -38,6 +39,7 @@ class Hydrostatic:
     depth: float = 1.0
     rho0: float = 1000.0
     g: float = 9.81
+    courant: float = 0.4
     kernel: str = "wendland_c4"
     alpha: float = 0.1
     delta: float = 0.1
@@ -65,7 +67,8 @@ class Hydrostatic:
         return SolverConfig(
             dim=2, eos=_eos.tait(self.rho0, self.c0), kernel=self.kernel, adaptive_h=False,
             density="continuity", delta=self.delta, alpha=self.alpha, beta=0.0, walls=True,
-            gravity=(0.0, -self.g), courant=0.4, settle_time=self.settle_time,
+            gravity=(0.0, -self.g), courant=self.courant, settle_time=self.settle_time,
+            box_lo=(0.0, 0.0), box_hi=(2.0 * self.depth, math.inf),
             settle_rate=4.0 * math.sqrt(self.g / self.depth),
         )
 

@@ -40,6 +40,7 @@ class Sedov:
     gamma: float = 5.0 / 3.0
     energy: float = 1.0
     t_end: float = 0.1
+    courant: float = 0.3
     kernel: str = "cubic_spline"
     h_factor: float | None = None
     alpha: float = 1.0
@@ -66,6 +67,7 @@ class Sedov:
 
     def config(self) -> SolverConfig:
         return SolverConfig(
+            courant=self.courant,
             dim=self.dim, eos=_eos.ideal_gas(self.gamma), kernel=self.kernel, h_factor=self.h_factor,
             alpha=self.alpha, switch=self.switch, conductivity=self.conductivity, balsara=False,
             box_lo=(-0.5,) * self.dim, box_hi=(0.5,) * self.dim, periodic=(True,) * self.dim,

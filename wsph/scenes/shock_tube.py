@@ -47,6 +47,7 @@ class ShockTube:
         gamma: adiabatic index (> 1).
         particles: fluid particles in [-0.5, 0.5].
         t_end: end time [s].
+        courant: Courant factor of the time step.
         kernel, h_factor, switch, conductivity, viscosity, alpha: solver choices (see SolverConfig).
         mu: mean molecular weight for the temperature written to USD (0.5: ionised hydrogen).
     """
@@ -56,6 +57,7 @@ class ShockTube:
     gamma: float = 1.4
     particles: int = 1000
     t_end: float = 0.2
+    courant: float = 0.3
     kernel: str = "wendland_c4"
     h_factor: float | None = None
     viscosity: str = "artificial"
@@ -76,6 +78,7 @@ class ShockTube:
 
     def config(self) -> SolverConfig:
         return SolverConfig(
+            courant=self.courant,
             dim=1,
             eos=_eos.ideal_gas(self.gamma),
             kernel=self.kernel,

@@ -1,0 +1,57 @@
+"""Reliability: divergence reported, interrupted and killed runs leave USD files that open."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from pxr import Usd, UsdGeom
+
+from wsph import cli
+
+
+def frames_in(path):
+    stage = Usd.Stage.Open(str(path))
+    return len(UsdGeom.Points(stage.GetPrimAtPath("/World/fluid")).GetPointsAttr().GetTimeSamples())
+
+
+def test_divergence_is_reported(tmp_path, capsys):
+    out = tmp_path / "div.usdc"
+    rc = cli.main(["run", "dam-break", "--courant", "3", "--particles", "500", "--out", str(out)])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "simulation diverged at step" in err and "first bad particle" in err and "Courant" in err
+    assert "Traceback" not in err
+    assert frames_in(out) >= 1  # the frames written before it survive
+
+
+def start_run(out, tmp_path):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen(
+        [sys.executable, "-m", "wsph.cli", "run", "dam-break", "--particles", "2000", "--fps", "100",
+         "--out", str(out)],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+
+
+def wait_for_file(path, proc, timeout=120):
+    start = time.time()
+    while not path.exists():
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() - start < timeout
+        time.sleep(0.2)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_interrupted_run_leaves_a_usd_file(sig, tmp_path):
+    out = tmp_path / "run.usdc"
+    proc = start_run(out, tmp_path)
+    wait_for_file(out, proc)  # the first save (after the flush interval, 5 s of wall time)
+    time.sleep(6.0)  # past a second flush
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    assert frames_in(out) >= 2
