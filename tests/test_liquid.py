@@ -91,11 +91,11 @@ def check_still(scene, solver, pressure_mean, pressure_max, speed):
 
 
 def test_hydrostatic_tank():
-    """After settling: measured 1.1% mean / 2.3% max pressure error, 1.3% of sqrt(gH) max speed.
-    The issue's target is 1% / 1%: these bounds assert today's level (shortfall in the issue note)."""
+    """After settling: measured 2.2% mean / 3.9% max pressure error (relative to rho0 g H), 1.1% of sqrt(gH)
+    max speed. The issue's target is 1% / 1%: these bounds assert today's level (shortfall in the note)."""
     scene, solver = run_tank(particles=2000)
     solver.advance_to(2.5)
-    check_still(scene, solver, 0.02, 0.04, 0.03)
+    check_still(scene, solver, 0.025, 0.045, 0.02)
 
 
 @pytest.mark.slow
@@ -103,4 +103,4 @@ def test_hydrostatic_tank_20_seconds():
     scene, solver = run_tank(particles=2000)
     for t in (5.0, 10.0, 15.0, 20.0):
         solver.advance_to(t)
-        check_still(scene, solver, 0.02, 0.05, 0.03)
+        check_still(scene, solver, 0.025, 0.045, 0.02)

@@ -21,7 +21,8 @@ Equations (Price 2012, JCP 231, 759; Price et al. 2018, PASA 35, e031):
 Liquids (weakly compressible SPH, fixed h): density by the seed's continuity
 equation ``drho_a/dt = sum_b m_b v_ab . grad_a W_ab`` plus delta-SPH diffusion
 (Molteni & Colagrossi 2009) ``delta (H/2) c0 sum_b V_b 2 (rho_a - rho_b - rho^H_ab) F_ab / r_ab``
-with the hydrostatic part ``rho^H_ab = -rho0 g . r_ab / c0^2`` removed (Fourtakas et al. 2019);
+with the hydrostatic part ``rho^H_ab = rho^H_a - rho^H_b = rho0 g . r_ab / c_a^2`` removed
+(Fourtakas et al. 2019);
 laminar viscosity (Morris, Fox & Zhu 1997)
 ``sum_b m_b nu (rho_a + rho_b)/(rho_a rho_b) F_ab r_ab / (r_ab^2 + 0.01 (H/2)^2) v_ab``; and wall
 particles whose pressure is extrapolated from the fluid (Adami, Hu & Adams 2012, eq. 27)
@@ -387,7 +388,8 @@ def build(key: KernelKey) -> dict:
                         drho_sum += mj * w * fi
                         if wp.static(DIFFUSION):
                             if fluid_j:
-                                rho_h = -p.eos.rho0 * wp.dot(p.gravity, dx) / (p.eos.c0 * p.eos.c0)
+                                # hydrostatic part rho^H_a - rho^H_b = rho0 g . r_ab / c_a^2 (dP = c^2 drho)
+                                rho_h = p.eos.rho0 * wp.dot(p.gravity, dx) / (ci * ci)
                                 drho_sum += p.delta * ell * p.eos.c0 * (mj / rhoj) * 2.0 * (
                                     rhoi - rhoj - rho_h) * fi / r
                     # viscous velocity difference: walls count only with no-slip, with their mirrored velocity

@@ -49,6 +49,7 @@ class DamBreak:
         g: gravity [m/s^2].
         courant: Courant factor of the time step (dt = C (H/2) / v_sig).
         kernel: smoothing kernel.
+        h_factor: h / particle spacing (default: the kernel's, see wsph.solver.DEFAULT_H_FACTOR).
         alpha: artificial viscosity (signal-velocity form, beta = 0).
         delta: delta-SPH density diffusion coefficient.
         c0_factor: c0 = c0_factor x sqrt(2 g 2L), the expected maximum speed.
@@ -63,6 +64,7 @@ class DamBreak:
     g: float = 9.81
     courant: float = 0.4
     kernel: str = "wendland_c4"
+    h_factor: float | None = None
     alpha: float = 0.1
     delta: float = 0.1
     c0_factor: float = 10.0
@@ -101,7 +103,8 @@ class DamBreak:
 
     def config(self) -> SolverConfig:
         return SolverConfig(
-            dim=self.dim, eos=_eos.tait(self.rho0, self.c0), kernel=self.kernel, adaptive_h=False,
+            dim=self.dim, eos=_eos.tait(self.rho0, self.c0), kernel=self.kernel, h_factor=self.h_factor,
+            adaptive_h=False,
             density="continuity", delta=self.delta, alpha=self.alpha, beta=0.0, walls=True,
             gravity=(0.0, -self.g) + ((0.0,) if self.dim == 3 else ()), courant=self.courant,
             box_lo=(0.0,) * self.dim, box_hi=tuple(self.tank),  # closed tank, open top

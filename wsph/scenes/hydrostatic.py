@@ -29,7 +29,7 @@ class Hydrostatic:
         depth: water depth H [m]; the tank is 2H wide and 1.5H high.
         rho0, g: water density [kg/m^3] and gravity [m/s^2].
         courant: Courant factor of the time step.
-        kernel, alpha, delta: solver choices.
+        kernel, h_factor, alpha, delta: solver choices.
         c0_factor: c0 = c0_factor x sqrt(g H).
         settle_time: velocities are damped for this long [s] while the lattice relaxes to equilibrium.
     """
@@ -41,6 +41,7 @@ class Hydrostatic:
     g: float = 9.81
     courant: float = 0.4
     kernel: str = "wendland_c4"
+    h_factor: float | None = None
     alpha: float = 0.1
     delta: float = 0.1
     c0_factor: float = 10.0
@@ -65,7 +66,7 @@ class Hydrostatic:
 
     def config(self) -> SolverConfig:
         return SolverConfig(
-            dim=2, eos=_eos.tait(self.rho0, self.c0), kernel=self.kernel, adaptive_h=False,
+            dim=2, eos=_eos.tait(self.rho0, self.c0), kernel=self.kernel, h_factor=self.h_factor, adaptive_h=False,
             density="continuity", delta=self.delta, alpha=self.alpha, beta=0.0, walls=True,
             gravity=(0.0, -self.g), courant=self.courant, settle_time=self.settle_time,
             box_lo=(0.0, 0.0), box_hi=(2.0 * self.depth, math.inf),
