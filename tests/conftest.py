@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-wp.config.quiet = True  # tests only: the library never changes wp.config
+wp.config.log_level = wp.LOG_WARNING  # tests only: the library never changes wp.config
 wp.init()
 
 DEVICES = ["cpu"] + (["cuda:0"] if wp.get_cuda_device_count() > 0 else [])

@@ -108,6 +108,35 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    import json
+
+    import warp as wp
+
+    from . import parallel, scenes
+    from .bench import benchmark
+
+    try:
+        cls = scenes.get(args.scene)
+        scene = cls(**_scene_kwargs(args, cls))
+        if args.threads is not None:
+            parallel.set_num_threads(args.threads)
+        if args.steps < 1:
+            raise ValueError(f"--steps must be >= 1, got {args.steps}")
+        if args.device not in [str(d) for d in wp.get_devices()]:
+            raise ValueError(f"--device must be one of {', '.join(str(d) for d in wp.get_devices())}, "
+                             f"got {args.device!r}")
+    except (ValueError, TypeError) as exc:
+        raise UsageError(str(exc)) from None
+    result = benchmark(scene, steps=args.steps, device=args.device, name=args.scene)
+    if args.json:
+        print(json.dumps(result, default=str))
+    else:
+        for key, value in result.items():
+            print(f"{key:>24}: {value}")
+    return 0
+
+
 def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     """The parser; ``wsph run`` gets the options of ``scene_name`` (each field of the scene's dataclass)."""
     from . import scenes
@@ -127,27 +156,47 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--out", help="output .usdc/.usda/.usd (default SCENE.usdc)")
     p.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     p.add_argument("--device", default="cpu", help="Warp device (default cpu)")
-    try:
-        cls = scenes.get(scene_name or scenes.DEFAULT)
-    except ValueError:
-        cls = None  # reported by the run command itself
-    if cls is not None:
-        defaults = cls()
-        group = p.add_argument_group(f"{scene_name or scenes.DEFAULT} options")
-        for f in _scene_fields(cls):
-            flag = "--" + f.name.replace("_", "-")
-            group.add_argument(flag, dest=f.name, type=_converter(str(f.type), flag),
-                               help=f"default {getattr(defaults, f.name)}")
+    _add_scene_options(p, scene_name)
     p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("bench", help="time a scene's steps and report throughput",
+                       description="Benchmark a scene; `wsph bench --scene SCENE --help` lists its options.")
+    p.add_argument("--scene", default=scenes.DEFAULT, help=f"scene name (default {scenes.DEFAULT})")
+    p.add_argument("--steps", type=int, default=20, help="timed steps after 3 warm-up steps (default 20)")
+    p.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    p.add_argument("--device", default="cpu", help="Warp device (default cpu)")
+    p.add_argument("--json", action="store_true", help="print one JSON line")
+    _add_scene_options(p, scene_name)
+    p.set_defaults(func=_cmd_bench)
     return parser
 
 
+def _add_scene_options(p, scene_name):
+    """Add one ``--kebab-name`` option per field of the scene's dataclass."""
+    from . import scenes
+
+    try:
+        cls = scenes.get(scene_name or scenes.DEFAULT)
+    except ValueError:
+        return  # reported by the command itself
+    defaults = cls()
+    group = p.add_argument_group(f"{scene_name or scenes.DEFAULT} options")
+    for f in _scene_fields(cls):
+        flag = "--" + f.name.replace("_", "-")
+        group.add_argument(flag, dest=f.name, type=_converter(str(f.type), flag),
+                           help=f"default {getattr(defaults, f.name)}")
+
+
 def _scene_name(argv) -> str | None:
-    """The scene named right after ``run`` in ``argv`` (``wsph run [SCENE] [options]``), if any."""
-    if "run" not in argv:
-        return None
-    rest = argv[argv.index("run") + 1:]
-    return rest[0] if rest and not rest[0].startswith("-") else None
+    """The scene of ``wsph run [SCENE] [options]`` or ``wsph bench --scene SCENE``, if named."""
+    if "run" in argv:
+        rest = argv[argv.index("run") + 1:]
+        return rest[0] if rest and not rest[0].startswith("-") else None
+    for k, arg in enumerate(argv):
+        if arg == "--scene" and k + 1 < len(argv):
+            return argv[k + 1]
+        if arg.startswith("--scene="):
+            return arg.split("=", 1)[1]
+    return None
 
 
 def main(argv=None) -> int:
@@ -158,7 +207,7 @@ def main(argv=None) -> int:
     if not args.verbose:
         import warp as wp
 
-        wp.config.quiet = True  # the command line is an application: its own choice, not the library's
+        wp.config.log_level = wp.LOG_WARNING  # the command line is an application: its choice, not the library's
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0

@@ -31,11 +31,12 @@ A user's own kernel loops over the neighbours of particle ``i`` like this
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 import warp as wp
 
-__all__ = ["Periodicity", "minimum_image", "separation", "NeighborGrid", "pad_positions"]
+__all__ = ["Periodicity", "minimum_image", "separation", "NeighborGrid", "pad_positions", "count_neighbours"]
 
 MAX_CELLS = 1 << 20  # cap on the number of hash cells of a grid
 
@@ -144,7 +145,7 @@ class NeighborGrid:
                 dims[a] = max(1, per_open)
         self.dims = tuple(dims)
         self.grid = wp.HashGrid(*dims, device=self.device)
-        self.grid.reserve(int(capacity))
+        self.grid.reserve(int(capacity), with_groups=True)
         per = Periodicity()
         per.length = wp.vec3(*[length[a] if a < dim and periodic[a] else 0.0 for a in range(3)])
         per.inv_length = wp.vec3(*[1.0 / length[a] if a < dim and periodic[a] else 0.0 for a in range(3)])
@@ -161,9 +162,13 @@ class NeighborGrid:
         """Whether any axis is periodic."""
         return any(self.periodic)
 
-    def build(self, positions: wp.array) -> None:
-        """Rebuild the grid over ``positions`` (``wp.array(dtype=wp.vec3)`` on the grid's device)."""
-        self.grid.build(positions, self.cell_width)
+    def build(self, positions: wp.array, groups: wp.array | None = None) -> None:
+        """Rebuild the grid over ``positions`` (``wp.array(dtype=wp.vec3)`` on the grid's device).
+
+        ``groups`` (int32 per point) partitions the points so that ``wp.hash_grid_query(id, x, r, group)``
+        visits one group only; plain queries still visit every point.
+        """
+        self.grid.build(positions, self.cell_width, groups=groups)
 
 
 def pad_positions(points) -> np.ndarray:
@@ -176,3 +181,45 @@ def pad_positions(points) -> np.ndarray:
     out = np.zeros((p.shape[0], 3), dtype=np.float32)
     out[:, : p.shape[1]] = p
     return out
+
+
+@lru_cache(maxsize=None)
+def _count_kernel(periodic: bool, grouped: bool):
+    sep = separation(periodic)
+
+    def count_neighbours_kernel(
+        grid: wp.uint64,
+        radius: wp.array(dtype=float),
+        per: Periodicity,
+        x: wp.array(dtype=wp.vec3),
+        offset: int,
+        group: int,
+        count: wp.array(dtype=int),
+    ):
+        i = wp.tid() + offset
+        xi = x[i]
+        c = int(0)
+        query = wp.hash_grid_query(grid, xi, radius[i])
+        if wp.static(grouped):
+            query = wp.hash_grid_query(grid, xi, radius[i], group)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            if wp.length(sep(xi - x[j], per)) <= radius[i]:
+                c += 1
+        count[i - offset] = c
+
+    count_neighbours_kernel.__name__ = count_neighbours_kernel.__qualname__ = (
+        f"count_neighbours_{'periodic' if periodic else 'open'}{'_grouped' if grouped else ''}"
+    )
+    return wp.kernel(count_neighbours_kernel, enable_backward=False, module="unique")
+
+
+def count_neighbours(grid: NeighborGrid, positions: wp.array, radius: wp.array, n: int | None = None,
+                     start: int = 0, group: int | None = None) -> np.ndarray:
+    """Number of particles (self included) within ``radius[i]`` [m] of particles ``start .. start+n-1``;
+    with ``group``, only the points of that group of a grid built with groups are counted."""
+    n = positions.shape[0] - start if n is None else n
+    count = wp.zeros(n, dtype=int, device=positions.device)
+    inputs = [grid.id, radius, grid.periodicity, positions, start, -1 if group is None else group, count]
+    wp.launch(_count_kernel(grid.is_periodic, group is not None), n, inputs=inputs, device=positions.device)
+    return count.numpy()

@@ -35,19 +35,21 @@ class RunResult:
         return ", ".join(parts)
 
 
-def _frame_fields(solver: Solver, mu: float, sl: slice) -> dict:
+def _frame(solver: Solver, mu: float, fixed: bool) -> dict:
+    """Positions, velocities, widths and fields of the fluid (or fixed) particles, in id order."""
     s = solver.state
-    fields = {"density": s.rho.numpy()[sl], "pressure": s.p.numpy()[sl]}
+    ids = s.ids.numpy()
+    sel = ids >= s.n_active if fixed else ids < s.n_active
+    idx = np.flatnonzero(sel)
+    idx = idx[np.argsort(ids[idx])]
+    rho = s.rho.numpy()[idx]
+    fields = {"density": rho, "pressure": s.p.numpy()[idx]}
     if s.has_energy:
-        u = s.u.numpy()[sl]
+        u = s.u.numpy()[idx]
         fields["internalEnergy"] = u
         fields["temperature"] = temperature(u, solver.config.eos.gamma, mu).astype(np.float32)
-    return fields
-
-
-def _widths(solver: Solver, sl: slice) -> np.ndarray:
-    s = solver.state
-    return (s.m.numpy()[sl] / s.rho.numpy()[sl]) ** (1.0 / solver.config.dim)
+    widths = (s.m.numpy()[idx] / rho) ** (1.0 / solver.config.dim)
+    return {"positions": s.x.numpy()[idx], "velocities": s.v.numpy()[idx], "widths": widths, "fields": fields}
 
 
 def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progress: bool | None = None,
@@ -64,7 +66,6 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     cfg, state = scene.build(device)
     solver = Solver(cfg, state)
     mu = getattr(scene, "mu", 1.0)
-    fluid, fixed = slice(0, state.n_active), slice(state.n_active, state.n)
     writer = None
     if out is not None:
         params = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.init}
@@ -73,21 +74,18 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         if extra_metadata:
             meta["wsph"].update(extra_metadata)
         ids = state.ids.numpy()
-        m = state.m.numpy()
-        writer = UsdWriter(out, fps, m[fluid], fields=list(_frame_fields(solver, mu, fluid)), ids=ids[fluid],
-                           boundary_masses=m[fixed] if state.n_fixed else None, boundary_ids=ids[fixed],
-                           metadata=meta)
+        m = state.m.numpy()[np.argsort(ids)]  # ids are 0..n-1: fluid first, then the fixed particles
+        writer = UsdWriter(out, fps, m[: state.n_active], fields=list(_frame(solver, mu, False)["fields"]),
+                           ids=np.arange(state.n_active),
+                           boundary_masses=m[state.n_active:] if state.n_fixed else None,
+                           boundary_ids=np.arange(state.n_active, state.n), metadata=meta)
 
     def write(t):
         if writer is None:
             return
-        x, v = state.x.numpy(), state.v.numpy()
-        boundary = None
-        if state.n_fixed:
-            boundary = {"positions": x[fixed], "velocities": v[fixed], "widths": _widths(solver, fixed),
-                        "fields": _frame_fields(solver, mu, fixed)}
-        writer.write_frame(t, x[fluid], v[fluid], _widths(solver, fluid), _frame_fields(solver, mu, fluid),
-                           boundary)
+        fluid = _frame(solver, mu, False)
+        boundary = _frame(solver, mu, True) if state.n_fixed else None
+        writer.write_frame(t, fluid["positions"], fluid["velocities"], fluid["widths"], fluid["fields"], boundary)
 
     n_frames = int(math.floor(scene.t_end * fps + 1e-9))
     frame_times = [k / fps for k in range(1, n_frames + 1)]

@@ -33,6 +33,12 @@ HEALTH_CAUSES = {
 }
 
 
+@wp.kernel(enable_backward=False)
+def _cell_order_kernel(grid: wp.uint64, order: wp.array(dtype=wp.int32)):
+    k = wp.tid()
+    order[k] = wp.hash_grid_point_id(grid, k)
+
+
 class SimulationDiverged(RuntimeError):
     """A run went unstable. Attributes: step, time [s], particle (index, or -1), cause (text)."""
 
@@ -89,6 +95,7 @@ class SolverConfig:
         periodic: per-axis periodic flags.
         courant: Courant factor C in ``dt = C (H/2) / v_sig`` (H the support radius).
         force_factor: factor in ``dt = f sqrt((H/2) / |a|)``.
+        sort_every: reorder the particle arrays by grid cell every this many steps (locality; 0 = never).
         search_factor: with adaptive h, pairs with ``r < s min(H_a, H_b)`` interact (s >= 1).
         h_tolerance: relative convergence tolerance of the h iteration.
         density: ``"summation"`` or ``"continuity"`` (the seed's drho/dt = -rho div v; fixed h only).
@@ -129,6 +136,7 @@ class SolverConfig:
     no_slip: bool = False
     settle_time: float = 0.0
     settle_rate: float = 0.0
+    sort_every: int = 25
 
     def __post_init__(self):
         if self.dim not in (1, 2, 3):
@@ -159,6 +167,8 @@ class SolverConfig:
         _check_range("nu", self.nu, 0.0)
         _check_range("settle_time", self.settle_time, 0.0)
         _check_range("settle_rate", self.settle_rate, 0.0)
+        if isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int) or self.sort_every < 0:
+            raise ValueError(f"sort_every must be an integer >= 0, got {self.sort_every!r}")
         if self.walls and self.eos.density is None:
             raise ValueError("walls need a barotropic EOS (tait, linear or isothermal)")
         if self.gravity is not None and len(self.gravity) != self.dim:
@@ -244,6 +254,12 @@ class Solver:
             periodic=config.periodic if config.is_periodic else None,
             device=self.device,
         )
+        # grid groups: 0 fluid, 1 fixed (the wall pass queries the fluid only)
+        self._groups = None
+        if key.walls:
+            groups = np.zeros(state.n, dtype=np.int32)
+            groups[state.n_active:] = 1
+            self._groups = wp.array(groups, dtype=wp.int32, device=self.device)
         self.params = self._params()
         self._dt_out = wp.zeros(1, dtype=float, device=self.device)
         self._health = wp.zeros(2, dtype=int, device=self.device)
@@ -257,6 +273,9 @@ class Solver:
                     hi[a] = config.box_hi[a] + slack
         self._domain = (wp.vec3(*lo), wp.vec3(*hi))
         self._dt0 = None
+        self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)
+        if config.sort_every:
+            self.sort()
         self.time = 0.0
         self.steps = 0
         self._rho_eval = state.rho_pred if key.continuity else state.rho  # the density the force pass reads
@@ -298,7 +317,7 @@ class Solver:
     def _evaluate(self) -> None:
         """Neighbour grid, density and EOS, forces: the right-hand side at the current positions."""
         s, k, p, dev = self.state, self.kernels, self.params, self.device
-        self.grid.build(s.x)
+        self.grid.build(s.x, self._groups)
         n = s.n_active
         rho = self._rho_eval
         if not self.key.continuity:
@@ -312,6 +331,22 @@ class Solver:
             [p, s.x, s.v_pred, s.m, s.u_pred, s.h, rho, s.omega, s.p, s.c, s.alpha, s.div_v, s.curl_v,
              s.v_wall, s.a, s.du, s.drho, s.dt_p], dev,
         )
+
+    def sort(self) -> None:
+        """Reorder the particles by grid cell (actives first, then fixed ones), for memory locality.
+
+        Copies the cell order to the host once; the per-particle values are unchanged, so the physics is
+        the same and ``state.ids`` follows every particle. :meth:`advance_to` calls it every
+        ``config.sort_every`` steps.
+        """
+        s = self.state
+        self.grid.build(s.x, self._groups)
+        wp.launch(_cell_order_kernel, s.n, inputs=[self.grid.id, self._cell_order], device=self.device)
+        order = self._cell_order.numpy()
+        order = np.concatenate([order[order < s.n_active], order[order >= s.n_active]]).astype(np.int32)
+        s.permute(wp.array(order, dtype=wp.int32, device=self.device))
+        # nothing to recompute: every per-particle value moved with its particle, and the next step
+        # rebuilds the grid
 
     def step(self, dt: float) -> None:
         """Advance by ``dt`` [s] with kick-drift-kick leapfrog (no host synchronisation)."""
@@ -364,6 +399,8 @@ class Solver:
                 raise SimulationDiverged(self.steps, self.time, -1,
                                          f"the time step collapsed to {step:.3g} s (from {self._dt0:.3g} s)")
             self.step(min(step, t_end - self.time))
+            if self.config.sort_every and self.steps % self.config.sort_every == 0:
+                self.sort()
             if callback is not None:
                 callback(self)
             if check_every and self.steps % check_every == 0:

@@ -207,8 +207,9 @@ def build(key: KernelKey) -> dict:
             j = int(0)
             while wp.hash_grid_query_next(query, j):
                 dx = sep(xi - x[j], p.per)
-                r = wp.length(dx)
-                if r <= radius:
+                r2 = wp.dot(dx, dx)
+                if r2 <= radius * radius:
+                    r = wp.sqrt(r2)
                     mj = m[j]
                     wij = W(r, hi)
                     rho_s += mj * wij
@@ -289,14 +290,14 @@ def build(key: KernelKey) -> dict:
         sum_p = float(0.0)
         sum_rho_r = wp.vec3(0.0, 0.0, 0.0)
         sum_v = wp.vec3(0.0, 0.0, 0.0)
-        query = wp.hash_grid_query(p.grid, xi, radius)
+        query = wp.hash_grid_query(p.grid, xi, radius, 0)  # group 0: the fluid particles only
         j = int(0)
         while wp.hash_grid_query_next(query, j):
             if j < p.n_active:
                 dx = sep(xi - x[j], p.per)
-                r = wp.length(dx)
-                if r <= radius:
-                    wij = W(r, hi)
+                r2 = wp.dot(dx, dx)
+                if r2 <= radius * radius:
+                    wij = W(wp.sqrt(r2), hi)
                     sum_w += wij
                     sum_p += pres[j] * wij
                     sum_rho_r += rho[j] * wij * dx
@@ -363,15 +364,16 @@ def build(key: KernelKey) -> dict:
         query = wp.hash_grid_query(p.grid, xi, radius)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
-            if j != i:
-                dx = sep(xi - x[j], p.per)
-                r = wp.length(dx)
+            dx = sep(xi - x[j], p.per)
+            r2 = wp.dot(dx, dx)
+            if r2 <= radius * radius and r2 > 0.0:  # cheap rejection first: no sqrt for non-neighbours
+                r = wp.sqrt(r2)
                 hj = h[j]
                 big_hj = p.support * hj
-                inside = r <= big_hi
+                inside = True
                 if wp.static(ADAPTIVE):
                     inside = (r <= wp.max(big_hi, big_hj)) and (r <= p.search * wp.min(big_hi, big_hj))
-                if inside and r > 0.0:
+                if inside:
                     rhat = dx / r
                     fi = DWDR(r, hi)
                     fj = fi

@@ -9,10 +9,21 @@ equation, viscosity switches without a switch) have length 0.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
 
 __all__ = ["ParticleState"]
+
+PER_PARTICLE = ("x", "v", "a", "v_pred", "m", "rho", "h", "omega", "p", "c", "dt_p", "u", "u_pred", "du",
+                "alpha", "div_v", "curl_v", "drho", "rho_pred", "v_wall", "ids")
+
+
+@wp.kernel(enable_backward=False)
+def _gather(src: wp.array(dtype=Any), order: wp.array(dtype=wp.int32), dst: wp.array(dtype=Any)):
+    i = wp.tid()
+    dst[i] = src[order[i]]
 
 
 def _finite(name, arr):
@@ -138,6 +149,23 @@ class ParticleState:
             with_div_v=key.switch or key.balsara, with_curl_v=key.balsara, with_density_rate=key.continuity,
             with_wall_velocity=key.no_slip, device=device,
         )
+
+    def permute(self, order: wp.array) -> None:
+        """Reorder every per-particle array: new particle k is old particle ``order[k]``.
+
+        ``order`` must map the active particles among themselves and the fixed ones among themselves.
+        """
+        scratch = {}
+        for name in PER_PARTICLE:
+            arr = getattr(self, name)
+            if arr.shape[0] != self.n:
+                continue
+            key = arr.dtype
+            if key not in scratch:
+                scratch[key] = wp.empty(self.n, dtype=arr.dtype, device=self.device)
+            tmp = scratch[key]
+            wp.launch(_gather, self.n, inputs=[arr, order, tmp], device=self.device)
+            wp.copy(arr, tmp)
 
     @property
     def has_energy(self) -> bool:

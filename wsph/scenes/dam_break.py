@@ -121,7 +121,7 @@ class DamBreak:
         L = self.width
         col = self.column
         fluid = lattice([0.0] * self.dim, col, dx)
-        tank_hi = [4 * L, 3 * L] + ([col[2]] if self.dim == 3 else [])  # walls 3L high
+        tank_hi = [4 * L, 2.5 * L] + ([col[2]] if self.dim == 3 else [])  # walls 2.5L high
         layers = layers_for(cfg.support * cfg.h_factor * dx, dx)
         walls = wall_layers([0.0] * self.dim, tank_hi, dx, layers, open_top=True)
         eos = cfg.eos

@@ -1,0 +1,70 @@
+"""Benchmarks: time a scene's steps and report throughput (``wsph bench``).
+
+Times are medians over the timed steps, measured after warm-up steps (which
+also compile).  ``pair_interactions_per_s = particles x neighbours x passes /
+time per step``, where ``neighbours`` is the mean number of particles inside
+a fluid particle's kernel support (self included) and ``passes`` the number of
+neighbour loops per step over the fluid (the wall pass, which loops over the
+fluid neighbours of each wall particle, counts as the ratio of its pairs to the fluid pass's).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import resource
+import statistics
+import time
+
+import numpy as np
+import warp as wp
+
+from . import parallel
+from .neighbors import count_neighbours
+from .solver import Solver
+
+
+def peak_memory_mb() -> float:
+    """Peak resident memory of this process [MiB] (Linux ru_maxrss is in KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def benchmark(scene, steps: int = 20, warmup: int = 3, device=None, name: str | None = None) -> dict:
+    """Run ``warmup`` then ``steps`` steps of ``scene`` at its stable time step; return the figures."""
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+    cfg, state = scene.build(device)
+    solver = Solver(cfg, state)
+    for _ in range(warmup):
+        solver.step(solver.stable_dt())
+    times = []
+    for _ in range(steps):
+        dt = solver.stable_dt()
+        wp.synchronize_device(solver.device)
+        t0 = time.perf_counter()
+        solver.step(dt)
+        wp.synchronize_device(solver.device)
+        times.append(time.perf_counter() - t0)
+    solver.check()
+    radius = wp.array(state.h.numpy() * cfg.support, dtype=float, device=solver.device)
+    neighbours = float(np.mean(count_neighbours(solver.grid, state.x, radius, state.n_active)))
+    key = solver.key
+    passes = 1.0 + (0.0 if key.continuity else 1.0)
+    if key.walls:
+        wall_pairs = count_neighbours(solver.grid, state.x, radius, state.n_fixed, start=state.n_active, group=0)
+        passes += float(np.sum(wall_pairs)) / (state.n_active * neighbours)
+    ms = statistics.median(times) * 1e3
+    return {
+        "scene": name or type(scene).__name__,
+        "particles": state.n_active,
+        "fixed_particles": state.n_fixed,
+        "kernel": cfg.kernel,
+        "neighbours": round(neighbours, 2),
+        "passes": round(passes, 3),
+        "ms_per_step": round(ms, 3),
+        "particle_steps_per_s": round(state.n_active / (ms * 1e-3), 1),
+        "pair_interactions_per_s": round(state.n_active * neighbours * passes / (ms * 1e-3), 1),
+        "threads": parallel.get_num_threads(),
+        "peak_memory_mb": round(peak_memory_mb(), 1),
+        "device": str(solver.device),
+        "parameters": {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.init},
+    }
