@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 
 import warp as wp
 
@@ -75,5 +75,10 @@ def launch(kernel, n: int, inputs: list, device, start: int = 0, light: bool = F
         _pool().submit(wp.launch, kernel, bounds[t + 1] - bounds[t], inputs=[bounds[t], *inputs], device=device)
         for t in range(threads)
     ]
-    for future in futures:
-        future.result()
+    try:
+        for future in futures:
+            future.result()
+    finally:
+        # on an interrupt (Ctrl-C) too: no launch may outlive this call, or the interpreter could exit
+        # while a worker is still inside Warp
+        wait(futures)
