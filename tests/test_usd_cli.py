@@ -114,3 +114,50 @@ def test_version_and_kernels(capsys):
     assert "wendland_c4" in capsys.readouterr().out
     assert cli.main(["scenes"]) == 0
     assert "shock-tube" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def tube_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("view") / "tube.usdc"
+    assert cli.main(["run", "shock-tube", "--particles", "200", "--t-end", "0.05", "--fps", "100",
+                     "--out", str(out)]) == 0
+    return out
+
+
+def test_dam_break_usd_has_walls_and_no_energy(tmp_path):
+    out = tmp_path / "dam.usda"
+    assert cli.main(["run", "dam-break", "--particles", "300", "--t-end", "0.02", "--fps", "100",
+                     "--out", str(out)]) == 0
+    stage = Usd.Stage.Open(str(out))
+    assert validation_errors(stage) == []
+    fluid = UsdGeom.Points(stage.GetPrimAtPath("/World/fluid"))
+    primvars = {p.GetPrimvarName() for p in UsdGeom.PrimvarsAPI(fluid).GetPrimvars()}
+    assert {"density", "pressure", "mass"} <= primvars
+    assert not primvars & {"internalEnergy", "temperature"}  # a barotropic liquid models no energy
+    walls = UsdGeom.Points(stage.GetPrimAtPath("/World/boundary"))
+    assert len(walls.GetPointsAttr().Get(0.0)) > 100
+    ids = np.array(fluid.GetIdsAttr().Get(2.0))
+    assert np.array_equal(ids, np.arange(len(ids)))  # written in id order, whatever the solver's order
+
+
+@pytest.mark.parametrize("picture,extra", [("f.png", []), ("f.png", ["--frame", "2", "--field", "pressure"]),
+                                           ("a.gif", ["--field", "speed"])])
+def test_view(tube_file, tmp_path, picture, extra):
+    out = tmp_path / picture
+    assert cli.main(["view", str(tube_file), "--out", str(out), *extra]) == 0
+    assert out.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    "extra,message",
+    [(["--frame", "99"], "--frame must be in"), (["--time", "5"], "--time must be in"),
+     (["--field", "vorticity"], "--field must be one of"), (["--out", "{tmp}/x.jpg"], "--out must end in")],
+)
+def test_view_bad_input(tube_file, tmp_path, capsys, extra, message):
+    extra = [a.replace("{tmp}", str(tmp_path)) for a in extra]
+    args = ["view", str(tube_file), "--out", str(tmp_path / "x.png")]
+    if "--out" in extra:
+        args = ["view", str(tube_file)]
+    assert cli.main(args + extra) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()

@@ -47,30 +47,21 @@ def _cmd_scenes(args) -> int:
 
 def _converter(type_name: str, flag: str):
     """An argparse ``type`` for a scene field annotated ``type_name``; errors name the flag."""
-    from .scenes.shock_tube import parse_state
+    from .scenes import parse_value
 
     def convert(text):
         try:
-            if type_name == "State":
-                return parse_state(text, flag)
-            if type_name.startswith("int"):
-                return int(text)
-            if type_name.startswith("float"):
-                return float(text)
-            if type_name == "bool":
-                if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
-                    raise ValueError
-                return text.lower() in ("true", "1", "yes")
+            return parse_value(type_name, text, flag)
         except ValueError as exc:
-            message = str(exc) if type_name == "State" else f"{flag} expects {type_name.split()[0]}, got {text!r}"
-            raise argparse.ArgumentTypeError(message) from None
-        return text
+            raise argparse.ArgumentTypeError(str(exc)) from None
 
     return convert
 
 
 def _scene_fields(cls):
-    return [f for f in dataclasses.fields(cls) if f.init]
+    from .scenes import fields
+
+    return fields(cls)
 
 
 def _scene_kwargs(args, cls) -> dict:
@@ -137,6 +128,19 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_view(args) -> int:
+    from .view import ViewError, view
+
+    try:
+        out = view(args.file, args.out, frame=args.frame, time=args.time, field=args.field)
+    except ViewError as exc:
+        raise UsageError(str(exc)) from None
+    except ImportError:
+        raise UsageError("wsph view needs matplotlib: pip install 'wsph[plot]'") from None
+    print(f"wrote {out}")
+    return 0
+
+
 def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     """The parser; ``wsph run`` gets the options of ``scene_name`` (each field of the scene's dataclass)."""
     from . import scenes
@@ -167,6 +171,13 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON line")
     _add_scene_options(p, scene_name)
     p.set_defaults(func=_cmd_bench)
+    p = sub.add_parser("view", help="draw a frame (PNG) or every frame (GIF/MP4) of a wsph USD file")
+    p.add_argument("file", help="a .usd/.usdc/.usda written by wsph run")
+    p.add_argument("--frame", type=int, help="frame number (default: the last)")
+    p.add_argument("--time", type=float, help="simulation time [s] of the frame")
+    p.add_argument("--field", default="density", help="density, pressure, speed, internalEnergy, temperature, mass")
+    p.add_argument("--out", required=True, help="PICTURE.png, or ANIMATION.gif / .mp4")
+    p.set_defaults(func=_cmd_view)
     return parser
 
 

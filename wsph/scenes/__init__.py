@@ -14,7 +14,11 @@ from .hydrostatic import Hydrostatic
 from .sedov import Sedov
 from .shock_tube import ShockTube
 
-__all__ = ["names", "get", "DEFAULT"]
+import dataclasses
+
+from .shock_tube import parse_state
+
+__all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters"]
 
 _REGISTRY = {
     "dam-break": DamBreak,
@@ -36,3 +40,43 @@ def get(name: str):
         return _REGISTRY[name]
     except KeyError:
         raise ValueError(f"scene must be one of {', '.join(_REGISTRY)}; got {name!r}") from None
+
+
+def fields(cls) -> list:
+    """The dataclass fields of a scene that are its parameters."""
+    return [f for f in dataclasses.fields(cls) if f.init]
+
+
+def parse_value(type_name: str, text: str, name: str):
+    """Convert ``text`` to a scene parameter annotated ``type_name`` ("int", "float | None", "State", ...).
+
+    Raises ``ValueError`` naming ``name`` (the option or parameter).
+    """
+    text = str(text)
+    if "None" in type_name and text == "None":
+        return None
+    if type_name == "State":
+        return parse_state(text, name)
+    try:
+        if type_name.startswith("int"):
+            return int(text)
+        if type_name.startswith("float"):
+            return float(text)
+        if type_name == "bool":
+            if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError
+            return text.lower() in ("true", "1", "yes")
+    except ValueError:
+        raise ValueError(f"{name} expects {type_name.split()[0]}, got {text!r}") from None
+    return text
+
+
+def from_parameters(name: str, parameters: dict):
+    """Rebuild scene ``name`` from the parameters a run recorded (strings or values)."""
+    cls = get(name)
+    kwargs = {}
+    for f in fields(cls):
+        if f.name in parameters:
+            value = parameters[f.name]
+            kwargs[f.name] = parse_value(str(f.type), value, f.name) if isinstance(value, str) else value
+    return cls(**kwargs)

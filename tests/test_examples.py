@@ -1,0 +1,25 @@
+"""Every example runs, as a user would run it, at a small size."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+@pytest.mark.parametrize(
+    "script,args",
+    [
+        ("external_force.py", ["--particles", "400", "--t-end", "0.1"]),
+        ("user_kernel_funcs.py", ["--n", "30"]),
+        ("run_scene_to_usd.py", ["--scene", "shock-tube", "--particles", "200", "--out", "tube.usdc"]),
+    ],
+)
+def test_example_runs(script, args, tmp_path):
+    proc = subprocess.run([sys.executable, str(EXAMPLES / script), *args], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    if script == "run_scene_to_usd.py":
+        assert (tmp_path / "tube.usdc").exists()
