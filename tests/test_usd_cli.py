@@ -161,3 +161,45 @@ def test_view_bad_input(tube_file, tmp_path, capsys, extra, message):
     assert cli.main(args + extra) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x.png").exists()
+
+
+MEMORY_SCRIPT = """
+import os, sys, numpy as np
+from wsph.usd import UsdWriter
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+n, frames, chunk = 50000, 60, (None if sys.argv[2] == "none" else int(sys.argv[2]))
+w = UsdWriter(sys.argv[1], fps=10, masses=np.ones(n), fields=["density"], frames_per_chunk=chunk)
+x = np.random.default_rng(0).uniform(size=(n, 3)).astype(np.float32)
+base = rss()
+peak = 0.0
+for k in range(frames):
+    w.write_frame(k / 10, x + k, x, np.full(n, 0.01), {"density": np.full(n, float(k))})
+    peak = max(peak, rss() - base)
+w.close()
+print(peak)
+"""
+
+
+def test_chunked_writer_bounds_memory_and_reads_back(tmp_path):
+    import subprocess
+    import sys
+
+    growth = {}
+    for chunk in ("none", "10"):
+        out = tmp_path / f"m_{chunk}.usdc"
+        proc = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, str(out), chunk], capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        growth[chunk] = float(proc.stdout.strip().splitlines()[-1])
+    # 60 frames x 50k points x 44 bytes = 132 MB of samples in one layer; chunks hold 10 frames at a time
+    assert growth["10"] < 0.4 * growth["none"], growth
+    stage = Usd.Stage.Open(str(tmp_path / "m_10.usdc"))
+    assert validation_errors(stage) == []
+    pts = UsdGeom.Points(stage.GetPrimAtPath("/World/fluid"))
+    assert pts.GetPointsAttr().GetTimeSamples() == [float(k) for k in range(60)]
+    assert np.allclose(np.array(pts.GetPointsAttr().Get(37.0))[0] - np.array(pts.GetPointsAttr().Get(0.0))[0], 37)
+    density = UsdGeom.PrimvarsAPI(pts).GetPrimvar("density")
+    assert np.all(np.array(density.Get(59.0)) == 59.0)
+    assert len(list((tmp_path / "m_10.frames").glob("chunk.*.usdc"))) == 6

@@ -16,6 +16,9 @@ from .solver import Solver
 from .usd import UsdWriter, check_output_path
 
 
+FRAMES_PER_CHUNK = 50  # frames per USD chunk layer: bounds the writer's memory on long runs
+
+
 @dataclasses.dataclass
 class RunResult:
     """What a run did: steps, wall time [s], particles, final time [s], score, frames written."""
@@ -78,7 +81,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         writer = UsdWriter(out, fps, m[: state.n_active], fields=list(_frame(solver, mu, False)["fields"]),
                            ids=np.arange(state.n_active),
                            boundary_masses=m[state.n_active:] if state.n_fixed else None,
-                           boundary_ids=np.arange(state.n_active, state.n), metadata=meta)
+                           boundary_ids=np.arange(state.n_active, state.n), metadata=meta,
+                           frames_per_chunk=FRAMES_PER_CHUNK)
 
     def write(t):
         if writer is None:

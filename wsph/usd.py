@@ -17,6 +17,13 @@ parameters, versions) so that a run can be reproduced from its file alone.
 
 The stage is saved every ``flush_seconds`` of wall time and on :meth:`close`,
 so an interrupted run leaves a file holding every frame up to the last save.
+
+Memory: one USD layer keeps every time sample in RAM until it is released.
+With ``frames_per_chunk`` the per-frame samples go to chunk layers
+``<name>.frames/chunk.NNNNN.usdc`` of that many frames, each saved and
+released when full, and the root file composes them as explicit value clips
+(``clipAssetPaths``, one ``clipActive`` entry per chunk, identity ``clipTimes``),
+so memory stays bounded by one chunk however long the run.
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ import time as _time
 
 import numpy as np
 import warp as wp
-from pxr import Sdf, Usd, UsdGeom, Vt
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 __all__ = ["UsdWriter", "USD_EXTENSIONS", "check_output_path"]
 
@@ -65,17 +72,20 @@ def _to_custom(value):
 
 
 class _PointsPrim:
-    def __init__(self, stage, path, fields, masses, ids):
+    """A Points prim on one stage; ``masses`` (constant) are written only where given."""
+
+    def __init__(self, stage, path, fields, ids, masses=None):
         self.prim = UsdGeom.Points.Define(stage, path)
         api = UsdGeom.PrimvarsAPI(self.prim)
         self.fields = {
             name: api.CreatePrimvar(name, Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
             for name in fields
         }
-        mass = api.CreatePrimvar("mass", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
-        mass.Set(Vt.FloatArray.FromNumpy(_host(masses)))
+        if masses is not None:
+            mass = api.CreatePrimvar("mass", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
+            mass.Set(Vt.FloatArray.FromNumpy(_host(masses)))
         self.ids = Vt.Int64Array.FromNumpy(_host(ids, np.int64))
-        self.n = len(masses)
+        self.n = len(ids)
 
     def write(self, code, positions, velocities, widths, fields):
         pts = _host(positions)
@@ -107,16 +117,21 @@ class UsdWriter:
         boundary_masses, boundary_ids: the same for boundary particles (None: no boundary prim).
         metadata: dict stored in the layer's customLayerData.
         flush_seconds: save the stage at least this often [s of wall time].
+        frames_per_chunk: None to keep every sample in the root layer; else the number of frames per
+            chunk layer (bounded memory, see the module docstring).
     """
 
     def __init__(self, path, fps, masses, fields=(), ids=None, boundary_masses=None, boundary_ids=None,
-                 metadata=None, flush_seconds=5.0):
+                 metadata=None, flush_seconds=5.0, frames_per_chunk=None):
         self.path = check_output_path(path)
         fps = float(fps)
         if not (np.isfinite(fps) and fps > 0.0):
             raise ValueError(f"fps must be positive and finite, got {fps!r}")
+        if frames_per_chunk is not None and (isinstance(frames_per_chunk, bool) or int(frames_per_chunk) < 1):
+            raise ValueError(f"frames_per_chunk must be None or an integer >= 1, got {frames_per_chunk!r}")
         self.fps = fps
         masses = _host(masses)
+        self.fields = list(fields)
         self.stage = Usd.Stage.CreateNew(self.path)
         stage = self.stage
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
@@ -127,22 +142,65 @@ class UsdWriter:
         stage.SetDefaultPrim(world.GetPrim())
         if metadata:
             stage.GetRootLayer().customLayerData = _to_custom(metadata)
-        self.fluid = _PointsPrim(stage, "/World/fluid", list(fields), masses,
-                                 np.arange(len(masses)) if ids is None else ids)
-        self.boundary = None
+        self._ids = {"/World/fluid": np.arange(len(masses)) if ids is None else ids}
+        self._masses = {"/World/fluid": masses}
         if boundary_masses is not None and len(boundary_masses):
             bm = _host(boundary_masses)
-            self.boundary = _PointsPrim(stage, "/World/boundary", list(fields), bm,
-                                        np.arange(len(bm)) if boundary_ids is None else boundary_ids)
+            self._ids["/World/boundary"] = np.arange(len(bm)) if boundary_ids is None else boundary_ids
+            self._masses["/World/boundary"] = bm
+        self.root_prims = {p: _PointsPrim(stage, p, self.fields, self._ids[p], self._masses[p]) for p in self._ids}
+        self.frames_per_chunk = None if frames_per_chunk is None else int(frames_per_chunk)
+        self._chunk = None  # (stage, prims, frames in it)
+        self._clip_assets: list[str] = []
+        self._clip_active: list[tuple[float, int]] = []
+        if self.frames_per_chunk is not None:
+            base, _ = os.path.splitext(self.path)
+            self.chunk_dir = base + ".frames"
+            os.makedirs(self.chunk_dir, exist_ok=True)
         self.frames = 0
         self._first = None
         self._last = None
         self.flush_seconds = float(flush_seconds)
         self._last_save = _time.monotonic()
 
+    @property
+    def has_boundary(self) -> bool:
+        return "/World/boundary" in self._ids
+
     def time_code(self, t: float) -> float:
         """The time code of simulation time ``t`` [s] (rounded to 1e-9 so frame k/fps gets code k)."""
         return round(float(t) * self.fps, 9)
+
+    def _target(self, code):
+        """The prims that receive this frame's samples: the root's, or the current chunk's."""
+        if self.frames_per_chunk is None:
+            return self.root_prims
+        if self._chunk is None or self._chunk[2] >= self.frames_per_chunk:
+            self._finish_chunk()
+            name = f"chunk.{len(self._clip_assets):05d}.usdc"
+            chunk = Usd.Stage.CreateNew(os.path.join(self.chunk_dir, name))
+            prims = {p: _PointsPrim(chunk, p, self.fields, self._ids[p]) for p in self._ids}
+            self._chunk = [chunk, prims, 0]
+            self._clip_assets.append(f"./{os.path.basename(self.chunk_dir)}/{name}")
+            self._clip_active.append((code, len(self._clip_assets) - 1))
+        self._chunk[2] += 1
+        return self._chunk[1]
+
+    def _finish_chunk(self):
+        if self._chunk is not None:
+            self._chunk[0].GetRootLayer().Save()
+            self._chunk = None  # releases the layer and its samples
+
+    def _update_clips(self):
+        assets = Sdf.AssetPathArray([Sdf.AssetPath(a) for a in self._clip_assets])
+        active = [Gf.Vec2d(t, k) for t, k in self._clip_active]
+        times = [Gf.Vec2d(self._first, self._first), Gf.Vec2d(self._last, self._last)]
+        for prim in self.root_prims.values():
+            clips = Usd.ClipsAPI(prim.prim.GetPrim())
+            clips.SetClipAssetPaths(assets)
+            clips.SetClipActive(active)
+            clips.SetClipTimes(times)
+            clips.SetClipPrimPath(str(prim.prim.GetPath()))
 
     def write_frame(self, t, positions, velocities, widths, fields=None, boundary=None):
         """Add a frame at simulation time ``t`` [s].
@@ -154,23 +212,30 @@ class UsdWriter:
             boundary: for the boundary prim, a dict with the same keys
                 ``positions``, ``velocities``, ``widths``, ``fields``.
         """
+        if self.has_boundary and boundary is None:
+            raise ValueError("this stage has a boundary prim: pass boundary=... with every frame")
         code = self.time_code(t)
-        self.fluid.write(code, positions, velocities, widths, fields or {})
-        if self.boundary is not None:
-            if boundary is None:
-                raise ValueError("this stage has a boundary prim: pass boundary=... with every frame")
-            self.boundary.write(code, boundary["positions"], boundary["velocities"], boundary["widths"],
-                                boundary.get("fields") or {})
+        prims = self._target(code)
+        prims["/World/fluid"].write(code, positions, velocities, widths, fields or {})
+        if self.has_boundary:
+            prims["/World/boundary"].write(code, boundary["positions"], boundary["velocities"],
+                                           boundary["widths"], boundary.get("fields") or {})
         self._first = code if self._first is None else self._first
         self._last = code
         self.stage.SetStartTimeCode(self._first)
         self.stage.SetEndTimeCode(self._last)
         self.frames += 1
-        if _time.monotonic() - self._last_save >= self.flush_seconds:
+        full = self.frames_per_chunk is not None and self._chunk[2] >= self.frames_per_chunk
+        if full or _time.monotonic() - self._last_save >= self.flush_seconds:
             self.save()
 
     def save(self) -> None:
-        """Write everything so far to disk."""
+        """Write everything so far to disk (the current chunk, then the root that lists it)."""
+        if self.frames_per_chunk is not None:
+            if self._chunk is not None:
+                self._chunk[0].GetRootLayer().Save()
+            if self._clip_assets:
+                self._update_clips()
         self.stage.GetRootLayer().Save()
         self._last_save = _time.monotonic()
 
@@ -178,4 +243,5 @@ class UsdWriter:
         """Save and release the stage."""
         if self.stage is not None:
             self.save()
+            self._chunk = None
             self.stage = None
