@@ -95,6 +95,9 @@ class SolverConfig:
         periodic: per-axis periodic flags.
         courant: Courant factor C in ``dt = C (H/2) / v_sig`` (H the support radius).
         force_factor: factor in ``dt = f sqrt((H/2) / |a|)``.
+        background_pressure: added to the pressure in the momentum equation [Pa] (barotropic EOS only):
+            keeps the pressure positive, the remedy for the tensile instability in periodic or confined
+            flows (Morris, Fox & Zhu 1997; Adami, Hu & Adams 2013).
         sort_every: reorder the particle arrays by grid cell every this many steps (locality; 0 = never).
         search_factor: with adaptive h, pairs with ``r < s min(H_a, H_b)`` interact (s >= 1).
         h_tolerance: relative convergence tolerance of the h iteration.
@@ -136,6 +139,7 @@ class SolverConfig:
     no_slip: bool = False
     settle_time: float = 0.0
     settle_rate: float = 0.0
+    background_pressure: float = 0.0
     sort_every: int = 25
 
     def __post_init__(self):
@@ -167,6 +171,9 @@ class SolverConfig:
         _check_range("nu", self.nu, 0.0)
         _check_range("settle_time", self.settle_time, 0.0)
         _check_range("settle_rate", self.settle_rate, 0.0)
+        _check_range("background_pressure", self.background_pressure, 0.0)
+        if self.background_pressure > 0.0 and self.eos.has_energy:
+            raise ValueError("background_pressure needs a barotropic EOS (it would do work on the gas)")
         if isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int) or self.sort_every < 0:
             raise ValueError(f"sort_every must be an integer >= 0, got {self.sort_every!r}")
         if self.walls and self.eos.density is None:
@@ -307,6 +314,7 @@ class Solver:
         p.delta = c.delta
         p.nu = c.nu
         p.damping = c.settle_rate
+        p.p_background = c.background_pressure
         p.courant = c.courant
         p.force_factor = c.force_factor
         g = list(c.gravity or [0.0] * c.dim) + [0.0] * (3 - c.dim)

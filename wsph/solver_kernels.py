@@ -78,6 +78,7 @@ class SphParams:
     delta: float  # delta-SPH coefficient
     nu: float  # kinematic viscosity [m^2/s] (laminar)
     damping: float  # velocity damping rate [1/s] of a settling phase (0 after it)
+    p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
     courant: float
     force_factor: float
     gravity: wp.vec3
@@ -345,7 +346,7 @@ def build(key: KernelKey) -> dict:
         ci = cs[i]
         big_hi = p.support * hi
         ell = HALF_SUPPORT * big_hi
-        pa = pres[i] / (omega[i] * rhoi * rhoi)
+        pa = (pres[i] + p.p_background) / (omega[i] * rhoi * rhoi)
         alpha_i = p.alpha
         if wp.static(SWITCH):
             alpha_i = alpha[i]
@@ -422,7 +423,7 @@ def build(key: KernelKey) -> dict:
                         qj = viscous_pressure(rhoj, viscous_signal_velocity(alpha_j, cs[j], p.beta, w_visc),
                                               w_visc)
                     ai = pa + qi / (omega[i] * rhoi * rhoi)
-                    aj = (pres[j] + qj) / (omega[j] * rhoj * rhoj)
+                    aj = (pres[j] + p.p_background + qj) / (omega[j] * rhoj * rhoj)
                     a_sum -= mj * (ai * fi + aj * fj) * rhat
                     if wp.static(ENERGY):
                         du_sum += mj * ai * fi * w

@@ -10,6 +10,7 @@ compiled or run.
 from __future__ import annotations
 
 from .dam_break import DamBreak
+from .gresho import Gresho
 from .hydrostatic import Hydrostatic
 from .sedov import Sedov
 from .shock_tube import ShockTube
@@ -25,6 +26,7 @@ _REGISTRY = {
     "hydrostatic": Hydrostatic,
     "shock-tube": ShockTube,
     "sedov": Sedov,
+    "gresho": Gresho,
 }
 DEFAULT = "dam-break"
 

@@ -1,0 +1,48 @@
+"""Known failure modes of SPH: each test shows the failure with the method that has it, and the remedy."""
+
+import pytest
+
+from wsph import stability
+
+
+def test_pairing_instability_cubic_vs_wendland():
+    """Dehnen & Aly (2012): at support 4 dx (~50 neighbours in 2D) the cubic spline pairs particles."""
+    cubic = stability.pairing("cubic_spline", 4.0)
+    wendland = stability.pairing("wendland_c4", 4.0)
+    assert cubic["median_separation"] < 0.5  # pairs: half the particles sit on a partner (measured 0.21)
+    assert wendland["min_separation"] > 0.8  # stays a lattice (measured 0.98)
+    assert stability.pairing("cubic_spline", 2.4)["min_separation"] > 0.8  # its default neighbour number is safe
+
+
+def test_tensile_instability_and_background_pressure():
+    """Swegle et al. (1995): P < 0 everywhere clumps the particles; a background pressure keeps them apart."""
+    plain = stability.tensile(0.0)
+    remedied = stability.tensile(0.2)
+    assert plain["min_separation"] < 0.3  # measured 0.03
+    assert remedied["min_separation"] > 0.8  # measured 0.91
+
+
+def test_shocks_need_viscosity_and_contacts_conductivity():
+    bare = stability.shock_viscosity(viscosity="none", conductivity=0.0)
+    viscous = stability.shock_viscosity(conductivity=0.0)
+    full = stability.shock_viscosity()
+    assert bare["ringing"] > 0.1  # measured 44% RMS velocity oscillation behind the shock
+    assert viscous["ringing"] < 0.01 and full["ringing"] < 0.01  # measured 0.2%
+    assert viscous["contact_blip"] > 0.05  # measured 12% pressure blip at the contact
+    assert full["contact_blip"] < 0.04  # measured 1.8% with conductivity
+
+
+def test_courant_sweep_finds_the_limit_and_reports_it():
+    rows = stability.courant_sweep()
+    assert not rows[0]["diverged"] and not rows[1]["diverged"]
+    assert rows[-1]["diverged"]
+    assert "simulation diverged at step" in rows[-1]["message"] and "Courant" in rows[-1]["message"]
+    first_bad = next(r["courant"] for r in rows if r["diverged"])
+    assert all(r["diverged"] for r in rows if r["courant"] >= first_bad)
+
+
+@pytest.mark.slow
+def test_gresho_switch_keeps_the_vortex():
+    standard = stability.gresho_noise("none", False)
+    improved = stability.gresho_noise("morris_monaghan", True)
+    assert improved["l1_v_phi"] < 0.8 * standard["l1_v_phi"]  # measured 0.103 vs 0.153
