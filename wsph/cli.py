@@ -141,6 +141,32 @@ def _cmd_view(args) -> int:
     return 0
 
 
+def _cmd_chart(args) -> int:
+    from . import charts
+
+    if not os.path.isdir(args.out_dir):
+        raise UsageError(f"--out-dir {args.out_dir!r} is not a folder")
+    if args.which == "stability":
+        for name in charts.stability_figures(args.out_dir):
+            print(f"wrote {os.path.join(args.out_dir, name)}")
+        return 0
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, unit="run", disable=not sys.stderr.isatty())
+
+    def progress(done, total, row):
+        bar.total = total
+        bar.update(1)
+        bar.set_postfix_str(f"{row['scene']} {row['kernel']} N={row['particles']}")
+
+    rows = charts.speed_accuracy(args.out_dir, quick=args.quick, progress=progress)
+    bar.close()
+    print(f"wrote {os.path.join(args.out_dir, 'speed_accuracy.csv')} ({len(rows)} runs) and its charts")
+    for (scene, kernel, hf), order in sorted(charts.convergence_orders(rows).items()):
+        print(f"  {scene:<11} {kernel:<15} h = {hf:<5g} dx  order {order:5.2f}")
+    return 0
+
+
 def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     """The parser; ``wsph run`` gets the options of ``scene_name`` (each field of the scene's dataclass)."""
     from . import scenes
@@ -171,6 +197,11 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON line")
     _add_scene_options(p, scene_name)
     p.set_defaults(func=_cmd_bench)
+    p = sub.add_parser("chart", help="chart speed against accuracy, or draw the stability cases")
+    p.add_argument("which", choices=["speed-accuracy", "stability"])
+    p.add_argument("--quick", action="store_true", help="a small grid (a few minutes)")
+    p.add_argument("--out-dir", default="assets", help="output folder (default assets)")
+    p.set_defaults(func=_cmd_chart)
     p = sub.add_parser("view", help="draw a frame (PNG) or every frame (GIF/MP4) of a wsph USD file")
     p.add_argument("file", help="a .usd/.usdc/.usda written by wsph run")
     p.add_argument("--frame", type=int, help="frame number (default: the last)")

@@ -289,6 +289,8 @@ class Solver:
         parallel.launch(self.kernels["equation_of_state"], state.n,
                         [self.params, state.rho, state.u, state.p, state.c], self.device, light=True)  # ghosts keep
         self._evaluate()
+        self.stable_dt()  # loads the reduction and health kernels now, not inside a timed loop
+        self.check()
 
     def _params(self) -> SphParams:
         c = self.config
