@@ -104,3 +104,29 @@ def test_hydrostatic_tank_20_seconds():
     for t in (5.0, 10.0, 15.0, 20.0):
         solver.advance_to(t)
         check_still(scene, solver, 0.025, 0.045, 0.02)
+
+
+def run_tgv(**kwargs):
+    from wsph.scenes.taylor_green import TaylorGreen
+
+    scene = TaylorGreen(**kwargs)
+    cfg, state = scene.build("cpu")
+    solver = Solver(cfg, state)
+    solver.advance_to(scene.t_end)
+    return scene.score(state, solver.time)
+
+
+def test_taylor_green_needs_regular_particles():
+    """Re = 100, 50 x 50, t = 1: plain WCSPH loses the vortex to particle noise (measured -93% kinetic energy);
+    particle shifting keeps it (measured -4.2%; the issue's target is 3%, met at 100 x 100: -1.3%)."""
+    plain = run_tgv(shift=0.0)
+    shifted = run_tgv()
+    assert plain["kinetic_energy_error"] < -0.5
+    assert abs(shifted["kinetic_energy_error"]) < 0.05, shifted
+    assert shifted["l1_velocity"] < 0.01
+
+
+@pytest.mark.slow
+def test_taylor_green_100_squared():
+    score = run_tgv(particles=10000)
+    assert abs(score["kinetic_energy_error"]) < 0.03, score

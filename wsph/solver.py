@@ -98,6 +98,9 @@ class SolverConfig:
         background_pressure: added to the pressure in the momentum equation [Pa] (barotropic EOS only):
             keeps the pressure positive, the remedy for the tensile instability in periodic or confined
             flows (Morris, Fox & Zhu 1997; Adami, Hu & Adams 2013).
+        shift_coefficient: particle shifting strength A (Lind et al. 2012; 0 = off, 2 is usual): each step
+            moves particles by ``-A (H/2) shift_speed dt grad C`` towards a uniform distribution.
+        shift_speed: the reference speed U_ref of the shifting [m/s] (the flow's maximum speed).
         sort_every: reorder the particle arrays by grid cell every this many steps (locality; 0 = never).
         search_factor: with adaptive h, pairs with ``r < s min(H_a, H_b)`` interact (s >= 1).
         h_tolerance: relative convergence tolerance of the h iteration.
@@ -140,6 +143,8 @@ class SolverConfig:
     settle_time: float = 0.0
     settle_rate: float = 0.0
     background_pressure: float = 0.0
+    shift_coefficient: float = 0.0
+    shift_speed: float = 0.0
     sort_every: int = 25
 
     def __post_init__(self):
@@ -172,6 +177,8 @@ class SolverConfig:
         _check_range("settle_time", self.settle_time, 0.0)
         _check_range("settle_rate", self.settle_rate, 0.0)
         _check_range("background_pressure", self.background_pressure, 0.0)
+        _check_range("shift_coefficient", self.shift_coefficient, 0.0, 100.0)
+        _check_range("shift_speed", self.shift_speed, 0.0)
         if self.background_pressure > 0.0 and self.eos.has_energy:
             raise ValueError("background_pressure needs a barotropic EOS (it would do work on the gas)")
         if isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int) or self.sort_every < 0:
@@ -213,6 +220,7 @@ class SolverConfig:
             walls=self.walls,
             no_slip=self.walls and self.no_slip,
             damping=self.settle_time > 0.0 and self.settle_rate > 0.0,
+            shifting=self.shift_coefficient > 0.0 and self.shift_speed > 0.0,
         )
 
     def smoothing_length(self, mass, density):
@@ -248,6 +256,8 @@ class Solver:
             raise ValueError("the continuity equation needs a state built with with_density_rate=True")
         if key.no_slip and state.v_wall.shape[0] != state.n:
             raise ValueError("no-slip walls need a state built with with_wall_velocity=True")
+        if key.shifting and state.grad_c.shape[0] != state.n:
+            raise ValueError("particle shifting needs a state built with with_shifting=True")
         if key.walls and state.n_fixed == 0:
             raise ValueError("walls=True needs wall particles (n_fixed > 0)")
         self.key = key
@@ -317,6 +327,7 @@ class Solver:
         p.nu = c.nu
         p.damping = c.settle_rate
         p.p_background = c.background_pressure
+        p.shift = c.shift_coefficient * c.shift_speed
         p.courant = c.courant
         p.force_factor = c.force_factor
         g = list(c.gravity or [0.0] * c.dim) + [0.0] * (3 - c.dim)
@@ -339,7 +350,7 @@ class Solver:
         parallel.launch(
             k["force"], n,
             [p, s.x, s.v_pred, s.m, s.u_pred, s.h, rho, s.omega, s.p, s.c, s.alpha, s.div_v, s.curl_v,
-             s.v_wall, s.a, s.du, s.drho, s.dt_p], dev,
+             s.v_wall, s.a, s.du, s.drho, s.grad_c, s.dt_p], dev,
         )
 
     def sort(self) -> None:
@@ -364,8 +375,8 @@ class Solver:
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0
         parallel.launch(k["kick_drift"], s.n,
-                        [p, dt, s.x, s.v, s.a, s.v_pred, s.u, s.du, s.u_pred, s.rho, s.drho, s.rho_pred], dev,
-                        light=True)
+                        [p, dt, s.x, s.v, s.a, s.v_pred, s.u, s.du, s.u_pred, s.rho, s.drho, s.rho_pred, s.h,
+                         s.grad_c], dev, light=True)
         self._evaluate()
         parallel.launch(k["kick"], s.n_active,
                         [p, dt, s.v, s.a, s.u, s.du, s.alpha, s.h, s.c, s.div_v, s.rho, s.drho], dev, light=True)

@@ -15,6 +15,8 @@ Equations (Price 2012, JCP 231, 759; Price et al. 2018, PASA 35, e031):
   + (P_b + q_b)/(Omega_b rho_b^2) grad_a W_ab(h_b)]`` with the viscous pressures q;
 * energy:  ``du_a/dt = (P_a + q_a)/(Omega_a rho_a^2) sum_b m_b v_ab . grad_a W_ab(h_a)
   + conductivity``, the SPH form of the seed's ``de/dt = -(P/rho) div v`` plus shock heating;
+* particle shifting (Lind et al. 2012, JCP 231, 1499), for flows that need regular particles:
+  ``dr_a = -A (H/2) U_ref dt grad C_a``, ``grad C_a = sum_b V_b grad_a W_ab``;
 * conductivity (Price 2008):  ``sum_b m_b alpha_u v_sig^u (u_a - u_b) 1/2 [F_ab(h_a)/(Omega_a rho_a)
   + F_ab(h_b)/(Omega_b rho_b)]``.
 
@@ -79,6 +81,7 @@ class SphParams:
     nu: float  # kinematic viscosity [m^2/s] (laminar)
     damping: float  # velocity damping rate [1/s] of a settling phase (0 after it)
     p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
+    shift: float  # particle shifting: A U_ref [m/s] in dr = -A (H/2) U_ref dt grad C (Lind et al. 2012)
     courant: float
     force_factor: float
     gravity: wp.vec3
@@ -106,6 +109,7 @@ class KernelKey:
     walls: bool = False
     no_slip: bool = False
     damping: bool = False
+    shifting: bool = False
 
 
 @lru_cache(maxsize=None)
@@ -133,6 +137,7 @@ def build(key: KernelKey) -> dict:
     WALLS = key.walls
     NO_SLIP = key.walls and key.no_slip
     DAMPING = key.damping
+    SHIFTING = key.shifting
     HALF_SUPPORT = 0.5  # Courant length = half the support radius (Price's h for support-2h kernels)
 
     def kick_drift(
@@ -149,6 +154,8 @@ def build(key: KernelKey) -> dict:
         rho: wp.array(dtype=float),
         drho: wp.array(dtype=float),
         rho_pred: wp.array(dtype=float),
+        h: wp.array(dtype=float),
+        grad_c: wp.array(dtype=wp.vec3),
     ):
         i = wp.tid() + offset
         vi = v[i]
@@ -165,6 +172,9 @@ def build(key: KernelKey) -> dict:
                 rho[i] = ri
                 rho_pred[i] = ri + 0.5 * dt * drho[i]
         xi = x[i] + dt * vi
+        if wp.static(SHIFTING):
+            if i < p.n_active:
+                xi = xi - (p.shift * HALF_SUPPORT * p.support * h[i] * dt) * grad_c[i]
         if wp.static(PERIODIC):
             d = xi - p.box_lo
             d = d - wp.cw_mul(p.per.length, wp.vec3(
@@ -336,6 +346,7 @@ def build(key: KernelKey) -> dict:
         acc: wp.array(dtype=wp.vec3),
         du: wp.array(dtype=float),
         drho: wp.array(dtype=float),
+        grad_c: wp.array(dtype=wp.vec3),
         dt_p: wp.array(dtype=float),
     ):
         i = wp.tid() + offset
@@ -358,6 +369,7 @@ def build(key: KernelKey) -> dict:
         a_sum = wp.vec3(0.0, 0.0, 0.0)
         du_sum = float(0.0)
         drho_sum = float(0.0)
+        gc_sum = wp.vec3(0.0, 0.0, 0.0)
         v_sig_max = ci
         radius = big_hi
         if wp.static(ADAPTIVE):
@@ -387,6 +399,8 @@ def build(key: KernelKey) -> dict:
                     fluid_j = True
                     if wp.static(WALLS):
                         fluid_j = j < p.n_active
+                    if wp.static(SHIFTING):
+                        gc_sum += (mj / rhoj * fi) * rhat  # grad C = sum_b V_b grad W_ab
                     if wp.static(CONT):
                         drho_sum += mj * w * fi
                         if wp.static(DIFFUSION):
@@ -440,6 +454,8 @@ def build(key: KernelKey) -> dict:
             du[i] = du_sum
         if wp.static(CONT):
             drho[i] = drho_sum
+        if wp.static(SHIFTING):
+            grad_c[i] = gc_sum
         dt_i = p.courant * ell / v_sig_max
         if wp.static(LAMINAR):
             dt_i = wp.min(dt_i, 0.125 * ell * ell / p.nu)
@@ -527,7 +543,7 @@ def build(key: KernelKey) -> dict:
             ("energy", ENERGY), ("visc", VISC), ("switch", SWITCH), ("balsara", BALSARA),
             ("cond", COND), ("gravity", GRAVITY), ("periodic", PERIODIC), ("adaptive", ADAPTIVE),
             ("continuity", CONT), ("diffusion", DIFFUSION), ("laminar", LAMINAR), ("walls", WALLS),
-            ("noslip", NO_SLIP), ("damping", DAMPING),
+            ("noslip", NO_SLIP), ("damping", DAMPING), ("shifting", SHIFTING),
         ) if on]
     )
     built = {}

@@ -17,7 +17,7 @@ import warp as wp
 __all__ = ["ParticleState"]
 
 PER_PARTICLE = ("x", "v", "a", "v_pred", "m", "rho", "h", "omega", "p", "c", "dt_p", "u", "u_pred", "du",
-                "alpha", "div_v", "curl_v", "drho", "rho_pred", "v_wall", "ids")
+                "alpha", "div_v", "curl_v", "drho", "rho_pred", "v_wall", "grad_c", "ids")
 
 
 @wp.kernel(enable_backward=False)
@@ -53,6 +53,7 @@ class ParticleState:
         v_pred, u_pred: velocities and energies predicted to the end of the step for the force pass.
         drho, rho_pred: drho/dt [kg/m^dim/s] and the predicted density, with the continuity equation, else (0,).
         v_wall: mirrored wall velocities [m/s] (Adami et al. 2012), with no-slip walls, else (0,).
+        grad_c: gradient of the particle concentration [1/m], with particle shifting, else (0,).
         dt_p: per-particle stable time step [s], (n,).
         ids: stable particle ids, (n,), int32.
     """
@@ -72,6 +73,7 @@ class ParticleState:
         with_curl_v: bool = False,
         with_density_rate: bool = False,
         with_wall_velocity: bool = False,
+        with_shifting: bool = False,
         device=None,
     ):
         x = _finite("positions", np.asarray(positions, dtype=np.float32))
@@ -136,6 +138,7 @@ class ParticleState:
         self.drho = wp.zeros(n, dtype=float, device=d) if with_density_rate else empty()
         self.rho_pred = arr(rho) if with_density_rate else empty()
         self.v_wall = wp.zeros(n, dtype=wp.vec3, device=d) if with_wall_velocity else empty(wp.vec3)
+        self.grad_c = wp.zeros(n, dtype=wp.vec3, device=d) if with_shifting else empty(wp.vec3)
         self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=d)
 
     @classmethod
@@ -147,7 +150,7 @@ class ParticleState:
             positions, velocities, masses, densities, config.smoothing_length(masses, densities),
             internal_energy=internal_energy, n_fixed=n_fixed, with_alpha=key.switch, alpha0=config.alpha,
             with_div_v=key.switch or key.balsara, with_curl_v=key.balsara, with_density_rate=key.continuity,
-            with_wall_velocity=key.no_slip, device=device,
+            with_wall_velocity=key.no_slip, with_shifting=key.shifting, device=device,
         )
 
     def permute(self, order: wp.array) -> None:

@@ -14,6 +14,7 @@ from .gresho import Gresho
 from .hydrostatic import Hydrostatic
 from .sedov import Sedov
 from .shock_tube import ShockTube
+from .taylor_green import TaylorGreen
 
 import dataclasses
 
@@ -27,6 +28,7 @@ _REGISTRY = {
     "shock-tube": ShockTube,
     "sedov": Sedov,
     "gresho": Gresho,
+    "taylor-green": TaylorGreen,
 }
 DEFAULT = "dam-break"
 

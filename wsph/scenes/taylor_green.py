@@ -1,0 +1,113 @@
+"""The 2D Taylor-Green vortex: a decaying periodic flow with an exact solution.
+
+Periodic unit box, rho0 = 1, ``u = -U e^(bt) cos(2 pi x) sin(2 pi y)``,
+``v = U e^(bt) sin(2 pi x) cos(2 pi y)``, ``b = -8 pi^2 / Re``, so the kinetic
+energy decays as ``exp(-16 pi^2 t / Re)`` (0.2062 of its start at t = 1, Re = 100;
+Taylor & Green 1937).  Weakly compressible (linear EOS, c0 = 10 U), laminar
+viscosity nu = U L / Re.  Plain WCSPH's particle noise eats the vortex; this scene
+keeps the particles regular with particle shifting (Lind et al. 2012) and a
+background pressure against the tensile instability.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import eos as _eos
+from ..solver import SolverConfig
+from .tank import lattice, pad3
+from ..state import ParticleState
+
+
+@dataclass(frozen=True)
+class TaylorGreen:
+    """The Taylor-Green vortex in the periodic unit box.
+
+    Attributes:
+        re: Reynolds number U L / nu.
+        particles: approximate number of particles (a lattice of sqrt(particles) per side).
+        t_end: end time [s].
+        courant: Courant factor.
+        kernel, h_factor: solver choices.
+        c0_factor: c0 = c0_factor U.
+        shift: particle-shifting coefficient A (0: plain WCSPH). With wsph's ``dr = -A (H/2) U dt grad C``
+            and its time step, A = 20 corresponds to D ~ 0.4 (H/2)^2 per step; measured on this scene:
+            A = 2 (Lind et al.'s value for their D) leaves -57% KE error at 50 x 50, A = 20 -4.2% (50 x 50)
+            and -1.3% (100 x 100), A = 40 is unstable.
+        delta: delta-SPH density diffusion coefficient.
+        background_pressure: in units of rho0 c0^2 (0: none).
+    """
+
+    re: float = 100.0
+    particles: int = 2500
+    t_end: float = 1.0
+    courant: float = 0.4
+    kernel: str = "wendland_c4"
+    h_factor: float | None = None
+    c0_factor: float = 10.0
+    shift: float = 20.0
+    delta: float = 0.1
+    background_pressure: float = 0.0
+
+    U = 1.0
+
+    def __post_init__(self):
+        if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 100:
+            raise ValueError(f"particles must be an integer >= 100, got {self.particles!r}")
+        for name in ("re", "t_end", "c0_factor"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        self.config()
+
+    @property
+    def per_side(self) -> int:
+        return max(10, int(round(math.sqrt(self.particles))))
+
+    @property
+    def decay_rate(self) -> float:
+        """b = -8 pi^2 / Re [1/s] (velocity ~ e^(bt))."""
+        return -8.0 * math.pi**2 / self.re
+
+    def config(self) -> SolverConfig:
+        c0 = self.c0_factor * self.U
+        return SolverConfig(
+            dim=2, eos=_eos.linear(1.0, c0), kernel=self.kernel, h_factor=self.h_factor, adaptive_h=False,
+            density="continuity", delta=self.delta, viscosity="none", nu=self.U / self.re, courant=self.courant,
+            box_lo=(0.0, 0.0), box_hi=(1.0, 1.0), periodic=(True, True),
+            background_pressure=self.background_pressure * c0 * c0, shift_coefficient=self.shift,
+            shift_speed=self.U,
+        )
+
+    def velocity(self, pts, t):
+        x, y = pts[:, 0], pts[:, 1]
+        e = self.U * math.exp(self.decay_rate * t)
+        return np.stack([-e * np.cos(2 * np.pi * x) * np.sin(2 * np.pi * y),
+                         e * np.sin(2 * np.pi * x) * np.cos(2 * np.pi * y)], axis=1)
+
+    def build(self, device=None):
+        cfg = self.config()
+        n = self.per_side
+        pts = lattice([0.0, 0.0], [1.0, 1.0], 1.0 / n)
+        v = self.velocity(pts, 0.0)
+        p = -0.25 * self.U**2 * (np.cos(4 * np.pi * pts[:, 0]) + np.cos(4 * np.pi * pts[:, 1]))
+        rho = 1.0 + p / cfg.eos.c0**2
+        m = np.full(len(pts), 1.0 / len(pts))
+        state = ParticleState(pad3(pts), pad3(v), m, rho, np.full(len(pts), cfg.h_factor / n),
+                              with_density_rate=True, with_shifting=cfg.kernel_key().shifting, device=device)
+        return cfg, state
+
+    def score(self, state, t) -> dict:
+        """Kinetic energy against exp(-16 pi^2 t / Re) (its initial value on the lattice = U^2/4 per mass)."""
+        v = state.numpy("v")[:, :2].astype(np.float64)
+        m = state.numpy("m").astype(np.float64)
+        ke = 0.5 * np.sum(m[:, None] * v * v)
+        ke0 = 0.25 * self.U**2 * float(np.sum(m))  # <u^2 + v^2>/2 = U^2/4 over the box
+        exact = math.exp(2.0 * self.decay_rate * t)
+        x = state.numpy("x")[:, :2].astype(np.float64)
+        l1 = np.mean(np.abs(v - self.velocity(x, t))) / self.U
+        return {"kinetic_energy_ratio": ke / ke0, "kinetic_energy_error": ke / ke0 / exact - 1.0,
+                "l1_velocity": float(l1)}
