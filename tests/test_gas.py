@@ -1,10 +1,8 @@
 """Compressible gas: EOS, conservation, the shock tube against the exact Riemann solution."""
 
-import math
 
 import numpy as np
 import pytest
-import warp as wp
 
 from wsph import eos, parallel
 from wsph.riemann import State, solve
@@ -98,7 +96,7 @@ def test_threads_give_bit_identical_results(rng):
         results.append((solver.state.numpy("x"), solver.state.numpy("u"), solver.state.numpy("rho")))
     parallel.set_num_threads(max(1, __import__("os").cpu_count() or 1))
     for other in results[1:]:
-        for a, b in zip(results[0], other):
+        for a, b in zip(results[0], other, strict=True):
             assert np.array_equal(a, b)
 
 

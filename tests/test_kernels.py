@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wsph import kernels
-from wsph import interpolate
+from wsph import interpolate, kernels
 from wsph.neighbors import NeighborGrid, pad_positions
 
 ALL = kernels.names()

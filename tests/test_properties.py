@@ -1,11 +1,10 @@
 """Property-based tests (hypothesis) of the kernels and the neighbour search."""
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from test_neighbors import check_against_brute_force  # noqa: E402 (tests/ is on sys.path)
+
 from wsph import kernels
 
 NAMES = kernels.names()

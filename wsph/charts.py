@@ -172,7 +172,8 @@ def stability_figures(out_dir="assets") -> list[str]:
         written.append(name)
 
     fig, axes = plt.subplots(1, 2, figsize=(8, 4), dpi=120)
-    for ax, (kernel, label) in zip(axes, (("cubic_spline", "cubic spline"), ("wendland_c4", "Wendland C4"))):
+    cases = (("cubic_spline", "cubic spline"), ("wendland_c4", "Wendland C4"))
+    for ax, (kernel, label) in zip(axes, cases, strict=True):
         r = stability.pairing(kernel, 4.0)
         ax.scatter(r["positions"][:, 0], r["positions"][:, 1], s=3)
         ax.set_title(f"{label}, support 4 dx: min sep. {r['min_separation']:.2f} dx")
@@ -181,7 +182,7 @@ def stability_figures(out_dir="assets") -> list[str]:
     save(fig, "stability_pairing.png")
 
     fig, axes = plt.subplots(1, 2, figsize=(8, 4), dpi=120)
-    for ax, (pb, label) in zip(axes, ((0.0, "no background pressure"), (0.2, "background pressure 0.2"))):
+    for ax, (pb, label) in zip(axes, ((0.0, "no background pressure"), (0.2, "background pressure 0.2")), strict=True):
         r = stability.tensile(pb)
         ax.scatter(r["positions"][:, 0], r["positions"][:, 1], s=3)
         ax.set_title(f"P = -0.1, {label}:\nmin sep. {r['min_separation']:.2f} dx", fontsize=9)

@@ -81,7 +81,7 @@ def _periodic_cells(lengths: list[float], radius: float) -> tuple[float, list[in
     for n0 in range(int(math.floor(first / radius * (1 + 1e-9))), 2, -1):
         cell = first / n0
         counts = [round(length / cell) for length in lengths]
-        if all(n >= 3 and abs(n * cell - length) <= 1e-6 * length for n, length in zip(counts, lengths)):
+        if all(n >= 3 and abs(n * cell - length) <= 1e-6 * length for n, length in zip(counts, lengths, strict=True)):
             return cell, counts
     raise ValueError(
         f"periodic box lengths {lengths} cannot be split into whole cells of width >= radius {radius}: "

@@ -15,7 +15,6 @@ from .eos import temperature
 from .solver import Solver
 from .usd import UsdWriter, check_output_path
 
-
 FRAMES_PER_CHUNK = 50  # frames per USD chunk layer: bounds the writer's memory on long runs
 
 

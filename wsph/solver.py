@@ -262,6 +262,8 @@ class Solver:
             raise ValueError("walls=True needs wall particles (n_fixed > 0)")
         self.key = key
         self.kernels = build(key)
+        for kernel in self.kernels.values():  # compile/load now, never inside the time loop
+            wp.load_module(kernel.module, device=self.device)
         h0 = state.h.numpy()
         cell = float(np.median(h0)) * config.support
         self.grid = NeighborGrid(
@@ -289,6 +291,14 @@ class Solver:
                     lo[a] = config.box_lo[a] - slack
                     hi[a] = config.box_hi[a] + slack
         self._domain = (wp.vec3(*lo), wp.vec3(*hi))
+        x0 = state.x.numpy()[: state.n_active]
+        outside = np.flatnonzero(np.any((x0 < np.array(lo, dtype=np.float32)) | (x0 > np.array(hi, dtype=np.float32)),
+                                        axis=1))
+        if outside.size:
+            raise ValueError(
+                f"positions: particle {int(outside[0])} at {x0[outside[0]].tolist()} is outside the closed domain "
+                f"[{config.box_lo}, {config.box_hi}] ({outside.size} particles outside)"
+            )
         self._dt0 = None
         self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)
         if config.sort_every:
@@ -316,7 +326,7 @@ class Solver:
         p.h_tol = c.h_tolerance
         p.h_max = 1.0e30
         if c.is_periodic:
-            shortest = min(length for length, on in zip(self.grid.box_length, c.periodic) if on)
+            shortest = min(length for length, on in zip(self.grid.box_length, c.periodic, strict=True) if on)
             p.h_max = (shortest - self.grid.cell_width) / (2.0 * c.support * c.search_factor)
         p.alpha = c.alpha
         p.beta = c.beta

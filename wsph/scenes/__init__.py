@@ -9,16 +9,14 @@ compiled or run.
 
 from __future__ import annotations
 
+import dataclasses
+
 from .dam_break import DamBreak
 from .gresho import Gresho
 from .hydrostatic import Hydrostatic
 from .sedov import Sedov
-from .shock_tube import ShockTube
+from .shock_tube import ShockTube, parse_state
 from .taylor_green import TaylorGreen
-
-import dataclasses
-
-from .shock_tube import parse_state
 
 __all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters"]
 

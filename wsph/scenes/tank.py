@@ -9,7 +9,7 @@ import numpy as np
 
 def lattice(lo, hi, dx) -> np.ndarray:
     """Cell-centred lattice points of spacing ``dx`` filling the box [lo, hi] (any dimension)."""
-    axes = [(np.arange(int(round((b - a) / dx))) + 0.5) * dx + a for a, b in zip(lo, hi)]
+    axes = [(np.arange(int(round((b - a) / dx))) + 0.5) * dx + a for a, b in zip(lo, hi, strict=True)]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(lo))
 
 

@@ -18,8 +18,8 @@ import numpy as np
 
 from .. import eos as _eos
 from ..solver import SolverConfig
-from .tank import lattice, pad3
 from ..state import ParticleState
+from .tank import lattice, pad3
 
 
 @dataclass(frozen=True)

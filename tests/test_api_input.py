@@ -1,0 +1,125 @@
+"""Bad input to the Python API is refused at once with a message naming the argument; runs are deterministic."""
+
+import numpy as np
+import pytest
+
+from wsph import eos, parallel
+from wsph.scenes import DamBreak, Sedov, ShockTube, get
+from wsph.solver import Solver, SolverConfig
+from wsph.state import ParticleState
+
+GAS = eos.ideal_gas(1.4)
+
+
+def state_args(n=10):
+    x = np.zeros((n, 3))
+    x[:, 0] = np.linspace(0, 1, n)
+    return [x, np.zeros((n, 3)), np.ones(n), np.ones(n), np.full(n, 0.3)]
+
+
+@pytest.mark.parametrize(
+    "change,message",
+    [
+        (lambda a: a.__setitem__(0, np.full((10, 3), np.nan)), "positions must be finite"),
+        (lambda a: a.__setitem__(1, np.full((10, 3), np.inf)), "velocities must be finite"),
+        (lambda a: a.__setitem__(2, np.zeros(10)), "masses must be positive"),
+        (lambda a: a.__setitem__(3, -np.ones(10)), "densities must be positive"),
+        (lambda a: a.__setitem__(4, np.zeros(10)), "smoothing_lengths must be positive"),
+        (lambda a: a.__setitem__(2, np.ones(9)), r"masses must have shape \(10,\)"),
+        (lambda a: a.__setitem__(0, np.zeros((10, 2))), r"positions must have shape \(n, 3\)"),
+        (lambda a: a.__setitem__(0, np.zeros((0, 3))), "empty"),
+    ],
+)
+def test_particle_state_rejects(change, message):
+    args = state_args()
+    change(args)
+    with pytest.raises(ValueError, match=message):
+        ParticleState(*args, device="cpu")
+
+
+def test_particle_state_rejects_negative_energy_and_bad_n_fixed():
+    with pytest.raises(ValueError, match="internal_energy must be non-negative"):
+        ParticleState(*state_args(), internal_energy=-np.ones(10), device="cpu")
+    with pytest.raises(ValueError, match="n_fixed must be in"):
+        ParticleState(*state_args(), n_fixed=10, device="cpu")
+
+
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"dim": 4}, "dim must be 1, 2 or 3"),
+        ({"kernel": "nope"}, "kernel must be one of"),
+        ({"h_factor": 0.0}, "h_factor must be in"),
+        ({"courant": -1.0}, "courant must be in"),
+        ({"viscosity": "magic"}, "viscosity must be one of"),
+        ({"switch": "x"}, "switch must be one of"),
+        ({"alpha": float("nan")}, "alpha must be in"),
+        ({"gravity": (0.0,)}, "gravity must have 2 components"),
+        ({"periodic": (True,)}, "periodic must have 2 flags"),
+        ({"density": "magic"}, "density must be one of"),
+        ({"background_pressure": 1.0}, "background_pressure needs a barotropic EOS"),
+    ],
+)
+def test_solver_config_rejects(kwargs, message):
+    base = {"dim": 2, "eos": GAS}
+    base.update(kwargs)
+    with pytest.raises(ValueError, match=message):
+        SolverConfig(**base)
+
+
+def test_eos_rejects():
+    with pytest.raises(ValueError, match="gamma must be > 1"):
+        eos.ideal_gas(0.9)
+    with pytest.raises(ValueError, match="dof must be positive"):
+        eos.ideal_gas(dof=-3)
+    with pytest.raises(TypeError, match="eos must be"):
+        SolverConfig(dim=2, eos="gas")
+
+
+def test_solver_rejects_mismatched_state_and_escaped_particles():
+    cfg = SolverConfig(dim=1, eos=GAS)
+    with pytest.raises(ValueError, match="internal energy"):
+        Solver(cfg, ParticleState(*state_args(), device="cpu"))  # the gas needs u
+    walled = SolverConfig(dim=1, eos=eos.tait(1.0, 10.0), walls=True, adaptive_h=False)
+    with pytest.raises(ValueError, match="needs wall particles"):
+        Solver(walled, ParticleState(*state_args(), device="cpu"))
+    boxed = SolverConfig(dim=1, eos=GAS, box_lo=(0.0,), box_hi=(0.5,))
+    with pytest.raises(ValueError, match="outside the closed domain"):
+        Solver(boxed, ParticleState(*state_args(), internal_energy=np.ones(10), device="cpu"))
+
+
+@pytest.mark.parametrize(
+    "make,message",
+    [
+        (lambda: ShockTube(particles=5), "particles must be"),
+        (lambda: ShockTube(t_end=0.0), "t_end must be positive"),
+        (lambda: ShockTube(gamma=1.0), "gamma must be > 1"),
+        (lambda: ShockTube(kernel="nope"), "kernel must be one of"),
+        (lambda: DamBreak(dim=1), "dim must be 2 or 3"),
+        (lambda: Sedov(dim=1), "dim must be 2 or 3"),
+        (lambda: Sedov(t_end=1.0), "shock would reach the box edge"),
+        (lambda: get("nope"), "scene must be one of"),
+    ],
+)
+def test_scenes_reject(make, message):
+    with pytest.raises(ValueError, match=message):
+        make()
+
+
+def test_threads_argument():
+    with pytest.raises(ValueError, match="threads must be an integer >= 1"):
+        parallel.set_num_threads(0)
+
+
+def test_runs_are_bit_identical():
+    """The same inputs give bit-identical outputs, run after run and with 1 or 2 threads."""
+    outputs = []
+    for threads in (2, 2, 1):
+        parallel.set_num_threads(threads)
+        scene = DamBreak(particles=600, t_end=0.05)
+        cfg, state = scene.build("cpu")
+        solver = Solver(cfg, state)
+        solver.advance_to(scene.t_end)
+        outputs.append((solver.steps, state.numpy("x", False).tobytes(), state.numpy("rho", False).tobytes()))
+    parallel.set_num_threads(2)
+    assert outputs[0] == outputs[1] == outputs[2]
