@@ -67,25 +67,35 @@ def _scene_kwargs(args, cls) -> dict:
     return {f.name: getattr(args, f.name) for f in _scene_fields(cls) if getattr(args, f.name) is not None}
 
 
-def _cmd_run(args) -> int:
+def _scene_and_threads(args):
+    """The scene the options describe, with --threads and --device checked; raises UsageError."""
     import warp as wp
 
     from . import parallel, scenes
-    from .simulation import run_scene
-    from .usd import check_output_path
 
     try:
         cls = scenes.get(args.scene)
         scene = cls(**_scene_kwargs(args, cls))
-        out = check_output_path(args.out or f"{args.scene}.usdc")
         if args.threads is not None:
             parallel.set_num_threads(args.threads)
-        if args.fps <= 0 or args.fps != args.fps:
-            raise ValueError(f"--fps must be positive, got {args.fps}")
-        if args.device not in [str(d) for d in wp.get_devices()]:
-            raise ValueError(f"--device must be one of {', '.join(str(d) for d in wp.get_devices())}, "
-                             f"got {args.device!r}")
+        devices = [str(d) for d in wp.get_devices()]
+        if args.device not in devices:
+            raise ValueError(f"--device must be one of {', '.join(devices)}, got {args.device!r}")
     except (ValueError, TypeError) as exc:
+        raise UsageError(str(exc)) from None
+    return scene
+
+
+def _cmd_run(args) -> int:
+    from .simulation import run_scene
+    from .usd import check_output_path
+
+    scene = _scene_and_threads(args)
+    try:
+        out = check_output_path(args.out or f"{args.scene}.usdc")
+        if not args.fps > 0:
+            raise ValueError(f"--fps must be positive, got {args.fps}")
+    except ValueError as exc:
         raise UsageError(str(exc)) from None
     from .solver import SimulationDiverged
 
@@ -101,23 +111,11 @@ def _cmd_run(args) -> int:
 def _cmd_bench(args) -> int:
     import json
 
-    import warp as wp
-
-    from . import parallel, scenes
     from .bench import benchmark
 
-    try:
-        cls = scenes.get(args.scene)
-        scene = cls(**_scene_kwargs(args, cls))
-        if args.threads is not None:
-            parallel.set_num_threads(args.threads)
-        if args.steps < 1:
-            raise ValueError(f"--steps must be >= 1, got {args.steps}")
-        if args.device not in [str(d) for d in wp.get_devices()]:
-            raise ValueError(f"--device must be one of {', '.join(str(d) for d in wp.get_devices())}, "
-                             f"got {args.device!r}")
-    except (ValueError, TypeError) as exc:
-        raise UsageError(str(exc)) from None
+    scene = _scene_and_threads(args)
+    if args.steps < 1:
+        raise UsageError(f"--steps must be >= 1, got {args.steps}")
     result = benchmark(scene, steps=args.steps, device=args.device, name=args.scene)
     if args.json:
         print(json.dumps(result, default=str))

@@ -51,24 +51,6 @@ def _gather_kernels(kernel_name: str, dim: int, periodic: bool) -> dict:
     grad_w = kernel.grad(dim)
     sep = separation(periodic)
 
-    def density_kernel(
-        offset: int,
-        g: Gather,
-        x: wp.array(dtype=wp.vec3),
-        m: wp.array(dtype=float),
-        rho: wp.array(dtype=float),
-    ):
-        i = wp.tid() + offset
-        xi = x[i]
-        s = float(0.0)
-        query = wp.hash_grid_query(g.grid, xi, g.radius)
-        j = int(0)
-        while wp.hash_grid_query_next(query, j):
-            r = wp.length(sep(xi - x[j], g.per))
-            if r <= g.radius:
-                s += m[j] * w(r, g.h)
-        rho[i] = s
-
     def interpolate_kernel(
         offset: int,
         g: Gather,
@@ -118,7 +100,7 @@ def _gather_kernels(kernel_name: str, dim: int, periodic: bool) -> dict:
 
     suffix = f"{kernel_name}_{dim}d_{'periodic' if periodic else 'open'}"
     built = {}
-    for fn in (density_kernel, interpolate_kernel, make_gradient(False), make_gradient(True)):
+    for fn in (interpolate_kernel, make_gradient(False), make_gradient(True)):
         key = fn.__name__.removesuffix("_kernel")
         fn.__name__ = fn.__qualname__ = f"{key}_{suffix}"
         built[key] = wp.kernel(fn, enable_backward=False, module="unique")
@@ -161,10 +143,9 @@ def density(grid, positions, masses, h, kernel=_kernels.DEFAULT, out=None):
         kernel: kernel name.
         out: optional output array; allocated when None.
     """
-    kernels, g, n = _setup(grid, positions, h, kernel, {"masses": masses})
-    out = out if out is not None else wp.empty(n, dtype=float, device=positions.device)
-    parallel.launch(kernels["density"], n, [g, positions, masses, out], positions.device)
-    return out
+    # the interpolant of A = rho: sum_b m_b (A_b / rho_b) W_ab with A_b / rho_b = 1
+    ones = wp.ones(positions.shape[0], dtype=float, device=positions.device)
+    return interpolate(grid, positions, masses, ones, ones, h, kernel, out)
 
 
 def interpolate(grid, positions, masses, densities, values, h, kernel=_kernels.DEFAULT, out=None):

@@ -20,6 +20,7 @@ from .. import eos as _eos
 from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import lattice, layers_for, pad3, wall_layers
+from .validate import check_count, check_positive
 
 # PySPH WCSPH at 50 particles across L, run by the author: (T, Z)
 PYSPH_FRONT = ((0.769, 1.323), (1.153, 1.662), (1.537, 2.064), (1.935, 2.535), (2.323, 3.038))
@@ -73,14 +74,8 @@ class DamBreak:
     def __post_init__(self):
         if self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3 for the dam-break scene, got {self.dim!r}")
-        if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 50:
-            raise ValueError(f"particles must be an integer >= 50, got {self.particles!r}")
-        for name in ("t_end", "width", "rho0", "g", "c0_factor"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be positive and finite, got {value!r}")
-        if self.depth is not None and not (math.isfinite(self.depth) and self.depth > 0.0):
-            raise ValueError(f"depth must be positive and finite, got {self.depth!r}")
+        check_count("particles", self.particles, 50)
+        check_positive(self, "t_end", "width", "depth", "rho0", "g", "c0_factor")
         self.config()
 
     @property

@@ -20,6 +20,7 @@ from .. import eos as _eos
 from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import lattice, pad3
+from .validate import check_count, check_positive
 
 
 def exact_v_phi(r):
@@ -60,12 +61,8 @@ class Gresho:
     mu: float = 0.5
 
     def __post_init__(self):
-        if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 100:
-            raise ValueError(f"particles must be an integer >= 100, got {self.particles!r}")
-        for name in ("t_end", "mu"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        check_count("particles", self.particles, 100)
+        check_positive(self, "t_end", "mu")
         self.config()
 
     @property

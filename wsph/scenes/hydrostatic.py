@@ -17,6 +17,7 @@ from .. import eos as _eos
 from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import lattice, layers_for, pad3, wall_layers
+from .validate import check_count, check_positive
 
 
 @dataclass(frozen=True)
@@ -48,12 +49,8 @@ class Hydrostatic:
     settle_time: float = 1.0
 
     def __post_init__(self):
-        if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 50:
-            raise ValueError(f"particles must be an integer >= 50, got {self.particles!r}")
-        for name in ("t_end", "depth", "rho0", "g", "c0_factor"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        check_count("particles", self.particles, 50)
+        check_positive(self, "t_end", "depth", "rho0", "g", "c0_factor")
         self.config()
 
     @property

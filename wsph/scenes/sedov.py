@@ -7,7 +7,6 @@ filling the periodic box [-0.5, 0.5]^d.  Reference: :mod:`wsph.sedov`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +16,7 @@ from .. import kernels as _kernels
 from ..sedov import solve
 from ..solver import SolverConfig
 from ..state import ParticleState
+from .validate import check_count, check_positive
 
 BACKGROUND_PRESSURE = 1e-5
 
@@ -51,12 +51,8 @@ class Sedov:
     def __post_init__(self):
         if self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3 for the sedov scene, got {self.dim!r}")
-        if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 64:
-            raise ValueError(f"particles must be an integer >= 64, got {self.particles!r}")
-        for name in ("energy", "t_end", "mu"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        check_count("particles", self.particles, 64)
+        check_positive(self, "energy", "t_end", "mu")
         self.config()
         if self.reference().shock_radius(self.energy, self.t_end) > 0.45:
             raise ValueError("the shock would reach the box edge (R > 0.45) by t_end: lower t_end or energy")

@@ -18,6 +18,7 @@ from .. import eos as _eos
 from ..riemann import State, solve
 from ..solver import SolverConfig
 from ..state import ParticleState
+from .validate import check_count, check_positive
 
 SOD_LEFT = State(1.0, 0.0, 1.0)
 SOD_RIGHT = State(0.125, 0.0, 0.1)
@@ -68,12 +69,8 @@ class ShockTube:
 
     def __post_init__(self):
         solve(self.left, self.right, self.gamma)  # validates the states and gamma
-        if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 20:
-            raise ValueError(f"particles must be an integer >= 20, got {self.particles!r}")
-        if not (math.isfinite(self.t_end) and self.t_end > 0.0):
-            raise ValueError(f"t_end must be positive and finite, got {self.t_end!r}")
-        if not (math.isfinite(self.mu) and self.mu > 0.0):
-            raise ValueError(f"mu must be positive and finite, got {self.mu!r}")
+        check_count("particles", self.particles, 20)
+        check_positive(self, "t_end", "mu")
         self.config()  # validates the solver choices
 
     def config(self) -> SolverConfig:
