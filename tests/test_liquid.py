@@ -130,3 +130,34 @@ def test_taylor_green_needs_regular_particles():
 def test_taylor_green_100_squared():
     score = run_tgv(particles=10000)
     assert abs(score["kinetic_energy_error"]) < 0.03, score
+
+
+def poiseuille(no_slip, n=20, t_end=4.0, nu=0.1, g=0.8):
+    """Plane Poiseuille flow between walls at y = 0 and 1, periodic in x, driven by a body force g."""
+    from wsph.scenes.tank import lattice, pad3
+    from wsph.state import ParticleState
+
+    dx = 1.0 / n
+    length = 16 * dx
+    fluid = lattice([0.0, 0.0], [length, 1.0], dx)
+    below = lattice([0.0, -3 * dx], [length, 0.0], dx)
+    walls = np.concatenate([below, lattice([0.0, 1.0], [length, 1.0 + 3 * dx], dx)])
+    x = pad3(np.concatenate([fluid, walls]))
+    cfg = SolverConfig(dim=2, eos=eos.linear(1.0, 10.0), adaptive_h=False, density="continuity", viscosity="none",
+                       nu=nu, walls=True, no_slip=no_slip, gravity=(g, 0.0), box_lo=(0.0, 0.0), box_hi=(length, 1.0),
+                       periodic=(True, False), courant=0.4)
+    state = ParticleState(x, np.zeros_like(x), np.full(len(x), dx * dx), np.ones(len(x)),
+                          np.full(len(x), cfg.h_factor * dx), n_fixed=len(walls), with_density_rate=True,
+                          with_wall_velocity=no_slip, device="cpu")
+    solver = Solver(cfg, state)
+    solver.advance_to(t_end)
+    y = state.numpy("x")[:, 1]
+    exact = g / (2 * nu) * y * (1 - y)  # u(y) = g y (L - y) / (2 nu), u_max = g L^2 / (8 nu) = 1
+    return np.max(np.abs(state.numpy("v")[:, 0] - exact)) / exact.max()
+
+
+def test_poiseuille_no_slip_walls_and_laminar_viscosity():
+    """No-slip Adami walls + Morris viscosity give the parabolic profile (measured 0.7% of u_max); free-slip
+    walls exert no friction, so the same flow is a plug that keeps accelerating (error > 100%)."""
+    assert poiseuille(no_slip=True) < 0.02
+    assert poiseuille(no_slip=False) > 1.0
