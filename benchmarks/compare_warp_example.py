@@ -75,7 +75,7 @@ def main(argv=None) -> int:
     from warp.examples.core.example_sph import Example
 
     from wsph import parallel
-    from wsph.neighbors import count_neighbours
+    from wsph.bench import pair_statistics
     from wsph.scenes.dam_break import DamBreak
     from wsph.solver import Solver
 
@@ -96,11 +96,8 @@ def main(argv=None) -> int:
     for _ in range(args.rounds):
         t_warp += warp_example_step_times(example, args.steps)
         t_wsph += wsph_step_times(solver, args.steps)
-    radius = wp.array(state.h.numpy() * cfg.support, dtype=float)
-    nb_wsph = float(np.mean(count_neighbours(solver.grid, state.x, radius, state.n_active)))
+    nb_wsph, passes_wsph = pair_statistics(solver)  # force pass + the wall pass's share
     nb_warp = warp_example_neighbours(example)
-    wall_pairs = count_neighbours(solver.grid, state.x, radius, state.n_fixed, start=state.n_active, group=0)
-    passes_wsph = 1.0 + float(np.sum(wall_pairs)) / (state.n_active * nb_wsph)  # force pass + wall pass
     ms_warp = statistics.median(t_warp) * 1e3
     ms_wsph = statistics.median(t_wsph) * 1e3
     rows = {

@@ -28,6 +28,18 @@ def peak_memory_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def pair_statistics(solver: Solver) -> tuple[float, float]:
+    """(neighbours, passes) of a solver's current state, as defined in the module docstring."""
+    state, cfg = solver.state, solver.config
+    radius = wp.array(state.h.numpy() * cfg.support, dtype=float, device=solver.device)
+    neighbours = float(np.mean(count_neighbours(solver.grid, state.x, radius, state.n_active)))
+    passes = 1.0 + (0.0 if solver.key.continuity else 1.0)
+    if solver.key.walls:
+        wall_pairs = count_neighbours(solver.grid, state.x, radius, state.n_fixed, start=state.n_active, group=0)
+        passes += float(np.sum(wall_pairs)) / (state.n_active * neighbours)
+    return neighbours, passes
+
+
 def benchmark(scene, steps: int = 20, warmup: int = 3, device=None, name: str | None = None) -> dict:
     """Run ``warmup`` then ``steps`` steps of ``scene`` at its stable time step; return the figures."""
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
@@ -45,13 +57,7 @@ def benchmark(scene, steps: int = 20, warmup: int = 3, device=None, name: str | 
         wp.synchronize_device(solver.device)
         times.append(time.perf_counter() - t0)
     solver.check()
-    radius = wp.array(state.h.numpy() * cfg.support, dtype=float, device=solver.device)
-    neighbours = float(np.mean(count_neighbours(solver.grid, state.x, radius, state.n_active)))
-    key = solver.key
-    passes = 1.0 + (0.0 if key.continuity else 1.0)
-    if key.walls:
-        wall_pairs = count_neighbours(solver.grid, state.x, radius, state.n_fixed, start=state.n_active, group=0)
-        passes += float(np.sum(wall_pairs)) / (state.n_active * neighbours)
+    neighbours, passes = pair_statistics(solver)
     ms = statistics.median(times) * 1e3
     return {
         "scene": name or type(scene).__name__,

@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from . import kernels as _kernels
-from .neighbors import count_neighbours
+from .bench import pair_statistics
 from .scenes import get as get_scene
 from .scenes.dam_break import martin_moyce
 from .solver import DEFAULT_H_FACTOR, Solver
@@ -60,17 +60,14 @@ def run_one(scene_name: str, kernel: str, h_factor: float, particles: int, **kwa
     start = time.perf_counter()
     solver.advance_to(scene.t_end, callback=callback)
     wall = time.perf_counter() - start
-    radius = state.h.numpy() * cfg.support
-    import warp as wp
-
-    nb = count_neighbours(solver.grid, state.x, wp.array(radius, dtype=float, device=solver.device), state.n_active)
+    neighbours, _ = pair_statistics(solver)
     if scene_name == "dam-break":
         error = _experiment_error(scene)
     else:
         score = scene.score(state, solver.time)
         error = score["l1_density"] if scene_name == "shock-tube" else score["l1_v_phi"]
     return {"scene": scene_name, "kernel": kernel, "h_factor": round(h_factor, 4), "particles": state.n_active,
-            "neighbours": round(float(np.mean(nb)), 2), "wall_time_s": round(wall, 4), "error": error}
+            "neighbours": round(neighbours, 2), "wall_time_s": round(wall, 4), "error": error}
 
 
 def pareto(rows: list[dict]) -> list[dict]:
