@@ -157,6 +157,7 @@ def test_sod_converges_with_resolution():
         scene, solver, _ = run_tube(particles=n)
         errors.append(scene.score(solver.state, solver.time)["l1_density"])
     order = -np.polyfit(np.log(ns), np.log(errors), 1)[0]
+    print(f"Sod L1(rho) at {ns}: {[round(e, 5) for e in errors]}, order {order:.3f}")
     assert order >= 0.8, (errors, order)
 
 

@@ -71,6 +71,7 @@ def test_dam_break_2d_validation():
     z50 = np.interp(2.0, curve[:, 0], curve[:, 1])
     c100 = scene100.front_curve()
     z100 = np.interp(2.0, c100[:, 0], c100[:, 1])
+    print(f"dam break Z(T=2): {z50:.4f} (50 across), {z100:.4f} (100 across), change {z100 / z50 - 1:+.2%}")
     assert abs(z100 / z50 - 1.0) < 0.02, (z50, z100)
 
 
