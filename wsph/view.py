@@ -109,7 +109,7 @@ def _draw(ax, frames: Frames, index: int, field: str, limits):
         ax.set_ylim(*limits)
         ax.set_title(title)
         return None
-    if frames.boundary is not None:
+    if frames.boundary is not None and frames.dim == 2:  # in a 3D side view the walls would hide the fluid
         b = np.array(frames.boundary.GetPointsAttr().Get(code), dtype=np.float64)
         ax.scatter(b[:, 0], b[:, 1], s=1.0, c="0.75", marker="s", linewidths=0)
     size = max(0.5, 6000.0 / len(x))
