@@ -99,7 +99,7 @@ def shock_viscosity(viscosity: str = "artificial", switch: str = "morris_monagha
     }
 
 
-def courant_sweep(factors=(0.4, 0.8, 1.6, 3.2), particles: int = 500, t_end: float = 0.1) -> list[dict]:
+def courant_sweep(factors=(0.4, 0.8, 1.6, 3.2), particles: int = 500, t_end: float = 0.3) -> list[dict]:
     """Run a small dam break at each Courant factor; record whether and how it diverged."""
     rows = []
     for factor in factors:

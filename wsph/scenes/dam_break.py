@@ -2,7 +2,8 @@
 
 Weakly compressible SPH (Tait EOS, continuity density with delta-SPH, Adami
 walls, gravity, artificial viscosity), no energy equation.  Coordinates: back
-wall at x = 0, floor at y = 0, y up; the column fills [0, L] x [0, 2L] (x [0, D] in 3D).
+wall at x = 0, floor at y = 0, y up; the column fills [0, L] x [0, 2L] (x [0, D] in 3D); the tank is
+[0, 4L] x [0, 3L] (x [0, D]), closed by a lid.
 References: the surge front Z = x_front/L against T = t sqrt(2g/L), measured by
 Martin & Moyce (1952) (``wsph/data/dam_break_martin_moyce_1952.csv``), and
 PySPH's WCSPH front at 50 particles across L (issue #4).
@@ -19,7 +20,7 @@ import numpy as np
 from .. import eos as _eos
 from ..solver import SolverConfig
 from ..state import ParticleState
-from .tank import lattice, layers_for, pad3, wall_layers
+from .tank import lattice, layers_for, pad3, wall_layers, wall_thickness
 from .validate import check_count, check_positive
 
 # PySPH WCSPH at 50 particles across L, run by the issue's author: (T, Z)
@@ -102,13 +103,20 @@ class DamBreak:
             adaptive_h=False,
             density="continuity", delta=self.delta, alpha=self.alpha, beta=0.0, walls=True,
             gravity=(0.0, -self.g) + ((0.0,) if self.dim == 3 else ()), courant=self.courant,
-            box_lo=(0.0,) * self.dim, box_hi=tuple(self.tank),  # closed tank, open top
+            # the closed tank: particles may enter the wall layers but not leave them
+            box_lo=(-self.wall_thickness,) * self.dim,
+            box_hi=tuple(b + self.wall_thickness for b in self.tank),
         )
 
     @property
+    def wall_thickness(self) -> float:
+        return wall_thickness(self.kernel, self.h_factor, self.spacing)
+
+    @property
     def tank(self):
-        """The tank's inner upper corner [m] (its top is open: inf)."""
-        return [4 * self.width, math.inf] + ([self.column[2]] if self.dim == 3 else [])
+        """The tank's inner upper corner [m]: 4L long, 3L high (closed by a lid: the surge runs up the far wall
+        faster than 7 m/s and would leave an open tank), L deep in 3D; the inner lower corner is the origin."""
+        return [4 * self.width, 3 * self.width] + ([self.column[2]] if self.dim == 3 else [])
 
     def build(self, device=None):
         cfg = self.config()
@@ -116,9 +124,8 @@ class DamBreak:
         L = self.width
         col = self.column
         fluid = lattice([0.0] * self.dim, col, dx)
-        tank_hi = [4 * L, 2.5 * L] + ([col[2]] if self.dim == 3 else [])  # walls 2.5L high
         layers = layers_for(cfg.support * cfg.h_factor * dx, dx)
-        walls = wall_layers([0.0] * self.dim, tank_hi, dx, layers, open_top=True)
+        walls = wall_layers([0.0] * self.dim, self.tank, dx, layers, open_top=False)
         eos = cfg.eos
         b = eos.rho0 * eos.c0**2 / eos.gamma
         p_fluid = self.rho0 * self.g * (2 * L - fluid[:, 1])  # hydrostatic start

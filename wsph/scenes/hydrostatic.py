@@ -16,7 +16,7 @@ import numpy as np
 from .. import eos as _eos
 from ..solver import SolverConfig
 from ..state import ParticleState
-from .tank import lattice, layers_for, pad3, wall_layers
+from .tank import lattice, layers_for, pad3, wall_layers, wall_thickness
 from .validate import check_count, check_positive
 
 
@@ -61,12 +61,17 @@ class Hydrostatic:
     def c0(self) -> float:
         return self.c0_factor * math.sqrt(self.g * self.depth)
 
+    @property
+    def wall_thickness(self) -> float:
+        return wall_thickness(self.kernel, self.h_factor, self.spacing)
+
     def config(self) -> SolverConfig:
         return SolverConfig(
             dim=2, eos=_eos.tait(self.rho0, self.c0), kernel=self.kernel, h_factor=self.h_factor, adaptive_h=False,
             density="continuity", delta=self.delta, alpha=self.alpha, beta=0.0, walls=True,
             gravity=(0.0, -self.g), courant=self.courant, settle_time=self.settle_time,
-            box_lo=(0.0, 0.0), box_hi=(2.0 * self.depth, math.inf),
+            # closed tank, open top: particles may enter the wall layers but not leave them
+            box_lo=(-self.wall_thickness,) * 2, box_hi=(2.0 * self.depth + self.wall_thickness, math.inf),
             settle_rate=4.0 * math.sqrt(self.g / self.depth),
         )
 

@@ -6,6 +6,9 @@ import math
 
 import numpy as np
 
+from .. import kernels as _kernels
+from ..solver import DEFAULT_H_FACTOR
+
 
 def lattice(lo, hi, dx) -> np.ndarray:
     """Cell-centred lattice points of spacing ``dx`` filling the box [lo, hi] (any dimension)."""
@@ -40,3 +43,10 @@ def pad3(points) -> np.ndarray:
     out = np.zeros((points.shape[0], 3))
     out[:, : points.shape[1]] = points
     return out
+
+
+def wall_thickness(kernel: str, h_factor: float | None, dx: float) -> float:
+    """Thickness [m] of the wall-particle layers for a kernel at spacing ``dx``: what a closed tank's
+    walls occupy outside its inner faces (a particle beyond them has escaped)."""
+    hf = DEFAULT_H_FACTOR[kernel] if h_factor is None else h_factor
+    return layers_for(_kernels.get(kernel).support * hf * dx, dx) * dx
