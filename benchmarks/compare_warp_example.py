@@ -49,17 +49,6 @@ def warp_example_neighbours(example) -> float:
     return float(np.mean(count_neighbours(grid, example.x, radius)))
 
 
-def wsph_step_times(solver, steps: int) -> list[float]:
-    out = []
-    for _ in range(steps):
-        dt = solver.stable_dt()
-        t0 = time.perf_counter()
-        solver.step(dt)
-        wp.synchronize()
-        out.append(time.perf_counter() - t0)
-    return out
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
@@ -75,7 +64,7 @@ def main(argv=None) -> int:
     from warp.examples.core.example_sph import Example
 
     from wsph import parallel
-    from wsph.bench import pair_statistics
+    from wsph.bench import pair_statistics, step_times
     from wsph.scenes.dam_break import DamBreak
     from wsph.solver import Solver
 
@@ -91,11 +80,11 @@ def main(argv=None) -> int:
     cfg, state = scene.build("cpu")
     solver = Solver(cfg, state)
     warp_example_step_times(example, 3)  # warm up (compiles)
-    wsph_step_times(solver, 3)
+    step_times(solver, 3)
     t_warp, t_wsph = [], []
     for _ in range(args.rounds):
         t_warp += warp_example_step_times(example, args.steps)
-        t_wsph += wsph_step_times(solver, args.steps)
+        t_wsph += step_times(solver, args.steps)
     nb_wsph, passes_wsph = pair_statistics(solver)  # force pass + the wall pass's share
     nb_warp = warp_example_neighbours(example)
     ms_warp = statistics.median(t_warp) * 1e3

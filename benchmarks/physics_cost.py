@@ -14,19 +14,8 @@ import argparse
 import dataclasses
 import json
 import statistics
-import time
 
 import warp as wp
-
-
-def step_times(solver, dt, steps):
-    out = []
-    for _ in range(steps):
-        t0 = time.perf_counter()
-        solver.step(dt)
-        wp.synchronize()
-        out.append(time.perf_counter() - t0)
-    return out
 
 
 def main(argv=None) -> int:
@@ -37,6 +26,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     wp.config.log_level = wp.LOG_WARNING
     from wsph import eos
+    from wsph.bench import step_times
     from wsph.scenes import DamBreak, Sedov
     from wsph.solver import Solver
 
@@ -65,7 +55,7 @@ def main(argv=None) -> int:
     times = {name: [] for name in solvers}
     for _ in range(args.rounds):
         for name, solver in solvers.items():
-            times[name] += step_times(solver, dts[name], args.steps)
+            times[name] += step_times(solver, args.steps, dts[name])
     rows = {name: 1e3 * statistics.median(t) for name, t in times.items()}
     names = list(rows)
     ratios = {"energy_on_over_off": rows[names[0]] / rows[names[1]],

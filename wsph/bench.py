@@ -28,6 +28,19 @@ def peak_memory_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def step_times(solver: Solver, steps: int, dt: float | None = None) -> list[float]:
+    """Wall time [s] of each of ``steps`` steps (device synchronised around each), at ``dt`` or the stable step."""
+    out = []
+    for _ in range(steps):
+        step = solver.stable_dt() if dt is None else dt
+        wp.synchronize_device(solver.device)
+        t0 = time.perf_counter()
+        solver.step(step)
+        wp.synchronize_device(solver.device)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
 def pair_statistics(solver: Solver) -> tuple[float, float]:
     """(neighbours, passes) of a solver's current state, as defined in the module docstring."""
     state, cfg = solver.state, solver.config
@@ -46,16 +59,8 @@ def benchmark(scene, steps: int = 20, warmup: int = 3, device=None, name: str | 
         raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
     cfg, state = scene.build(device)
     solver = Solver(cfg, state)
-    for _ in range(warmup):
-        solver.step(solver.stable_dt())
-    times = []
-    for _ in range(steps):
-        dt = solver.stable_dt()
-        wp.synchronize_device(solver.device)
-        t0 = time.perf_counter()
-        solver.step(dt)
-        wp.synchronize_device(solver.device)
-        times.append(time.perf_counter() - t0)
+    step_times(solver, warmup)
+    times = step_times(solver, steps)
     solver.check()
     neighbours, passes = pair_statistics(solver)
     ms = statistics.median(times) * 1e3

@@ -1,0 +1,39 @@
+"""The benchmark scripts run (tiny sizes): their figures must stay reproducible."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def run(script, *args, cwd=None):
+    proc = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True, text=True,
+                          timeout=600, cwd=cwd)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout
+
+
+def test_compare_warp_example():
+    out = json.loads(run("compare_warp_example.py", "--rounds", "1", "--steps", "1", "--particles", "3000",
+                         "--json").strip().splitlines()[-1])
+    assert out["warp_example"]["neighbours"] > 1 and out["wsph_dam_break_3d"]["neighbours"] > 40
+    assert out["ratio_wsph_over_warp"]["particle_steps_per_s"] > 0
+
+
+def test_scaling(tmp_path):
+    run("scaling.py", "--sizes", "2000,4000", "--steps", "1", "--out-dir", str(tmp_path))
+    assert (tmp_path / "scaling.png").exists() and (tmp_path / "scaling.csv").read_text().count("\n") == 3
+
+
+def test_physics_cost():
+    out = json.loads(run("physics_cost.py", "--rounds", "1", "--steps", "2", "--json").strip().splitlines()[-1])
+    assert set(out["ratios"]) == {"energy_on_over_off", "laminar_over_scene", "shifting_over_scene"}
+
+
+def test_gpu_check_without_a_gpu():
+    import warp as wp
+
+    if wp.get_cuda_device_count() == 0:
+        assert "no CUDA device" in run("gpu_check.py", "--steps", "2")
