@@ -48,5 +48,6 @@ def pad3(points) -> np.ndarray:
 def wall_thickness(kernel: str, h_factor: float | None, dx: float) -> float:
     """Thickness [m] of the wall-particle layers for a kernel at spacing ``dx``: what a closed tank's
     walls occupy outside its inner faces (a particle beyond them has escaped)."""
+    support = _kernels.get(kernel).support  # ValueError naming the kernels for an unknown one
     hf = DEFAULT_H_FACTOR[kernel] if h_factor is None else h_factor
-    return layers_for(_kernels.get(kernel).support * hf * dx, dx) * dx
+    return layers_for(support * hf * dx, dx) * dx
