@@ -1,6 +1,7 @@
 """Property-based tests (hypothesis) of the kernels and the neighbour search."""
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_neighbors import check_against_brute_force  # noqa: E402 (tests/ is on sys.path)
@@ -24,6 +25,16 @@ def test_kernel_scaling_sign_and_support(name, dim, h, q):
     assert np.all(w[q > k.support * (1 + 1e-6)] == 0.0)
     np.testing.assert_allclose(w * h**dim, w1, rtol=1e-4, atol=1e-6 * w1.max(initial=1.0))  # W = f(r/h)/h^d
     np.testing.assert_allclose(dw * h ** (dim + 1), dw1, rtol=1e-4, atol=1e-5 * np.abs(dw1).max(initial=1.0))
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_kernel_slope_is_negative_near_the_origin(name, dim):
+    # float32 cancellation between the terms of a piecewise polynomial once gave dW/dr > 0 at
+    # q ~ 1e-7 (quintic spline, found by the property test above); check small q densely
+    q = np.concatenate([np.geomspace(1e-8, 1e-1, 400), np.linspace(0.1, 0.999, 400)])
+    dw = kernels.evaluate(name, q, 1.0, dim, derivative=True).astype(np.float64)
+    assert np.all(dw < 0.0), q[dw >= 0.0][:5]
 
 
 @st.composite

@@ -102,6 +102,10 @@ def _quintic_f(q: float) -> float:
 @wp.func
 def _quintic_df(q: float) -> float:
     s = 3.0 * q
+    if s < 1.0:
+        # the three terms cancel to O(s) here; their exact sum 24s - 24s^3 + 10s^4 keeps the
+        # sign (dW/dr < 0 for r > 0) in float32, where the term-by-term sum does not
+        return -15.0 * s * (24.0 + s * s * (10.0 * s - 24.0))
     t3 = wp.max(3.0 - s, 0.0)
     t2 = wp.max(2.0 - s, 0.0)
     t1 = wp.max(1.0 - s, 0.0)
