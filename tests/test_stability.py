@@ -46,3 +46,34 @@ def test_gresho_switch_keeps_the_vortex():
     standard = stability.gresho_noise("none", False)
     improved = stability.gresho_noise("morris_monaghan", True)
     assert improved["l1_v_phi"] < 0.8 * standard["l1_v_phi"]  # measured 0.103 vs 0.153
+
+
+@pytest.mark.slow
+def test_kelvin_helmholtz_standard_sph_suppresses_the_mode():
+    """Agertz et al. (2007): standard SPH damps the shear mode. Measured, one wavelength, 6076 particles,
+    t = 1.5: the amplitude falls to 0.71x its seed with constant alpha and no conductivity and grows 4.4x with
+    the switch, Balsara and conductivity."""
+    standard = stability.kelvin_helmholtz("standard")
+    improved = stability.kelvin_helmholtz("improved")
+    assert standard["growth"] < 1.0
+    assert improved["growth"] > 2.5
+    assert improved["growth_rate"] > 0.5  # still growing over the second half of the run [1/s]
+
+
+def test_kelvin_helmholtz_set_up_and_mode_measure():
+    import numpy as np
+
+    from wsph.scenes.kelvin_helmholtz import KelvinHelmholtz
+
+    scene = KelvinHelmholtz(particles=6000, seed=0.02)
+    cfg, state = scene.build("cpu")
+    m, rho, u = state.numpy("m"), state.numpy("rho"), state.numpy("u")
+    assert np.all(m == m[0])  # equal masses
+    dense = rho > 1.5
+    assert rho[dense].mean() / rho[~dense].mean() == pytest.approx(2.0, rel=0.02)
+    pressure = (5.0 / 3.0 - 1.0) * rho * u
+    np.testing.assert_allclose(pressure, 2.5, rtol=1e-5)  # pressure equilibrium across the layers
+    scene.monitor(state, 0.0)
+    assert scene.amplitude[0][1] == pytest.approx(0.02, rel=0.02)  # the measure recovers the seed amplitude
+    with pytest.raises(ValueError, match="seed must be positive"):
+        KelvinHelmholtz(seed=0.0)

@@ -227,4 +227,22 @@ def stability_figures(out_dir="assets") -> list[str]:
     ax.legend(fontsize=7, frameon=False, markerscale=4)
     ax.set_title("Gresho-Chan vortex at t = 1, 50 x 50")
     save(fig, "stability_gresho.png")
+
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4), dpi=120)
+    labels = {"standard": "constant alpha, no conductivity", "switch": "switch + Balsara",
+              "improved": "switch + Balsara + conductivity"}
+    runs = {key: stability.kelvin_helmholtz(key, particles=12000) for key in labels}
+    for key, label in labels.items():
+        r = runs[key]
+        axes[0].semilogy(r["amplitude"][:, 0], r["amplitude"][:, 1], label=f"{label} (x{r['growth']:.1f})")
+    axes[0].set_xlabel("t")
+    axes[0].set_ylabel("mode amplitude M (McNally et al. 2012)")
+    axes[0].legend(fontsize=7, frameon=False)
+    for ax, key in zip(axes[1:], ("standard", "improved"), strict=True):
+        r = runs[key]
+        ax.scatter(r["positions"][:, 0] % 0.5, r["positions"][:, 1] % 1.0, c=r["rho"], s=1, cmap="viridis")
+        ax.set_title(f"{labels[key]}: density at t = 1.5", fontsize=9)
+        ax.set_aspect("equal")
+    fig.suptitle("Kelvin-Helmholtz, density ratio 2, one wavelength, 11,953 equal-mass particles")
+    save(fig, "stability_kelvin_helmholtz.png")
     return written

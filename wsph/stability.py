@@ -13,6 +13,9 @@ Every function returns a dict of measurements (and the arrays a figure needs);
   check reports it.
 * :func:`gresho_noise` -- the Gresho-Chan vortex decays under constant viscosity; the switch with
   the Balsara limiter keeps it.
+* :func:`kelvin_helmholtz` -- standard SPH (constant viscosity, no conductivity) suppresses the
+  Kelvin-Helmholtz mode between two sheared layers; the switch, the Balsara limiter and
+  conductivity let it grow.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from . import eos
 from .riemann import solve
 from .scenes.dam_break import DamBreak
 from .scenes.gresho import Gresho, exact_v_phi
+from .scenes.kelvin_helmholtz import KelvinHelmholtz
 from .scenes.shock_tube import ShockTube
 from .scenes.tank import lattice, pad3
 from .solver import SimulationDiverged, Solver, SolverConfig
@@ -128,3 +132,26 @@ def gresho_noise(switch: str, balsara: bool, particles: int = 2500, t_end: float
     vphi = np.where(r > 0, (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0]) / np.maximum(r, 1e-30), 0.0)
     return {"r": r, "v_phi": vphi, "exact": exact_v_phi(r), **scene.score(state, solver.time),
             "settings": dataclasses.asdict(scene)}
+
+
+KH_SETTINGS = {
+    "standard": {"switch": "none", "balsara": False, "conductivity": 0.0},
+    "switch": {"switch": "morris_monaghan", "balsara": True, "conductivity": 0.0},
+    "improved": {"switch": "morris_monaghan", "balsara": True, "conductivity": 1.0},
+}
+
+
+def kelvin_helmholtz(settings: str, particles: int = 6000, t_end: float = 1.5) -> dict:
+    """The Kelvin-Helmholtz scene, one wavelength wide, with ``settings`` (a key of :data:`KH_SETTINGS`).
+
+    Returns the mode amplitude history ``(t, M)``, the final positions and densities, and the scene's score.
+    """
+    if settings not in KH_SETTINGS:
+        raise ValueError(f"settings must be one of {', '.join(KH_SETTINGS)}; got {settings!r}")
+    scene = KelvinHelmholtz(particles=particles, wavelengths=1, t_end=t_end, **KH_SETTINGS[settings])
+    cfg, state = scene.build("cpu")
+    solver = Solver(cfg, state)
+    solver.advance_to(scene.t_end, callback=lambda so: scene.monitor(so.state, so.time))
+    score = scene.score(state, solver.time)
+    return {"amplitude": np.array(scene.amplitude), "positions": state.numpy("x")[:, :2],
+            "rho": state.numpy("rho"), **score}

@@ -14,6 +14,7 @@ import dataclasses
 from .dam_break import DamBreak
 from .gresho import Gresho
 from .hydrostatic import Hydrostatic
+from .kelvin_helmholtz import KelvinHelmholtz
 from .sedov import Sedov
 from .shock_tube import ShockTube, parse_state
 from .taylor_green import TaylorGreen
@@ -26,6 +27,7 @@ _REGISTRY = {
     "shock-tube": ShockTube,
     "sedov": Sedov,
     "gresho": Gresho,
+    "kelvin-helmholtz": KelvinHelmholtz,
     "taylor-green": TaylorGreen,
 }
 DEFAULT = "dam-break"
