@@ -92,19 +92,21 @@ def check_still(scene, solver, pressure_mean, pressure_max, speed):
 
 
 def test_hydrostatic_tank():
-    """After settling: measured 2.2% mean / 3.9% max pressure error (relative to rho0 g H), 1.1% of sqrt(gH)
-    max speed. The issue's target is 1% / 1%: these bounds assert today's level (shortfall in the note)."""
+    """Early, 1.5 s after the damping ends: measured 0.48% mean / 1.9% max pressure error (relative to
+    rho0 g H) and 0.94% of sqrt(gH) max speed; the issue's 1% / 1% hold from t = 5 s (the 20 s test)."""
     scene, solver = run_tank(particles=2000)
     solver.advance_to(2.5)
-    check_still(scene, solver, 0.025, 0.045, 0.02)
+    check_still(scene, solver, 0.01, 0.025, 0.015)
 
 
 @pytest.mark.slow
 def test_hydrostatic_tank_20_seconds():
+    """Settled: measured mean 0.35, 0.29, 0.25, 0.20%, max 1.2, 0.96, 0.83, 0.68% and speed 0.55, 0.39, 0.24,
+    0.20% of sqrt(gH) at t = 5, 10, 15, 20 s. Targets (issue 4): 1% and 1%; max asserted at 1% from 10 s."""
     scene, solver = run_tank(particles=2000)
     for t in (5.0, 10.0, 15.0, 20.0):
         solver.advance_to(t)
-        check_still(scene, solver, 0.025, 0.045, 0.02)
+        check_still(scene, solver, 0.01, 0.015 if t < 10.0 else 0.01, 0.01)
 
 
 def run_tgv(**kwargs):

@@ -20,7 +20,7 @@ import numpy as np
 from .. import eos as _eos
 from ..solver import SolverConfig
 from ..state import ParticleState
-from .tank import lattice, layers_for, pad3, wall_layers, wall_thickness
+from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
 from .validate import check_count, check_positive
 
 # PySPH WCSPH at 50 particles across L, run by the issue's author: (T, Z)
@@ -86,7 +86,9 @@ class DamBreak:
 
     @property
     def spacing(self) -> float:
-        return (math.prod(self.column) / self.particles) ** (1.0 / self.dim)
+        """Lattice spacing [m]: about (column volume / particles)^(1/dim), snapped so that L holds whole spacings."""
+        dx = (math.prod(self.column) / self.particles) ** (1.0 / self.dim)
+        return self.width / max(1, round(self.width / dx))
 
     @property
     def c0(self) -> float:
@@ -126,13 +128,10 @@ class DamBreak:
         fluid = lattice([0.0] * self.dim, col, dx)
         layers = layers_for(cfg.support * cfg.h_factor * dx, dx)
         walls = wall_layers([0.0] * self.dim, self.tank, dx, layers, open_top=False)
-        eos = cfg.eos
-        b = eos.rho0 * eos.c0**2 / eos.gamma
-        p_fluid = self.rho0 * self.g * (2 * L - fluid[:, 1])  # hydrostatic start
-        rho_fluid = self.rho0 * (1.0 + p_fluid / b) ** (1.0 / eos.gamma)
+        rho_fluid = hydrostatic_density(cfg.eos, 2 * L - fluid[:, 1], self.g)  # hydrostatic start
         x = pad3(np.concatenate([fluid, walls]))
         rho = np.concatenate([rho_fluid, np.full(len(walls), self.rho0)])
-        m = np.full(len(x), self.rho0 * dx**self.dim)
+        m = rho * dx**self.dim  # each particle's volume m/rho is its lattice cell
         # fixed h from the spacing (not the local density): h = h_factor dx
         state = ParticleState(
             x, np.zeros_like(x), m, rho, np.full(len(x), cfg.h_factor * dx), n_fixed=len(walls),

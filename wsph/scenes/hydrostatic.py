@@ -1,9 +1,15 @@
 """Hydrostatic tank: water H deep in a tank 2H wide (2D), at rest under gravity.
 
-Reference: ``p(y) = rho0 g (H - y)``.  The water starts on a lattice with the
-hydrostatic density and settles; the score compares the pressure in the
-interior (more than one kernel support from the walls and the surface)
-with the exact profile and reports the largest speed relative to sqrt(g H).
+Reference: ``p(y) = rho0 g (H - y)``.  The water starts on a lattice of exactly
+H/dx rows, each particle holding its cell at the hydrostatic density (mass
+rho_H(y) dx^2), and settles; the score compares the pressure in the interior
+(more than one kernel support from the walls and the surface) with the exact
+profile and reports the largest speed relative to sqrt(g H).
+
+What is left at the bottom after settling (about 1% of rho0 g H, row-averaged, at
+2000 particles) is half the liquid's weak compressibility (the Tait liquid is
+0.5% denser at the floor than the rho0 in the formula) and half the discrete
+gradient's first moment on the lattice (0.9906 for Wendland C4 at h = 3 dx).
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ import numpy as np
 from .. import eos as _eos
 from ..solver import SolverConfig
 from ..state import ParticleState
-from .tank import lattice, layers_for, pad3, wall_layers, wall_thickness
+from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
 from .validate import check_count, check_positive
 
 
@@ -55,7 +61,8 @@ class Hydrostatic:
 
     @property
     def spacing(self) -> float:
-        return math.sqrt(2.0 * self.depth * self.depth / self.particles)
+        """Lattice spacing [m]: about sqrt(2 H^2 / particles), snapped so that H holds a whole number of rows."""
+        return self.depth / max(1, round(self.depth / math.sqrt(2.0 * self.depth * self.depth / self.particles)))
 
     @property
     def c0(self) -> float:
@@ -82,12 +89,10 @@ class Hydrostatic:
         fluid = lattice([0.0, 0.0], [2 * H, H], dx)
         layers = layers_for(cfg.support * cfg.h_factor * dx, dx)
         walls = wall_layers([0.0, 0.0], [2 * H, 1.5 * H], dx, layers, open_top=True)
-        eos = cfg.eos
-        b = eos.rho0 * eos.c0**2 / eos.gamma
-        rho_fluid = self.rho0 * (1.0 + self.rho0 * self.g * (H - fluid[:, 1]) / b) ** (1.0 / eos.gamma)
+        rho_fluid = hydrostatic_density(cfg.eos, H - fluid[:, 1], self.g)
         x = pad3(np.concatenate([fluid, walls]))
         rho = np.concatenate([rho_fluid, np.full(len(walls), self.rho0)])
-        m = np.full(len(x), self.rho0 * dx * dx)
+        m = rho * dx * dx  # each particle's volume m/rho is its lattice cell: the lattice is the equilibrium
         state = ParticleState(x, np.zeros_like(x), m, rho, np.full(len(x), cfg.h_factor * dx),
                               n_fixed=len(walls), with_density_rate=True, device=device)
         return cfg, state

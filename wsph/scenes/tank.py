@@ -51,3 +51,13 @@ def wall_thickness(kernel: str, h_factor: float | None, dx: float) -> float:
     support = _kernels.get(kernel).support  # ValueError naming the kernels for an unknown one
     hf = DEFAULT_H_FACTOR[kernel] if h_factor is None else h_factor
     return layers_for(support * hf * dx, dx) * dx
+
+
+def hydrostatic_density(eos, depth, g: float) -> np.ndarray:
+    """Hydrostatic density [kg/m^dim] of a Tait liquid ``depth`` [m] below its surface under gravity ``g``.
+
+    ``rho0 (1 + rho0 g depth / B)^(1/gamma)``, the density at pressure rho0 g depth. A lattice particle
+    of cell volume dx^dim then gets the mass ``rho dx^dim``, so that its volume m/rho is its cell.
+    """
+    b = eos.rho0 * eos.c0**2 / eos.gamma
+    return eos.rho0 * (1.0 + eos.rho0 * g * np.asarray(depth, dtype=np.float64) / b) ** (1.0 / eos.gamma)
