@@ -126,3 +126,35 @@ def test_bad_arguments():
         NeighborGrid(10, 0.5, 1, box_lo=[0], box_hi=[1], periodic=[True])
     with pytest.raises(ValueError, match="capacity"):
         NeighborGrid(0, 0.1, 2)
+
+
+def test_verlet_list_matches_the_grid_and_is_rerecorded():
+    """Fixed h on the CPU: the force pass loops over a Verlet list (pairs within (1 + skin) H), re-recorded
+    once a particle has moved skin H / 2. In a periodic Taylor-Green flow (particles cross the box faces) the
+    forces from a list recorded steps earlier equal those of a fresh grid query at the same state (to the
+    round-off of another summation order), and the list is both reused and re-recorded as the particles move.
+    (Whole trajectories cannot be compared: the particle dynamics amplify round-off.)"""
+    import dataclasses
+
+    from wsph.scenes.taylor_green import TaylorGreen
+    from wsph.solver import Solver
+
+    cfg, state = TaylorGreen(particles=900).build("cpu")
+    assert not Solver(dataclasses.replace(cfg, neighbour_skin=0.0), state).key.neighbour_list
+    solver = Solver(dataclasses.replace(cfg, sort_every=0), state)
+    assert solver.key.neighbour_list
+    modes, compared = [], 0
+    for step in range(200):
+        solver.step(1e-3)
+        modes.append(solver.params.list_mode)
+        if step % 20 == 19 and modes[-1] == 2:
+            a_list, drho_list = state.numpy("a"), state.numpy("drho")
+            solver._list_valid = False  # the same state again, its neighbours from the grid
+            solver._evaluate()
+            a_grid, drho_grid = state.numpy("a"), state.numpy("drho")
+            assert np.abs(a_list - a_grid).max() < 1e-5 * np.abs(a_grid).max()
+            assert np.abs(drho_list - drho_grid).max() < 1e-4 * np.abs(drho_grid).max()
+            compared += 1
+    assert compared >= 3
+    assert 3 <= modes.count(1) <= 100, modes.count(1)  # re-recorded as the particles moved, reused in between
+    assert solver._nbr_count.numpy().max() <= solver.params.list_cap  # the list grew to hold every pair

@@ -10,6 +10,7 @@ step is read with :meth:`Solver.stable_dt`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -102,6 +103,10 @@ class SolverConfig:
             moves particles by ``-A (H/2) shift_speed dt grad C`` towards a uniform distribution.
         shift_speed: the reference speed U_ref of the shifting [m/s] (the flow's maximum speed).
         sort_every: reorder the particle arrays by grid cell every this many steps (locality; 0 = never).
+        neighbour_skin: with fixed h on the CPU, the force pass loops over a Verlet neighbour list of the
+            pairs within ``(1 + skin) H``, recorded by a grid pass and re-recorded once a particle has moved
+            ``skin H / 2`` (or after a sort); 0 queries the grid every step. Lists cost
+            ``4 x (pairs within (1 + skin) H)`` bytes per fluid particle.
         search_factor: with adaptive h, pairs with ``r < s min(H_a, H_b)`` interact (s >= 1).
         h_tolerance: relative convergence tolerance of the h iteration.
         density: ``"summation"`` or ``"continuity"`` (the seed's drho/dt = -rho div v; fixed h only).
@@ -146,6 +151,7 @@ class SolverConfig:
     shift_coefficient: float = 0.0
     shift_speed: float = 0.0
     sort_every: int = 25
+    neighbour_skin: float = 0.1
 
     def __post_init__(self):
         if self.dim not in (1, 2, 3):
@@ -183,6 +189,7 @@ class SolverConfig:
             raise ValueError("background_pressure needs a barotropic EOS (it would do work on the gas)")
         if isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int) or self.sort_every < 0:
             raise ValueError(f"sort_every must be an integer >= 0, got {self.sort_every!r}")
+        _check_range("neighbour_skin", self.neighbour_skin, 0.0, 1.0)
         if self.walls and self.eos.density is None:
             raise ValueError("walls need a barotropic EOS (tait, linear or isothermal)")
         if self.gravity is not None and len(self.gravity) != self.dim:
@@ -260,6 +267,9 @@ class Solver:
             raise ValueError("particle shifting needs a state built with with_shifting=True")
         if key.walls and state.n_fixed == 0:
             raise ValueError("walls=True needs wall particles (n_fixed > 0)")
+        # Verlet lists where they pay: the CPU (a host check per step decides when to re-record) and fixed h
+        key = dataclasses.replace(key, neighbour_list=(config.neighbour_skin > 0.0 and self.device.is_cpu
+                                                       and not key.adaptive_h))
         self.key = key
         self.kernels = build(key)
         for kernel in self.kernels.values():  # compile/load now, never inside the time loop
@@ -300,6 +310,13 @@ class Solver:
                 f"[{config.box_lo}, {config.box_hi}] ({outside.size} particles outside)"
             )
         self._dt0 = None
+        self._list_valid = False
+        self._list_out = wp.zeros(2, dtype=float, device=self.device)
+        n_list = state.n_active if key.neighbour_list else 0
+        self._nbr = wp.zeros(0, dtype=int, device=self.device)  # list_cap slots per fluid particle
+        self._nbr_count = wp.zeros(n_list, dtype=int, device=self.device)
+        self._x_ref = wp.zeros(n_list, dtype=wp.vec3, device=self.device)
+        self._list_slack = 0.5 * config.neighbour_skin * config.support * float(h0.min())  # skin H / 2
         self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)
         if config.sort_every:
             self.sort()
@@ -338,6 +355,9 @@ class Solver:
         p.damping = c.settle_rate
         p.p_background = c.background_pressure
         p.shift = c.shift_coefficient * c.shift_speed
+        p.list_mode = 0
+        p.list_cap = 0
+        p.list_reach = 1.0 + c.neighbour_skin
         p.courant = c.courant
         p.force_factor = c.force_factor
         g = list(c.gravity or [0.0] * c.dim) + [0.0] * (3 - c.dim)
@@ -357,11 +377,34 @@ class Solver:
         if self.key.walls:
             parallel.launch(k["wall_state"], s.n_fixed, [p, s.x, s.v, s.a, s.h, rho, s.p, s.c, s.v_wall], dev,
                             start=n)
+        if self.key.neighbour_list:
+            p.list_mode = 2 if self._list_valid and self._list_moved() <= self._list_slack else 1
         parallel.launch(
             k["force"], n,
             [p, s.x, s.v_pred, s.m, s.u_pred, s.h, rho, s.omega, s.p, s.c, s.alpha, s.div_v, s.curl_v,
-             s.v_wall, s.a, s.du, s.drho, s.grad_c, s.dt_p], dev,
+             s.v_wall, s.a, s.du, s.drho, s.grad_c, self._nbr, self._nbr_count, s.dt_p], dev,
         )
+        if self.key.neighbour_list and p.list_mode == 1:
+            self._list_recorded()
+
+    def _list_moved(self) -> float:
+        """Largest displacement [m] of a fluid particle since the neighbour list was recorded."""
+        s = self.state
+        wp.launch(self.kernels["list_status"], 1,
+                  inputs=[s.n_active, self.params, s.x, self._x_ref, self._nbr_count, self._list_out],
+                  device=self.device)
+        return float(self._list_out.numpy()[0])
+
+    def _list_recorded(self) -> None:
+        """After a recording pass: keep the reference positions, or grow the list if it overflowed."""
+        s, p = self.state, self.params
+        wp.copy(self._x_ref, s.x, count=s.n_active)
+        self._list_moved()
+        most = int(self._list_out.numpy()[1])
+        self._list_valid = most <= p.list_cap
+        if not self._list_valid:  # this step's forces came from the grid and are right; record again next step
+            p.list_cap = most + most // 8 + 4
+            self._nbr = wp.zeros(s.n_active * p.list_cap, dtype=int, device=self.device)
 
     def sort(self) -> None:
         """Reorder the particles by grid cell (actives first, then fixed ones), for memory locality.
@@ -376,11 +419,16 @@ class Solver:
         order = self._cell_order.numpy()
         order = np.concatenate([order[order < s.n_active], order[order >= s.n_active]]).astype(np.int32)
         s.permute(wp.array(order, dtype=wp.int32, device=self.device))
+        self._list_valid = False  # the list holds the old indices
         # nothing to recompute: every per-particle value moved with its particle, and the next step
         # rebuilds the grid
 
     def step(self, dt: float) -> None:
-        """Advance by ``dt`` [s] with kick-drift-kick leapfrog (no host synchronisation)."""
+        """Advance by ``dt`` [s] with kick-drift-kick leapfrog.
+
+        No host synchronisation on a CUDA device; on the CPU with a neighbour list, one scalar read per
+        step decides whether the list is still valid.
+        """
         s, k, p, dev = self.state, self.kernels, self.params, self.device
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0

@@ -82,6 +82,9 @@ class SphParams:
     damping: float  # velocity damping rate [1/s] of a settling phase (0 after it)
     p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
     shift: float  # particle shifting: A U_ref [m/s] in dr = -A (H/2) U_ref dt grad C (Lind et al. 2012)
+    list_mode: int  # neighbour list: 0 query the grid, 1 query it and record the list, 2 loop over the list
+    list_cap: int  # list slots per particle
+    list_reach: float  # recorded pairs: r <= list_reach H_a (1 + skin)
     courant: float
     force_factor: float
     gravity: wp.vec3
@@ -110,6 +113,7 @@ class KernelKey:
     no_slip: bool = False
     damping: bool = False
     shifting: bool = False
+    neighbour_list: bool = False
 
 
 @lru_cache(maxsize=None)
@@ -138,6 +142,7 @@ def build(key: KernelKey) -> dict:
     NO_SLIP = key.walls and key.no_slip
     DAMPING = key.damping
     SHIFTING = key.shifting
+    LIST = key.neighbour_list
     HALF_SUPPORT = 0.5  # Courant length = half the support radius (Price's h for support-2h kernels)
 
     def kick_drift(
@@ -347,6 +352,8 @@ def build(key: KernelKey) -> dict:
         du: wp.array(dtype=float),
         drho: wp.array(dtype=float),
         grad_c: wp.array(dtype=wp.vec3),
+        nbr: wp.array(dtype=int),
+        nbr_count: wp.array(dtype=int),
         dt_p: wp.array(dtype=float),
     ):
         i = wp.tid() + offset
@@ -374,11 +381,39 @@ def build(key: KernelKey) -> dict:
         radius = big_hi
         if wp.static(ADAPTIVE):
             radius = p.search * big_hi
-        query = wp.hash_grid_query(p.grid, xi, radius)
+        # the neighbours come from the grid, or from a list recorded by an earlier grid pass (Verlet list:
+        # every pair within (1 + skin) H, valid while no particle has moved more than skin H / 2)
+        reach = radius
+        if wp.static(LIST):
+            if p.list_mode == 1:
+                reach = p.list_reach * radius
+        query = wp.hash_grid_query(p.grid, xi, reach)
         j = int(0)
-        while wp.hash_grid_query_next(query, j):
+        slot = int(0)
+        listed = int(0)
+        base = int(0)
+        if wp.static(LIST):
+            base = i * p.list_cap
+            if p.list_mode == 2:
+                listed = nbr_count[i]
+        while True:
+            if wp.static(LIST):
+                if p.list_mode == 2:
+                    if slot >= listed:
+                        break
+                    j = nbr[base + slot]
+                    slot += 1
+                elif not wp.hash_grid_query_next(query, j):
+                    break
+            elif not wp.hash_grid_query_next(query, j):
+                break
             dx = sep(xi - x[j], p.per)
             r2 = wp.dot(dx, dx)
+            if wp.static(LIST):
+                if p.list_mode == 1 and r2 <= reach * reach:
+                    if slot < p.list_cap:
+                        nbr[base + slot] = j
+                    slot += 1  # counts past the capacity, so the host sees an overflow
             if r2 <= radius * radius and r2 > 0.0:  # cheap rejection first: no sqrt for non-neighbours
                 r = wp.sqrt(r2)
                 hj = h[j]
@@ -456,6 +491,9 @@ def build(key: KernelKey) -> dict:
             drho[i] = drho_sum
         if wp.static(SHIFTING):
             grad_c[i] = gc_sum
+        if wp.static(LIST):
+            if p.list_mode == 1:
+                nbr_count[i] = slot
         dt_i = p.courant * ell / v_sig_max
         if wp.static(LAMINAR):
             dt_i = wp.min(dt_i, 0.125 * ell * ell / p.nu)
@@ -537,17 +575,30 @@ def build(key: KernelKey) -> dict:
             best = wp.min(best, dt_p[k])
         out[0] = best
 
+    def list_status(n: int, p: SphParams, x: wp.array(dtype=wp.vec3), x_ref: wp.array(dtype=wp.vec3),
+                    nbr_count: wp.array(dtype=int), out: wp.array(dtype=float)):
+        # out = (largest displacement since the list was recorded [m], largest recorded count)
+        moved = float(0.0)
+        most = int(0)
+        for k in range(n):
+            moved = wp.max(moved, wp.length(sep(x[k] - x_ref[k], p.per)))
+            most = wp.max(most, nbr_count[k])
+        out[0] = moved
+        out[1] = float(most)
+
     suffix = "_".join(
         [f"{key.dim}d", key.kernel, key.eos]
         + [name for name, on in (
             ("energy", ENERGY), ("visc", VISC), ("switch", SWITCH), ("balsara", BALSARA),
             ("cond", COND), ("gravity", GRAVITY), ("periodic", PERIODIC), ("adaptive", ADAPTIVE),
             ("continuity", CONT), ("diffusion", DIFFUSION), ("laminar", LAMINAR), ("walls", WALLS),
-            ("noslip", NO_SLIP), ("damping", DAMPING), ("shifting", SHIFTING),
+            ("noslip", NO_SLIP), ("damping", DAMPING), ("shifting", SHIFTING), ("list", LIST),
         ) if on]
     )
     built = {}
     functions = [kick_drift, equation_of_state, force, kick, min_dt, health]
+    if LIST:
+        functions.append(list_status)
     if not CONT:
         functions.append(density)
     if WALLS:
