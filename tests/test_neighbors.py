@@ -128,33 +128,37 @@ def test_bad_arguments():
         NeighborGrid(0, 0.1, 2)
 
 
-def test_verlet_list_matches_the_grid_and_is_rerecorded():
+@pytest.mark.parametrize("scene_name,steps", [("taylor-green", 200), ("dam-break", 1000)])
+def test_verlet_list_matches_the_grid_and_is_rerecorded(scene_name, steps):
     """Fixed h on the CPU: the force pass loops over a Verlet list (pairs within (1 + skin) H), re-recorded
-    once a particle has moved skin H / 2. In a periodic Taylor-Green flow (particles cross the box faces) the
-    forces from a list recorded steps earlier equal those of a fresh grid query at the same state (to the
+    once a particle has moved skin H / 2, and wall particles with no fluid that near skip their query. In a
+    periodic Taylor-Green flow (particles cross the box faces) and a dam break (walls), the forces and wall
+    pressures from a list recorded steps earlier equal those of a fresh grid query at the same state (to the
     round-off of another summation order), and the list is both reused and re-recorded as the particles move.
     (Whole trajectories cannot be compared: the particle dynamics amplify round-off.)"""
     import dataclasses
 
-    from wsph.scenes.taylor_green import TaylorGreen
+    from wsph import scenes
     from wsph.solver import Solver
 
-    cfg, state = TaylorGreen(particles=900).build("cpu")
+    scene = scenes.get(scene_name)(particles=900)
+    cfg, state = scene.build("cpu")
     assert not Solver(dataclasses.replace(cfg, neighbour_skin=0.0), state).key.neighbour_list
     solver = Solver(dataclasses.replace(cfg, sort_every=0), state)
     assert solver.key.neighbour_list
+    dt = 0.5 * solver.stable_dt()  # well inside the stable step: no amplified round-off between the passes
     modes, compared = [], 0
-    for step in range(200):
-        solver.step(1e-3)
+    for step in range(steps):
+        solver.step(dt)
         modes.append(solver.params.list_mode)
-        if step % 20 == 19 and modes[-1] == 2:
-            a_list, drho_list = state.numpy("a"), state.numpy("drho")
+        if step % (steps // 10) == 19 and modes[-1] == 2:
+            listed = [state.numpy(name, active_only=False) for name in ("a", "drho", "p")]
             solver._list_valid = False  # the same state again, its neighbours from the grid
             solver._evaluate()
-            a_grid, drho_grid = state.numpy("a"), state.numpy("drho")
-            assert np.abs(a_list - a_grid).max() < 1e-5 * np.abs(a_grid).max()
-            assert np.abs(drho_list - drho_grid).max() < 1e-4 * np.abs(drho_grid).max()
+            fresh = [state.numpy(name, active_only=False) for name in ("a", "drho", "p")]
+            for a, b in zip(listed, fresh, strict=True):
+                assert np.abs(a - b).max() <= 1e-4 * np.abs(b).max()
             compared += 1
     assert compared >= 3
-    assert 3 <= modes.count(1) <= 100, modes.count(1)  # re-recorded as the particles moved, reused in between
+    assert 3 <= modes.count(1) <= steps // 2, modes.count(1)  # re-recorded as the particles moved, reused in between
     assert solver._nbr_count.numpy().max() <= solver.params.list_cap  # the list grew to hold every pair

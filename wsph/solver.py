@@ -316,6 +316,8 @@ class Solver:
         self._nbr = wp.zeros(0, dtype=int, device=self.device)  # list_cap slots per fluid particle
         self._nbr_count = wp.zeros(n_list, dtype=int, device=self.device)
         self._x_ref = wp.zeros(n_list, dtype=wp.vec3, device=self.device)
+        self._wall_count = wp.zeros(state.n_fixed if key.neighbour_list and key.walls else 0, dtype=int,
+                                    device=self.device)  # fluid particles within (1 + skin) H of each wall
         self._list_slack = 0.5 * config.neighbour_skin * config.support * float(h0.min())  # skin H / 2
         self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)
         if config.sort_every:
@@ -374,11 +376,11 @@ class Solver:
         if not self.key.continuity:
             parallel.launch(k["density"], n, [p, s.x, s.v_pred, s.m, s.h, s.rho, s.omega, s.div_v, s.curl_v], dev)
         parallel.launch(k["equation_of_state"], n, [p, rho, s.u_pred, s.p, s.c], dev, light=True)
-        if self.key.walls:
-            parallel.launch(k["wall_state"], s.n_fixed, [p, s.x, s.v, s.a, s.h, rho, s.p, s.c, s.v_wall], dev,
-                            start=n)
         if self.key.neighbour_list:
             p.list_mode = 2 if self._list_valid and self._list_moved() <= self._list_slack else 1
+        if self.key.walls:
+            parallel.launch(k["wall_state"], s.n_fixed,
+                            [p, s.x, s.v, s.a, s.h, rho, s.p, s.c, s.v_wall, self._wall_count], dev, start=n)
         parallel.launch(
             k["force"], n,
             [p, s.x, s.v_pred, s.m, s.u_pred, s.h, rho, s.omega, s.p, s.c, s.alpha, s.div_v, s.curl_v,

@@ -296,6 +296,7 @@ def build(key: KernelKey) -> dict:
         pres: wp.array(dtype=float),
         cs: wp.array(dtype=float),
         v_wall: wp.array(dtype=wp.vec3),
+        wall_count: wp.array(dtype=int),
     ):
         # one wall particle w = offset + tid (offset >= n_active): gather the fluid around it
         i = wp.tid() + offset
@@ -306,25 +307,42 @@ def build(key: KernelKey) -> dict:
         sum_p = float(0.0)
         sum_rho_r = wp.vec3(0.0, 0.0, 0.0)
         sum_v = wp.vec3(0.0, 0.0, 0.0)
-        query = wp.hash_grid_query(p.grid, xi, radius, 0)  # group 0: the fluid particles only
-        j = int(0)
-        while wp.hash_grid_query_next(query, j):
-            if j < p.n_active:
-                dx = sep(xi - x[j], p.per)
-                r2 = wp.dot(dx, dx)
-                if r2 <= radius * radius:
-                    wij = W(wp.sqrt(r2), hi)
-                    sum_w += wij
-                    sum_p += pres[j] * wij
-                    sum_rho_r += rho[j] * wij * dx
-                    if wp.static(NO_SLIP):
-                        sum_v += wij * v[j]
+        # with a neighbour list, a wall particle with no fluid within (1 + skin) H when the list was
+        # recorded has none within H until it is recorded again: it skips the query
+        reach = radius
+        search = True
+        if wp.static(LIST):
+            if p.list_mode == 1:
+                reach = p.list_reach * radius
+            elif p.list_mode == 2:
+                search = wall_count[i - p.n_active] > 0
+        near = int(0)
+        if search:
+            query = wp.hash_grid_query(p.grid, xi, reach, 0)  # group 0: the fluid particles only
+            j = int(0)
+            while wp.hash_grid_query_next(query, j):
+                if j < p.n_active:
+                    dx = sep(xi - x[j], p.per)
+                    r2 = wp.dot(dx, dx)
+                    if wp.static(LIST):
+                        if r2 <= reach * reach:
+                            near += 1
+                    if r2 <= radius * radius:
+                        wij = W(wp.sqrt(r2), hi)
+                        sum_w += wij
+                        sum_p += pres[j] * wij
+                        sum_rho_r += rho[j] * wij * dx
+                        if wp.static(NO_SLIP):
+                            sum_v += wij * v[j]
         pw = float(0.0)
         vw = v[i]
         if sum_w > 0.0:
             pw = wp.max((sum_p + wp.dot(p.gravity - a[i], sum_rho_r)) / sum_w, 0.0)
             if wp.static(NO_SLIP):
                 vw = 2.0 * v[i] - sum_v / sum_w
+        if wp.static(LIST):
+            if p.list_mode == 1:
+                wall_count[i - p.n_active] = near
         pres[i] = pw
         rw = density_of(pw, p.eos)
         rho[i] = rw
