@@ -35,6 +35,16 @@ With adaptive h the pairs that interact are those with ``r < max(H_a, H_b)``
 and ``r < s min(H_a, H_b)`` (H the support radius, s the search factor): a set
 symmetric in a and b, so momentum and energy stay conserved to round-off while
 each particle queries only ``s H_a``.
+
+With fixed h on the CPU (``KernelKey.neighbour_list``) the force pass runs in one
+of three modes (``SphParams.list_mode``): 0 queries the grid; 1 queries it out to
+``(1 + skin) H`` and records those pairs in a Verlet list (Verlet 1967; Allen &
+Tildesley, ch. 5.3) while it computes the forces of the pairs within H; 2 loops
+over the list.  A list stays valid while no particle has moved more than
+``skin H / 2`` since it was recorded (the solver checks this before each pass),
+and the wall pass skips the wall particles that had no fluid within
+``(1 + skin) H``.  A list pass visits about 1.4 entries per neighbour instead of
+the grid scan's 6.4 candidates in 3D.
 """
 
 from __future__ import annotations
