@@ -121,7 +121,7 @@ def run_tgv(**kwargs):
 
 def test_taylor_green_needs_regular_particles():
     """Re = 100, 50 x 50, t = 1: plain WCSPH loses the vortex to particle noise (measured -93% kinetic energy);
-    particle shifting keeps it (measured -4.2%; the issue's target is 3%, met at 100 x 100: -1.3%)."""
+    particle shifting keeps it (measured -4.5%; the issue's target is 3%, met at 100 x 100: -1.4%)."""
     plain = run_tgv(shift=0.0)
     shifted = run_tgv()
     assert plain["kinetic_energy_error"] < -0.5

@@ -36,8 +36,8 @@ class TaylorGreen:
         c0_factor: c0 = c0_factor U.
         shift: particle-shifting coefficient A (0: plain WCSPH). With wsph's ``dr = -A (H/2) U dt grad C``
             and its time step, A = 20 corresponds to D ~ 0.4 (H/2)^2 per step; measured on this scene:
-            A = 2 (Lind et al.'s value for their D) leaves -57% KE error at 50 x 50, A = 20 -4.2% (50 x 50)
-            and -1.3% (100 x 100), A = 40 is unstable.
+            A = 2 (Lind et al.'s value for their D) leaves -57% KE error at 50 x 50, A = 10 -11%, A = 20 -4.5%
+            (50 x 50) and -1.4% (100 x 100), A = 30 -20%, A = 40 is unstable.
         delta: delta-SPH density diffusion coefficient.
         background_pressure: in units of rho0 c0^2 (0: none).
     """
