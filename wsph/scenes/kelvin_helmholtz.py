@@ -154,8 +154,11 @@ class KelvinHelmholtz:
         return float(np.polyfit(arr[sel, 0], np.log(arr[sel, 1]), 1)[0])
 
     def score(self, state, t) -> dict:
-        """Final mode amplitude, its growth since t = 0, and the growth rate over the second half of the run."""
+        """Final mode amplitude, its growth since t = 0, and the growth rate [1/s] over the run's second half."""
         self.monitor(state, t)
         arr = np.array(self.amplitude, dtype=np.float64).reshape(-1, 2)
-        return {"mode_amplitude": float(arr[-1, 1]), "growth": float(arr[-1, 1] / arr[0, 1]),
-                "growth_rate": self.growth_rate(0.5 * t, t)}
+        out = {"mode_amplitude": float(arr[-1, 1]), "growth": float(arr[-1, 1] / arr[0, 1])}
+        rate = self.growth_rate(0.5 * t, t)
+        if math.isfinite(rate):  # needs three samples in the second half of the run
+            out["growth_rate"] = rate
+        return out
