@@ -16,10 +16,15 @@ interface.  For a vortex sheet between incompressible layers linear theory gives
 uniform seed excites decaying modes as well, compressibility (convective Mach
 number 0.29) and an interface smoothed over a kernel support slow the growth.
 
-Standard SPH suppresses the instability: the density jump makes a pressure blip
-at the contact (a spurious surface tension) that holds the layers apart (Agertz
-et al. 2007).  Artificial conductivity (Price 2008) smooths the internal energy
-across the contact, removes the blip, and the mode grows.
+Standard SPH suppresses the instability (Agertz et al. 2007): its constant
+artificial viscosity acts on the shear, and the density jump makes a pressure
+blip at the contact (a spurious surface tension).  The defaults are the remedies:
+the Morris-Monaghan switch with the Balsara limiter takes the viscosity off the
+shear, and artificial conductivity (Price 2008) removes the blip.  Measured
+(``wsph.stability.kelvin_helmholtz``, one wavelength, 11,953 particles, t = 1.5):
+the mode grows 1.08x with standard SPH, 7.6x with the defaults and 14.2x with the
+switch and limiter alone -- at this resolution the viscosity is what suppresses it,
+and conductivity slows the growth by smoothing the interface.
 """
 
 from __future__ import annotations
