@@ -162,3 +162,11 @@ def test_verlet_list_matches_the_grid_and_is_rerecorded(scene_name, steps):
     assert compared >= 3
     assert 3 <= modes.count(1) <= steps // 2, modes.count(1)  # re-recorded as the particles moved, reused in between
     assert solver._nbr_count.numpy().max() <= solver.params.list_cap  # the list grew to hold every pair
+
+
+def test_max_query_radius_bounds_periodic_queries():
+    open_grid = NeighborGrid(10, 0.3, 2)
+    assert open_grid.max_query_radius == float("inf")
+    grid = NeighborGrid(10, 0.3, 2, box_lo=(0.0, 0.0), box_hi=(1.0, 2.0), periodic=(True, False))
+    assert grid.max_query_radius == pytest.approx((3 - 1) * (1.0 / 3.0) / 2.0)  # 3 cells of 1/3 on x
+    assert grid.radius <= grid.max_query_radius < 0.5  # under half the periodic length

@@ -162,6 +162,14 @@ class NeighborGrid:
         """Whether any axis is periodic."""
         return any(self.periodic)
 
+    @property
+    def max_query_radius(self) -> float:
+        """The largest query radius [m] whose pairs are each found once, through the nearest periodic image:
+        half the shortest periodic length less half a cell, ``(n - 1) cell / 2`` (n cells on that axis);
+        infinite if no axis is periodic. Queries up to ``radius`` are always within it."""
+        counts = [self.dims[a] for a in range(self.dim) if self.periodic[a]]
+        return min(((n - 1) * self.cell_width / 2.0 for n in counts), default=math.inf)
+
     def build(self, positions: wp.array, groups: wp.array | None = None) -> None:
         """Rebuild the grid over ``positions`` (``wp.array(dtype=wp.vec3)`` on the grid's device).
 

@@ -267,13 +267,6 @@ class Solver:
             raise ValueError("particle shifting needs a state built with with_shifting=True")
         if key.walls and state.n_fixed == 0:
             raise ValueError("walls=True needs wall particles (n_fixed > 0)")
-        # Verlet lists where they pay: the CPU (a host check per step decides when to re-record) and fixed h
-        key = dataclasses.replace(key, neighbour_list=(config.neighbour_skin > 0.0 and self.device.is_cpu
-                                                       and not key.adaptive_h))
-        self.key = key
-        self.kernels = build(key)
-        for kernel in self.kernels.values():  # compile/load now, never inside the time loop
-            wp.load_module(kernel.module, device=self.device)
         h0 = state.h.numpy()
         cell = float(np.median(h0)) * config.support
         self.grid = NeighborGrid(
@@ -283,6 +276,16 @@ class Solver:
             periodic=config.periodic if config.is_periodic else None,
             device=self.device,
         )
+        # Verlet lists where they pay: the CPU (a host check per step decides when to re-record) and fixed h,
+        # in a periodic box only if the recording query, out to (1 + skin) H, stays under half the box
+        reach = (1.0 + config.neighbour_skin) * config.support * float(h0.max())
+        key = dataclasses.replace(key, neighbour_list=(config.neighbour_skin > 0.0 and self.device.is_cpu
+                                                       and not key.adaptive_h
+                                                       and reach <= self.grid.max_query_radius))
+        self.key = key
+        self.kernels = build(key)
+        for kernel in self.kernels.values():  # compile/load now, never inside the time loop
+            wp.load_module(kernel.module, device=self.device)
         # grid groups: 0 fluid, 1 fixed (the wall pass queries the fluid only)
         self._groups = None
         if key.walls:
