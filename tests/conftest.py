@@ -1,6 +1,15 @@
+import os
+
 import numpy as np
 import pytest
 import warp as wp
+from hypothesis import settings
+
+# Property tests draw the same examples on every run (a CI result must not depend on the draw);
+# HYPOTHESIS_PROFILE=explore draws new ones each run, to hunt for failures.
+settings.register_profile("repeatable", derandomize=True, deadline=None)
+settings.register_profile("explore", derandomize=False, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 wp.config.log_level = wp.LOG_WARNING  # tests only: the library never changes wp.config
 wp.init()
