@@ -32,6 +32,12 @@ def test_physics_cost():
     assert set(out["ratios"]) == {"energy_on_over_off", "laminar_over_scene", "shifting_over_scene"}
 
 
+def test_neighbour_list():
+    out = json.loads(run("neighbour_list.py", "--particles", "3000", "--rounds", "1", "--steps", "3",
+                         "--json").strip().splitlines()[-1])
+    assert out["speedup"] > 0 and 0.0 < out["recorded_fraction"] <= 1.0 and out["list_slots_per_particle"] > 40
+
+
 def test_gpu_check_without_a_gpu():
     import warp as wp
 
