@@ -50,9 +50,9 @@ def test_gresho_switch_keeps_the_vortex():
 
 @pytest.mark.slow
 def test_kelvin_helmholtz_standard_sph_suppresses_the_mode():
-    """Agertz et al. (2007): standard SPH damps the shear mode. Measured, one wavelength, 6076 particles,
-    t = 1.5: the amplitude falls to 0.71x its seed with constant alpha and no conductivity and grows 4.4x with
-    the switch, Balsara and conductivity."""
+    """Agertz et al. (2007): standard SPH damps the shear mode. Measured, one wavelength, 5780 particles,
+    t = 1.5: the amplitude falls to 0.55x its seed with constant alpha and no conductivity and grows 4.2x (at
+    1.47/s over the second half) with the switch, Balsara and conductivity."""
     standard = stability.kelvin_helmholtz("standard")
     improved = stability.kelvin_helmholtz("improved")
     assert standard["growth"] < 1.0
@@ -60,15 +60,21 @@ def test_kelvin_helmholtz_standard_sph_suppresses_the_mode():
     assert improved["growth_rate"] > 0.5  # still growing over the second half of the run [1/s]
 
 
-def test_kelvin_helmholtz_set_up_and_mode_measure():
+@pytest.mark.parametrize("wavelengths", [1, 2])
+def test_kelvin_helmholtz_set_up_and_mode_measure(wavelengths):
     import numpy as np
 
     from wsph.scenes.kelvin_helmholtz import KelvinHelmholtz
 
-    scene = KelvinHelmholtz(particles=6000, seed=0.02)
+    scene = KelvinHelmholtz(particles=6000, wavelengths=wavelengths, seed=0.02)
     cfg, state = scene.build("cpu")
     m, rho, u = state.numpy("m"), state.numpy("rho"), state.numpy("u")
     assert np.all(m == m[0])  # equal masses
+    for layer in (rho > 1.5, rho < 1.5):  # each lattice's rows are evenly spaced, across the face y = 0 = 1 too
+        rows = np.unique(np.round(state.numpy("x")[layer, 1], 6))
+        gaps = np.diff(np.concatenate([rows, rows[:1] + 1.0]))
+        gaps = gaps[gaps < 0.2]  # not the jump over the other phase
+        np.testing.assert_allclose(gaps, gaps.min(), atol=1e-5)  # float32 positions; a flaw is ~dx/2
     dense = rho > 1.5
     assert rho[dense].mean() / rho[~dense].mean() == pytest.approx(2.0, rel=0.02)
     pressure = (5.0 / 3.0 - 1.0) * rho * u

@@ -243,6 +243,7 @@ def stability_figures(out_dir="assets") -> list[str]:
         ax.scatter(r["positions"][:, 0] % 0.5, r["positions"][:, 1] % 1.0, c=r["rho"], s=1, cmap="viridis")
         ax.set_title(f"{labels[key]}: density at t = 1.5", fontsize=9)
         ax.set_aspect("equal")
-    fig.suptitle("Kelvin-Helmholtz, density ratio 2, one wavelength, 11,953 equal-mass particles")
+    fig.suptitle(f"Kelvin-Helmholtz, density ratio 2, one wavelength, {len(runs['standard']['rho']):,} equal-mass "
+                 "particles")
     save(fig, "stability_kelvin_helmholtz.png")
     return written

@@ -21,8 +21,8 @@ artificial viscosity acts on the shear, and the density jump makes a pressure
 blip at the contact (a spurious surface tension).  The defaults are the remedies:
 the Morris-Monaghan switch with the Balsara limiter takes the viscosity off the
 shear, and artificial conductivity (Price 2008) removes the blip.  Measured
-(``wsph.stability.kelvin_helmholtz``, one wavelength, 11,953 particles, t = 1.5):
-the mode grows 1.08x with standard SPH, 7.6x with the defaults and 14.2x with the
+(``wsph.stability.kelvin_helmholtz``, one wavelength, 12,377 particles, t = 1.5):
+the mode grows 1.5x with standard SPH, 7.1x with the defaults and 15.8x with the
 switch and limiter alone -- at this resolution the viscosity is what suppresses it,
 and conductivity slows the growth by smoothing the interface.
 """
@@ -64,7 +64,8 @@ class KelvinHelmholtz:
 
     Attributes:
         particles: approximate number of particles; the light layers get a lattice of
-            n = sqrt(particles / (1.5 width)) per unit length (even), the dense layer about sqrt(2) n.
+            n = sqrt(particles / (1.5 width)) per unit length (a multiple of 4), the dense layer about sqrt(2) n
+            (even).
         wavelengths: box width in wavelengths of the seeded mode (width = wavelengths / 2; McNally et al.: 2).
         t_end: end time [s] (the linear e-folding time is 1/5.92 = 0.17 s).
         seed: amplitude A of the v_y seed [m/s].
@@ -98,8 +99,9 @@ class KelvinHelmholtz:
 
     @property
     def per_side(self) -> int:
-        """Light-layer lattice points per unit length (even, so that each light layer holds whole rows)."""
-        return max(10, 2 * int(round(math.sqrt(self.particles / (1.5 * self.width)) / 2.0)))
+        """Light-layer lattice points per unit length: a multiple of 4, so that each light layer (1/4 tall) holds
+        whole rows and the lattice is uniform across the periodic face y = 0 = 1."""
+        return max(12, 4 * int(round(math.sqrt(self.particles / (1.5 * self.width)) / 4.0)))
 
     @property
     def width(self) -> float:
