@@ -58,6 +58,8 @@ def test_particle_state_rejects_negative_energy_and_bad_n_fixed():
         ({"periodic": (True,)}, "periodic must have 2 flags"),
         ({"density": "magic"}, "density must be one of"),
         ({"background_pressure": 1.0}, "background_pressure needs a barotropic EOS"),
+        ({"pressure_gradient": "magic"}, "pressure_gradient must be 'symmetric' or 'difference'"),
+        ({"pressure_gradient": "difference"}, "pressure_gradient='difference' needs adaptive_h=False"),
     ],
 )
 def test_solver_config_rejects(kwargs, message):

@@ -121,19 +121,95 @@ def run_tgv(**kwargs):
 
 
 def test_taylor_green_needs_regular_particles():
-    """Re = 100, 50 x 50, t = 1: plain WCSPH loses the vortex to particle noise (measured -93% kinetic energy);
-    particle shifting keeps it (measured -4.5%; the issue's target is 3%, met at 100 x 100: -1.4%)."""
-    plain = run_tgv(shift=0.0)
-    shifted = run_tgv()
+    """Re = 100, 50 x 50, t = 1: plain WCSPH (symmetric pressure form, no shifting) loses the vortex to particle
+    noise (measured -93% kinetic energy); the scene's scheme keeps it (measured -0.25%; the issue's target 3%)."""
+    plain = run_tgv(shift=0.0, pressure_gradient="symmetric", laminar_normalised=False)
+    scheme = run_tgv()
     assert plain["kinetic_energy_error"] < -0.5
-    assert abs(shifted["kinetic_energy_error"]) < 0.05, shifted
-    assert shifted["l1_velocity"] < 0.01
+    assert abs(scheme["kinetic_energy_error"]) < 0.01, scheme
+    assert scheme["l1_velocity"] < 0.005, scheme
+
+
+@pytest.mark.parametrize("re,tolerance", [(50.0, 0.015), (1000.0, 0.03)])
+def test_taylor_green_other_reynolds_numbers(re, tolerance):
+    """50 x 50, t = 1: measured +0.95% (Re 50, viscous) and -1.8% (Re 1000, where shifting's own dissipation
+    shows); the same 3% as the issue's Re 100 target, tighter where the viscous operator dominates."""
+    score = run_tgv(re=re)
+    assert abs(score["kinetic_energy_error"]) < tolerance, score
 
 
 @pytest.mark.slow
 def test_taylor_green_100_squared():
-    score = run_tgv(particles=10000)
-    assert abs(score["kinetic_energy_error"]) < 0.03, score
+    """Measured -0.34% (Re 100) and -1.2% (Re 1000) at 100 x 100."""
+    assert abs(run_tgv(particles=10000)["kinetic_energy_error"]) < 0.01
+    assert abs(run_tgv(particles=10000, re=1000.0)["kinetic_energy_error"]) < 0.02
+
+
+def tgv_accelerations(n, **kwargs):
+    """Accelerations of the Taylor-Green field at t = 0 on the n x n lattice (one force evaluation)."""
+    from wsph.scenes.taylor_green import TaylorGreen
+
+    scene = TaylorGreen(particles=n * n, **kwargs)
+    cfg, state = scene.build("cpu")
+    Solver(cfg, state)._evaluate()
+    x = state.numpy("x")[:, :2].astype(np.float64)
+    return scene, x, state.numpy("a")[:, :2].astype(np.float64)
+
+
+def projection(a, exact):
+    return float(np.sum(a * exact) / np.sum(exact * exact))
+
+
+@pytest.mark.parametrize("form", ["symmetric", "difference"])
+def test_pressure_gradient_forms_on_the_taylor_green_field(form):
+    """Inviscid, t = 0: -grad p / rho with p = -(U^2/4)(cos 4 pi x + cos 4 pi y) is pi U^2 (-sin 4 pi x, -sin 4 pi y).
+    Measured for both forms 0.976 of it at 50 x 50 and 0.987 at 100 x 100 (kernel smoothing and the lattice
+    moment of Wendland C4 at H = 3 dx); the component across it vanishes."""
+    for n, low in ((50, 0.97), (100, 0.98)):
+        _, x, a = tgv_accelerations(n, re=1e12, pressure_gradient=form)
+        exact = -math.pi * np.sin(4 * math.pi * x)
+        ratio = projection(a, exact)
+        assert low < ratio < 1.0, (n, ratio)
+        assert np.max(np.abs(a - ratio * exact)) < 0.02 * math.pi
+
+
+def test_difference_form_ignores_a_uniform_pressure_on_disordered_particles():
+    """A uniform pressure exerts no force. The difference form gives none on any arrangement; the symmetric form
+    pushes jittered particles towards order (its error term 2 P/rho^2 sum_b m_b grad W_ab)."""
+    from wsph.scenes.tank import lattice, pad3
+    from wsph.state import ParticleState
+
+    rng = np.random.default_rng(3)
+    n = 20
+    pts = lattice([0.0, 0.0], [1.0, 1.0], 1.0 / n) + rng.uniform(-0.2, 0.2, (n * n, 2)) / n
+    pts %= 1.0
+    forces = {}
+    for form in ("symmetric", "difference"):
+        cfg = SolverConfig(dim=2, eos=eos.linear(1.0, 10.0), adaptive_h=False, density="continuity",
+                           viscosity="none", box_lo=(0.0, 0.0), box_hi=(1.0, 1.0), periodic=(True, True),
+                           pressure_gradient=form)
+        state = ParticleState(pad3(pts), np.zeros((n * n, 3)), np.full(n * n, 1.0 / n**2), np.full(n * n, 1.05),
+                              np.full(n * n, cfg.h_factor / n), with_density_rate=True, device="cpu")
+        Solver(cfg, state)._evaluate()
+        forces[form] = np.abs(state.numpy("a")).max()
+    p = 0.05 * 100.0  # c0^2 (rho - rho0)
+    assert forces["difference"] == 0.0
+    assert forces["symmetric"] > 0.1 * p * n  # |grad W| ~ 1/dx: an O(P / (rho dx)) push
+
+
+def test_laminar_term_on_the_taylor_green_field():
+    """nu lap v = -8 pi^2 nu v. The Morris operator is weak on a lattice by its kernel moment (0.9906 for
+    Wendland C4 at H = 3 dx) and the mode's smoothing: measured 0.987 at 50 x 50 and 0.990 at 100 x 100 (it does
+    not converge with n at fixed H/dx); normalised by the particle's moment, 0.996 and 0.999."""
+    for n in (50, 100):
+        ratio = {}
+        for normalised in (False, True):
+            _, _, inviscid = tgv_accelerations(n, re=1e12, laminar_normalised=normalised)
+            scene, x, viscous = tgv_accelerations(n, re=100.0, laminar_normalised=normalised)
+            exact = scene.decay_rate * scene.velocity(x, 0.0)  # nu lap v = b v
+            ratio[normalised] = projection(viscous - inviscid, exact)
+        assert 0.98 < ratio[False] < 0.992, (n, ratio)
+        assert abs(ratio[True] - 1.0) < 0.005, (n, ratio)
 
 
 def poiseuille(no_slip, n=20, t_end=4.0, nu=0.1, g=0.8):

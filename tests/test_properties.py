@@ -37,6 +37,17 @@ def test_kernel_slope_is_negative_near_the_origin(name, dim):
     assert np.all(dw < 0.0), q[dw >= 0.0][:5]
 
 
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_kernel_slope_over_r_is_bounded_at_the_origin(name, dim):
+    # the laminar viscosity uses F_ab / r_ab with no regulariser: it needs dW/dr ~ r as r -> 0, i.e.
+    # dW/dr / r tends to a finite negative limit (W''(0)) for every kernel
+    q = np.geomspace(1e-6, 1e-2, 200)
+    ratio = kernels.evaluate(name, q, 1.0, dim, derivative=True).astype(np.float64) / q
+    assert np.all(np.isfinite(ratio)) and np.all(ratio < 0.0)
+    assert np.max(np.abs(ratio / ratio[0] - 1.0)) < 0.05  # flat: a slope ~ r^0 would grow as 1/q
+
+
 @st.composite
 def point_sets(draw):
     dim = draw(st.integers(1, 3))

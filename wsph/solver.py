@@ -112,6 +112,19 @@ class SolverConfig:
         density: ``"summation"`` or ``"continuity"`` (the seed's drho/dt = -rho div v; fixed h only).
         delta: delta-SPH density diffusion coefficient (continuity only; 0 = off; 0.1 is usual).
         nu: kinematic viscosity [m^2/s] of the laminar (Morris 1997) term; 0 = off.
+        laminar_normalised: divide particle a's laminar term by its discrete kernel moment
+            ``M_a = -(1/d) sum_b V_b r_ab dW/dr`` (1 in the continuum): the Morris operator is then exact for a
+            quadratic velocity on a full lattice, where it is otherwise weak by 1 - M (0.9% for Wendland C4 at
+            H = 3 dx in 2D, measured 1.3% on the Taylor-Green mode at 50 x 50, whatever the resolution, since
+            M depends on H/dx only). The pair forces are then no longer antisymmetric: momentum is conserved to
+            the truncation error, not to round-off. Off by default.
+        pressure_gradient: ``"symmetric"`` — ``sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2) grad W_ab``, conserves
+            momentum and energy to round-off; or ``"difference"`` — the seed's difference form
+            ``(1/rho_a) sum_b m_b (P_b - P_a)/rho_b grad W_ab`` (from ``rho grad P = grad(rho P) - P grad rho``
+            with the interpolant), exact for a uniform pressure on any particle arrangement, so negative
+            pressures do not clump the particles (tensile instability) and a constant pressure offset does
+            nothing; momentum is conserved only to the truncation error. Fixed h, barotropic EOS and no
+            background pressure only.
         walls: the fixed particles are walls (pressure extrapolated from the fluid, Adami et al. 2012);
             otherwise they are ghosts that keep their state.
         no_slip: walls are no-slip for the viscous terms (else free-slip).
@@ -150,6 +163,8 @@ class SolverConfig:
     background_pressure: float = 0.0
     shift_coefficient: float = 0.0
     shift_speed: float = 0.0
+    pressure_gradient: str = "symmetric"
+    laminar_normalised: bool = False
     sort_every: int = 25
     neighbour_skin: float = 0.1
 
@@ -185,6 +200,13 @@ class SolverConfig:
         _check_range("background_pressure", self.background_pressure, 0.0)
         _check_range("shift_coefficient", self.shift_coefficient, 0.0, 100.0)
         _check_range("shift_speed", self.shift_speed, 0.0)
+        if self.pressure_gradient not in ("symmetric", "difference"):
+            raise ValueError(f"pressure_gradient must be 'symmetric' or 'difference', got {self.pressure_gradient!r}")
+        if self.pressure_gradient == "difference" and (self.adaptive_h or self.eos.has_energy
+                                                       or self.background_pressure > 0.0):
+            raise ValueError("pressure_gradient='difference' needs adaptive_h=False, a barotropic EOS and "
+                             "background_pressure=0 (it is exact for a uniform pressure, so an offset does nothing, "
+                             "and it has no conservative energy equation)")
         if self.background_pressure > 0.0 and self.eos.has_energy:
             raise ValueError("background_pressure needs a barotropic EOS (it would do work on the gas)")
         if isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int) or self.sort_every < 0:
@@ -228,6 +250,8 @@ class SolverConfig:
             no_slip=self.walls and self.no_slip,
             damping=self.settle_time > 0.0 and self.settle_rate > 0.0,
             shifting=self.shift_coefficient > 0.0 and self.shift_speed > 0.0,
+            pressure_difference=self.pressure_gradient == "difference",
+            laminar_normalised=self.nu > 0.0 and self.laminar_normalised,
         )
 
     def smoothing_length(self, mass, density):

@@ -12,7 +12,8 @@ Equations (Price 2012, JCP 231, 759; Price et al. 2018, PASA 35, e031):
 * density, grad-h:  ``rho_a = sum_b m_b W_ab(h_a)``, ``h_a = eta (m_a/rho_a)^(1/d)``
   solved by Newton-Raphson, ``Omega_a = 1 + h_a/(d rho_a) sum_b m_b dW_ab/dh``;
 * momentum:  ``dv_a/dt = g - sum_b m_b [(P_a + q_a)/(Omega_a rho_a^2) grad_a W_ab(h_a)
-  + (P_b + q_b)/(Omega_b rho_b^2) grad_a W_ab(h_b)]`` with the viscous pressures q;
+  + (P_b + q_b)/(Omega_b rho_b^2) grad_a W_ab(h_b)]`` with the viscous pressures q, or with the
+  seed's difference form ``(P_b - P_a)/(rho_a rho_b)`` in place of the pressure terms (fixed h);
 * energy:  ``du_a/dt = (P_a + q_a)/(Omega_a rho_a^2) sum_b m_b v_ab . grad_a W_ab(h_a)
   + conductivity``, the SPH form of the seed's ``de/dt = -(P/rho) div v`` plus shock heating;
 * particle shifting (Lind et al. 2012, JCP 231, 1499), for flows that need regular particles:
@@ -26,7 +27,9 @@ equation ``drho_a/dt = sum_b m_b v_ab . grad_a W_ab`` plus delta-SPH diffusion
 with the hydrostatic part ``rho^H_ab = rho^H_a - rho^H_b = rho0 g . r_ab / c_a^2`` removed
 (Fourtakas et al. 2019);
 laminar viscosity (Morris, Fox & Zhu 1997)
-``sum_b m_b nu (rho_a + rho_b)/(rho_a rho_b) F_ab r_ab / (r_ab^2 + 0.01 (H/2)^2) v_ab``; and wall
+``sum_b m_b nu (rho_a + rho_b)/(rho_a rho_b) F_ab / r_ab v_ab`` (every wsph kernel has dW/dr ~ r at the
+origin, so F/r is bounded and needs none of the usual ``0.01 h^2`` regulariser, which weakened the nearest
+pairs by 2%), optionally divided by the discrete moment ``-(1/d) sum_b V_b r_ab F_ab``; and wall
 particles whose pressure is extrapolated from the fluid (Adami, Hu & Adams 2012, eq. 27)
 ``p_w = (sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf) / sum_f W_wf``, clamped at 0, with
 density from the inverse EOS and, for no-slip, velocity ``2 v_w - sum_f v_f W_wf / sum_f W_wf``.
@@ -124,6 +127,8 @@ class KernelKey:
     damping: bool = False
     shifting: bool = False
     neighbour_list: bool = False
+    pressure_difference: bool = False
+    laminar_normalised: bool = False
 
 
 @lru_cache(maxsize=None)
@@ -153,6 +158,8 @@ def build(key: KernelKey) -> dict:
     DAMPING = key.damping
     SHIFTING = key.shifting
     LIST = key.neighbour_list
+    PDIFF = key.pressure_difference
+    NORMALISED = key.laminar and key.laminar_normalised
     HALF_SUPPORT = 0.5  # Courant length = half the support radius (Price's h for support-2h kernels)
 
     def kick_drift(
@@ -405,6 +412,8 @@ def build(key: KernelKey) -> dict:
         du_sum = float(0.0)
         drho_sum = float(0.0)
         gc_sum = wp.vec3(0.0, 0.0, 0.0)
+        visc_sum = wp.vec3(0.0, 0.0, 0.0)
+        moment = float(0.0)
         v_sig_max = ci
         radius = big_hi
         if wp.static(ADAPTIVE):
@@ -483,8 +492,9 @@ def build(key: KernelKey) -> dict:
                                 vis_v = vi - v_wall[j]
                     if wp.static(LAMINAR):
                         if viscous:
-                            a_sum += mj * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * fi * r / (
-                                r * r + 0.01 * ell * ell) * vis_v
+                            visc_sum += mj * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * fi / r * vis_v
+                        if wp.static(NORMALISED):
+                            moment += (mj / rhoj) * r * fi
                     w_visc = wp.dot(vis_v, rhat)
                     if not viscous:
                         w_visc = 0.0
@@ -499,8 +509,13 @@ def build(key: KernelKey) -> dict:
                         qi = viscous_pressure(rhoi, viscous_signal_velocity(alpha_i, ci, p.beta, w_visc), w_visc)
                         qj = viscous_pressure(rhoj, viscous_signal_velocity(alpha_j, cs[j], p.beta, w_visc),
                                               w_visc)
-                    ai = pa + qi / (omega[i] * rhoi * rhoi)
-                    aj = (pres[j] + p.p_background + qj) / (omega[j] * rhoj * rhoj)
+                    pair_i = pa
+                    pair_j = (pres[j] + p.p_background) / (omega[j] * rhoj * rhoj)
+                    if wp.static(PDIFF):  # the seed's difference form (P_b - P_a) / (rho_a rho_b), fixed h
+                        pair_i = 0.0
+                        pair_j = (pres[j] - pres[i]) / (rhoi * rhoj)
+                    ai = pair_i + qi / (omega[i] * rhoi * rhoi)
+                    aj = pair_j + qj / (omega[j] * rhoj * rhoj)
                     a_sum -= mj * (ai * fi + aj * fj) * rhat
                     if wp.static(ENERGY):
                         du_sum += mj * ai * fi * w
@@ -510,6 +525,10 @@ def build(key: KernelKey) -> dict:
                                 fi / (omega[i] * rhoi) + fj / (omega[j] * rhoj)
                             )
                     v_sig_max = wp.max(v_sig_max, ci + cs[j] + p.beta * wp.max(-w, 0.0))
+        if wp.static(NORMALISED):
+            if moment < 0.0:  # -(1/d) sum_b V_b r_ab dW/dr = 1 in the continuum
+                visc_sum = visc_sum * (-DIMF / moment)
+        a_sum += visc_sum
         if wp.static(GRAVITY):
             a_sum += p.gravity
         acc[i] = a_sum

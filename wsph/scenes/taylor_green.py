@@ -5,8 +5,18 @@ Periodic unit box, rho0 = 1, ``u = -U e^(bt) cos(2 pi x) sin(2 pi y)``,
 energy decays as ``exp(-16 pi^2 t / Re)`` (0.2062 of its start at t = 1, Re = 100;
 Taylor & Green 1937).  Weakly compressible (linear EOS, c0 = 10 U), laminar
 viscosity nu = U L / Re.  Plain WCSPH's particle noise eats the vortex; this scene
-keeps the particles regular with particle shifting (Lind et al. 2012) and a
-background pressure against the tensile instability.
+keeps the particles regular with particle shifting (Lind et al. 2012), takes the
+pressure gradient in the seed's difference form (exact for a uniform pressure, so the
+negative pressures of the vortex cores do not clump the particles) and normalises the
+laminar term by the discrete kernel moment (the Morris operator is otherwise 1.3% weak
+at H = 3 dx, at every resolution).
+
+Measured (``TaylorGreen(...).score`` at t = 1, 50 x 50 unless said): Re 100 -0.25%
+(100 x 100 -0.34%, 25 x 25 -0.6%), Re 50 +0.95%, Re 1000 -1.8% (100 x 100 -1.2%),
+inviscid -2.0% (what shifting dissipates); the conservative symmetric form with the same
+shifting loses 16.5% at Re 100 (tensile clumping in the cores), and with the
+unnormalised operator the difference form gains 2.5% (Re 100) to 6% (Re 50) because the
+viscosity is too weak.
 """
 
 from __future__ import annotations
@@ -34,12 +44,14 @@ class TaylorGreen:
         courant: Courant factor.
         kernel, h_factor: solver choices.
         c0_factor: c0 = c0_factor U.
-        shift: particle-shifting coefficient A (0: plain WCSPH). With wsph's ``dr = -A (H/2) U dt grad C``
-            and its time step, A = 20 corresponds to D ~ 0.4 (H/2)^2 per step; measured on this scene:
-            A = 2 (Lind et al.'s value for their D) leaves -57% KE error at 50 x 50, A = 10 -11%, A = 20 -4.5%
-            (50 x 50) and -1.4% (100 x 100), A = 30 -20%, A = 40 is unstable.
+        shift: particle-shifting coefficient A (0: plain WCSPH) in wsph's ``dr = -A (H/2) U dt grad C``;
+            measured at Re 100, 50 x 50 (difference form): A = 2 -0.3%, 5 -0.02%, 10 -0.25%, 20 -0.4%,
+            30 -5.6% (shifting itself dissipates: inviscid, 2% of the energy by t = 1 at A = 10); no
+            shifting loses the vortex.
         delta: delta-SPH density diffusion coefficient.
-        background_pressure: in units of rho0 c0^2 (0: none).
+        pressure_gradient: ``"difference"`` or ``"symmetric"`` (see :class:`wsph.solver.SolverConfig`).
+        laminar_normalised: normalise the laminar term by the discrete kernel moment.
+        background_pressure: in units of rho0 c0^2 (0: none; symmetric form only).
     """
 
     re: float = 100.0
@@ -49,8 +61,10 @@ class TaylorGreen:
     kernel: str = "wendland_c4"
     h_factor: float | None = None
     c0_factor: float = 10.0
-    shift: float = 20.0
+    shift: float = 10.0
     delta: float = 0.1
+    pressure_gradient: str = "difference"
+    laminar_normalised: bool = True
     background_pressure: float = 0.0
 
     U = 1.0
@@ -76,7 +90,8 @@ class TaylorGreen:
             density="continuity", delta=self.delta, viscosity="none", nu=self.U / self.re, courant=self.courant,
             box_lo=(0.0, 0.0), box_hi=(1.0, 1.0), periodic=(True, True),
             background_pressure=self.background_pressure * c0 * c0, shift_coefficient=self.shift,
-            shift_speed=self.U,
+            shift_speed=self.U, pressure_gradient=self.pressure_gradient,
+            laminar_normalised=self.laminar_normalised,
         )
 
     def velocity(self, pts, t):
