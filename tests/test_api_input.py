@@ -100,6 +100,8 @@ def test_solver_rejects_mismatched_state_and_escaped_particles():
         (lambda: DamBreak(dim=1), "dim must be 2 or 3"),
         (lambda: Sedov(dim=1), "dim must be 2 or 3"),
         (lambda: Sedov(t_end=1.0), "shock would reach the box edge"),
+        (lambda: Sedov(dim=3, layout="rings"), "layout must be 'rings' \\(2D\\) or 'lattice'"),
+        (lambda: Sedov(layout="hex"), "layout must be"),
         (lambda: get("nope"), "scene must be one of"),
     ],
 )

@@ -185,16 +185,39 @@ def run_sedov(**kwargs):
     return scene, solver, e0
 
 
-@pytest.mark.parametrize("gamma,radius_bound,peak_bound", [(5 / 3, 0.03, 0.70), (1.4, 0.045, 0.55)])
+@pytest.mark.parametrize("gamma,radius_bound,peak_bound", [(5 / 3, 0.015, 0.75), (1.4, 0.025, 0.62)])
 def test_sedov_2d(gamma, radius_bound, peak_bound):
-    """100 x 100 particles, t = 0.1. The issue's targets (gamma 5/3) are 1.5% radius and 75% peak; measured
-    here -2.7% and 73% (gamma 1.4: -3.2%, 59%): the bounds assert what wsph reaches now; the shortfall is
-    stated in the issue note."""
+    """100 x 100 particles, t = 0.1: the issue's targets (gamma 5/3) are 1.5% radius and 75% peak, measured
+    -1.2% and 75.7%; gamma 1.4 (scored, no target) -2.0% and 64.5%. The cold gas where the rings meet the box
+    faces stays at rest (speeds measured 2e-4)."""
     scene, solver, e0 = run_sedov(dim=2, particles=10000, gamma=gamma)
     score = scene.score(solver.state, solver.time)
     assert abs(score["shock_radius_error"]) < radius_bound, score
     assert score["peak_density_fraction"] > peak_bound, score
     assert abs(solver.total_energy() - e0) / e0 < 2e-3
+    x = solver.state.numpy("x")[:, :2]
+    outside = np.linalg.norm(x, axis=1) > 0.45
+    assert np.abs(solver.state.numpy("v")[outside]).max() < 1e-3
+
+
+def test_sedov_rings_are_uniform():
+    """The 2D set-up: concentric rings whose summed density is uniform (measured 0.9975-1.0011 inside r = 0.45)
+    and whose mass fills the unit box; a ring holds particles about one spacing apart."""
+    from wsph.scenes.sedov import Sedov, rings
+
+    scene = Sedov()
+    cfg, state = scene.build("cpu")
+    Solver(cfg, state)  # sums the density
+    x = state.numpy("x")[:, :2].astype(np.float64)
+    r = np.linalg.norm(x, axis=1)
+    rho = state.numpy("rho")[(r > 0.03) & (r < 0.45)]
+    assert np.all(np.abs(rho - 1.0) < 0.005), (rho.min(), rho.max())
+    assert state.numpy("m").sum() == pytest.approx(1.0, rel=1e-3)
+    pts, _ = rings(0.02)
+    radii = np.linalg.norm(pts, axis=1)
+    ring = np.isclose(radii, 5.5 * 0.02)
+    spacing = 2 * np.pi * 5.5 * 0.02 / ring.sum()
+    assert spacing == pytest.approx(0.02, rel=0.05)
 
 
 @pytest.mark.slow

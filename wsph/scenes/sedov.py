@@ -1,8 +1,22 @@
 """The Sedov-Taylor blast in 2D or 3D, scored against the self-similar solution.
 
 Energy E is deposited at the origin (kernel-weighted over the particles within
-one support of it) in a uniform, cold (P0 = 1e-5) gas of density 1 on a lattice
-filling the periodic box [-0.5, 0.5]^d.  Reference: :mod:`wsph.sedov`.
+one support of it) in a uniform, cold (P0 = 1e-5) gas of density 1 filling the
+periodic box [-0.5, 0.5]^d.  In 2D the particles lie on concentric rings one spacing
+apart, each holding as many as its circumference takes (the set-up of ndspmhd's
+Sedov test, which PySPH's example uses), so that the shock meets the same
+arrangement in every direction; on a square lattice it runs 4% further along the
+axes than along the diagonals (measured at 100 x 100), which smears the ring-averaged
+peak.  In 3D a cubic lattice.  Reference: :mod:`wsph.sedov`.
+
+The smoothing length is 5/6 of the kernel's default (for the cubic spline
+``h = 1.0 (m/rho)^(1/d)`` in Price's support-2h convention: 12.6 neighbours in 2D,
+33.5 in 3D, the number of Springel 2005's GADGET-2): a blast wave's binned peak sits
+inside the shock by about the kernel's width, since the profile is the exact
+jump smoothed by the kernel (the exact 2D solution smoothed by the cubic spline at
+the shell's H peaks at 0.9815 R for H = 1.4 dx, which the default eta = 1.2 gives).
+Measured at 100 x 100, gamma 5/3, t = 0.1: radius -1.2%, peak 76% (eta 1.2: -1.8%,
+74%; square lattice at eta 1.0: -1.9%, 74%).
 """
 
 from __future__ import annotations
@@ -14,11 +28,37 @@ import numpy as np
 from .. import eos as _eos
 from .. import kernels as _kernels
 from ..sedov import solve
-from ..solver import SolverConfig
+from ..solver import DEFAULT_H_FACTOR, SolverConfig
 from ..state import ParticleState
 from .validate import check_count, check_positive
 
 BACKGROUND_PRESSURE = 1e-5
+H_SCALE = 1.0 / 1.2  # the scene's smoothing length over the kernel's default (eta 1.0 instead of 1.2)
+
+
+def lattice(n: int, dim: int):
+    """The cubic lattice of n^dim cell centres in [-0.5, 0.5]^dim and the particle volumes."""
+    dx = 1.0 / n
+    axes = [(np.arange(n) + 0.5) * dx - 0.5] * dim
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
+    return grid, np.full(grid.shape[0], dx**dim)
+
+
+def rings(dx: float):
+    """Concentric rings at radii (k + 1/2) dx in [-0.5, 0.5]^2, ring k holding round(2 pi r_k / dx) particles
+    (at least 3), alternate rings turned by half a spacing; each particle's volume is its share of the
+    ring's annulus ``2 pi r_k dx``, so the density is uniform. Rings are cut at the box faces (the gas there
+    is cold and never reached by the shock, R <= 0.45)."""
+    pts, vols = [], []
+    for k in range(int(np.ceil(0.5 * np.sqrt(2.0) / dx)) + 1):
+        rk = (k + 0.5) * dx
+        nk = max(3, int(round(2.0 * np.pi * rk / dx)))
+        ang = (np.arange(nk) + 0.5 * (k % 2)) * (2.0 * np.pi / nk)
+        ring = rk * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        keep = np.all(np.abs(ring) < 0.5, axis=1)
+        pts.append(ring[keep])
+        vols.append(np.full(int(keep.sum()), 2.0 * np.pi * rk * dx / nk))
+    return np.concatenate(pts), np.concatenate(vols)
 
 
 @dataclass(frozen=True)
@@ -31,8 +71,10 @@ class Sedov:
         gamma: adiabatic index.
         energy: blast energy [J] (per unit length in 2D).
         t_end: end time [s].
-        kernel, h_factor, switch, conductivity, alpha: solver choices.
+        kernel, h_factor, switch, conductivity, alpha: solver choices (h_factor None: 5/6 of the kernel's
+            default, see the module docstring).
         mu: mean molecular weight for the temperature written to USD.
+        layout: ``"rings"`` (2D only) or ``"lattice"``; None: rings in 2D, the cubic lattice in 3D.
     """
 
     dim: int = 2
@@ -47,24 +89,34 @@ class Sedov:
     switch: str = "none"
     conductivity: float = 1.0
     mu: float = 0.5
+    layout: str | None = None
 
     def __post_init__(self):
         if self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3 for the sedov scene, got {self.dim!r}")
         check_count("particles", self.particles, 64)
         check_positive(self, "energy", "t_end", "mu")
+        if self.layout not in (None, "rings", "lattice") or (self.layout == "rings" and self.dim != 2):
+            raise ValueError(f"layout must be 'rings' (2D) or 'lattice', got {self.layout!r} in {self.dim}D")
         self.config()
         if self.reference().shock_radius(self.energy, self.t_end) > 0.45:
             raise ValueError("the shock would reach the box edge (R > 0.45) by t_end: lower t_end or energy")
+
+    @property
+    def layout_used(self) -> str:
+        return self.layout or ("rings" if self.dim == 2 else "lattice")
 
     @property
     def per_side(self) -> int:
         return max(4, int(round(self.particles ** (1.0 / self.dim))))
 
     def config(self) -> SolverConfig:
+        h_factor = self.h_factor
+        if h_factor is None and self.kernel in DEFAULT_H_FACTOR:
+            h_factor = DEFAULT_H_FACTOR[self.kernel] * H_SCALE
         return SolverConfig(
             courant=self.courant,
-            dim=self.dim, eos=_eos.ideal_gas(self.gamma), kernel=self.kernel, h_factor=self.h_factor,
+            dim=self.dim, eos=_eos.ideal_gas(self.gamma), kernel=self.kernel, h_factor=h_factor,
             alpha=self.alpha, switch=self.switch, conductivity=self.conductivity, balsara=False,
             box_lo=(-0.5,) * self.dim, box_hi=(0.5,) * self.dim, periodic=(True,) * self.dim,
         )
@@ -74,17 +126,14 @@ class Sedov:
 
     def build(self, device=None):
         cfg = self.config()
-        n = self.per_side
-        dx = 1.0 / n
-        axes = [(np.arange(n) + 0.5) * dx - 0.5] * self.dim
-        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, self.dim)
+        dx = 1.0 / self.per_side
+        grid, m = rings(dx) if self.layout_used == "rings" else lattice(self.per_side, self.dim)
         x = np.zeros((grid.shape[0], 3))
         x[:, : self.dim] = grid
-        m = np.full(grid.shape[0], dx**self.dim)
         rho = np.ones_like(m)
-        h = cfg.smoothing_length(m, rho)
         r = np.linalg.norm(grid, axis=1)
-        w = _kernels.evaluate(cfg.kernel, r, float(h[0]), self.dim).astype(np.float64)
+        h0 = float(cfg.smoothing_length(dx**self.dim, 1.0))
+        w = _kernels.evaluate(cfg.kernel, r, h0, self.dim).astype(np.float64)
         u = BACKGROUND_PRESSURE / ((self.gamma - 1.0) * rho) + self.energy * w / np.sum(m * w)
         state = ParticleState.for_config(cfg, x, np.zeros_like(x), m, rho, internal_energy=u, device=device)
         return cfg, state
@@ -92,13 +141,18 @@ class Sedov:
     def score(self, state, t) -> dict:
         """Shock radius and peak density against the exact values.
 
-        The radius is the peak of the density binned in rings (shells) one lattice spacing wide, located
-        to a fraction of a bin by the vertex of the parabola through the largest bin and its neighbours.
+        The radius is the peak of the particle density averaged in rings (shells) a quarter of the particle
+        spacing wide, located to a fraction of a bin by the vertex of the parabola through the largest bin
+        and its neighbours.  Bins one spacing wide (2.8% of R at 100 x 100, t = 0.1) are coarser than the 1.5%
+        the radius is judged to: the parabola through three of them is pulled inward by the profile's
+        steep outer and gentle inner flank, by 1% there (measured); from half a spacing down the estimate
+        no longer depends on the width beyond its noise (a ring a quarter spacing wide still averages
+        ~50 particles at R).
         """
         x = state.numpy("x")[:, : self.dim].astype(np.float64)
         r = np.linalg.norm(x, axis=1)
         rho = state.numpy("rho").astype(np.float64)
-        width = 1.0 / self.per_side
+        width = 0.25 / self.per_side
         bins = np.arange(0.0, 0.5 + width, width)
         idx = np.digitize(r, bins) - 1
         counts = np.bincount(idx, minlength=len(bins))
