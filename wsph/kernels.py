@@ -220,6 +220,24 @@ def _inv_h3(h: float) -> float:
 _INV_H_POW = (_inv_h1, _inv_h2, _inv_h3)
 
 
+@wp.func
+def _pow1(x: float) -> float:
+    return x
+
+
+@wp.func
+def _pow2(x: float) -> float:
+    return x * x
+
+
+@wp.func
+def _pow3(x: float) -> float:
+    return x * x * x
+
+
+_POW = (_pow1, _pow2, _pow3)
+
+
 def _named(fn, name: str):
     """Give a generated function a unique name so that Warp registers it separately."""
     fn.__name__ = name
@@ -230,6 +248,7 @@ def _named(fn, name: str):
 def _dimensional_funcs(name: str, dim: int, sigma: float, f, df):
     """Build ``W(r, h)``, ``dW/dr(r, h)`` and ``grad W(dx, h)`` for one kernel and dimension."""
     inv_hd = _INV_H_POW[dim - 1]
+    pow_d = _POW[dim - 1]
 
     def w(r: float, h: float) -> float:
         return sigma * inv_hd(h) * f(r / h)
@@ -237,8 +256,14 @@ def _dimensional_funcs(name: str, dim: int, sigma: float, f, df):
     def dwdr(r: float, h: float) -> float:
         return sigma * inv_hd(h) / h * df(r / h)
 
+    def dwdr_inv(r: float, inv_h: float) -> float:
+        # the same from 1/h: a loop over one particle's neighbours hoists 1/h and the prefactor, leaving one
+        # multiplication per pair where dwdr has a division
+        return sigma * pow_d(inv_h) * inv_h * df(r * inv_h)
+
     w_func = _named(w, f"{name}_w_{dim}d")
     dwdr_func = _named(dwdr, f"{name}_dwdr_{dim}d")
+    dwdr_inv_func = _named(dwdr_inv, f"{name}_dwdr_inv_{dim}d")
 
     def grad(dx: wp.vec3, h: float) -> wp.vec3:
         r = wp.length(dx)
@@ -246,7 +271,7 @@ def _dimensional_funcs(name: str, dim: int, sigma: float, f, df):
             return dx * (dwdr_func(r, h) / r)
         return wp.vec3(0.0, 0.0, 0.0)
 
-    return w_func, dwdr_func, _named(grad, f"{name}_grad_{dim}d")
+    return w_func, dwdr_func, _named(grad, f"{name}_grad_{dim}d"), dwdr_inv_func
 
 
 @dataclass(frozen=True)
@@ -279,6 +304,10 @@ class SmoothingKernel:
     def dwdr(self, dim: int):
         """``@wp.func dW/dr(r: float, h: float) -> float`` [1/m^(dim+1)] for ``dim``."""
         return self._funcs[self._check_dim(dim) - 1][1]
+
+    def dwdr_inv(self, dim: int):
+        """``@wp.func dW/dr(r: float, inv_h: float) -> float``: dW/dr from ``1/h`` (for neighbour loops)."""
+        return self._funcs[self._check_dim(dim) - 1][3]
 
     def grad(self, dim: int):
         """``@wp.func grad W(dx: wp.vec3, h: float) -> wp.vec3``, dx = r_a - r_b; zero at dx = 0."""

@@ -27,7 +27,7 @@ from .state import ParticleState
 __all__ = ["SolverConfig", "Solver", "SimulationDiverged", "DEFAULT_H_FACTOR"]
 
 HEALTH_CAUSES = {
-    1: "a position or velocity is not finite",
+    1: "a position, velocity or acceleration is not finite",
     2: "a density is not finite or not positive",
     3: "a pressure or internal energy is negative or not finite",
     4: "a particle left the closed domain",
@@ -343,8 +343,11 @@ class Solver:
         self._nbr = wp.zeros(0, dtype=int, device=self.device)  # list_cap slots per fluid particle
         self._nbr_count = wp.zeros(n_list, dtype=int, device=self.device)
         self._x_ref = wp.zeros(n_list, dtype=wp.vec3, device=self.device)
-        self._wall_count = wp.zeros(state.n_fixed if key.neighbour_list and key.walls else 0, dtype=int,
-                                    device=self.device)  # fluid particles within (1 + skin) H of each wall
+        n_wall_list = state.n_fixed if key.neighbour_list and key.walls else 0
+        # each wall particle's fluid within (1 + skin) H: compressed rows wall_nbr[start[w] : start[w] + count[w]]
+        self._wall_nbr = wp.zeros(0, dtype=int, device=self.device)
+        self._wall_start = wp.zeros(n_wall_list, dtype=int, device=self.device)
+        self._wall_count = wp.zeros(n_wall_list, dtype=int, device=self.device)
         self._list_slack = 0.5 * config.neighbour_skin * config.support * float(h0.min())  # skin H / 2
         self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)
         if config.sort_every:
@@ -397,17 +400,19 @@ class Solver:
     def _evaluate(self) -> None:
         """Neighbour grid, density and EOS, forces: the right-hand side at the current positions."""
         s, k, p, dev = self.state, self.kernels, self.params, self.device
-        self.grid.build(s.x, self._groups)
+        if self.key.neighbour_list:
+            p.list_mode = 2 if self._list_valid and self._list_moved() <= self._list_slack else 1
+        if not (self.key.neighbour_list and p.list_mode == 2 and self.key.continuity):
+            self.grid.build(s.x, self._groups)  # a step that loops over the lists queries no grid
         n = s.n_active
         rho = self._rho_eval
         if not self.key.continuity:
             parallel.launch(k["density"], n, [p, s.x, s.v_pred, s.m, s.h, s.rho, s.omega, s.div_v, s.curl_v], dev)
         parallel.launch(k["equation_of_state"], n, [p, rho, s.u_pred, s.p, s.c], dev, light=True)
-        if self.key.neighbour_list:
-            p.list_mode = 2 if self._list_valid and self._list_moved() <= self._list_slack else 1
         if self.key.walls:
             parallel.launch(k["wall_state"], s.n_fixed,
-                            [p, s.x, s.v, s.a, s.h, rho, s.p, s.c, s.v_wall, self._wall_count], dev, start=n)
+                            [p, s.x, s.v, s.a, s.h, rho, s.p, s.c, s.v_wall, self._wall_start, self._wall_nbr,
+                             self._wall_count], dev, start=n)
         parallel.launch(
             k["force"], n,
             [p, s.x, s.v_pred, s.m, s.u_pred, s.h, rho, s.omega, s.p, s.c, s.alpha, s.div_v, s.curl_v,
@@ -417,7 +422,7 @@ class Solver:
             self._list_recorded()
 
     def _list_moved(self) -> float:
-        """Largest displacement [m] of a fluid particle since the neighbour list was recorded."""
+        """Largest displacement [m] of a fluid particle since the neighbour lists were recorded."""
         s = self.state
         wp.launch(self.kernels["list_status"], 1,
                   inputs=[s.n_active, self.params, s.x, self._x_ref, self._nbr_count, self._list_out],
@@ -425,7 +430,7 @@ class Solver:
         return float(self._list_out.numpy()[0])
 
     def _list_recorded(self) -> None:
-        """After a recording pass: keep the reference positions, or grow the list if it overflowed."""
+        """After a recording pass: keep the reference positions, or grow a list that overflowed."""
         s, p = self.state, self.params
         wp.copy(self._x_ref, s.x, count=s.n_active)
         self._list_moved()
@@ -434,6 +439,16 @@ class Solver:
         if not self._list_valid:  # this step's forces came from the grid and are right; record again next step
             p.list_cap = most + most // 8 + 4
             self._nbr = wp.zeros(s.n_active * p.list_cap, dtype=int, device=self.device)
+        if self.key.walls:  # the wall pass counted each wall's fluid: list them in compressed rows
+            count = self._wall_count.numpy()
+            start = np.concatenate([[0], np.cumsum(count[:-1])]).astype(np.int32)
+            total = int(count.sum())
+            if total > self._wall_nbr.shape[0]:
+                self._wall_nbr = wp.zeros(total + total // 8 + 16, dtype=int, device=self.device)
+            self._wall_start.assign(start)
+            parallel.launch(self.kernels["wall_record"], s.n_fixed,
+                            [p, s.x, s.h, self._wall_start, self._wall_count, self._wall_nbr], self.device,
+                            start=s.n_active)
 
     def sort(self) -> None:
         """Reorder the particles by grid cell (actives first, then fixed ones), for memory locality.
@@ -479,7 +494,7 @@ class Solver:
     def check(self, dt: float | None = None) -> None:
         """Raise :class:`SimulationDiverged` if any particle is unhealthy (see the ``health`` kernel)."""
         s = self.state
-        wp.launch(self.kernels["health"], 1, inputs=[s.n_active, self.params, *self._domain, s.x, s.v,
+        wp.launch(self.kernels["health"], 1, inputs=[s.n_active, self.params, *self._domain, s.x, s.v, s.a,
                                                       self._rho_eval, s.p, s.u, self._health], device=self.device)
         code, index = (int(v) for v in self._health.numpy())
         if code:
@@ -504,8 +519,11 @@ class Solver:
                 self._dt0 = step
             if not (math.isfinite(step) and step > 1e-6 * self._dt0):
                 self.check(dt)
-                raise SimulationDiverged(self.steps, self.time, -1,
-                                         f"the time step collapsed to {step:.3g} s (from {self._dt0:.3g} s)")
+                worst = int(np.argmin(self.state.dt_p.numpy()[: self.state.n_active]))  # the particle that limits
+                raise SimulationDiverged(self.steps, self.time, worst,
+                                         f"the time step collapsed to {step:.3g} s (from {self._dt0:.3g} s); "
+                                         "likely the time step is too large for the Courant condition "
+                                         "(lower courant)")
             self.step(min(step, t_end - self.time))
             if self.config.sort_every and self.steps % self.config.sort_every == 0:
                 self.sort()

@@ -138,6 +138,7 @@ def build(key: KernelKey) -> dict:
     kernel = _kernels.get(key.kernel)
     W = kernel.w(key.dim)
     DWDR = kernel.dwdr(key.dim)
+    DWDR_INV = kernel.dwdr_inv(key.dim)
     sep = separation(key.periodic)
     pressure, sound_speed, density_of = _eos.FUNCTIONS[key.eos]
     DIMF = float(key.dim)
@@ -313,6 +314,8 @@ def build(key: KernelKey) -> dict:
         pres: wp.array(dtype=float),
         cs: wp.array(dtype=float),
         v_wall: wp.array(dtype=wp.vec3),
+        wall_start: wp.array(dtype=int),
+        wall_nbr: wp.array(dtype=int),
         wall_count: wp.array(dtype=int),
     ):
         # one wall particle w = offset + tid (offset >= n_active): gather the fluid around it
@@ -324,33 +327,41 @@ def build(key: KernelKey) -> dict:
         sum_p = float(0.0)
         sum_rho_r = wp.vec3(0.0, 0.0, 0.0)
         sum_v = wp.vec3(0.0, 0.0, 0.0)
-        # with a neighbour list, a wall particle with no fluid within (1 + skin) H when the list was
-        # recorded has none within H until it is recorded again: it skips the query
+        # with a neighbour list, mode 1 counts the fluid within (1 + skin) H of the wall particle while it
+        # gathers (wall_record then lists them), and mode 2 loops over that list (no grid query at all)
         reach = radius
-        search = True
+        listed = int(-1)  # -1: query the grid
+        base = int(0)
         if wp.static(LIST):
             if p.list_mode == 1:
                 reach = p.list_reach * radius
             elif p.list_mode == 2:
-                search = wall_count[i - p.n_active] > 0
-        near = int(0)
-        if search:
-            query = wp.hash_grid_query(p.grid, xi, reach, 0)  # group 0: the fluid particles only
-            j = int(0)
-            while wp.hash_grid_query_next(query, j):
-                if j < p.n_active:
-                    dx = sep(xi - x[j], p.per)
-                    r2 = wp.dot(dx, dx)
-                    if wp.static(LIST):
-                        if r2 <= reach * reach:
-                            near += 1
-                    if r2 <= radius * radius:
-                        wij = W(wp.sqrt(r2), hi)
-                        sum_w += wij
-                        sum_p += pres[j] * wij
-                        sum_rho_r += rho[j] * wij * dx
-                        if wp.static(NO_SLIP):
-                            sum_v += wij * v[j]
+                listed = wall_count[i - p.n_active]
+                base = wall_start[i - p.n_active]
+        query = wp.hash_grid_query(p.grid, xi, reach, 0)  # group 0: the fluid particles only
+        j = int(0)
+        slot = int(0)
+        while True:
+            if listed >= 0:
+                if slot >= listed:
+                    break
+                j = wall_nbr[base + slot]
+                slot += 1
+            elif not wp.hash_grid_query_next(query, j):
+                break
+            if j < p.n_active:
+                dx = sep(xi - x[j], p.per)
+                r2 = wp.dot(dx, dx)
+                if wp.static(LIST):
+                    if listed < 0 and r2 <= reach * reach:
+                        slot += 1
+                if r2 <= radius * radius:
+                    wij = W(wp.sqrt(r2), hi)
+                    sum_w += wij
+                    sum_p += pres[j] * wij
+                    sum_rho_r += rho[j] * wij * dx
+                    if wp.static(NO_SLIP):
+                        sum_v += wij * v[j]
         pw = float(0.0)
         vw = v[i]
         if sum_w > 0.0:
@@ -359,7 +370,7 @@ def build(key: KernelKey) -> dict:
                 vw = 2.0 * v[i] - sum_v / sum_w
         if wp.static(LIST):
             if p.list_mode == 1:
-                wall_count[i - p.n_active] = near
+                wall_count[i - p.n_active] = slot
         pres[i] = pw
         rw = density_of(pw, p.eos)
         rho[i] = rw
@@ -399,7 +410,13 @@ def build(key: KernelKey) -> dict:
         ci = cs[i]
         big_hi = p.support * hi
         ell = HALF_SUPPORT * big_hi
-        pa = (pres[i] + p.p_background) / (omega[i] * rhoi * rhoi)
+        inv_hi = 1.0 / hi
+        inv_rhoi = 1.0 / rhoi
+        inv_orho2_i = inv_rhoi * inv_rhoi / omega[i]  # 1 / (Omega_a rho_a^2)
+        pa = (pres[i] + p.p_background) * inv_orho2_i
+        # per-particle factors of the pair terms, so that the pair loop multiplies where it would divide
+        diffusion_i = 2.0 * p.delta * ell * p.eos.c0
+        rho_h_i = p.eos.rho0 / (ci * ci)
         alpha_i = p.alpha
         if wp.static(SWITCH):
             alpha_i = alpha[i]
@@ -453,18 +470,25 @@ def build(key: KernelKey) -> dict:
                     slot += 1  # counts past the capacity, so the host sees an overflow
             if r2 <= radius * radius and r2 > 0.0:  # cheap rejection first: no sqrt for non-neighbours
                 r = wp.sqrt(r2)
-                hj = h[j]
+                hj = hi
+                if wp.static(ADAPTIVE or BALSARA):
+                    hj = h[j]
                 big_hj = p.support * hj
                 inside = True
                 if wp.static(ADAPTIVE):
                     inside = (r <= wp.max(big_hi, big_hj)) and (r <= p.search * wp.min(big_hi, big_hj))
                 if inside:
-                    rhat = dx / r
-                    fi = DWDR(r, hi)
+                    inv_r = 1.0 / r
+                    rhat = dx * inv_r
+                    fi = DWDR_INV(r, inv_hi)
                     fj = fi
                     if wp.static(ADAPTIVE):
                         fj = DWDR(r, hj)
                     rhoj = rho[j]
+                    inv_rhoj = 1.0 / rhoj
+                    inv_orho2_j = inv_rhoj * inv_rhoj
+                    if wp.static(ADAPTIVE):
+                        inv_orho2_j = inv_orho2_j / omega[j]
                     mj = m[j]
                     vij = vi - v[j]
                     w = wp.dot(vij, rhat)
@@ -472,15 +496,14 @@ def build(key: KernelKey) -> dict:
                     if wp.static(WALLS):
                         fluid_j = j < p.n_active
                     if wp.static(SHIFTING):
-                        gc_sum += (mj / rhoj * fi) * rhat  # grad C = sum_b V_b grad W_ab
+                        gc_sum += (mj * inv_rhoj * fi) * rhat  # grad C = sum_b V_b grad W_ab
                     if wp.static(CONT):
                         drho_sum += mj * w * fi
                         if wp.static(DIFFUSION):
                             if fluid_j:
                                 # hydrostatic part rho^H_a - rho^H_b = rho0 g . r_ab / c_a^2 (dP = c^2 drho)
-                                rho_h = p.eos.rho0 * wp.dot(p.gravity, dx) / (ci * ci)
-                                drho_sum += p.delta * ell * p.eos.c0 * (mj / rhoj) * 2.0 * (
-                                    rhoi - rhoj - rho_h) * fi / r
+                                rho_h = rho_h_i * wp.dot(p.gravity, dx)
+                                drho_sum += diffusion_i * (mj * inv_rhoj) * (rhoi - rhoj - rho_h) * fi * inv_r
                     # viscous velocity difference: walls count only with no-slip, with their mirrored velocity
                     vis_v = vij
                     viscous = True
@@ -492,9 +515,9 @@ def build(key: KernelKey) -> dict:
                                 vis_v = vi - v_wall[j]
                     if wp.static(LAMINAR):
                         if viscous:
-                            visc_sum += mj * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * fi / r * vis_v
+                            visc_sum += mj * p.nu * (rhoi + rhoj) * (inv_rhoi * inv_rhoj) * fi * inv_r * vis_v
                         if wp.static(NORMALISED):
-                            moment += (mj / rhoj) * r * fi
+                            moment += (mj * inv_rhoj) * r * fi
                     w_visc = wp.dot(vis_v, rhat)
                     if not viscous:
                         w_visc = 0.0
@@ -510,19 +533,19 @@ def build(key: KernelKey) -> dict:
                         qj = viscous_pressure(rhoj, viscous_signal_velocity(alpha_j, cs[j], p.beta, w_visc),
                                               w_visc)
                     pair_i = pa
-                    pair_j = (pres[j] + p.p_background) / (omega[j] * rhoj * rhoj)
+                    pair_j = (pres[j] + p.p_background) * inv_orho2_j
                     if wp.static(PDIFF):  # the seed's difference form (P_b - P_a) / (rho_a rho_b), fixed h
                         pair_i = 0.0
-                        pair_j = (pres[j] - pres[i]) / (rhoi * rhoj)
-                    ai = pair_i + qi / (omega[i] * rhoi * rhoi)
-                    aj = pair_j + qj / (omega[j] * rhoj * rhoj)
+                        pair_j = (pres[j] - pres[i]) * (inv_rhoi * inv_rhoj)
+                    ai = pair_i + qi * inv_orho2_i
+                    aj = pair_j + qj * inv_orho2_j
                     a_sum -= mj * (ai * fi + aj * fj) * rhat
                     if wp.static(ENERGY):
                         du_sum += mj * ai * fi * w
                         if wp.static(COND):
                             vsu = conductivity_signal_velocity(pres[i], pres[j], rhoi, rhoj)
                             du_sum += mj * p.alpha_u * vsu * (ui - u[j]) * 0.5 * (
-                                fi / (omega[i] * rhoi) + fj / (omega[j] * rhoj)
+                                fi * inv_rhoi / omega[i] + fj * inv_rhoj / omega[j]
                             )
                     v_sig_max = wp.max(v_sig_max, ci + cs[j] + p.beta * wp.max(-w, 0.0))
         if wp.static(NORMALISED):
@@ -584,19 +607,20 @@ def build(key: KernelKey) -> dict:
         hi: wp.vec3,
         x: wp.array(dtype=wp.vec3),
         v: wp.array(dtype=wp.vec3),
+        a: wp.array(dtype=wp.vec3),
         rho: wp.array(dtype=float),
         pres: wp.array(dtype=float),
         u: wp.array(dtype=float),
         out: wp.array(dtype=int),
     ):
         # out = (code, particle) of the first bad particle; code 0 = healthy. Codes: 1 non-finite
-        # position or velocity, 2 non-finite or non-positive density, 3 non-finite or negative
+        # position, velocity or acceleration, 2 non-finite or non-positive density, 3 non-finite or negative
         # pressure / internal energy (gas), 4 outside the closed domain [lo, hi]
         for i in range(n):
             xi = x[i]
             vi = v[i]
             code = int(0)
-            if not (wp.isfinite(xi) and wp.isfinite(vi)):
+            if not (wp.isfinite(xi) and wp.isfinite(vi) and wp.isfinite(a[i])):
                 code = 1
             elif not (wp.isfinite(rho[i]) and rho[i] > 0.0):
                 code = 2
@@ -633,6 +657,34 @@ def build(key: KernelKey) -> dict:
         out[0] = moved
         out[1] = float(most)
 
+    def wall_record(
+        offset: int,
+        p: SphParams,
+        x: wp.array(dtype=wp.vec3),
+        h: wp.array(dtype=float),
+        wall_start: wp.array(dtype=int),
+        wall_count: wp.array(dtype=int),
+        wall_nbr: wp.array(dtype=int),
+    ):
+        # after a counting wall pass: list wall particle w's fluid within (1 + skin) H from wall_start[w] on
+        # (compressed rows: a wall with no fluid near takes no room)
+        i = wp.tid() + offset
+        w = i - p.n_active
+        if wall_count[w] == 0:
+            return
+        xi = x[i]
+        reach = p.list_reach * p.support * h[i]
+        base = wall_start[w]
+        slot = int(0)
+        query = wp.hash_grid_query(p.grid, xi, reach, 0)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            if j < p.n_active:
+                dx = sep(xi - x[j], p.per)
+                if wp.dot(dx, dx) <= reach * reach:
+                    wall_nbr[base + slot] = j
+                    slot += 1
+
     suffix = "_".join(
         [f"{key.dim}d", key.kernel, key.eos]
         + [name for name, on in (
@@ -650,6 +702,8 @@ def build(key: KernelKey) -> dict:
         functions.append(density)
     if WALLS:
         functions.append(wall_state)
+        if LIST:
+            functions.append(wall_record)
     for fn in functions:
         name = fn.__name__
         fn.__name__ = fn.__qualname__ = f"sph_{name}_{suffix}"
