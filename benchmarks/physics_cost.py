@@ -2,10 +2,11 @@
 
 "Model no more than a scene needs": the solver compiles kernels for exactly the configured physics, so a term
 that is off costs nothing. This script measures it on a 2D gas (100 x 100 lattice, Sedov set-up) with the energy
-equation on (ideal gas) and off (isothermal EOS), and on the 2D dam break with and without laminar viscosity and
-particle shifting.
+equation on (ideal gas) and off (isothermal EOS), with adaptive h (the scene's choice) and with fixed h, and on
+the 2D dam break with and without laminar viscosity and particle shifting. Each group steps the same particles
+at one fixed time step.
 
-Usage:  python benchmarks/physics_cost.py [--rounds 5] [--steps 10] [--json]
+Usage:  python benchmarks/physics_cost.py [--rounds 5] [--steps 10] [--dam-particles 20000] [--json]
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--dam-particles", type=int, default=20000, help="fluid particles of the 2D dam break")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     wp.config.log_level = wp.LOG_WARNING
@@ -30,44 +32,56 @@ def main(argv=None) -> int:
     from wsph.scenes import DamBreak, Sedov
     from wsph.solver import Solver
 
-    sedov = Sedov(particles=10000)
-    cfg_gas, state_gas = sedov.build("cpu")
-    cfg_iso = dataclasses.replace(cfg_gas, eos=eos.isothermal(1.0), conductivity=0.0)
     from wsph.state import ParticleState
 
-    state_iso = ParticleState.for_config(cfg_iso, state_gas.x.numpy(), state_gas.v.numpy(), state_gas.m.numpy(),
-                                         state_gas.rho.numpy(), device="cpu")
-    dam = DamBreak(particles=5000)
+    def same_particles(cfg, state):
+        u = state.u.numpy() if cfg.eos.has_energy else None
+        return ParticleState.for_config(cfg, state.x.numpy(), state.v.numpy(), state.m.numpy(), state.rho.numpy(),
+                                        internal_energy=u, n_fixed=state.n_fixed, device="cpu")
+
+    cfg_gas, state_gas = Sedov(particles=10000).build("cpu")
+    cfg_fixed = dataclasses.replace(cfg_gas, adaptive_h=False)
+    dam = DamBreak(particles=args.dam_particles)
     cfg_dam, state_dam = dam.build("cpu")
-    cfg_lam = dataclasses.replace(cfg_dam, nu=1e-6)
-    cfg_shift = dataclasses.replace(cfg_dam, shift_coefficient=2.0, shift_speed=6.0)
-    pairs = {
-        "gas: energy equation on (ideal gas + conductivity)": (cfg_gas, state_gas),
-        "gas: energy equation off (isothermal)": (cfg_iso, state_iso),
-        "dam break: scene physics": (cfg_dam, state_dam),
-        "dam break: + laminar viscosity": (cfg_lam, dam.build("cpu")[1]),
-        "dam break: + particle shifting": (cfg_shift, ParticleState.for_config(
-            cfg_shift, state_dam.x.numpy(), state_dam.v.numpy(), state_dam.m.numpy(), state_dam.rho.numpy(),
-            n_fixed=state_dam.n_fixed, device="cpu")),
+    groups = {  # each group: the same particles, one term changed at a time; the first is the baseline
+        "gas, adaptive h (the scene)": {
+            "energy equation off (isothermal)": dataclasses.replace(cfg_gas, eos=eos.isothermal(1.0), conductivity=0.0),
+            "energy equation on (ideal gas + conductivity)": cfg_gas},
+        "gas, fixed h": {
+            "energy equation off (isothermal)": dataclasses.replace(cfg_fixed, eos=eos.isothermal(1.0),
+                                                                    conductivity=0.0),
+            "energy equation on (ideal gas + conductivity)": cfg_fixed},
+        "2D dam break": {
+            "scene physics": cfg_dam,
+            "+ laminar viscosity": dataclasses.replace(cfg_dam, nu=1e-6),
+            "+ particle shifting": dataclasses.replace(cfg_dam, shift_coefficient=2.0, shift_speed=6.0)},
     }
-    solvers = {name: Solver(cfg, st) for name, (cfg, st) in pairs.items()}
-    dts = {name: 0.2 * s.stable_dt() for name, s in solvers.items()}
+    sources = {"gas, adaptive h (the scene)": state_gas, "gas, fixed h": state_gas, "2D dam break": state_dam}
+    solvers, dts = {}, {}
+    for group, variants in groups.items():
+        members = {(group, name): Solver(cfg, same_particles(cfg, sources[group])) for name, cfg in variants.items()}
+        # one fixed step per group, so that every variant moves its particles as far per step and re-records
+        # its neighbour lists as often: a term's cost is then the only difference
+        dt = 0.2 * min(solver.stable_dt() for solver in members.values())
+        solvers.update(members)
+        dts.update({key: dt for key in members})
     times = {name: [] for name in solvers}
     for _ in range(args.rounds):
         for name, solver in solvers.items():
             times[name] += step_times(solver, args.steps, dts[name])
-    rows = {name: 1e3 * statistics.median(t) for name, t in times.items()}
-    names = list(rows)
-    ratios = {"energy_on_over_off": rows[names[0]] / rows[names[1]],
-              "laminar_over_scene": rows[names[3]] / rows[names[2]],
-              "shifting_over_scene": rows[names[4]] / rows[names[2]]}
+    rows = {key: 1e3 * statistics.median(t) for key, t in times.items()}
+    ratios = {}
+    for group, variants in groups.items():
+        names = list(variants)
+        for name in names[1:]:
+            ratios[f"{group}: {name}, against {names[0]}"] = rows[(group, name)] / rows[(group, names[0])]
     if args.json:
-        print(json.dumps({"ms_per_step": rows, "ratios": ratios}))
+        print(json.dumps({"ms_per_step": {f"{g}: {n}": ms for (g, n), ms in rows.items()}, "ratios": ratios}))
     else:
-        for name, ms in rows.items():
-            print(f"{name:<52} {ms:8.2f} ms/step")
+        for (group, name), ms in rows.items():
+            print(f"{group + ': ' + name:<72} {ms:8.2f} ms/step")
         for name, r in ratios.items():
-            print(f"{name:<52} x{r:.2f}")
+            print(f"x{r:.2f}  {name}")
     return 0
 
 

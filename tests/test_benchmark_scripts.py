@@ -28,8 +28,16 @@ def test_scaling(tmp_path):
 
 
 def test_physics_cost():
-    out = json.loads(run("physics_cost.py", "--rounds", "1", "--steps", "2", "--json").strip().splitlines()[-1])
-    assert set(out["ratios"]) == {"energy_on_over_off", "laminar_over_scene", "shifting_over_scene"}
+    out = json.loads(run("physics_cost.py", "--rounds", "1", "--steps", "2", "--dam-particles", "2000",
+                         "--json").strip().splitlines()[-1])
+    assert len(out["ms_per_step"]) == 7 and all(t > 0 for t in out["ms_per_step"].values())
+    assert len(out["ratios"]) == 4 and all(r > 0 for r in out["ratios"].values())
+
+
+def test_threads():
+    out = json.loads(run("threads.py", "--particles", "3000", "--threads", "2", "--rounds", "1", "--steps", "2",
+                         "--json").strip().splitlines()[-1])
+    assert set(out["ms_per_step"]) == {"1", "2"} and out["speedup"] > 0
 
 
 def test_neighbour_list():
