@@ -120,16 +120,17 @@ def test_sod_1000_particles_meets_targets():
 
 
 @pytest.mark.parametrize(
-    "left,right",
+    "left,right,t_end",  # Toro (2009), table 4.1, and two streams
     [
-        ("1,0.75,1", "0.125,0,0.1"),  # Toro test 1: sonic rarefaction
-        ("1,-2,0.4", "1,2,0.4"),  # Toro test 2: near-vacuum double rarefaction
-        ("1,0,1000", "1,0,0.01"),  # Toro test 3: pressure ratio 1e5
-        ("1,2,0.1", "1,-2,0.1"),  # colliding streams
+        ("1,0.75,1", "0.125,0,0.1", 0.1),  # test 1: sonic rarefaction
+        ("1,-2,0.4", "1,2,0.4", 0.1),  # test 2: near-vacuum double rarefaction
+        ("1,0,1000", "1,0,0.01", 0.012),  # test 3: pressure ratio 1e5
+        ("5.99924,19.5975,460.894", "5.99242,-6.19633,46.095", 0.035),  # test 4: two shocks colliding
+        ("1,-19.59745,1000", "1,-19.59745,0.01", 0.012),  # test 5: test 3 in a moving frame
+        ("1,2,0.1", "1,-2,0.1", 0.1),  # colliding streams
     ],
 )
-def test_other_riemann_problems_positive_and_close(left, right):
-    t_end = 0.012 if "1000" in left else 0.1
+def test_other_riemann_problems_positive_and_close(left, right, t_end):
     scene, solver, e0 = run_tube(left=parse_state(left, "--left"), right=parse_state(right, "--right"),
                                  particles=400, t_end=t_end)
     assert solver.state.numpy("p").min() >= 0.0 and solver.state.numpy("u").min() >= 0.0
@@ -139,8 +140,14 @@ def test_other_riemann_problems_positive_and_close(left, right):
     rho_scale = max(scene.left.rho, scene.right.rho, sol.rho_star_left, sol.rho_star_right)
     # a coarse (400 particle) run is still within a few per cent of the exact solution on average
     assert score["l1_density"] < 0.05 * rho_scale, score
-    # nothing in [-0.4, 0.4] disturbed by the ends: the far-field state holds where no wave has reached
+    # the scored interval is filled: gas flowing in through an end was set up beyond it, so the mass in
+    # [-0.4, 0.4] is the exact solution's (a hole left by gas that moved away would show here)
     x = solver.state.numpy("x")[:, 0]
+    midpoints = -0.4 + 0.8 * (np.arange(40000) + 0.5) / 40000
+    exact_mass = 0.8 * np.mean(scene.exact(midpoints, solver.time)[0])
+    mass = solver.state.numpy("m")[np.abs(x) <= 0.4].sum()
+    assert abs(mass - exact_mass) < 0.02 * exact_mass, (mass, exact_mass)
+    # nothing in [-0.4, 0.4] disturbed by the ends: the far-field state holds where no wave has reached
     reach = sol.max_speed() * solver.time
     far = (np.abs(x) <= 0.4) & (np.abs(x) > reach + 0.05)
     if far.any():

@@ -4,7 +4,9 @@ Domain [-0.5, 0.5] with the interface at x = 0; equal-mass particles, so the
 spacing ratio follows the density ratio.  Beyond each end a layer of fixed
 ghost particles keeps the far-field state and moves with its velocity, so the
 ends neither reflect nor leak waves and nothing in [-0.4, 0.4] is disturbed
-by them.  Reference: :mod:`wsph.riemann` (Toro 2009, ch. 4).
+by them; where the gas flows in through an end, the far-field gas that enters
+[-0.5, 0.5] by ``t_end`` (u t_end of it) is set up as fluid beyond that end,
+so the scored interval stays filled.  Reference: :mod:`wsph.riemann` (Toro 2009, ch. 4).
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ class ShockTube:
     Attributes:
         left, right: states on either side of x = 0.
         gamma: adiabatic index (> 1).
-        particles: fluid particles in [-0.5, 0.5].
+        particles: fluid particles in [-0.5, 0.5] at t = 0 (gas that flows in by t_end is set up beyond the end).
         t_end: end time [s].
         courant: Courant factor of the time step.
         kernel, h_factor, switch, conductivity, viscosity, alpha: solver choices (see SolverConfig).
@@ -92,23 +94,27 @@ class ShockTube:
         L, R = self.left, self.right
         mass = 0.5 * (L.rho + R.rho) / self.particles
         ghost_reach = cfg.search_factor * cfg.support * cfg.h_factor * 1.5 + 2.0  # in particle spacings
-        xs, vs, rhos, fixed = [], [], [], []
+        xs, vs, rhos, ms, fixed = [], [], [], [], []
         for state, sign in ((L, -1.0), (R, 1.0)):
-            dx = mass / state.rho
-            n_fluid = int(round(0.5 / dx))
+            n_half = int(round(0.5 * state.rho / mass))  # particles in this half of [-0.5, 0.5]
+            spacing = 0.5 / n_half
+            # gas flowing in through this end: the far-field gas that will fill [-0.5, 0.5] by t_end is
+            # fluid from the start (the ghosts, which move with it, only keep its state)
+            inflow = max(0.0, -sign * state.u) * self.t_end
+            n_fluid = n_half + int(math.ceil(inflow / spacing))
             n_ghost = int(math.ceil(ghost_reach))
             k = np.arange(n_fluid + n_ghost)
-            x = sign * (k + 0.5) * (0.5 / n_fluid)
+            x = sign * (k + 0.5) * spacing
             xs.append(x)
             vs.append(np.full(x.shape, state.u))
             rhos.append(np.full(x.shape, state.rho))
+            ms.append(np.full(x.shape, state.rho * spacing))  # each half of [-0.5, 0.5] holds exactly 0.5 rho
             fixed.append(k >= n_fluid)
         x = np.concatenate(xs)
         v = np.concatenate(vs)
         rho = np.concatenate(rhos)
+        m = np.concatenate(ms)
         is_fixed = np.concatenate(fixed)
-        # actual particle mass per side so that each side holds exactly its mass 0.5 rho
-        m = np.where(x < 0, 0.5 * L.rho / np.sum((x < 0) & ~is_fixed), 0.5 * R.rho / np.sum((x > 0) & ~is_fixed))
         p = np.where(x < 0, L.p, R.p)
         u = p / ((self.gamma - 1.0) * rho)
         order = np.argsort(is_fixed, kind="stable")  # fixed particles last
