@@ -29,9 +29,10 @@ def test_divergence_is_reported(tmp_path, capsys):
 
 def start_run(out, tmp_path):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # t_end far beyond what the test waits for (the default 1.5 s of water can finish in the ~11 s it waits)
     return subprocess.Popen(
         [sys.executable, "-m", "wsph.cli", "run", "dam-break", "--particles", "2000", "--fps", "100",
-         "--out", str(out)],
+         "--t-end", "60", "--out", str(out)],
         cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
 
