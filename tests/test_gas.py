@@ -155,6 +155,22 @@ def test_other_riemann_problems_positive_and_close(left, right, t_end):
         assert np.max(np.abs(solver.state.numpy("rho")[far] - rho_e) / rho_e) < 0.02
 
 
+def test_long_run_waves_leave_the_tube_undisturbed():
+    """Sod to t = 0.6: the shock is at x = 1.05, past the tube; the set-up reaches beyond the waves so no ghost
+    layer meets one, and [-0.4, 0.4] still matches the exact solution (with ghosts at +-0.5: L1(rho) ~ 0.3)."""
+    scene, solver, e0 = run_tube(particles=400, t_end=0.6)
+    left, right = scene.extents()
+    assert left > 0.5 and right > 1.05
+    score = scene.score(solver.state, solver.time)
+    assert score["l1_density"] < 0.004 and score["l1_velocity"] < 0.008, score  # measured 0.0012, 0.0025
+    assert abs(solver.total_energy() - e0) / e0 < 1e-3
+
+
+def test_shock_tube_rejects_a_set_up_too_long():
+    with pytest.raises(ValueError, match=r"t_end = 1e\+06: .*at most 2,000,000"):
+        ShockTube(t_end=1e6)
+
+
 @pytest.mark.slow
 def test_sod_converges_with_resolution():
     """L1(rho) falls at order >= 0.8 from 250 to 4000 particles (issue target)."""

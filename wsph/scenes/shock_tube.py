@@ -4,9 +4,10 @@ Domain [-0.5, 0.5] with the interface at x = 0; equal-mass particles, so the
 spacing ratio follows the density ratio.  Beyond each end a layer of fixed
 ghost particles keeps the far-field state and moves with its velocity, so the
 ends neither reflect nor leak waves and nothing in [-0.4, 0.4] is disturbed
-by them; where the gas flows in through an end, the far-field gas that enters
-[-0.5, 0.5] by ``t_end`` (u t_end of it) is set up as fluid beyond that end,
-so the scored interval stays filled.  Reference: :mod:`wsph.riemann` (Toro 2009, ch. 4).
+by them.  The fluid reaches beyond [-0.5, 0.5] where it must (see
+:meth:`ShockTube.extents`): by the gas that flows in through an end by
+``t_end``, and past the outermost waves at ``t_end``, so that no wave meets a
+ghost layer.  Reference: :mod:`wsph.riemann` (Toro 2009, ch. 4).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from .validate import check_count, check_positive
 SOD_LEFT = State(1.0, 0.0, 1.0)
 SOD_RIGHT = State(0.125, 0.0, 0.1)
 SCORE_RANGE = (-0.4, 0.4)
+MAX_SET_UP = 2_000_000  # fluid particles the set-up may need beyond [-0.5, 0.5] for long runs
 
 
 def parse_state(text: str, name: str) -> State:
@@ -48,7 +50,7 @@ class ShockTube:
     Attributes:
         left, right: states on either side of x = 0.
         gamma: adiabatic index (> 1).
-        particles: fluid particles in [-0.5, 0.5] at t = 0 (gas that flows in by t_end is set up beyond the end).
+        particles: fluid particles in [-0.5, 0.5] at t = 0 (more beyond it where :meth:`extents` says).
         t_end: end time [s].
         courant: Courant factor of the time step.
         kernel, h_factor, switch, conductivity, viscosity, alpha: solver choices (see SolverConfig).
@@ -74,6 +76,12 @@ class ShockTube:
         check_count("particles", self.particles, 20)
         check_positive(self, "t_end", "mu")
         self.config()  # validates the solver choices
+        mass = 0.5 * (self.left.rho + self.right.rho) / self.particles
+        needed = sum(extent * state.rho / mass for extent, state in zip(self.extents(), (self.left, self.right),
+                                                                          strict=True))
+        if needed > MAX_SET_UP:
+            raise ValueError(f"t_end = {self.t_end:g}: the waves and the inflowing gas need {needed:.3g} fluid "
+                             f"particles at this spacing (at most {MAX_SET_UP:,}); lower t_end or particles")
 
     def config(self) -> SolverConfig:
         return SolverConfig(
@@ -89,21 +97,40 @@ class ShockTube:
             conductivity=self.conductivity,
         )
 
+    def extents(self) -> tuple[float, float]:
+        """Distance [m] from x = 0 to the outer end of the fluid on the left and on the right.
+
+        At least 0.5 (the tube) and far enough that (1) the far-field gas flowing in through an end by t_end
+        (``u t_end`` of it) is fluid from the start, so [-0.5, 0.5] stays filled, and (2) no wave of the exact
+        solution reaches the ghost layer, which moves with the far-field gas, by t_end, so the ends are never
+        disturbed (a margin of one ghost layer for the kernel's reach).
+        """
+        sol = solve(self.left, self.right, self.gamma)
+        speeds = sol.wave_speeds.values()
+        mass = 0.5 * (self.left.rho + self.right.rho) / self.particles
+        out = []
+        for state, sign, front in ((self.left, -1.0, min(speeds)), (self.right, 1.0, max(speeds))):
+            margin = self._ghost_layers() * mass / state.rho
+            inflow = 0.5 + max(0.0, -sign * state.u) * self.t_end
+            reached = sign * (front - state.u) * self.t_end + margin  # ahead of the outermost wave at t_end
+            out.append(max(inflow, reached))
+        return out[0], out[1]
+
+    def _ghost_layers(self) -> int:
+        """Ghost particles beyond each end: the kernel's search reach (grown 1.5x by adaptive h) plus two."""
+        cfg = self.config()
+        return int(math.ceil(cfg.search_factor * cfg.support * cfg.h_factor * 1.5 + 2.0))
+
     def build(self, device=None) -> tuple[SolverConfig, ParticleState]:
         cfg = self.config()
         L, R = self.left, self.right
         mass = 0.5 * (L.rho + R.rho) / self.particles
-        ghost_reach = cfg.search_factor * cfg.support * cfg.h_factor * 1.5 + 2.0  # in particle spacings
         xs, vs, rhos, ms, fixed = [], [], [], [], []
-        for state, sign in ((L, -1.0), (R, 1.0)):
+        for state, sign, extent in zip((L, R), (-1.0, 1.0), self.extents(), strict=True):
             n_half = int(round(0.5 * state.rho / mass))  # particles in this half of [-0.5, 0.5]
             spacing = 0.5 / n_half
-            # gas flowing in through this end: the far-field gas that will fill [-0.5, 0.5] by t_end is
-            # fluid from the start (the ghosts, which move with it, only keep its state)
-            inflow = max(0.0, -sign * state.u) * self.t_end
-            n_fluid = n_half + int(math.ceil(inflow / spacing))
-            n_ghost = int(math.ceil(ghost_reach))
-            k = np.arange(n_fluid + n_ghost)
+            n_fluid = n_half + int(math.ceil((extent - 0.5) / spacing))
+            k = np.arange(n_fluid + self._ghost_layers())
             x = sign * (k + 0.5) * spacing
             xs.append(x)
             vs.append(np.full(x.shape, state.u))
