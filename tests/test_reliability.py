@@ -56,3 +56,23 @@ def test_interrupted_run_leaves_a_usd_file(sig, tmp_path):
     if sig == signal.SIGINT:
         assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
     assert frames_in(out) >= 2
+
+
+def test_ctrl_c_is_held_until_the_step_ends():
+    """The command line's run holds a first SIGINT to the next between-steps check (no launch in flight, so no
+    worker lock is left held); a second raises at once; the previous handler is back afterwards."""
+    from wsph.simulation import _interrupt_between_steps
+
+    before = signal.getsignal(signal.SIGINT)
+    with _interrupt_between_steps(True) as between_steps:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.01)  # the handler has run: nothing raised yet
+        with pytest.raises(KeyboardInterrupt):
+            between_steps()
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.01)
+    assert signal.getsignal(signal.SIGINT) is before
+    with _interrupt_between_steps(False) as between_steps:
+        between_steps()  # off: a no-op, and SIGINT handling untouched
+        assert signal.getsignal(signal.SIGINT) is before

@@ -100,7 +100,8 @@ def _cmd_run(args) -> int:
     from .solver import SimulationDiverged
 
     try:
-        result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device)
+        result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device,
+                           interrupt_between_steps=True)
     except SimulationDiverged as exc:
         print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
         return 1

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import signal
 import sys
+import threading
 import time
 
 import numpy as np
@@ -54,11 +57,43 @@ def _frame(solver: Solver, mu: float, fixed: bool) -> dict:
     return {"positions": s.x.numpy()[idx], "velocities": s.v.numpy()[idx], "widths": widths, "fields": fields}
 
 
+@contextlib.contextmanager
+def _interrupt_between_steps(enabled: bool):
+    """Hold a Ctrl-C (SIGINT) until the step in flight has finished; yields the check to call between steps.
+
+    A KeyboardInterrupt raised at an arbitrary point can land inside the worker threads' locks of
+    :mod:`wsph.parallel` (or Warp's) and leave a lock held, so that the run hangs instead of stopping. With
+    this, the first Ctrl-C raises KeyboardInterrupt at the next check, between steps, where no launch is in
+    flight; a second one raises at once. Only in the main thread (signal handlers live there).
+    """
+    if not enabled or threading.current_thread() is not threading.main_thread():
+        yield lambda: None
+        return
+    pending = []
+
+    def hold(signum, frame):
+        if pending:
+            raise KeyboardInterrupt
+        pending.append(signum)
+
+    def check():
+        if pending:
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, hold)
+    try:
+        yield check
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progress: bool | None = None,
-              extra_metadata=None) -> RunResult:
+              extra_metadata=None, interrupt_between_steps: bool = False) -> RunResult:
     """Run ``scene`` to its ``t_end``, writing frames every 1/fps [s] of simulation time to ``out``.
 
-    ``progress``: show a tqdm bar (default: when stderr is a terminal).
+    ``progress``: show a tqdm bar (default: when stderr is a terminal). ``interrupt_between_steps``: hold a
+    Ctrl-C until the current step ends, then raise KeyboardInterrupt (for applications such as the command
+    line; a library caller keeps its own SIGINT handling). Either way the frames written so far are saved.
     """
     fps = float(fps)
     if not (math.isfinite(fps) and fps > 0.0):
@@ -102,22 +137,28 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         bar = tqdm(total=scene.t_end, unit="s(sim)", bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s "
                    "[{elapsed}<{remaining}] {postfix}", file=sys.stderr)
     start = time.perf_counter()
-    try:
-        write(0.0)
-        monitor = getattr(scene, "monitor", None)
-        callback = (lambda so: monitor(so.state, so.time)) if monitor is not None else None
-        for k, t_frame in enumerate(frame_times):
-            solver.advance_to(t_frame, callback=callback)
-            write(solver.time)
+    monitor = getattr(scene, "monitor", None)
+    with _interrupt_between_steps(interrupt_between_steps) as between_steps:
+
+        def callback(so):
+            between_steps()
+            if monitor is not None:
+                monitor(so.state, so.time)
+
+        try:
+            write(0.0)
+            for k, t_frame in enumerate(frame_times):
+                solver.advance_to(t_frame, callback=callback)
+                write(solver.time)
+                if bar is not None:
+                    bar.update(solver.time - bar.n)
+                    rate = solver.steps / max(time.perf_counter() - start, 1e-9)
+                    bar.set_postfix_str(f"frames {k + 2}, {rate:.0f} steps/s")
+        finally:  # the frames so far are saved on an error or an interrupt too
+            if writer is not None:
+                writer.close()
             if bar is not None:
-                bar.update(solver.time - bar.n)
-                rate = solver.steps / max(time.perf_counter() - start, 1e-9)
-                bar.set_postfix_str(f"frames {k + 2}, {rate:.0f} steps/s")
-    finally:
-        if writer is not None:
-            writer.close()
-        if bar is not None:
-            bar.close()
+                bar.close()
     wall = time.perf_counter() - start
     score = scene.score(state, solver.time) if hasattr(scene, "score") else {}
     return RunResult(solver.steps, wall, state.n_active, solver.time, score,
