@@ -31,7 +31,6 @@ def main(argv=None) -> int:
     from wsph.bench import step_times
     from wsph.scenes import DamBreak, Sedov
     from wsph.solver import Solver
-
     from wsph.state import ParticleState
 
     def same_particles(cfg, state):
