@@ -76,9 +76,8 @@ class ShockTube:
         check_count("particles", self.particles, 20)
         check_positive(self, "t_end", "mu")
         self.config()  # validates the solver choices
-        mass = 0.5 * (self.left.rho + self.right.rho) / self.particles
-        needed = sum(extent * state.rho / mass for extent, state in zip(self.extents(), (self.left, self.right),
-                                                                          strict=True))
+        needed = sum(extent * state.rho / self.particle_mass
+                     for extent, state in zip(self.extents(), (self.left, self.right), strict=True))
         if needed > MAX_SET_UP:
             raise ValueError(f"t_end = {self.t_end:g}: the waves and the inflowing gas need {needed:.3g} fluid "
                              f"particles at this spacing (at most {MAX_SET_UP:,}); lower t_end or particles")
@@ -97,6 +96,11 @@ class ShockTube:
             conductivity=self.conductivity,
         )
 
+    @property
+    def particle_mass(self) -> float:
+        """Mass [kg per unit area] of every particle: [-0.5, 0.5] holds ``particles`` of them."""
+        return 0.5 * (self.left.rho + self.right.rho) / self.particles
+
     def extents(self) -> tuple[float, float]:
         """Distance [m] from x = 0 to the outer end of the fluid on the left and on the right.
 
@@ -107,10 +111,9 @@ class ShockTube:
         """
         sol = solve(self.left, self.right, self.gamma)
         speeds = sol.wave_speeds.values()
-        mass = 0.5 * (self.left.rho + self.right.rho) / self.particles
         out = []
         for state, sign, front in ((self.left, -1.0, min(speeds)), (self.right, 1.0, max(speeds))):
-            margin = self._ghost_layers() * mass / state.rho
+            margin = self._ghost_layers() * self.particle_mass / state.rho
             inflow = 0.5 + max(0.0, -sign * state.u) * self.t_end
             reached = sign * (front - state.u) * self.t_end + margin  # ahead of the outermost wave at t_end
             out.append(max(inflow, reached))
@@ -124,7 +127,7 @@ class ShockTube:
     def build(self, device=None) -> tuple[SolverConfig, ParticleState]:
         cfg = self.config()
         L, R = self.left, self.right
-        mass = 0.5 * (L.rho + R.rho) / self.particles
+        mass = self.particle_mass
         xs, vs, rhos, ms, fixed = [], [], [], [], []
         for state, sign, extent in zip((L, R), (-1.0, 1.0), self.extents(), strict=True):
             n_half = int(round(0.5 * state.rho / mass))  # particles in this half of [-0.5, 0.5]
