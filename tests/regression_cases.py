@@ -1,0 +1,127 @@
+"""Fixed-step runs of every registered scene and of variants that switch on the remaining terms.
+
+``tests/data/regression.npz`` holds the positions, velocities and densities these runs gave on commit
+95e49ae, the last one before the solver was rebuilt from kernel factories and a table of optional terms
+(issue 12); ``test_regression.py`` checks that today's code gives the same numbers. Re-record (only for an
+intended change of the arithmetic, stated in the commit) with ``python tests/regression_cases.py``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+
+import numpy as np
+
+STEPS = 30  # with sort_every = 25 (the default), one sort and several neighbour-list re-recordings
+DATA = os.path.join(os.path.dirname(__file__), "data", "regression.npz")
+FIELDS = ("x", "v", "rho")
+
+
+def _poiseuille(no_slip: bool):
+    """Plane Poiseuille flow: walls (free- or no-slip), Morris laminar viscosity, a periodic axis."""
+    from wsph import eos
+    from wsph.scenes.tank import lattice, pad3
+    from wsph.solver import SolverConfig
+
+    n = 16
+    dx = 1.0 / n
+    length = 16 * dx
+    fluid = lattice([0.0, 0.0], [length, 1.0], dx)
+    walls = np.concatenate([lattice([0.0, -3 * dx], [length, 0.0], dx), lattice([0.0, 1.0], [length, 1.0 + 3 * dx], dx)])
+    x = pad3(np.concatenate([fluid, walls]))
+    cfg = SolverConfig(dim=2, eos=eos.linear(1.0, 10.0), adaptive_h=False, density="continuity", viscosity="none",
+                       nu=0.1, walls=True, no_slip=no_slip, gravity=(0.8, 0.0), box_lo=(0.0, 0.0),
+                       box_hi=(length, 1.0), periodic=(True, False), courant=0.4)
+    return cfg, dict(positions=x, velocities=np.zeros_like(x), masses=np.full(len(x), dx * dx),
+                     densities=np.ones(len(x)), n_fixed=len(walls))
+
+
+def _tensile_gas():
+    """A periodic isothermal gas with summation density, fixed h, background pressure, the cubic spline."""
+    from wsph import eos
+    from wsph.scenes.tank import lattice, pad3
+    from wsph.solver import SolverConfig
+
+    n = 16
+    pts = lattice([0.0, 0.0], [1.0, 1.0], 1.0 / n)
+    rng = np.random.default_rng(7)
+    pts = (pts + rng.uniform(-0.1, 0.1, pts.shape) / n) % 1.0
+    cfg = SolverConfig(dim=2, eos=eos.linear(1.0, 1.0), kernel="cubic_spline", adaptive_h=False, alpha=0.5,
+                       background_pressure=0.5, box_lo=(0.0, 0.0), box_hi=(1.0, 1.0), periodic=(True, True))
+    return cfg, dict(positions=pad3(pts), velocities=np.zeros((n * n, 3)), masses=np.full(n * n, 1.0 / n**2),
+                     densities=np.ones(n * n))
+
+
+def scene_cases() -> dict:
+    """name -> scene instance: each registered scene small, plus variants for terms the defaults leave off."""
+    from wsph.scenes import DamBreak, Gresho, Hydrostatic, KelvinHelmholtz, Sedov, ShockTube, TaylorGreen
+
+    return {
+        "dam-break": DamBreak(particles=450),
+        "dam-break-3d": DamBreak(dim=3, particles=1000, kernel="cubic_spline"),
+        "hydrostatic": Hydrostatic(particles=400, settle_time=0.05),
+        "shock-tube": ShockTube(particles=300),
+        "shock-tube-noswitch": ShockTube(particles=200, switch="none", conductivity=0.0, kernel="quintic_spline"),
+        "sedov": Sedov(particles=900),
+        "sedov-3d": Sedov(dim=3, particles=1000, kernel="wendland_c2", t_end=0.02),
+        "gresho": Gresho(particles=900),
+        "kelvin-helmholtz": KelvinHelmholtz(particles=1000),
+        "taylor-green": TaylorGreen(particles=400),
+        "taylor-green-symmetric": TaylorGreen(particles=400, pressure_gradient="symmetric", laminar_normalised=False,
+                                              shift=0.0, background_pressure=1.0),
+    }
+
+
+def config_cases() -> dict:
+    """name -> (SolverConfig, ParticleState.for_config keyword arguments) for configurations no scene uses."""
+    return {"poiseuille-no-slip": _poiseuille(True), "poiseuille-free-slip": _poiseuille(False),
+            "tensile-gas": _tensile_gas()}
+
+
+def build_case(name: str, device="cpu"):
+    """(config, state) of case ``name``."""
+    from wsph.state import ParticleState
+
+    scenes = scene_cases()
+    if name in scenes:
+        return scenes[name].build(device=device)
+    cfg, kwargs = config_cases()[name]
+    return cfg, ParticleState.for_config(cfg, device=device, **kwargs)
+
+
+def case_names() -> list[str]:
+    return list(scene_cases()) + list(config_cases())
+
+
+def run_case(name: str, device="cpu", skin: float | None = None) -> dict:
+    """STEPS adaptive steps of case ``name`` (sorting as ``advance_to`` does); fields ordered by particle id."""
+    from wsph.solver import Solver
+
+    cfg, state = build_case(name, device)
+    if skin is not None:
+        cfg = dataclasses.replace(cfg, neighbour_skin=skin)
+    solver = Solver(cfg, state)
+    for _ in range(STEPS):
+        solver.step(solver.stable_dt())
+        if cfg.sort_every and solver.steps % cfg.sort_every == 0:
+            solver.sort()
+    solver.check()
+    order = np.argsort(state.ids.numpy()[: state.n_active])
+    return {f: state.numpy(f)[order] for f in FIELDS} | {"time": np.array(solver.time)}
+
+
+def record(path: str = DATA) -> None:
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    out = {}
+    for name in case_names():
+        for key, value in run_case(name).items():
+            out[f"{name}/{key}"] = value
+        print(f"recorded {name}")
+    np.savez_compressed(path, **out)
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    record()
