@@ -41,9 +41,9 @@ def warp_example_step_times(example, steps: int) -> list[float]:
 
 def warp_example_neighbours(example) -> float:
     """Mean number of particles within the example's smoothing length (its support), self included."""
-    from wsph.neighbors import NeighborGrid, count_neighbours
+    from wsph.neighbours import NeighbourGrid, count_neighbours
 
-    grid = NeighborGrid(example.n, example.smoothing_length, 3)
+    grid = NeighbourGrid(example.n, example.smoothing_length, 3)
     grid.build(example.x)
     radius = wp.full(example.n, example.smoothing_length, dtype=float)
     return float(np.mean(count_neighbours(grid, example.x, radius)))

@@ -2,7 +2,7 @@
 
 A free-surface detector: the SPH "colour" sum c_a = sum_b V_b W_ab is ~1 inside a fluid and drops at its
 surface.  The kernel below is the user's; ``W`` is wsph's Wendland C4 ``@wp.func`` for 2D, and the loop is
-the neighbour pattern that ``wsph.neighbors`` documents.
+the neighbour pattern that ``wsph.neighbours`` documents.
 
     python examples/user_kernel_funcs.py --n 40
 """
@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 from wsph import kernels
-from wsph.neighbors import NeighborGrid, pad_positions
+from wsph.neighbours import NeighbourGrid, pad_positions
 
 W = kernels.get("wendland_c4").w(2)  # @wp.func W(r: float, h: float) -> float, support radius h
 
@@ -40,7 +40,7 @@ def main(argv=None):
     pts = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
     x = wp.array(pad_positions(pts), dtype=wp.vec3, device="cpu")
     h = 3.0 * dx
-    grid = NeighborGrid(len(pts), h, dim=2, device="cpu")
+    grid = NeighbourGrid(len(pts), h, dim=2, device="cpu")
     grid.build(x)
     c = wp.empty(len(pts), dtype=float, device="cpu")
     wp.launch(colour, len(pts), inputs=[grid.id, h, dx * dx, x, c], device="cpu")

@@ -29,7 +29,8 @@ def _poiseuille(no_slip: bool):
     dx = 1.0 / n
     length = 16 * dx
     fluid = lattice([0.0, 0.0], [length, 1.0], dx)
-    walls = np.concatenate([lattice([0.0, -3 * dx], [length, 0.0], dx), lattice([0.0, 1.0], [length, 1.0 + 3 * dx], dx)])
+    walls = np.concatenate([lattice([0.0, -3 * dx], [length, 0.0], dx),
+                            lattice([0.0, 1.0], [length, 1.0 + 3 * dx], dx)])
     x = pad3(np.concatenate([fluid, walls]))
     cfg = SolverConfig(dim=2, eos=eos.linear(1.0, 10.0), adaptive_h=False, density="continuity", viscosity="none",
                        nu=0.1, walls=True, no_slip=no_slip, gravity=(0.8, 0.0), box_lo=(0.0, 0.0),

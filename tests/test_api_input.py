@@ -80,7 +80,7 @@ def test_eos_rejects():
 
 def test_solver_rejects_mismatched_state_and_escaped_particles():
     cfg = SolverConfig(dim=1, eos=GAS)
-    with pytest.raises(ValueError, match="internal energy"):
+    with pytest.raises(ValueError, match="energy equation .* needs the state array 'u'"):
         Solver(cfg, ParticleState(*state_args(), device="cpu"))  # the gas needs u
     walled = SolverConfig(dim=1, eos=eos.tait(1.0, 10.0), walls=True, adaptive_h=False)
     with pytest.raises(ValueError, match="needs wall particles"):

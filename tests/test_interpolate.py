@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 
 from wsph import interpolate, kernels
-from wsph.neighbors import NeighborGrid, pad_positions
+from wsph.neighbours import NeighbourGrid, pad_positions
 
 SIZES = {1: 200, 2: 50, 3: 20}
 
@@ -25,7 +25,7 @@ def setup(name, dim, jitter, rng, device):
     k = kernels.get(name)
     h = 3.0 * dx / k.support  # support radius 3 dx for every kernel
     x = wp.array(pad_positions(pts), dtype=wp.vec3, device=device)
-    grid = NeighborGrid(len(pts), k.support * h, dim, device=device)
+    grid = NeighbourGrid(len(pts), k.support * h, dim, device=device)
     grid.build(x)
     m = wp.full(len(pts), dx**dim, dtype=float, device=device)
     interior = np.all((pts > 0.25) & (pts < 0.75), axis=1)  # more than one support from every edge

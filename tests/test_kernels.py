@@ -7,7 +7,7 @@ import pytest
 import warp as wp
 
 from wsph import interpolate, kernels
-from wsph.neighbors import NeighborGrid, pad_positions
+from wsph.neighbours import NeighbourGrid, pad_positions
 
 ALL = kernels.names()
 SHELL = {1: lambda r: 2.0 * np.ones_like(r), 2: lambda r: 2 * np.pi * r, 3: lambda r: 4 * np.pi * r**2}
@@ -117,7 +117,7 @@ def _periodic_interpolation_error(name, dim, n):
     kernel = kernels.get(name)
     h = 4.0 * dx / kernel.support
     x = wp.array(pad_positions(pts), dtype=wp.vec3, device="cpu")
-    grid = NeighborGrid(len(pts), kernel.support * h, dim, box_lo=[0.0] * dim, box_hi=[1.0] * dim,
+    grid = NeighbourGrid(len(pts), kernel.support * h, dim, box_lo=[0.0] * dim, box_hi=[1.0] * dim,
                         periodic=[True] * dim, device="cpu")
     grid.build(x)
     m = wp.full(len(pts), dx**dim, dtype=float, device="cpu")

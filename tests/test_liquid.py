@@ -151,7 +151,7 @@ def tgv_accelerations(n, **kwargs):
 
     scene = TaylorGreen(particles=n * n, **kwargs)
     cfg, state = scene.build("cpu")
-    Solver(cfg, state)._evaluate()
+    Solver(cfg, state).evaluate()
     x = state.numpy("x")[:, :2].astype(np.float64)
     return scene, x, state.numpy("a")[:, :2].astype(np.float64)
 
@@ -188,9 +188,10 @@ def test_difference_form_ignores_a_uniform_pressure_on_disordered_particles():
         cfg = SolverConfig(dim=2, eos=eos.linear(1.0, 10.0), adaptive_h=False, density="continuity",
                            viscosity="none", box_lo=(0.0, 0.0), box_hi=(1.0, 1.0), periodic=(True, True),
                            pressure_gradient=form)
-        state = ParticleState(pad3(pts), np.zeros((n * n, 3)), np.full(n * n, 1.0 / n**2), np.full(n * n, 1.05),
-                              np.full(n * n, cfg.h_factor / n), with_density_rate=True, device="cpu")
-        Solver(cfg, state)._evaluate()
+        state = ParticleState.for_config(cfg, pad3(pts), np.zeros((n * n, 3)), np.full(n * n, 1.0 / n**2),
+                                         np.full(n * n, 1.05), smoothing_lengths=np.full(n * n, cfg.h_factor / n),
+                                         device="cpu")
+        Solver(cfg, state).evaluate()
         forces[form] = np.abs(state.numpy("a")).max()
     p = 0.05 * 100.0  # c0^2 (rho - rho0)
     assert forces["difference"] == 0.0
@@ -226,9 +227,8 @@ def poiseuille(no_slip, n=20, t_end=4.0, nu=0.1, g=0.8):
     cfg = SolverConfig(dim=2, eos=eos.linear(1.0, 10.0), adaptive_h=False, density="continuity", viscosity="none",
                        nu=nu, walls=True, no_slip=no_slip, gravity=(g, 0.0), box_lo=(0.0, 0.0), box_hi=(length, 1.0),
                        periodic=(True, False), courant=0.4)
-    state = ParticleState(x, np.zeros_like(x), np.full(len(x), dx * dx), np.ones(len(x)),
-                          np.full(len(x), cfg.h_factor * dx), n_fixed=len(walls), with_density_rate=True,
-                          with_wall_velocity=no_slip, device="cpu")
+    state = ParticleState.for_config(cfg, x, np.zeros_like(x), np.full(len(x), dx * dx), np.ones(len(x)),
+                                     n_fixed=len(walls), device="cpu")
     solver = Solver(cfg, state)
     solver.advance_to(t_end)
     y = state.numpy("x")[:, 1]

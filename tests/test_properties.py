@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_neighbors import check_against_brute_force  # noqa: E402 (tests/ is on sys.path)
+from test_neighbours import check_against_brute_force  # noqa: E402 (tests/ is on sys.path)
 
 from wsph import kernels
 

@@ -19,8 +19,10 @@ import numpy as np
 import warp as wp
 
 from . import parallel
-from .neighbors import count_neighbours
+from .neighbours import count_neighbours
 from .solver import Solver
+
+__all__ = ["benchmark", "step_times", "pair_statistics", "peak_memory_mb"]
 
 
 def peak_memory_mb() -> float:

@@ -25,7 +25,9 @@ from . import kernels as _kernels
 from .bench import pair_statistics
 from .scenes import get as get_scene
 from .scenes.dam_break import martin_moyce
-from .solver import DEFAULT_H_FACTOR, Solver
+from .solver import Solver
+
+__all__ = ["speed_accuracy", "stability_figures", "run_one", "pareto", "convergence_orders", "COLUMNS"]
 
 COLUMNS = ("scene", "kernel", "h_factor", "particles", "neighbours", "wall_time_s", "error")
 
@@ -103,7 +105,7 @@ def speed_accuracy(out_dir="assets", quick=False, progress=None) -> list[dict]:
         raise ValueError(f"--out-dir {out_dir!r} is not a folder")
     grid = QUICK if quick else FULL
     names = QUICK_KERNELS if quick else tuple(_kernels.names())
-    jobs = [(scene, k, DEFAULT_H_FACTOR[k] * s, n, spec["kwargs"])
+    jobs = [(scene, k, _kernels.get(k).default_h_factor * s, n, spec["kwargs"])
             for scene, spec in grid.items() for k in names for s in spec["h_scale"] for n in spec["particles"]]
     rows = []
     for k, (scene, kernel, hf, n, kwargs) in enumerate(jobs):

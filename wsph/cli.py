@@ -8,6 +8,8 @@ import sys
 
 from . import __version__
 
+__all__ = ["main", "build_parser", "UsageError"]
+
 
 class UsageError(Exception):
     """Bad input from the command line: reported in one line, exit status 2."""
@@ -26,18 +28,15 @@ def _cmd_kernels(args) -> int:
 
 def _cmd_scenes(args) -> int:
     from . import scenes
+    from .terms import OPTIONS
 
     for name in scenes.names():
         cls = scenes.get(name)
         print(f"{name}: {(cls.__doc__ or '').strip().splitlines()[0]}")
         scene = cls()
         key = scene.config().kernel_key()
-        physics = [f"{key.dim}D", f"kernel {key.kernel}", f"EOS {key.eos}",
-                   "energy equation" if key.energy else "no energy equation",
-                   "artificial viscosity" if key.viscosity else "no viscosity"]
-        physics += [label for label, on in (("viscosity switch", key.switch), ("Balsara limiter", key.balsara),
-                                             ("conductivity", key.conductivity), ("gravity", key.gravity),
-                                             ("periodic", key.periodic), ("adaptive h", key.adaptive_h)) if on]
+        physics = [f"{key.dim}D", f"kernel {key.kernel}", f"EOS {key.eos}"]
+        physics += [o.label for o in OPTIONS if getattr(key, o.flag)]
         print(f"  physics: {', '.join(physics)}")
         for f in _scene_fields(cls):
             print(f"  --{f.name.replace('_', '-'):<14} default {getattr(scene, f.name)}")

@@ -15,7 +15,7 @@ linear one, because it cancels the error of ``grad(sum m_b/rho_b W_ab) != 0``.
 
 Each function builds (once per kernel, dimension and periodicity) a Warp kernel
 that gathers over the neighbours of every particle found with a
-:class:`wsph.neighbors.NeighborGrid` whose radius is the kernel's support.
+:class:`wsph.neighbours.NeighbourGrid` whose radius is the kernel's support.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import warp as wp
 
 from . import kernels as _kernels
 from . import parallel
-from .neighbors import NeighborGrid, Periodicity, separation
+from .neighbours import NeighbourGrid, Periodicity, separation
 
 __all__ = ["density", "interpolate", "gradient", "GRADIENT_FORMS"]
 
@@ -107,7 +107,7 @@ def _gather_kernels(kernel_name: str, dim: int, periodic: bool) -> dict:
     return built
 
 
-def _setup(grid: NeighborGrid, positions: wp.array, h: float, kernel: str, arrays: dict):
+def _setup(grid: NeighbourGrid, positions: wp.array, h: float, kernel: str, arrays: dict):
     k = _kernels.get(kernel)
     h = float(h)
     if not (math.isfinite(h) and h > 0.0):
@@ -136,7 +136,7 @@ def density(grid, positions, masses, h, kernel=_kernels.DEFAULT, out=None):
     """Density by summation, ``rho_a = sum_b m_b W(|r_a - r_b|, h)`` [kg/m^dim].
 
     Args:
-        grid: a :class:`NeighborGrid` already built over ``positions``.
+        grid: a :class:`NeighbourGrid` already built over ``positions``.
         positions: ``wp.array(dtype=wp.vec3)`` [m].
         masses: ``wp.array(dtype=float)`` [kg].
         h: kernel scale length [m] (support radius for the compact kernels).

@@ -284,12 +284,16 @@ class SmoothingKernel:
             the truncated Gaussian).
         sigma: normalisation sigma_d for d = 1, 2, 3 (W = sigma_d / h^d f(r/h)).
         description: one line for listings.
+        default_h_factor: the default ``h / (m/rho)^(1/d)`` (h / particle spacing on a lattice): the support
+            radius in units of the spacing for the compact kernels, h itself for the Gaussian (support 3h).
+            Cubic spline 2.4 = 2 x 1.2, the usual h = 1.2 dx of support-2h codes.
     """
 
     name: str
     support: float
     sigma: tuple[float, float, float]
     description: str
+    default_h_factor: float
     _funcs: tuple
 
     def _check_dim(self, dim: int) -> int:
@@ -314,9 +318,10 @@ class SmoothingKernel:
         return self._funcs[self._check_dim(dim) - 1][2]
 
 
-def _make(name, support, sigma, shapes, description) -> SmoothingKernel:
+def _make(name, support, sigma, shapes, description, default_h_factor) -> SmoothingKernel:
     funcs = tuple(_dimensional_funcs(name, d + 1, sigma[d], *shapes[d]) for d in range(3))
-    return SmoothingKernel(name, float(support), tuple(float(s) for s in sigma), description, funcs)
+    return SmoothingKernel(name, float(support), tuple(float(s) for s in sigma), description,
+                           float(default_h_factor), funcs)
 
 
 _PI = math.pi
@@ -329,6 +334,7 @@ _REGISTRY: dict[str, SmoothingKernel] = {
             (4.0 / 3.0, 40.0 / (7.0 * _PI), 8.0 / _PI),
             [(_cubic_f, _cubic_df)] * 3,
             "M4 cubic spline, the seed's form (Monaghan & Lattanzio 1985); support h",
+            2.4,
         ),
         _make(
             "quintic_spline",
@@ -336,6 +342,7 @@ _REGISTRY: dict[str, SmoothingKernel] = {
             (1.0 / 40.0, 63.0 / (478.0 * _PI), 9.0 / (40.0 * _PI)),
             [(_quintic_f, _quintic_df)] * 3,
             "M6 quintic spline (Morris et al. 1997); support h",
+            3.0,
         ),
         _make(
             "wendland_c2",
@@ -343,6 +350,7 @@ _REGISTRY: dict[str, SmoothingKernel] = {
             (5.0 / 4.0, 7.0 / _PI, 21.0 / (2.0 * _PI)),
             [(_wc2_1d_f, _wc2_1d_df), (_wc2_f, _wc2_df), (_wc2_f, _wc2_df)],
             "Wendland C2 (Dehnen & Aly 2012); support h; no pairing instability",
+            2.6,
         ),
         _make(
             "wendland_c4",
@@ -350,6 +358,7 @@ _REGISTRY: dict[str, SmoothingKernel] = {
             (3.0 / 2.0, 9.0 / _PI, 495.0 / (32.0 * _PI)),
             [(_wc4_1d_f, _wc4_1d_df), (_wc4_f, _wc4_df), (_wc4_f, _wc4_df)],
             "Wendland C4 (Dehnen & Aly 2012); support h; no pairing instability",
+            3.0,
         ),
         _make(
             "wendland_c6",
@@ -357,6 +366,7 @@ _REGISTRY: dict[str, SmoothingKernel] = {
             (55.0 / 32.0, 78.0 / (7.0 * _PI), 1365.0 / (64.0 * _PI)),
             [(_wc6_1d_f, _wc6_1d_df), (_wc6_f, _wc6_df), (_wc6_f, _wc6_df)],
             "Wendland C6 (Dehnen & Aly 2012); support h; no pairing instability",
+            3.4,
         ),
         _make(
             "gaussian",
@@ -364,6 +374,7 @@ _REGISTRY: dict[str, SmoothingKernel] = {
             (1.0 / math.sqrt(_PI), 1.0 / _PI, 1.0 / _PI**1.5),
             [(_gauss_f, _gauss_df)] * 3,
             "Gaussian exp(-r^2/h^2) of the seed, truncated at 3h (support 3h)",
+            1.0,
         ),
     )
 }

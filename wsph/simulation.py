@@ -18,6 +18,8 @@ from .eos import temperature
 from .solver import Solver
 from .usd import UsdWriter, check_output_path
 
+__all__ = ["run_scene", "RunResult", "FRAMES_PER_CHUNK"]
+
 FRAMES_PER_CHUNK = 50  # frames per USD chunk layer: bounds the writer's memory on long runs
 
 

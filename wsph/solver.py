@@ -1,7 +1,7 @@
 """The SPH solver: a frozen configuration, the kernels it specialises, and the time loop.
 
 :class:`SolverConfig` says which physics a scene models; :class:`Solver` builds
-the Warp kernels for exactly that (:mod:`wsph.solver_kernels`), owns the
+the Warp kernels for exactly that (``wsph._solver_kernels``), owns the
 particle state and the neighbour grid, and advances them with kick-drift-kick
 leapfrog.  ``Solver.step(dt)`` allocates nothing, copies nothing to the host
 and takes a Python float, so it can be captured in a graph; the adaptive time
@@ -10,7 +10,6 @@ step is read with :meth:`Solver.stable_dt`.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -19,19 +18,13 @@ import warp as wp
 
 from . import kernels as _kernels
 from . import parallel
+from ._solver_kernels import HEALTH_CAUSES, KernelKey, NeighbourLists, SphParams, build
 from .eos import EquationOfState
-from .neighbors import NeighborGrid
-from .solver_kernels import KernelKey, SphParams, build
+from .neighbours import NeighbourGrid
 from .state import ParticleState
+from .terms import OPTIONS, resolve
 
-__all__ = ["SolverConfig", "Solver", "SimulationDiverged", "DEFAULT_H_FACTOR"]
-
-HEALTH_CAUSES = {
-    1: "a position, velocity or acceleration is not finite",
-    2: "a density is not finite or not positive",
-    3: "a pressure or internal energy is negative or not finite",
-    4: "a particle left the closed domain",
-}
+__all__ = ["SolverConfig", "Solver", "SimulationDiverged"]
 
 
 @wp.kernel(enable_backward=False)
@@ -47,17 +40,6 @@ class SimulationDiverged(RuntimeError):
         self.step, self.time, self.particle, self.cause = step, time, particle, cause
         where = f", first bad particle {particle}" if particle >= 0 else ""
         super().__init__(f"simulation diverged at step {step}, t = {time:.6g} s{where}: {cause}")
-
-# h / (m/rho)^(1/d) by kernel: support radius in units of the particle spacing (support h kernels);
-# for the Gaussian (support 3h) h itself.  Cubic: 2.4 = 2 x 1.2, the usual h = 1.2 dx of support-2h codes.
-DEFAULT_H_FACTOR = {
-    "cubic_spline": 2.4,
-    "quintic_spline": 3.0,
-    "wendland_c2": 2.6,
-    "wendland_c4": 3.0,
-    "wendland_c6": 3.4,
-    "gaussian": 1.0,
-}
 
 VISCOSITIES = ("none", "artificial")
 DENSITIES = ("summation", "continuity")
@@ -82,7 +64,7 @@ class SolverConfig:
         eos: equation of state (:mod:`wsph.eos`); an energy equation is integrated iff ``eos.has_energy``.
         kernel: smoothing kernel name (:func:`wsph.kernels.names`).
         h_factor: ``h = h_factor (m/rho)^(1/d)``, h being the kernel scale (the support radius for the
-            compact kernels); default from :data:`DEFAULT_H_FACTOR`.
+            compact kernels); default the kernel's ``default_h_factor``.
         adaptive_h: solve h per particle with its density (grad-h SPH) instead of keeping it fixed.
         viscosity: ``"artificial"`` (signal-velocity form, Monaghan 1997) or ``"none"``.
         alpha, beta: viscosity parameters (alpha the constant value, or the switch's maximum).
@@ -114,10 +96,10 @@ class SolverConfig:
         nu: kinematic viscosity [m^2/s] of the laminar (Morris 1997) term; 0 = off.
         laminar_normalised: divide particle a's laminar term by its discrete kernel moment
             ``M_a = -(1/d) sum_b V_b r_ab dW/dr`` (1 in the continuum): the Morris operator is then exact for a
-            quadratic velocity on a full lattice, where it is otherwise weak by 1 - M (0.9% for Wendland C4 at
-            H = 3 dx in 2D, measured 1.3% on the Taylor-Green mode at 50 x 50, whatever the resolution, since
-            M depends on H/dx only). The pair forces are then no longer antisymmetric: momentum is conserved to
-            the truncation error, not to round-off. Off by default.
+            quadratic velocity on a full lattice, where it is otherwise weak by 1 - M, whatever the resolution,
+            since M depends on H/dx only (``test_laminar_term_on_the_taylor_green_field``). The pair forces are
+            then no longer antisymmetric: momentum is conserved to the truncation error, not to round-off. Off by
+            default.
         pressure_gradient: ``"symmetric"`` — ``sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2) grad W_ab``, conserves
             momentum and energy to round-off; or ``"difference"`` — the seed's difference form
             ``(1/rho_a) sum_b m_b (P_b - P_a)/rho_b grad W_ab`` (from ``rho grad P = grad(rho P) - P grad rho``
@@ -173,9 +155,9 @@ class SolverConfig:
             raise ValueError(f"dim must be 1, 2 or 3, got {self.dim!r}")
         if not isinstance(self.eos, EquationOfState):
             raise TypeError("eos must be a wsph.eos.EquationOfState (e.g. wsph.eos.ideal_gas(1.4))")
-        _kernels.get(self.kernel)
+        kernel = _kernels.get(self.kernel)
         if self.h_factor is None:
-            object.__setattr__(self, "h_factor", DEFAULT_H_FACTOR[self.kernel])
+            object.__setattr__(self, "h_factor", kernel.default_h_factor)
         _check_range("h_factor", self.h_factor, 0.0, 20.0, lo_open=True)
         if self.viscosity not in VISCOSITIES:
             raise ValueError(f"viscosity must be one of {VISCOSITIES}, got {self.viscosity!r}")
@@ -229,30 +211,10 @@ class SolverConfig:
         return bool(self.periodic) and any(self.periodic)
 
     def kernel_key(self) -> KernelKey:
-        """The part of the configuration that changes the generated code."""
-        viscous = self.viscosity == "artificial"
-        return KernelKey(
-            dim=self.dim,
-            kernel=self.kernel,
-            eos=self.eos.name,
-            energy=self.eos.has_energy,
-            viscosity=viscous,
-            switch=viscous and self.switch != "none",
-            balsara=viscous and self.balsara and self.dim > 1,
-            conductivity=self.eos.has_energy and self.conductivity > 0.0,
-            gravity=self.gravity is not None and any(g != 0.0 for g in self.gravity),
-            periodic=self.is_periodic,
-            adaptive_h=self.adaptive_h,
-            continuity=self.density == "continuity",
-            density_diffusion=self.density == "continuity" and self.delta > 0.0,
-            laminar=self.nu > 0.0,
-            walls=self.walls,
-            no_slip=self.walls and self.no_slip,
-            damping=self.settle_time > 0.0 and self.settle_rate > 0.0,
-            shifting=self.shift_coefficient > 0.0 and self.shift_speed > 0.0,
-            pressure_difference=self.pressure_gradient == "difference",
-            laminar_normalised=self.nu > 0.0 and self.laminar_normalised,
-        )
+        """The part of the configuration that changes the generated code: the terms of
+        :data:`wsph.terms.OPTIONS` it turns on (the neighbour list before the solver's device check)."""
+        on = resolve(self)
+        return KernelKey(self.dim, self.kernel, self.eos.name, frozenset(f for f, v in on.items() if v))
 
     def smoothing_length(self, mass, density):
         """``h = h_factor (m/rho)^(1/d)`` [m] (NumPy)."""
@@ -275,25 +237,10 @@ class Solver:
         if self.device != state.device:
             raise ValueError(f"state is on {state.device}, solver asked for {self.device}")
         key = config.kernel_key()
-        if key.energy != state.has_energy:
-            raise ValueError("the state must carry internal energy exactly when the EOS has an energy equation")
-        if key.switch and state.alpha.shape[0] != state.n:
-            raise ValueError("a viscosity switch needs a state built with with_alpha=True")
-        if (key.switch or key.balsara) and state.div_v.shape[0] != state.n:
-            raise ValueError("a viscosity switch or limiter needs a state built with with_div_v=True")
-        if key.balsara and state.curl_v.shape[0] != state.n:
-            raise ValueError("the Balsara limiter needs a state built with with_curl_v=True")
-        if key.continuity and state.drho.shape[0] != state.n:
-            raise ValueError("the continuity equation needs a state built with with_density_rate=True")
-        if key.no_slip and state.v_wall.shape[0] != state.n:
-            raise ValueError("no-slip walls need a state built with with_wall_velocity=True")
-        if key.shifting and state.grad_c.shape[0] != state.n:
-            raise ValueError("particle shifting needs a state built with with_shifting=True")
-        if key.walls and state.n_fixed == 0:
-            raise ValueError("walls=True needs wall particles (n_fixed > 0)")
+        self._check_state(key, state)
         h0 = state.h.numpy()
         cell = float(np.median(h0)) * config.support
-        self.grid = NeighborGrid(
+        self.grid = NeighbourGrid(
             state.n, cell, config.dim,
             box_lo=config.box_lo if config.is_periodic else None,
             box_hi=config.box_hi if config.is_periodic else None,
@@ -303,9 +250,8 @@ class Solver:
         # Verlet lists where they pay: the CPU (a host check per step decides when to re-record) and fixed h,
         # in a periodic box only if the recording query, out to (1 + skin) H, stays under half the box
         reach = (1.0 + config.neighbour_skin) * config.support * float(h0.max())
-        key = dataclasses.replace(key, neighbour_list=(config.neighbour_skin > 0.0 and self.device.is_cpu
-                                                       and not key.adaptive_h
-                                                       and reach <= self.grid.max_query_radius))
+        key = key.with_flags(neighbour_list=key.neighbour_list and self.device.is_cpu
+                             and reach <= self.grid.max_query_radius)
         self.key = key
         self.kernels = build(key)
         for kernel in self.kernels.values():  # compile/load now, never inside the time loop
@@ -340,26 +286,41 @@ class Solver:
         self._list_valid = False
         self._list_out = wp.zeros(2, dtype=float, device=self.device)
         n_list = state.n_active if key.neighbour_list else 0
-        self._nbr = wp.zeros(0, dtype=int, device=self.device)  # list_cap slots per fluid particle
-        self._nbr_count = wp.zeros(n_list, dtype=int, device=self.device)
-        self._x_ref = wp.zeros(n_list, dtype=wp.vec3, device=self.device)
         n_wall_list = state.n_fixed if key.neighbour_list and key.walls else 0
-        # each wall particle's fluid within (1 + skin) H: compressed rows wall_nbr[start[w] : start[w] + count[w]]
-        self._wall_nbr = wp.zeros(0, dtype=int, device=self.device)
-        self._wall_start = wp.zeros(n_wall_list, dtype=int, device=self.device)
-        self._wall_count = wp.zeros(n_wall_list, dtype=int, device=self.device)
+        self.lists = NeighbourLists()
+        self.lists.nbr = wp.zeros(0, dtype=int, device=self.device)  # list_cap slots per fluid particle
+        self.lists.nbr_count = wp.zeros(n_list, dtype=int, device=self.device)
+        self.lists.wall_start = wp.zeros(n_wall_list, dtype=int, device=self.device)
+        self.lists.wall_count = wp.zeros(n_wall_list, dtype=int, device=self.device)
+        self.lists.wall_nbr = wp.zeros(0, dtype=int, device=self.device)
+        self._x_ref = wp.zeros(n_list, dtype=wp.vec3, device=self.device)
         self._list_slack = 0.5 * config.neighbour_skin * config.support * float(h0.min())  # skin H / 2
         self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)
         if config.sort_every:
             self.sort()
         self.time = 0.0
         self.steps = 0
-        self._rho_eval = state.rho_pred if key.continuity else state.rho  # the density the force pass reads
-        parallel.launch(self.kernels["equation_of_state"], state.n,
-                        [self.params, state.rho, state.u, state.p, state.c], self.device, light=True)  # ghosts keep
-        self._evaluate()
+        # every particle's pressure and sound speed, ghosts included (they keep them)
+        parallel.launch(self.kernels["equation_of_state"], state.n, [self.params, state.arrays], self.device,
+                        light=True)
+        self.evaluate()
         self.stable_dt()  # loads the reduction and health kernels now, not inside a timed loop
         self.check()
+
+    @staticmethod
+    def _check_state(key: KernelKey, state: ParticleState) -> None:
+        """The state carries every array the key's terms need; ``ValueError`` naming the array and the term."""
+        for o in OPTIONS:
+            if not getattr(key, o.flag):
+                continue
+            for name in o.arrays:
+                if getattr(state, name).shape[0] != state.n:
+                    raise ValueError(f"the {o.label} ({o.how}) needs the state array {name!r}: build the state with "
+                                     "ParticleState.for_config(config, ...)")
+        if state.has_energy and not key.energy:
+            raise ValueError("the state carries internal energy but the EOS has no energy equation")
+        if key.walls and state.n_fixed == 0:
+            raise ValueError("walls=True needs wall particles (n_fixed > 0)")
 
     def _params(self) -> SphParams:
         c = self.config
@@ -397,27 +358,24 @@ class Solver:
         p.eos = c.eos.params()
         return p
 
-    def _evaluate(self) -> None:
-        """Neighbour grid, density and EOS, forces: the right-hand side at the current positions."""
-        s, k, p, dev = self.state, self.kernels, self.params, self.device
+    def evaluate(self) -> None:
+        """The right-hand side at the current state: neighbour grid, density and EOS, wall state, forces.
+
+        Fills ``state.a`` (and ``du``, ``drho``, ``grad_c``, ``dt_p``) from the positions and the predicted
+        velocities, energies and densities; :meth:`step` calls it between its two half kicks.
+        """
+        s, k, p, dev, lists = self.state, self.kernels, self.params, self.device, self.lists
         if self.key.neighbour_list:
             p.list_mode = 2 if self._list_valid and self._list_moved() <= self._list_slack else 1
         if not (self.key.neighbour_list and p.list_mode == 2 and self.key.continuity):
             self.grid.build(s.x, self._groups)  # a step that loops over the lists queries no grid
         n = s.n_active
-        rho = self._rho_eval
         if not self.key.continuity:
-            parallel.launch(k["density"], n, [p, s.x, s.v_pred, s.m, s.h, s.rho, s.omega, s.div_v, s.curl_v], dev)
-        parallel.launch(k["equation_of_state"], n, [p, rho, s.u_pred, s.p, s.c], dev, light=True)
+            parallel.launch(k["density"], n, [p, s.arrays], dev)
+        parallel.launch(k["equation_of_state"], n, [p, s.arrays], dev, light=True)
         if self.key.walls:
-            parallel.launch(k["wall_state"], s.n_fixed,
-                            [p, s.x, s.v, s.a, s.h, rho, s.p, s.c, s.v_wall, self._wall_start, self._wall_nbr,
-                             self._wall_count], dev, start=n)
-        parallel.launch(
-            k["force"], n,
-            [p, s.x, s.v_pred, s.m, s.u_pred, s.h, rho, s.omega, s.p, s.c, s.alpha, s.div_v, s.curl_v,
-             s.v_wall, s.a, s.du, s.drho, s.grad_c, self._nbr, self._nbr_count, s.dt_p], dev,
-        )
+            parallel.launch(k["wall_state"], s.n_fixed, [p, s.arrays, lists], dev, start=n)
+        parallel.launch(k["force"], n, [p, s.arrays, lists], dev)
         if self.key.neighbour_list and p.list_mode == 1:
             self._list_recorded()
 
@@ -425,29 +383,28 @@ class Solver:
         """Largest displacement [m] of a fluid particle since the neighbour lists were recorded."""
         s = self.state
         wp.launch(self.kernels["list_status"], 1,
-                  inputs=[s.n_active, self.params, s.x, self._x_ref, self._nbr_count, self._list_out],
+                  inputs=[s.n_active, self.params, s.arrays, self._x_ref, self.lists, self._list_out],
                   device=self.device)
         return float(self._list_out.numpy()[0])
 
     def _list_recorded(self) -> None:
         """After a recording pass: keep the reference positions, or grow a list that overflowed."""
-        s, p = self.state, self.params
+        s, p, lists = self.state, self.params, self.lists
         wp.copy(self._x_ref, s.x, count=s.n_active)
         self._list_moved()
         most = int(self._list_out.numpy()[1])
         self._list_valid = most <= p.list_cap
         if not self._list_valid:  # this step's forces came from the grid and are right; record again next step
             p.list_cap = most + most // 8 + 4
-            self._nbr = wp.zeros(s.n_active * p.list_cap, dtype=int, device=self.device)
+            lists.nbr = wp.zeros(s.n_active * p.list_cap, dtype=int, device=self.device)
         if self.key.walls:  # the wall pass counted each wall's fluid: list them in compressed rows
-            count = self._wall_count.numpy()
+            count = lists.wall_count.numpy()
             start = np.concatenate([[0], np.cumsum(count[:-1])]).astype(np.int32)
             total = int(count.sum())
-            if total > self._wall_nbr.shape[0]:
-                self._wall_nbr = wp.zeros(total + total // 8 + 16, dtype=int, device=self.device)
-            self._wall_start.assign(start)
-            parallel.launch(self.kernels["wall_record"], s.n_fixed,
-                            [p, s.x, s.h, self._wall_start, self._wall_count, self._wall_nbr], self.device,
+            if total > lists.wall_nbr.shape[0]:
+                lists.wall_nbr = wp.zeros(total + total // 8 + 16, dtype=int, device=self.device)
+            lists.wall_start.assign(start)
+            parallel.launch(self.kernels["wall_record"], s.n_fixed, [p, s.arrays, lists], self.device,
                             start=s.n_active)
 
     def sort(self) -> None:
@@ -476,26 +433,23 @@ class Solver:
         s, k, p, dev = self.state, self.kernels, self.params, self.device
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0
-        parallel.launch(k["kick_drift"], s.n,
-                        [p, dt, s.x, s.v, s.a, s.v_pred, s.u, s.du, s.u_pred, s.rho, s.drho, s.rho_pred, s.h,
-                         s.grad_c], dev, light=True)
-        self._evaluate()
-        parallel.launch(k["kick"], s.n_active,
-                        [p, dt, s.v, s.a, s.u, s.du, s.alpha, s.h, s.c, s.div_v, s.rho, s.drho], dev, light=True)
+        parallel.launch(k["kick_drift"], s.n, [p, dt, s.arrays], dev, light=True)
+        self.evaluate()
+        parallel.launch(k["kick"], s.n_active, [p, dt, s.arrays], dev, light=True)
         self.time += dt
         self.steps += 1
 
     def stable_dt(self) -> float:
         """The largest stable time step [s] (Courant and force criteria) at the current state."""
-        wp.launch(self.kernels["min_dt"], 1, inputs=[self.state.n_active, self.state.dt_p, self._dt_out],
+        wp.launch(self.kernels["min_dt"], 1, inputs=[self.state.n_active, self.state.arrays, self._dt_out],
                   device=self.device)
         return float(self._dt_out.numpy()[0])
 
     def check(self, dt: float | None = None) -> None:
         """Raise :class:`SimulationDiverged` if any particle is unhealthy (see the ``health`` kernel)."""
         s = self.state
-        wp.launch(self.kernels["health"], 1, inputs=[s.n_active, self.params, *self._domain, s.x, s.v, s.a,
-                                                      self._rho_eval, s.p, s.u, self._health], device=self.device)
+        wp.launch(self.kernels["health"], 1, inputs=[s.n_active, *self._domain, s.arrays, self._health],
+                  device=self.device)
         code, index = (int(v) for v in self._health.numpy())
         if code:
             cause = HEALTH_CAUSES[code]

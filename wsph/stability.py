@@ -34,6 +34,8 @@ from .scenes.tank import lattice, pad3
 from .solver import SimulationDiverged, Solver, SolverConfig
 from .state import ParticleState
 
+__all__ = ["pairing", "tensile", "shock_viscosity", "courant_sweep", "gresho_noise", "kelvin_helmholtz"]
+
 
 def _nearest_neighbour_distances(x: np.ndarray, box: float) -> np.ndarray:
     """Distance from each point to its nearest other point in a periodic square box (brute force)."""

@@ -16,8 +16,40 @@ import warp as wp
 
 __all__ = ["ParticleState"]
 
-PER_PARTICLE = ("x", "v", "a", "v_pred", "m", "rho", "h", "omega", "p", "c", "dt_p", "u", "u_pred", "du",
-                "alpha", "div_v", "curl_v", "drho", "rho_pred", "v_wall", "grad_c", "ids")
+# always allocated, length n
+CORE = ("x", "v", "a", "v_pred", "m", "rho", "h", "omega", "p", "c", "dt_p", "ids")
+# allocated by name (length n) where a term needs them (wsph.terms.OPTIONS), else length 0: name -> dtype
+OPTIONAL = {"u": float, "u_pred": float, "du": float, "alpha": float, "div_v": float, "curl_v": float,
+            "drho": float, "rho_pred": float, "v_wall": wp.vec3, "grad_c": wp.vec3}
+PER_PARTICLE = CORE + tuple(OPTIONAL)
+ENERGY_ARRAYS = ("u", "u_pred", "du")
+
+
+@wp.struct
+class ParticleArrays:
+    """Every array of a :class:`ParticleState`, as one kernel argument (fields as documented there)."""
+
+    x: wp.array(dtype=wp.vec3)
+    v: wp.array(dtype=wp.vec3)
+    a: wp.array(dtype=wp.vec3)
+    v_pred: wp.array(dtype=wp.vec3)
+    m: wp.array(dtype=float)
+    rho: wp.array(dtype=float)
+    h: wp.array(dtype=float)
+    omega: wp.array(dtype=float)
+    p: wp.array(dtype=float)
+    c: wp.array(dtype=float)
+    dt_p: wp.array(dtype=float)
+    u: wp.array(dtype=float)
+    u_pred: wp.array(dtype=float)
+    du: wp.array(dtype=float)
+    alpha: wp.array(dtype=float)
+    div_v: wp.array(dtype=float)
+    curl_v: wp.array(dtype=float)
+    drho: wp.array(dtype=float)
+    rho_pred: wp.array(dtype=float)
+    v_wall: wp.array(dtype=wp.vec3)
+    grad_c: wp.array(dtype=wp.vec3)
 
 
 @wp.kernel(enable_backward=False)
@@ -56,6 +88,16 @@ class ParticleState:
         grad_c: gradient of the particle concentration [1/m], with particle shifting, else (0,).
         dt_p: per-particle stable time step [s], (n,).
         ids: stable particle ids, (n,), int32.
+        arrays: all of the above as one :class:`ParticleArrays` struct (what the solver's kernels take).
+
+    Args:
+        positions, velocities: (n, 3) [m], [m/s]; masses, densities, smoothing_lengths: (n,) or scalars.
+        internal_energy: (n,) [J/kg] for an energy equation (allocates ``u``, ``u_pred``, ``du``), or None.
+        n_fixed: the last ``n_fixed`` particles are fixed (ghosts or walls).
+        arrays: names of the optional arrays to allocate (keys of :data:`OPTIONAL`); :meth:`for_config` picks
+            those a configuration's terms need.
+        alpha0: initial viscosity parameter of the ``alpha`` array.
+        device: Warp device.
     """
 
     def __init__(
@@ -67,13 +109,8 @@ class ParticleState:
         smoothing_lengths,
         internal_energy=None,
         n_fixed: int = 0,
-        with_alpha: bool = False,
+        arrays=(),
         alpha0: float = 1.0,
-        with_div_v: bool = False,
-        with_curl_v: bool = False,
-        with_density_rate: bool = False,
-        with_wall_velocity: bool = False,
-        with_shifting: bool = False,
         device=None,
     ):
         x = _finite("positions", np.asarray(positions, dtype=np.float32))
@@ -123,35 +160,48 @@ class ParticleState:
         self.p = wp.zeros(n, dtype=float, device=d)
         self.c = wp.zeros(n, dtype=float, device=d)
         self.dt_p = wp.zeros(n, dtype=float, device=d)
+        wanted = set(arrays)
+        unknown = sorted(wanted - set(OPTIONAL))
+        if unknown:
+            raise ValueError(f"arrays: unknown name {unknown[0]!r}; the optional arrays are {', '.join(OPTIONAL)}")
+        initial = {"alpha": float(alpha0), "rho_pred": rho}
         if internal_energy is not None:
             u = per_particle("internal_energy", internal_energy)
             if np.any(u < 0.0):
                 raise ValueError("internal_energy must be non-negative")
-            self.u = arr(u)
-            self.u_pred = arr(u)
-            self.du = wp.zeros(n, dtype=float, device=d)
-        else:
-            self.u, self.u_pred, self.du = empty(), empty(), empty()
-        self.alpha = wp.full(n, float(alpha0), dtype=float, device=d) if with_alpha else empty()
-        self.div_v = wp.zeros(n, dtype=float, device=d) if with_div_v else empty()
-        self.curl_v = wp.zeros(n, dtype=float, device=d) if with_curl_v else empty()
-        self.drho = wp.zeros(n, dtype=float, device=d) if with_density_rate else empty()
-        self.rho_pred = arr(rho) if with_density_rate else empty()
-        self.v_wall = wp.zeros(n, dtype=wp.vec3, device=d) if with_wall_velocity else empty(wp.vec3)
-        self.grad_c = wp.zeros(n, dtype=wp.vec3, device=d) if with_shifting else empty(wp.vec3)
+            initial["u"] = initial["u_pred"] = u
+            wanted |= set(ENERGY_ARRAYS)
+        elif wanted & set(ENERGY_ARRAYS):
+            raise ValueError("internal_energy is needed for the energy equation's arrays (u, u_pred, du)")
+        for name, dtype in OPTIONAL.items():
+            if name not in wanted:
+                setattr(self, name, empty(dtype))
+            elif isinstance(initial.get(name), float):
+                setattr(self, name, wp.full(n, initial[name], dtype=dtype, device=d))
+            elif name in initial:
+                setattr(self, name, arr(initial[name], dtype))
+            else:
+                setattr(self, name, wp.zeros(n, dtype=dtype, device=d))
         self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=d)
+        self.arrays = ParticleArrays()
+        for name in ParticleArrays.vars:
+            setattr(self.arrays, name, getattr(self, name))
 
     @classmethod
     def for_config(cls, config, positions, velocities, masses, densities, internal_energy=None, n_fixed=0,
-                   device=None):
-        """A state carrying exactly the arrays ``config`` needs, with h from ``config.smoothing_length``."""
-        key = config.kernel_key()
-        return cls(
-            positions, velocities, masses, densities, config.smoothing_length(masses, densities),
-            internal_energy=internal_energy, n_fixed=n_fixed, with_alpha=key.switch, alpha0=config.alpha,
-            with_div_v=key.switch or key.balsara, with_curl_v=key.balsara, with_density_rate=key.continuity,
-            with_wall_velocity=key.no_slip, with_shifting=key.shifting, device=device,
-        )
+                   smoothing_lengths=None, device=None):
+        """A state carrying exactly the arrays the terms of ``config`` need (:data:`wsph.terms.OPTIONS`).
+
+        ``smoothing_lengths`` [m] default to ``config.smoothing_length(masses, densities)``.
+        """
+        from .terms import OPTIONS, resolve
+
+        on = resolve(config)
+        needed = tuple(dict.fromkeys(name for o in OPTIONS if on[o.flag] for name in o.arrays
+                                     if name not in ENERGY_ARRAYS))
+        h = config.smoothing_length(masses, densities) if smoothing_lengths is None else smoothing_lengths
+        return cls(positions, velocities, masses, densities, h, internal_energy=internal_energy, n_fixed=n_fixed,
+                   arrays=needed, alpha0=config.alpha, device=device)
 
     def permute(self, order: wp.array) -> None:
         """Reorder every per-particle array: new particle k is old particle ``order[k]``.

@@ -1,13 +1,127 @@
-"""Pair and per-particle physics terms of the SPH equations, one ``@wp.func`` each.
+"""The solver's optional terms: declared once in :data:`OPTIONS`, and their physics, one ``@wp.func`` each.
 
-Notation: ``a`` the particle being updated, ``b`` a neighbour, ``r_ab = r_a - r_b``,
-``v_ab = v_a - v_b``, ``w = v_ab . r_ab / |r_ab|`` (negative when approaching),
-``F_ab(h) = dW/dr(|r_ab|, h)`` (<= 0) so that ``grad_a W_ab = F_ab r_ab/|r_ab|``.
+**The table.** Every layer reads :data:`OPTIONS`: :meth:`wsph.solver.SolverConfig.kernel_key` turns a
+configuration into the flags of the generated code, the solver's ``KernelKey`` checks the implications between
+them and names its kernels after them, :meth:`wsph.state.ParticleState.for_config` allocates the arrays the
+terms need, the solver checks a state against them, and ``wsph scenes`` prints their labels. ``enabled``
+reads a :class:`~wsph.solver.SolverConfig` by duck typing, so this module imports nothing of wsph.
+
+**The physics.** Pair terms (the parts of the density and force loops, as SWIFT's ``hydro_iact.h``) and
+per-particle terms (switch, limiter, h iteration, time-step criteria, as its ``hydro.h``). Notation: ``a`` the
+particle being updated, ``b`` a neighbour, ``r_ab = r_a - r_b``, ``v_ab = v_a - v_b``,
+``w = v_ab . r_ab / |r_ab|`` (negative when approaching), ``F_ab(h) = dW/dr(|r_ab|, h)`` (<= 0) so that
+``grad_a W_ab = F_ab r_ab/|r_ab|``, ``V_b = m_b / rho_b``, ``H = support x h`` the support radius and
+``ell = H / 2`` the resolution length of the time-step and switch criteria.
+
+The arithmetic of each func is written in the order the solver has always evaluated it (the regression test
+compares results bit for bit).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import warp as wp
+
+__all__ = ["Option", "OPTIONS", "option", "resolve", "check_consistent"]
+
+
+@dataclass(frozen=True)
+class Option:
+    """One optional term of the solver.
+
+    Attributes:
+        flag: its :class:`~wsph._solver_kernels.KernelKey` field.
+        tag: its part of the generated kernels' names.
+        label: what it is, for listings and messages.
+        how: the :class:`~wsph.solver.SolverConfig` setting that turns it on.
+        enabled: ``config -> bool``, before ``requires`` and ``excludes`` are applied.
+        arrays: the :class:`~wsph.state.ParticleState` arrays it needs (length n when on, 0 otherwise).
+        requires: flags that must be on for it to be on (it is off without them).
+        excludes: flags with which it cannot be on (it is off with them).
+    """
+
+    flag: str
+    tag: str
+    label: str
+    how: str
+    enabled: Callable
+    arrays: tuple[str, ...] = ()
+    requires: tuple[str, ...] = ()
+    excludes: tuple[str, ...] = ()
+
+
+def _gravity_on(c) -> bool:
+    return c.gravity is not None and any(g != 0.0 for g in c.gravity)
+
+
+# in dependency order: an option comes after every flag it requires or excludes
+OPTIONS: tuple[Option, ...] = (
+    Option("energy", "energy", "energy equation", "an EOS with has_energy (ideal_gas)",
+           lambda c: c.eos.has_energy, arrays=("u", "u_pred", "du")),
+    Option("adaptive_h", "adaptive", "adaptive h (grad-h)", "adaptive_h=True", lambda c: c.adaptive_h),
+    Option("viscosity", "visc", "artificial viscosity", "viscosity='artificial'",
+           lambda c: c.viscosity == "artificial"),
+    Option("switch", "switch", "viscosity switch (Morris & Monaghan 1997)", "switch='morris_monaghan'",
+           lambda c: c.switch != "none", arrays=("alpha", "div_v"), requires=("viscosity",)),
+    Option("balsara", "balsara", "Balsara limiter", "balsara=True (2D, 3D)",
+           lambda c: c.balsara and c.dim > 1, arrays=("div_v", "curl_v"), requires=("viscosity",)),
+    Option("conductivity", "cond", "artificial conductivity (Price 2008)", "conductivity > 0",
+           lambda c: c.conductivity > 0.0, requires=("energy",)),
+    Option("gravity", "gravity", "gravity", "gravity with a non-zero component", _gravity_on),
+    Option("periodic", "periodic", "periodic box", "periodic with a True axis", lambda c: c.is_periodic),
+    Option("continuity", "continuity", "continuity density", "density='continuity'",
+           lambda c: c.density == "continuity", arrays=("drho", "rho_pred"), excludes=("adaptive_h",)),
+    Option("density_diffusion", "diffusion", "delta-SPH density diffusion (Molteni & Colagrossi 2009)",
+           "delta > 0", lambda c: c.delta > 0.0, requires=("continuity",)),
+    Option("laminar", "laminar", "laminar viscosity (Morris et al. 1997)", "nu > 0", lambda c: c.nu > 0.0),
+    Option("laminar_normalised", "normalised", "moment-normalised laminar viscosity", "laminar_normalised=True",
+           lambda c: c.laminar_normalised, requires=("laminar",)),
+    Option("walls", "walls", "Adami walls (Adami et al. 2012)", "walls=True", lambda c: c.walls),
+    Option("no_slip", "noslip", "no-slip walls", "no_slip=True", lambda c: c.no_slip, arrays=("v_wall",),
+           requires=("walls",)),
+    Option("damping", "damping", "settling phase (velocity damping)", "settle_time > 0 and settle_rate > 0",
+           lambda c: c.settle_time > 0.0 and c.settle_rate > 0.0),
+    Option("shifting", "shifting", "particle shifting (Lind et al. 2012)", "shift_coefficient, shift_speed > 0",
+           lambda c: c.shift_coefficient > 0.0 and c.shift_speed > 0.0, arrays=("grad_c",)),
+    Option("pressure_difference", "pdiff", "difference-form pressure gradient", "pressure_gradient='difference'",
+           lambda c: c.pressure_gradient == "difference", excludes=("adaptive_h", "energy")),
+    Option("neighbour_list", "list", "Verlet neighbour lists", "neighbour_skin > 0 (fixed h, CPU)",
+           lambda c: c.neighbour_skin > 0.0, excludes=("adaptive_h",)),
+)
+
+_BY_FLAG = {o.flag: o for o in OPTIONS}
+
+
+def option(flag: str) -> Option:
+    """The option of ``flag``."""
+    return _BY_FLAG[flag]
+
+
+def resolve(config) -> dict[str, bool]:
+    """flag -> on, for a configuration: ``enabled``, then off where a required flag is off or an excluded one on."""
+    on: dict[str, bool] = {}
+    for o in OPTIONS:
+        on[o.flag] = (bool(o.enabled(config)) and all(on[r] for r in o.requires)
+                      and not any(on[x] for x in o.excludes))
+    return on
+
+
+def check_consistent(flags: dict[str, bool]) -> None:
+    """Raise ``ValueError`` naming the first flag that is on without a flag it requires or with one it excludes."""
+    for o in OPTIONS:
+        if not flags[o.flag]:
+            continue
+        for r in o.requires:
+            if not flags[r]:
+                raise ValueError(f"{o.flag} ({o.label}) needs {r} ({_BY_FLAG[r].label})")
+        for x in o.excludes:
+            if flags[x]:
+                raise ValueError(f"{o.flag} ({o.label}) cannot be on with {x} ({_BY_FLAG[x].label})")
+
+
+# --- physics ----------------------------------------------------------------------------------
 
 
 @wp.func
@@ -60,3 +174,176 @@ def morris_monaghan_alpha(
     inv_tau = 0.1 * c / ell
     new_alpha = (alpha + dt * (source + alpha_min * inv_tau)) / (1.0 + dt * inv_tau)
     return wp.clamp(new_alpha, alpha_min, alpha_max)
+
+
+# --- pair terms of the density and force loops -----------------------------------------------------
+
+
+@wp.func
+def continuity_rate(m_b: float, w: float, f_ab: float) -> float:
+    """Pair term of the seed's continuity equation, ``drho_a/dt = sum_b m_b v_ab . grad_a W_ab`` [kg/m^d/s]."""
+    return m_b * w * f_ab
+
+
+@wp.func
+def delta_sph_coefficient(delta: float, ell: float, c0: float) -> float:
+    """``2 delta (H/2) c0`` [m^2/s], the per-particle factor of the delta-SPH diffusion (H/2 = ell)."""
+    return 2.0 * delta * ell * c0
+
+
+@wp.func
+def delta_sph_diffusion(coefficient: float, m_b: float, inv_rho_b: float, rho_a: float, rho_b: float,
+                        rho_h_a: float, gravity: wp.vec3, r_ab: wp.vec3, f_ab: float, inv_r: float) -> float:
+    """Delta-SPH density diffusion of one pair [kg/m^d/s] (Molteni & Colagrossi 2009, CPC 180, 861).
+
+    ``2 delta (H/2) c0 V_b (rho_a - rho_b - rho^H_ab) F_ab / r_ab``, with the hydrostatic part
+    ``rho^H_ab = rho^H_a - rho^H_b = rho0 g . r_ab / c_a^2`` removed (Fourtakas et al. 2019, C&F 190, 346);
+    ``rho_h_a = rho0 / c_a^2``, ``coefficient`` from :func:`delta_sph_coefficient`.
+    """
+    rho_h = rho_h_a * wp.dot(gravity, r_ab)  # dP = c^2 drho
+    return coefficient * (m_b * inv_rho_b) * (rho_a - rho_b - rho_h) * f_ab * inv_r
+
+
+@wp.func
+def morris_laminar(m_b: float, nu: float, rho_a: float, rho_b: float, inv_rho_a: float, inv_rho_b: float,
+                   f_ab: float, inv_r: float, v_ab: wp.vec3) -> wp.vec3:
+    """Laminar viscosity of one pair [m/s^2] (Morris, Fox & Zhu 1997, JCP 136, 214).
+
+    ``m_b nu (rho_a + rho_b)/(rho_a rho_b) F_ab / r_ab v_ab``. Every wsph kernel has dW/dr ~ r at the origin,
+    so F/r is bounded and needs none of the usual ``0.01 h^2`` regulariser (which weakened the nearest pairs).
+    """
+    return m_b * nu * (rho_a + rho_b) * (inv_rho_a * inv_rho_b) * f_ab * inv_r * v_ab
+
+
+@wp.func
+def kernel_moment(m_b: float, inv_rho_b: float, r: float, f_ab: float) -> float:
+    """Pair term of the discrete moment ``M_a = -(1/d) sum_b V_b r_ab F_ab`` (1 in the continuum), before -1/d."""
+    return (m_b * inv_rho_b) * r * f_ab
+
+
+@wp.func
+def normalise_laminar(laminar: wp.vec3, moment: float, dim: float) -> wp.vec3:
+    """The laminar sum divided by the particle's kernel moment ``M_a`` (exact for a quadratic velocity)."""
+    if moment < 0.0:
+        return laminar * (-dim / moment)
+    return laminar
+
+
+@wp.func
+def concentration_gradient(m_b: float, inv_rho_b: float, f_ab: float, rhat: wp.vec3) -> wp.vec3:
+    """Pair term of ``grad C_a = sum_b V_b grad_a W_ab`` [1/m], the gradient particle shifting follows."""
+    return (m_b * inv_rho_b * f_ab) * rhat
+
+
+@wp.func
+def momentum_pair(m_b: float, pressure_a: float, f_a: float, pressure_b: float, f_b: float,
+                  rhat: wp.vec3) -> wp.vec3:
+    """``m_b (A_a F_ab(h_a) + A_b F_ab(h_b)) r_ab/|r_ab|``, subtracted from dv_a/dt [m/s^2].
+
+    ``A = (P + q)/(Omega rho^2)`` (symmetric form, Price 2012, JCP 231, 759) or, in the seed's difference form,
+    ``A_a = 0`` and ``A_b = (P_b - P_a)/(rho_a rho_b)``.
+    """
+    return m_b * (pressure_a * f_a + pressure_b * f_b) * rhat
+
+
+@wp.func
+def energy_rate(m_b: float, pressure_a: float, f_a: float, w: float) -> float:
+    """``m_b (P_a + q_a)/(Omega_a rho_a^2) v_ab . grad_a W_ab(h_a)`` [W/kg]: the SPH form of the seed's
+    ``de/dt = -(P/rho) div v`` plus shock heating."""
+    return m_b * pressure_a * f_a * w
+
+
+@wp.func
+def conductivity_rate(m_b: float, alpha_u: float, v_sig: float, u_a: float, u_b: float, f_a: float,
+                      inv_rho_a: float, omega_a: float, f_b: float, inv_rho_b: float, omega_b: float) -> float:
+    """Artificial conductivity of one pair [W/kg] (Price 2008, JCP 227, 10040):
+    ``m_b alpha_u v_sig^u (u_a - u_b) 1/2 [F_ab(h_a)/(Omega_a rho_a) + F_ab(h_b)/(Omega_b rho_b)]``."""
+    return m_b * alpha_u * v_sig * (u_a - u_b) * 0.5 * (f_a * inv_rho_a / omega_a + f_b * inv_rho_b / omega_b)
+
+
+@wp.func
+def pair_signal_velocity(c_a: float, c_b: float, beta: float, w: float) -> float:
+    """``c_a + c_b + beta max(-w, 0)`` [m/s], the signal velocity of the Courant condition (Monaghan 1997)."""
+    return c_a + c_b + beta * wp.max(-w, 0.0)
+
+
+# --- wall particles (Adami, Hu & Adams 2012, JCP 231, 7057) ------------------------------------------
+
+
+@wp.func
+def adami_wall_pressure(sum_p: float, sum_rho_r: wp.vec3, sum_w: float, gravity: wp.vec3, a_w: wp.vec3) -> float:
+    """Wall pressure extrapolated from the fluid (Adami et al. 2012, eq. 27), clamped at 0 [Pa]:
+    ``p_w = (sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf) / sum_f W_wf``."""
+    return wp.max((sum_p + wp.dot(gravity - a_w, sum_rho_r)) / sum_w, 0.0)
+
+
+@wp.func
+def adami_wall_velocity(v_w: wp.vec3, sum_v: wp.vec3, sum_w: float) -> wp.vec3:
+    """No-slip wall velocity for the viscous terms (Adami et al. 2012, eq. 22):
+    ``2 v_w - sum_f v_f W_wf / sum_f W_wf`` [m/s]."""
+    return 2.0 * v_w - sum_v / sum_w
+
+
+# --- per-particle terms -------------------------------------------------------------------------------
+
+
+@wp.func
+def grad_h_update(m_a: float, h: float, rho_sum: float, drho_dh: float, h_factor: float, dim: float,
+                  h_max: float) -> float:
+    """One Newton-Raphson step on ``f(h) = rho_sum(h) - m_a (eta/h)^d`` [m] (Price 2012, section 3.2).
+
+    Falls back to the fixed-point value ``eta (m_a/rho_sum)^(1/d)`` where Newton would move h by more than
+    -30% / +50%; capped at ``h_max``.
+    """
+    rho_h = m_a * wp.pow(h_factor / h, dim)
+    f = rho_sum - rho_h
+    df = drho_dh + dim * rho_h / h
+    h_new = h_factor * wp.pow(m_a / rho_sum, 1.0 / dim)
+    if df > 0.0:
+        h_newton = h - f / df
+        if h_newton > 0.7 * h and h_newton < 1.5 * h:
+            h_new = h_newton
+    return wp.min(h_new, h_max)
+
+
+@wp.func
+def grad_h_omega(h: float, rho: float, drho_dh: float, dim: float) -> float:
+    """``Omega_a = 1 + h_a/(d rho_a) sum_b m_b dW_ab/dh`` [-], floored at 0.2 (Price 2012, eq. 31)."""
+    om = 1.0 + h / (dim * rho) * drho_dh
+    if om < 0.2:
+        om = 0.2
+    return om
+
+
+@wp.func
+def settling_damping(v: wp.vec3, dt: float, rate: float) -> wp.vec3:
+    """Implicit velocity damping ``v / (1 + dt rate)`` of a settling phase [m/s]."""
+    return v / (1.0 + dt * rate)
+
+
+@wp.func
+def shifting_displacement(shift: float, support: float, h: float, dt: float, grad_c: wp.vec3) -> wp.vec3:
+    """Particle shifting ``A (H/2) U_ref dt grad C_a`` [m], subtracted from the position (Lind et al. 2012, JCP 231,
+    1499); ``shift = A U_ref`` [m/s]."""
+    return (shift * 0.5 * support * h * dt) * grad_c
+
+
+@wp.func
+def courant_dt(courant: float, ell: float, v_sig: float) -> float:
+    """Courant criterion ``C ell / v_sig`` [s] (Monaghan 1997)."""
+    return courant * ell / v_sig
+
+
+@wp.func
+def viscous_dt(dt: float, ell: float, nu: float) -> float:
+    """``min(dt, ell^2 / (8 nu))`` [s]: the explicit diffusion limit of the laminar term (Morris et al. 1997)."""
+    return wp.min(dt, 0.125 * ell * ell / nu)
+
+
+@wp.func
+def force_dt(dt: float, force_factor: float, ell: float, a: wp.vec3) -> float:
+    """``min(dt, f sqrt(ell / |a|))`` [s], the force criterion (Monaghan 1992); dt where a = 0."""
+    amag = wp.length(a)
+    if amag > 0.0:
+        return wp.min(dt, force_factor * wp.sqrt(ell / amag))
+    return dt

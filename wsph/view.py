@@ -14,6 +14,8 @@ import os
 import numpy as np
 from pxr import Usd, UsdGeom
 
+__all__ = ["view", "Frames", "ViewError", "FIELDS"]
+
 FIELDS = ("density", "pressure", "speed", "internalEnergy", "temperature", "mass")
 PICTURES = (".png", ".gif", ".mp4")
 EXACT = {"density": 0, "speed": 1, "pressure": 2}  # shock-tube exact() returns (rho, u, p)

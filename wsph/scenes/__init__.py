@@ -19,7 +19,8 @@ from .sedov import Sedov
 from .shock_tube import ShockTube, parse_state
 from .taylor_green import TaylorGreen
 
-__all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters"]
+__all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters", "DamBreak", "Hydrostatic",
+           "ShockTube", "Sedov", "Gresho", "KelvinHelmholtz", "TaylorGreen"]
 
 _REGISTRY = {
     "dam-break": DamBreak,

@@ -23,6 +23,8 @@ from ..state import ParticleState
 from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
 from .validate import check_count, check_positive
 
+__all__ = ["DamBreak", "martin_moyce", "PYSPH_FRONT"]
+
 # PySPH WCSPH at 50 particles across L, run by the author: (T, Z)
 PYSPH_FRONT = ((0.769, 1.323), (1.153, 1.662), (1.537, 2.064), (1.935, 2.535), (2.323, 3.038))
 
@@ -51,7 +53,7 @@ class DamBreak:
         g: gravity [m/s^2].
         courant: Courant factor of the time step (dt = C (H/2) / v_sig).
         kernel: smoothing kernel.
-        h_factor: h / particle spacing (default: the kernel's, see wsph.solver.DEFAULT_H_FACTOR).
+        h_factor: h / particle spacing (default: the kernel's ``default_h_factor``).
         alpha: artificial viscosity (signal-velocity form, beta = 0).
         delta: delta-SPH density diffusion coefficient.
         c0_factor: c0 = c0_factor x sqrt(2 g 2L), the expected maximum speed.
@@ -133,10 +135,8 @@ class DamBreak:
         rho = np.concatenate([rho_fluid, np.full(len(walls), self.rho0)])
         m = rho * dx**self.dim  # each particle's volume m/rho is its lattice cell
         # fixed h from the spacing (not the local density): h = h_factor dx
-        state = ParticleState(
-            x, np.zeros_like(x), m, rho, np.full(len(x), cfg.h_factor * dx), n_fixed=len(walls),
-            with_density_rate=True, device=device,
-        )
+        state = ParticleState.for_config(cfg, x, np.zeros_like(x), m, rho, n_fixed=len(walls),
+                                         smoothing_lengths=np.full(len(x), cfg.h_factor * dx), device=device)
         self.front.clear()
         return cfg, state
 

@@ -22,6 +22,8 @@ from ..state import ParticleState
 from .tank import lattice, pad3
 from .validate import check_count, check_positive
 
+__all__ = ["Gresho", "exact_v_phi", "exact_pressure"]
+
 
 def exact_v_phi(r):
     r = np.asarray(r, dtype=np.float64)

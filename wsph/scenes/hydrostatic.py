@@ -25,6 +25,8 @@ from ..state import ParticleState
 from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
 from .validate import check_count, check_positive
 
+__all__ = ["Hydrostatic"]
+
 
 @dataclass(frozen=True)
 class Hydrostatic:
@@ -93,8 +95,8 @@ class Hydrostatic:
         x = pad3(np.concatenate([fluid, walls]))
         rho = np.concatenate([rho_fluid, np.full(len(walls), self.rho0)])
         m = rho * dx * dx  # each particle's volume m/rho is its lattice cell: the lattice is the equilibrium
-        state = ParticleState(x, np.zeros_like(x), m, rho, np.full(len(x), cfg.h_factor * dx),
-                              n_fixed=len(walls), with_density_rate=True, device=device)
+        state = ParticleState.for_config(cfg, x, np.zeros_like(x), m, rho, n_fixed=len(walls),
+                                         smoothing_lengths=np.full(len(x), cfg.h_factor * dx), device=device)
         return cfg, state
 
     def score(self, state, t) -> dict:

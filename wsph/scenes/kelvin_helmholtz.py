@@ -40,6 +40,8 @@ from ..state import ParticleState
 from .tank import lattice, pad3
 from .validate import check_count, check_positive
 
+__all__ = ["KelvinHelmholtz", "mode_amplitude"]
+
 RHO_LIGHT, RHO_DENSE = 1.0, 2.0
 SHEAR_SPEED = 0.5
 PRESSURE = 2.5

@@ -28,9 +28,11 @@ import numpy as np
 from .. import eos as _eos
 from .. import kernels as _kernels
 from ..sedov import solve
-from ..solver import DEFAULT_H_FACTOR, SolverConfig
+from ..solver import SolverConfig
 from ..state import ParticleState
 from .validate import check_count, check_positive
+
+__all__ = ["Sedov", "lattice", "rings"]
 
 BACKGROUND_PRESSURE = 1e-5
 H_SCALE = 1.0 / 1.2  # the scene's smoothing length over the kernel's default (eta 1.0 instead of 1.2)
@@ -112,8 +114,8 @@ class Sedov:
 
     def config(self) -> SolverConfig:
         h_factor = self.h_factor
-        if h_factor is None and self.kernel in DEFAULT_H_FACTOR:
-            h_factor = DEFAULT_H_FACTOR[self.kernel] * H_SCALE
+        if h_factor is None:
+            h_factor = _kernels.get(self.kernel).default_h_factor * H_SCALE
         return SolverConfig(
             courant=self.courant,
             dim=self.dim, eos=_eos.ideal_gas(self.gamma), kernel=self.kernel, h_factor=h_factor,

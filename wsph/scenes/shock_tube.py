@@ -23,6 +23,8 @@ from ..solver import SolverConfig
 from ..state import ParticleState
 from .validate import check_count, check_positive
 
+__all__ = ["ShockTube", "parse_state", "SOD_LEFT", "SOD_RIGHT"]
+
 SOD_LEFT = State(1.0, 0.0, 1.0)
 SOD_RIGHT = State(0.125, 0.0, 0.1)
 SCORE_RANGE = (-0.4, 0.4)

@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from .. import kernels as _kernels
-from ..solver import DEFAULT_H_FACTOR
+
+__all__ = ["lattice", "wall_layers", "layers_for", "pad3", "wall_thickness", "hydrostatic_density"]
 
 
 def lattice(lo, hi, dx) -> np.ndarray:
@@ -48,9 +49,9 @@ def pad3(points) -> np.ndarray:
 def wall_thickness(kernel: str, h_factor: float | None, dx: float) -> float:
     """Thickness [m] of the wall-particle layers for a kernel at spacing ``dx``: what a closed tank's
     walls occupy outside its inner faces (a particle beyond them has escaped)."""
-    support = _kernels.get(kernel).support  # ValueError naming the kernels for an unknown one
-    hf = DEFAULT_H_FACTOR[kernel] if h_factor is None else h_factor
-    return layers_for(support * hf * dx, dx) * dx
+    k = _kernels.get(kernel)  # ValueError naming the kernels for an unknown one
+    hf = k.default_h_factor if h_factor is None else h_factor
+    return layers_for(k.support * hf * dx, dx) * dx
 
 
 def hydrostatic_density(eos, depth, g: float) -> np.ndarray:

@@ -32,6 +32,8 @@ from ..state import ParticleState
 from .tank import lattice, pad3
 from .validate import check_count, check_positive
 
+__all__ = ["TaylorGreen"]
+
 
 @dataclass(frozen=True)
 class TaylorGreen:
@@ -108,8 +110,8 @@ class TaylorGreen:
         p = -0.25 * self.U**2 * (np.cos(4 * np.pi * pts[:, 0]) + np.cos(4 * np.pi * pts[:, 1]))
         rho = 1.0 + p / cfg.eos.c0**2
         m = np.full(len(pts), 1.0 / len(pts))
-        state = ParticleState(pad3(pts), pad3(v), m, rho, np.full(len(pts), cfg.h_factor / n),
-                              with_density_rate=True, with_shifting=cfg.kernel_key().shifting, device=device)
+        state = ParticleState.for_config(cfg, pad3(pts), pad3(v), m, rho,
+                                         smoothing_lengths=np.full(len(pts), cfg.h_factor / n), device=device)
         return cfg, state
 
     def score(self, state, t) -> dict:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+__all__ = ["check_count", "check_positive"]
+
 
 def check_count(name: str, value, minimum: int) -> None:
     """``value`` must be an integer >= ``minimum``."""

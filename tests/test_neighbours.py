@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wsph.neighbors import NeighborGrid, Periodicity, minimum_image, pad_positions
+from wsph.neighbours import NeighbourGrid, Periodicity, minimum_image, pad_positions
 
 MAX_NEIGHBOURS = 256
 
@@ -19,7 +19,7 @@ def make_list_kernel(periodic):
         count: wp.array(dtype=int),
         nbrs: wp.array2d(dtype=int),
     ):
-        # the loop pattern documented in wsph.neighbors
+        # the loop pattern documented in wsph.neighbours
         i = wp.tid()
         query = wp.hash_grid_query(grid, x[i], radius)
         j = int(0)
@@ -43,7 +43,7 @@ KERNELS = {p: make_list_kernel(p) for p in (False, True)}
 def gpu_neighbours(points, radius, dim, lo, hi, periodic, device):
     n = len(points)
     x = wp.array(pad_positions(points), dtype=wp.vec3, device=device)
-    grid = NeighborGrid(n, radius, dim, box_lo=lo, box_hi=hi, periodic=periodic, device=device)
+    grid = NeighbourGrid(n, radius, dim, box_lo=lo, box_hi=hi, periodic=periodic, device=device)
     grid.build(x)
     count = wp.zeros(n, dtype=int, device=device)
     nbrs = wp.full((n, MAX_NEIGHBOURS), -1, dtype=int, device=device)
@@ -117,15 +117,15 @@ def test_mixed_periodic_axes_and_unequal_box(rng):
 
 def test_bad_arguments():
     with pytest.raises(ValueError, match="radius"):
-        NeighborGrid(10, 0.0, 2)
+        NeighbourGrid(10, 0.0, 2)
     with pytest.raises(ValueError, match="dim"):
-        NeighborGrid(10, 0.1, 4)
+        NeighbourGrid(10, 0.1, 4)
     with pytest.raises(ValueError, match="box_lo and box_hi are required"):
-        NeighborGrid(10, 0.1, 2, periodic=[True, False])
+        NeighbourGrid(10, 0.1, 2, periodic=[True, False])
     with pytest.raises(ValueError, match="at least 3 query radii"):
-        NeighborGrid(10, 0.5, 1, box_lo=[0], box_hi=[1], periodic=[True])
+        NeighbourGrid(10, 0.5, 1, box_lo=[0], box_hi=[1], periodic=[True])
     with pytest.raises(ValueError, match="capacity"):
-        NeighborGrid(0, 0.1, 2)
+        NeighbourGrid(0, 0.1, 2)
 
 
 @pytest.mark.parametrize("scene_name,steps", [("taylor-green", 200), ("dam-break", 1000)])
@@ -154,19 +154,19 @@ def test_verlet_list_matches_the_grid_and_is_rerecorded(scene_name, steps):
         if step % (steps // 10) == 19 and modes[-1] == 2:
             listed = [state.numpy(name, active_only=False) for name in ("a", "drho", "p")]
             solver._list_valid = False  # the same state again, its neighbours from the grid
-            solver._evaluate()
+            solver.evaluate()
             fresh = [state.numpy(name, active_only=False) for name in ("a", "drho", "p")]
             for a, b in zip(listed, fresh, strict=True):
                 assert np.abs(a - b).max() <= 1e-4 * np.abs(b).max()
             compared += 1
     assert compared >= 3
     assert 3 <= modes.count(1) <= steps // 2, modes.count(1)  # re-recorded as the particles moved, reused in between
-    assert solver._nbr_count.numpy().max() <= solver.params.list_cap  # the list grew to hold every pair
+    assert solver.lists.nbr_count.numpy().max() <= solver.params.list_cap  # the list grew to hold every pair
 
 
 def test_max_query_radius_bounds_periodic_queries():
-    open_grid = NeighborGrid(10, 0.3, 2)
+    open_grid = NeighbourGrid(10, 0.3, 2)
     assert open_grid.max_query_radius == float("inf")
-    grid = NeighborGrid(10, 0.3, 2, box_lo=(0.0, 0.0), box_hi=(1.0, 2.0), periodic=(True, False))
+    grid = NeighbourGrid(10, 0.3, 2, box_lo=(0.0, 0.0), box_hi=(1.0, 2.0), periodic=(True, False))
     assert grid.max_query_radius == pytest.approx((3 - 1) * (1.0 / 3.0) / 2.0)  # 3 cells of 1/3 on x
     assert grid.radius <= grid.max_query_radius < 0.5  # under half the periodic length

@@ -16,13 +16,13 @@ A user's own kernel loops over the neighbours of particle ``i`` like this
 (``grid.id``, ``grid.radius`` and ``grid.periodicity`` passed in)::
 
     @wp.kernel
-    def my_kernel(grid: wp.uint64, radius: float, per: wsph.neighbors.Periodicity,
+    def my_kernel(grid: wp.uint64, radius: float, per: wsph.neighbours.Periodicity,
                   x: wp.array(dtype=wp.vec3), ...):
         i = wp.tid()
         query = wp.hash_grid_query(grid, x[i], radius)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
-            dx = wsph.neighbors.minimum_image(x[i] - x[j], per)  # omit without periodic axes
+            dx = wsph.neighbours.minimum_image(x[i] - x[j], per)  # omit without periodic axes
             r = wp.length(dx)
             if r <= radius:
                 ...  # j is a neighbour of i (j == i included)
@@ -36,7 +36,8 @@ from functools import lru_cache
 import numpy as np
 import warp as wp
 
-__all__ = ["Periodicity", "minimum_image", "separation", "NeighborGrid", "pad_positions", "count_neighbours"]
+__all__ = ["Periodicity", "minimum_image", "wrap_into_box", "separation", "NeighbourGrid", "pad_positions",
+           "count_neighbours"]
 
 MAX_CELLS = 1 << 20  # cap on the number of hash cells of a grid
 
@@ -69,6 +70,18 @@ def _open_separation(dx: wp.vec3, per: Periodicity) -> wp.vec3:
     return dx
 
 
+@wp.func
+def wrap_into_box(x: wp.vec3, box_lo: wp.vec3, per: Periodicity) -> wp.vec3:
+    """Position ``x`` [m] wrapped into the periodic box that starts at ``box_lo`` (unchanged on open axes)."""
+    d = x - box_lo
+    d = d - wp.cw_mul(per.length, wp.vec3(
+        wp.floor(d[0] * per.inv_length[0]),
+        wp.floor(d[1] * per.inv_length[1]),
+        wp.floor(d[2] * per.inv_length[2]),
+    ))
+    return box_lo + d
+
+
 def separation(periodic: bool):
     """The ``@wp.func (dx: vec3, per: Periodicity) -> vec3`` a generated kernel should use:
     :func:`minimum_image` with periodic axes, the identity (free) without."""
@@ -89,7 +102,7 @@ def _periodic_cells(lengths: list[float], radius: float) -> tuple[float, list[in
     )
 
 
-class NeighborGrid:
+class NeighbourGrid:
     """Owns a ``wp.HashGrid`` built over particle positions for neighbour queries.
 
     Args:
@@ -222,7 +235,7 @@ def _count_kernel(periodic: bool, grouped: bool):
     return wp.kernel(count_neighbours_kernel, enable_backward=False, module="unique")
 
 
-def count_neighbours(grid: NeighborGrid, positions: wp.array, radius: wp.array, n: int | None = None,
+def count_neighbours(grid: NeighbourGrid, positions: wp.array, radius: wp.array, n: int | None = None,
                      start: int = 0, group: int | None = None) -> np.ndarray:
     """Number of particles (self included) within ``radius[i]`` [m] of particles ``start .. start+n-1``;
     with ``group``, only the points of that group of a grid built with groups are counted."""

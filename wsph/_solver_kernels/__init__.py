@@ -1,0 +1,42 @@
+"""Warp kernels of the SPH solver, generated once per physics configuration (internal to :mod:`wsph.solver`).
+
+:func:`build` specialises every kernel on a :class:`KernelKey` — dimension, smoothing kernel, EOS, and the
+optional terms of :data:`wsph.terms.OPTIONS` that are on — so a term a scene does not model is not compiled
+and costs nothing at run time. One factory per kernel (``create_<kernel>(spec)``, a module per pass) turns
+the key's flags into ``wp.static`` branches; the kernels only loop and gather, and call the physics of
+:mod:`wsph.terms`, :mod:`wsph.eos` and :mod:`wsph.kernels`. Every per-particle kernel takes ``offset`` first
+(:func:`wsph.parallel.launch`), then the :class:`SphParams`, then the :class:`~wsph.state.ParticleArrays` of
+the state. Kernels are cached per key for the life of the process and Warp's kernel cache keeps the compiled
+code across runs.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+from .density import MAX_H_ITERATIONS, create_density, create_equation_of_state
+from .force import create_force
+from .integrate import create_kick, create_kick_drift
+from .key import FLAGS, KernelKey, NeighbourLists, Spec, SphParams
+from .reductions import HEALTH_CAUSES, create_health, create_list_status, create_min_dt
+from .walls import create_wall_record, create_wall_state
+
+__all__ = ["build", "KernelKey", "SphParams", "NeighbourLists", "FLAGS", "HEALTH_CAUSES", "MAX_H_ITERATIONS"]
+
+
+@lru_cache(maxsize=None)
+def build(key: KernelKey) -> dict:
+    """The kernels ``key`` needs, by name: kick_drift, equation_of_state, force, kick, min_dt, health, and
+    density (summation), wall_state (walls), list_status and wall_record (neighbour lists)."""
+    spec = Spec.of(key)
+    factories = {"kick_drift": create_kick_drift, "equation_of_state": create_equation_of_state,
+                 "force": create_force, "kick": create_kick, "min_dt": create_min_dt, "health": create_health}
+    if not key.continuity:
+        factories["density"] = create_density
+    if key.walls:
+        factories["wall_state"] = create_wall_state
+    if key.neighbour_list:
+        factories["list_status"] = create_list_status
+        if key.walls:
+            factories["wall_record"] = create_wall_record
+    return {name: create(spec) for name, create in factories.items()}

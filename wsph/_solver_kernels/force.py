@@ -1,0 +1,215 @@
+"""The force pass: one fused loop over each fluid particle's neighbours that calls every pair term the key
+turns on (:mod:`wsph.terms`) and writes the rates (dv/dt, du/dt, drho/dt, grad C) and the stable time step.
+
+Momentum ``dv_a/dt = g - sum_b m_b [A_a F_ab(h_a) + A_b F_ab(h_b)] r_ab/|r_ab| + laminar``, with
+``A = (P + q)/(Omega rho^2)`` and the viscous pressures q (or the seed's difference form); energy
+``du_a/dt = sum_b m_b A_a F_ab(h_a) w + conductivity`` (Price 2012, JCP 231, 759). With adaptive h the pairs
+that interact are those with ``r < max(H_a, H_b)`` and ``r < s min(H_a, H_b)`` (s the search factor): a set
+symmetric in a and b, so momentum and energy stay conserved to round-off while each particle queries ``s H_a``.
+
+Neighbours come from the grid, or (``key.neighbour_list``, ``params.list_mode``) mode 1 queries the grid out to
+``(1 + skin) H`` and records those pairs in a Verlet list while it computes the forces of the pairs within H;
+mode 2 loops over the list. A list stays valid while no particle has moved more than ``skin H / 2`` since it
+was recorded (the solver checks before each pass); it visits about 1.4 entries per neighbour where the grid
+scan inspects 6.4 candidates in 3D.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from ..state import ParticleArrays
+from ..terms import (
+    balsara,
+    concentration_gradient,
+    conductivity_rate,
+    conductivity_signal_velocity,
+    continuity_rate,
+    courant_dt,
+    delta_sph_coefficient,
+    delta_sph_diffusion,
+    energy_rate,
+    force_dt,
+    kernel_moment,
+    momentum_pair,
+    morris_laminar,
+    normalise_laminar,
+    pair_signal_velocity,
+    viscous_dt,
+    viscous_pressure,
+    viscous_signal_velocity,
+)
+from .key import NeighbourLists, Spec, SphParams
+
+__all__ = ["create_force"]
+
+
+def create_force(spec: Spec):
+    key = spec.key
+    DWDR, DWDR_INV, sep, DIM, density = spec.dwdr, spec.dwdr_inv, spec.sep, spec.dim, spec.density
+    smoothing_j = key.adaptive_h or key.balsara  # read h_b
+
+    def force(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
+        i = wp.tid() + offset
+        xi = state.x[i]
+        vi = state.v_pred[i]
+        hi = state.h[i]
+        rhoi = density(state, i)
+        ci = state.c[i]
+        big_hi = params.support * hi
+        ell = 0.5 * big_hi
+        inv_hi = 1.0 / hi
+        inv_rhoi = 1.0 / rhoi
+        inv_orho2_i = inv_rhoi * inv_rhoi / state.omega[i]  # 1 / (Omega_a rho_a^2)
+        pa = (state.p[i] + params.p_background) * inv_orho2_i
+        diffusion_i = delta_sph_coefficient(params.delta, ell, params.eos.c0)
+        rho_h_i = params.eos.rho0 / (ci * ci)
+        alpha_i = params.alpha
+        if wp.static(key.switch):
+            alpha_i = state.alpha[i]
+        if wp.static(key.balsara):
+            alpha_i = alpha_i * balsara(state.div_v[i], state.curl_v[i], ci, ell)
+        ui = float(0.0)
+        if wp.static(key.energy):
+            ui = state.u_pred[i]
+        a_sum = wp.vec3(0.0, 0.0, 0.0)
+        du_sum = float(0.0)
+        drho_sum = float(0.0)
+        gc_sum = wp.vec3(0.0, 0.0, 0.0)
+        visc_sum = wp.vec3(0.0, 0.0, 0.0)
+        moment = float(0.0)
+        v_sig_max = ci
+        radius = big_hi
+        if wp.static(key.adaptive_h):
+            radius = params.search * big_hi
+        reach = radius
+        if wp.static(key.neighbour_list):
+            if params.list_mode == 1:
+                reach = params.list_reach * radius
+        query = wp.hash_grid_query(params.grid, xi, reach)
+        j = int(0)
+        slot = int(0)
+        listed = int(0)
+        base = int(0)
+        if wp.static(key.neighbour_list):
+            base = i * params.list_cap
+            if params.list_mode == 2:
+                listed = lists.nbr_count[i]
+        while True:
+            if wp.static(key.neighbour_list):
+                if params.list_mode == 2:
+                    if slot >= listed:
+                        break
+                    j = lists.nbr[base + slot]
+                    slot += 1
+                elif not wp.hash_grid_query_next(query, j):
+                    break
+            elif not wp.hash_grid_query_next(query, j):
+                break
+            dx = sep(xi - state.x[j], params.per)
+            r2 = wp.dot(dx, dx)
+            if wp.static(key.neighbour_list):
+                if params.list_mode == 1 and r2 <= reach * reach:
+                    if slot < params.list_cap:
+                        lists.nbr[base + slot] = j
+                    slot += 1  # counts past the capacity, so the host sees an overflow
+            if r2 <= radius * radius and r2 > 0.0:  # cheap rejection first: no sqrt for non-neighbours
+                r = wp.sqrt(r2)
+                hj = hi
+                if wp.static(smoothing_j):
+                    hj = state.h[j]
+                big_hj = params.support * hj
+                inside = True
+                if wp.static(key.adaptive_h):
+                    inside = (r <= wp.max(big_hi, big_hj)) and (r <= params.search * wp.min(big_hi, big_hj))
+                if inside:
+                    inv_r = 1.0 / r
+                    rhat = dx * inv_r
+                    fi = DWDR_INV(r, inv_hi)
+                    fj = fi
+                    if wp.static(key.adaptive_h):
+                        fj = DWDR(r, hj)
+                    rhoj = density(state, j)
+                    inv_rhoj = 1.0 / rhoj
+                    inv_orho2_j = inv_rhoj * inv_rhoj
+                    if wp.static(key.adaptive_h):
+                        inv_orho2_j = inv_orho2_j / state.omega[j]
+                    mj = state.m[j]
+                    vij = vi - state.v_pred[j]
+                    w = wp.dot(vij, rhat)
+                    fluid_j = True
+                    if wp.static(key.walls):
+                        fluid_j = j < params.n_active
+                    if wp.static(key.shifting):
+                        gc_sum += concentration_gradient(mj, inv_rhoj, fi, rhat)
+                    if wp.static(key.continuity):
+                        drho_sum += continuity_rate(mj, w, fi)
+                        if wp.static(key.density_diffusion):
+                            if fluid_j:
+                                drho_sum += delta_sph_diffusion(diffusion_i, mj, inv_rhoj, rhoi, rhoj, rho_h_i,
+                                                                params.gravity, dx, fi, inv_r)
+                    # viscous velocity difference: walls count only with no-slip, with their mirrored velocity
+                    vis_v = vij
+                    viscous = True
+                    if wp.static(key.walls):
+                        if not fluid_j:
+                            viscous = False
+                            if wp.static(key.no_slip):
+                                viscous = True
+                                vis_v = vi - state.v_wall[j]
+                    if wp.static(key.laminar):
+                        if viscous:
+                            visc_sum += morris_laminar(mj, params.nu, rhoi, rhoj, inv_rhoi, inv_rhoj, fi, inv_r,
+                                                       vis_v)
+                        if wp.static(key.laminar_normalised):
+                            moment += kernel_moment(mj, inv_rhoj, r, fi)
+                    w_visc = wp.dot(vis_v, rhat)
+                    if not viscous:
+                        w_visc = 0.0
+                    qi = float(0.0)
+                    qj = float(0.0)
+                    if wp.static(key.viscosity):
+                        alpha_j = params.alpha
+                        if wp.static(key.switch):
+                            alpha_j = state.alpha[j]
+                        if wp.static(key.balsara):
+                            alpha_j = alpha_j * balsara(state.div_v[j], state.curl_v[j], state.c[j], 0.5 * big_hj)
+                        qi = viscous_pressure(rhoi, viscous_signal_velocity(alpha_i, ci, params.beta, w_visc), w_visc)
+                        qj = viscous_pressure(rhoj, viscous_signal_velocity(alpha_j, state.c[j], params.beta, w_visc),
+                                              w_visc)
+                    pair_i = pa
+                    pair_j = (state.p[j] + params.p_background) * inv_orho2_j
+                    if wp.static(key.pressure_difference):  # the seed's (P_b - P_a) / (rho_a rho_b), fixed h
+                        pair_i = 0.0
+                        pair_j = (state.p[j] - state.p[i]) * (inv_rhoi * inv_rhoj)
+                    ai = pair_i + qi * inv_orho2_i
+                    aj = pair_j + qj * inv_orho2_j
+                    a_sum -= momentum_pair(mj, ai, fi, aj, fj, rhat)
+                    if wp.static(key.energy):
+                        du_sum += energy_rate(mj, ai, fi, w)
+                        if wp.static(key.conductivity):
+                            vsu = conductivity_signal_velocity(state.p[i], state.p[j], rhoi, rhoj)
+                            du_sum += conductivity_rate(mj, params.alpha_u, vsu, ui, state.u_pred[j], fi, inv_rhoi,
+                                                        state.omega[i], fj, inv_rhoj, state.omega[j])
+                    v_sig_max = wp.max(v_sig_max, pair_signal_velocity(ci, state.c[j], params.beta, w))
+        if wp.static(key.laminar_normalised):
+            visc_sum = normalise_laminar(visc_sum, moment, DIM)
+        a_sum += visc_sum
+        if wp.static(key.gravity):
+            a_sum += params.gravity
+        state.a[i] = a_sum
+        if wp.static(key.energy):
+            state.du[i] = du_sum
+        if wp.static(key.continuity):
+            state.drho[i] = drho_sum
+        if wp.static(key.shifting):
+            state.grad_c[i] = gc_sum
+        if wp.static(key.neighbour_list):
+            if params.list_mode == 1:
+                lists.nbr_count[i] = slot
+        dt_i = courant_dt(params.courant, ell, v_sig_max)
+        if wp.static(key.laminar):
+            dt_i = viscous_dt(dt_i, ell, params.nu)
+        state.dt_p[i] = force_dt(dt_i, params.force_factor, ell, a_sum)
+
+    return spec.kernel(force, "force")

@@ -1,0 +1,67 @@
+"""Kick-drift-kick leapfrog: the half kick and drift before the force pass, the closing half kick after it.
+
+The state at the start of a step is (x, v, u, rho); ``kick_drift`` advances v, u and (with the continuity
+equation) rho by half a step, predicts them to the end of the step for the force pass (``v_pred``, ``u_pred``,
+``rho_pred``) and drifts x by a full step; ``kick`` closes the step with the new rates.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from ..neighbours import wrap_into_box
+from ..state import ParticleArrays
+from ..terms import morris_monaghan_alpha, settling_damping, shifting_displacement
+from .key import Spec, SphParams
+
+__all__ = ["create_kick_drift", "create_kick"]
+
+
+def create_kick_drift(spec: Spec):
+    key = spec.key
+
+    def kick_drift(offset: int, params: SphParams, dt: float, state: ParticleArrays):
+        i = wp.tid() + offset
+        vi = state.v[i]
+        if i < params.n_active:
+            vi = vi + (0.5 * dt) * state.a[i]
+            state.v[i] = vi
+            state.v_pred[i] = vi + (0.5 * dt) * state.a[i]
+            if wp.static(key.energy):
+                ui = wp.max(state.u[i] + 0.5 * dt * state.du[i], 0.0)
+                state.u[i] = ui
+                state.u_pred[i] = wp.max(ui + 0.5 * dt * state.du[i], 0.0)
+            if wp.static(key.continuity):
+                ri = state.rho[i] + 0.5 * dt * state.drho[i]
+                state.rho[i] = ri
+                state.rho_pred[i] = ri + 0.5 * dt * state.drho[i]
+        xi = state.x[i] + dt * vi
+        if wp.static(key.shifting):
+            if i < params.n_active:
+                xi = xi - shifting_displacement(params.shift, params.support, state.h[i], dt, state.grad_c[i])
+        if wp.static(key.periodic):
+            xi = wrap_into_box(xi, params.box_lo, params.per)
+        state.x[i] = xi
+
+    return spec.kernel(kick_drift, "kick_drift")
+
+
+def create_kick(spec: Spec):
+    key = spec.key
+
+    def kick(offset: int, params: SphParams, dt: float, state: ParticleArrays):
+        i = wp.tid() + offset
+        vi = state.v[i] + (0.5 * dt) * state.a[i]
+        if wp.static(key.damping):
+            vi = settling_damping(vi, dt, params.damping)
+        state.v[i] = vi
+        if wp.static(key.energy):
+            state.u[i] = wp.max(state.u[i] + 0.5 * dt * state.du[i], 0.0)
+        if wp.static(key.continuity):
+            state.rho[i] = state.rho[i] + 0.5 * dt * state.drho[i]
+        if wp.static(key.switch):
+            ell = 0.5 * params.support * state.h[i]
+            state.alpha[i] = morris_monaghan_alpha(state.alpha[i], state.div_v[i], state.c[i], ell, params.alpha_min,
+                                                   params.alpha_max, dt)
+
+    return spec.kernel(kick, "kick")

@@ -1,0 +1,176 @@
+"""What the generated kernels are specialised on (:class:`KernelKey`), what they take at run time
+(:class:`SphParams`, :class:`NeighbourLists`), and the funcs a key resolves to (:class:`Spec`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import warp as wp
+
+from .. import eos as _eos
+from .. import kernels as _kernels
+from ..neighbours import Periodicity, separation
+from ..state import ParticleArrays
+from ..terms import OPTIONS, check_consistent
+
+__all__ = ["KernelKey", "SphParams", "NeighbourLists", "Spec", "FLAGS"]
+
+FLAGS = tuple(o.flag for o in OPTIONS)
+
+
+@dataclass(frozen=True)
+class KernelKey:
+    """Everything that changes the generated code: dimension, smoothing kernel, EOS and the optional terms on.
+
+    ``key.<flag>`` is True when the term of :data:`wsph.terms.OPTIONS` called ``flag`` is on. A key whose flags
+    break an option's ``requires`` or ``excludes`` is refused (``ValueError`` naming both flags).
+
+    Attributes:
+        dim: 1, 2 or 3.
+        kernel: smoothing kernel name.
+        eos: EOS name (:data:`wsph.eos.FUNCTIONS`).
+        flags: the flags that are on.
+    """
+
+    dim: int
+    kernel: str
+    eos: str
+    flags: frozenset = field(default_factory=frozenset)
+
+    def __post_init__(self):
+        object.__setattr__(self, "flags", frozenset(self.flags))
+        unknown = sorted(self.flags - set(FLAGS))
+        if unknown:
+            raise ValueError(f"unknown flag {unknown[0]!r}; the flags are {', '.join(FLAGS)}")
+        check_consistent({f: f in self.flags for f in FLAGS})
+
+    def __getattr__(self, name):
+        if name in FLAGS:
+            return name in self.flags
+        raise AttributeError(f"KernelKey has no attribute {name!r}")
+
+    def with_flags(self, **on: bool) -> KernelKey:
+        """A copy with the given flags switched on or off."""
+        flags = set(self.flags)
+        for name, value in on.items():
+            if name not in FLAGS:
+                raise ValueError(f"unknown flag {name!r}; the flags are {', '.join(FLAGS)}")
+            (flags.add if value else flags.discard)(name)
+        return KernelKey(self.dim, self.kernel, self.eos, frozenset(flags))
+
+    @property
+    def suffix(self) -> str:
+        """The generated kernels' name suffix: dimension, kernel, EOS and the tag of every flag that is on."""
+        return "_".join([f"{self.dim}d", self.kernel, self.eos] + [o.tag for o in OPTIONS if o.flag in self.flags])
+
+
+@wp.struct
+class SphParams:
+    """Run-time constants of the solver kernels (see :class:`wsph.solver.SolverConfig`)."""
+
+    grid: wp.uint64
+    per: Periodicity
+    box_lo: wp.vec3
+    n_active: int
+    support: float  # support radius / h
+    h_factor: float  # h = h_factor (m/rho)^(1/d)
+    search: float  # search factor s >= 1 (adaptive h)
+    h_tol: float
+    h_max: float  # largest h a periodic box allows (queries must not wrap onto themselves)
+    alpha: float
+    beta: float
+    alpha_min: float
+    alpha_max: float
+    alpha_u: float
+    delta: float  # delta-SPH coefficient
+    nu: float  # kinematic viscosity [m^2/s] (laminar)
+    damping: float  # velocity damping rate [1/s] of a settling phase (0 after it)
+    p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
+    shift: float  # particle shifting: A U_ref [m/s] in dr = -A (H/2) U_ref dt grad C (Lind et al. 2012)
+    list_mode: int  # neighbour list: 0 query the grid, 1 query it and record the list, 2 loop over the list
+    list_cap: int  # list slots per particle
+    list_reach: float  # recorded pairs: r <= list_reach H_a (1 + skin)
+    courant: float
+    force_factor: float
+    gravity: wp.vec3
+    eos: _eos.EosParams
+
+
+@wp.struct
+class NeighbourLists:
+    """Verlet lists of the fixed-h CPU passes (Verlet 1967; Allen & Tildesley, ch. 5.3).
+
+    Attributes:
+        nbr: fluid particle i's neighbours in ``nbr[i list_cap : i list_cap + nbr_count[i]]``.
+        nbr_count: (n_active,) recorded count (past ``list_cap`` when the list overflowed).
+        wall_start, wall_count: (n_fixed,) wall particle w's fluid neighbours in compressed rows
+            ``wall_nbr[wall_start[w] : wall_start[w] + wall_count[w]]``.
+        wall_nbr: the rows.
+    """
+
+    nbr: wp.array(dtype=int)
+    nbr_count: wp.array(dtype=int)
+    wall_start: wp.array(dtype=int)
+    wall_count: wp.array(dtype=int)
+    wall_nbr: wp.array(dtype=int)
+
+
+@wp.func
+def _summed_density(state: ParticleArrays, i: int) -> float:
+    return state.rho[i]
+
+
+@wp.func
+def _predicted_density(state: ParticleArrays, i: int) -> float:
+    return state.rho_pred[i]
+
+
+@wp.func
+def _set_summed_density(state: ParticleArrays, i: int, value: float):
+    state.rho[i] = value
+
+
+@wp.func
+def _set_predicted_density(state: ParticleArrays, i: int, value: float):
+    state.rho_pred[i] = value
+
+
+@dataclass(frozen=True)
+class Spec:
+    """The funcs a key resolves to, once, for every factory.
+
+    Attributes:
+        key: the key.
+        dim: the dimension as a float (exponents in the h iteration).
+        w, dwdr, dwdr_inv: the smoothing kernel's ``W(r, h)``, ``dW/dr(r, h)``, ``dW/dr(r, 1/h)``.
+        sep: the separation func (minimum image in a periodic box).
+        pressure, sound_speed, density_of: the EOS funcs (``density_of`` None for the ideal gas).
+        density, set_density: ``(state, i) -> rho`` and ``(state, i, rho)``: the density the force pass sees,
+            ``rho`` (summation) or ``rho_pred`` (continuity, predicted to the end of the step).
+    """
+
+    key: KernelKey
+    dim: float
+    w: object
+    dwdr: object
+    dwdr_inv: object
+    sep: object
+    pressure: object
+    sound_speed: object
+    density_of: object
+    density: object
+    set_density: object
+
+    @classmethod
+    def of(cls, key: KernelKey) -> Spec:
+        kernel = _kernels.get(key.kernel)
+        pressure, sound_speed, density_of = _eos.FUNCTIONS[key.eos]
+        return cls(key, float(key.dim), kernel.w(key.dim), kernel.dwdr(key.dim), kernel.dwdr_inv(key.dim),
+                   separation(key.periodic), pressure, sound_speed, density_of,
+                   _predicted_density if key.continuity else _summed_density,
+                   _set_predicted_density if key.continuity else _set_summed_density)
+
+    def kernel(self, fn, name: str):
+        """``fn`` as a Warp kernel named ``sph_<name>_<suffix>`` in a module of its own."""
+        fn.__name__ = fn.__qualname__ = f"sph_{name}_{self.key.suffix}"
+        return wp.kernel(fn, enable_backward=False, module="unique")
