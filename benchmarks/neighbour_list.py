@@ -28,6 +28,7 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     wp.config.log_level = wp.LOG_WARNING
+    from wsph._solver_kernels import RECORD
     from wsph.bench import step_times
     from wsph.scenes import DamBreak
     from wsph.solver import Solver
@@ -46,7 +47,7 @@ def main(argv=None) -> int:
             for _ in range(args.steps):
                 times[name] += step_times(solver, 1)
                 if name == "list":
-                    recorded += solver.params.list_mode == 1
+                    recorded += solver.list_mode == RECORD
                     stepped += 1
                 if solver.config.sort_every and solver.steps % solver.config.sort_every == 0:
                     solver.sort()

@@ -150,7 +150,7 @@ def test_verlet_list_matches_the_grid_and_is_rerecorded(scene_name, steps):
     modes, compared = [], 0
     for step in range(steps):
         solver.step(dt)
-        modes.append(solver.params.list_mode)
+        modes.append(solver.list_mode)
         if step % (steps // 10) == 19 and modes[-1] == 2:
             listed = [state.numpy(name, active_only=False) for name in ("a", "drho", "p")]
             solver._list_valid = False  # the same state again, its neighbours from the grid

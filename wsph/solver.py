@@ -18,7 +18,17 @@ import warp as wp
 
 from . import kernels as _kernels
 from . import parallel
-from ._solver_kernels import HEALTH_CAUSES, KernelKey, NeighbourLists, SphParams, build
+from ._solver_kernels import (
+    GRID,
+    HEALTH_CAUSES,
+    LISTED,
+    MODE_NAMES,
+    RECORD,
+    KernelKey,
+    NeighbourLists,
+    SphParams,
+    build,
+)
 from .eos import EquationOfState
 from .neighbours import NeighbourGrid
 from .state import ParticleState
@@ -283,6 +293,7 @@ class Solver:
                 f"[{config.box_lo}, {config.box_hi}] ({outside.size} particles outside)"
             )
         self._dt0 = None
+        self.list_mode = GRID  # where the last pass found its neighbours: GRID, RECORD or LISTED
         self._list_valid = False
         self._list_out = wp.zeros(2, dtype=float, device=self.device)
         n_list = state.n_active if key.neighbour_list else 0
@@ -348,7 +359,6 @@ class Solver:
         p.damping = c.settle_rate
         p.p_background = c.background_pressure
         p.shift = c.shift_coefficient * c.shift_speed
-        p.list_mode = 0
         p.list_cap = 0
         p.list_reach = 1.0 + c.neighbour_skin
         p.courant = c.courant
@@ -366,17 +376,18 @@ class Solver:
         """
         s, k, p, dev, lists = self.state, self.kernels, self.params, self.device, self.lists
         if self.key.neighbour_list:
-            p.list_mode = 2 if self._list_valid and self._list_moved() <= self._list_slack else 1
-        if not (self.key.neighbour_list and p.list_mode == 2 and self.key.continuity):
+            self.list_mode = LISTED if self._list_valid and self._list_moved() <= self._list_slack else RECORD
+        if not (self.list_mode == LISTED and self.key.continuity):
             self.grid.build(s.x, self._groups)  # a step that loops over the lists queries no grid
         n = s.n_active
+        mode = MODE_NAMES[self.list_mode]
         if not self.key.continuity:
             parallel.launch(k["density"], n, [p, s.arrays], dev)
         parallel.launch(k["equation_of_state"], n, [p, s.arrays], dev, light=True)
         if self.key.walls:
-            parallel.launch(k["wall_state"], s.n_fixed, [p, s.arrays, lists], dev, start=n)
-        parallel.launch(k["force"], n, [p, s.arrays, lists], dev)
-        if self.key.neighbour_list and p.list_mode == 1:
+            parallel.launch(k["wall_state" + mode], s.n_fixed, [p, s.arrays, lists], dev, start=n)
+        parallel.launch(k["force" + mode], n, [p, s.arrays, lists], dev)
+        if self.list_mode == RECORD:
             self._list_recorded()
 
     def _list_moved(self) -> float:

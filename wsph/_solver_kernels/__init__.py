@@ -17,26 +17,30 @@ from functools import lru_cache
 from .density import MAX_H_ITERATIONS, create_density, create_equation_of_state
 from .force import create_force
 from .integrate import create_kick, create_kick_drift
-from .key import FLAGS, KernelKey, NeighbourLists, Spec, SphParams
+from .key import FLAGS, GRID, LISTED, MODE_NAMES, RECORD, KernelKey, NeighbourLists, Spec, SphParams
 from .reductions import HEALTH_CAUSES, create_health, create_list_status, create_min_dt
 from .walls import create_wall_record, create_wall_state
 
-__all__ = ["build", "KernelKey", "SphParams", "NeighbourLists", "FLAGS", "HEALTH_CAUSES", "MAX_H_ITERATIONS"]
+__all__ = ["build", "KernelKey", "SphParams", "NeighbourLists", "FLAGS", "HEALTH_CAUSES", "MAX_H_ITERATIONS", "GRID",
+           "RECORD", "LISTED", "MODE_NAMES"]
 
 
 @lru_cache(maxsize=None)
 def build(key: KernelKey) -> dict:
-    """The kernels ``key`` needs, by name: kick_drift, equation_of_state, force, kick, min_dt, health, and
-    density (summation), wall_state (walls), list_status and wall_record (neighbour lists)."""
+    """The kernels ``key`` needs, by name: kick_drift, equation_of_state, kick, min_dt, health, density
+    (summation), and force and (walls) wall_state per neighbour mode: ``force`` for ``GRID``; with neighbour
+    lists ``force_record`` and ``force_listed`` (:data:`MODE_NAMES`), list_status and wall_record."""
     spec = Spec.of(key)
-    factories = {"kick_drift": create_kick_drift, "equation_of_state": create_equation_of_state,
-                 "force": create_force, "kick": create_kick, "min_dt": create_min_dt, "health": create_health}
+    kernels = {"kick_drift": create_kick_drift(spec), "equation_of_state": create_equation_of_state(spec),
+               "kick": create_kick(spec), "min_dt": create_min_dt(spec), "health": create_health(spec)}
     if not key.continuity:
-        factories["density"] = create_density
-    if key.walls:
-        factories["wall_state"] = create_wall_state
-    if key.neighbour_list:
-        factories["list_status"] = create_list_status
+        kernels["density"] = create_density(spec)
+    for mode in (RECORD, LISTED) if key.neighbour_list else (GRID,):
+        kernels["force" + MODE_NAMES[mode]] = create_force(spec, mode)
         if key.walls:
-            factories["wall_record"] = create_wall_record
-    return {name: create(spec) for name, create in factories.items()}
+            kernels["wall_state" + MODE_NAMES[mode]] = create_wall_state(spec, mode)
+    if key.neighbour_list:
+        kernels["list_status"] = create_list_status(spec)
+        if key.walls:
+            kernels["wall_record"] = create_wall_record(spec)
+    return kernels

@@ -26,6 +26,11 @@ def create_density(spec: Spec):
 
     def density(offset: int, params: SphParams, state: ParticleArrays):
         i = wp.tid() + offset
+        # the arrays the pair loop reads, taken from their structs once (a field read inside the loop copies the
+        # array's header at every pair)
+        x = state.x
+        m = state.m
+        v_pred = state.v_pred
         xi = state.x[i]
         vi = state.v_pred[i]
         hi = state.h[i]
@@ -45,11 +50,11 @@ def create_density(spec: Spec):
             query = wp.hash_grid_query(params.grid, xi, radius)
             j = int(0)
             while wp.hash_grid_query_next(query, j):
-                dx = sep(xi - state.x[j], params.per)
+                dx = sep(xi - x[j], params.per)
                 r2 = wp.dot(dx, dx)
                 if r2 <= radius * radius:
                     r = wp.sqrt(r2)
-                    mj = state.m[j]
+                    mj = m[j]
                     wij = W(r, hi)
                     rho_s += mj * wij
                     if wp.static(key.adaptive_h or need_div):
@@ -59,7 +64,7 @@ def create_density(spec: Spec):
                         if wp.static(need_div):
                             if r > 0.0:
                                 g = dx * (fij / r)
-                                vij = vi - state.v_pred[j]
+                                vij = vi - v_pred[j]
                                 sum_div += mj * wp.dot(vij, g)
                                 sum_curl += mj * wp.cross(vij, g)
             if wp.static(key.adaptive_h):
@@ -85,14 +90,17 @@ def create_density(spec: Spec):
 
 def create_equation_of_state(spec: Spec):
     """``(rho, u) -> (P, c)`` per particle, at the density and energy the force pass sees."""
-    key, pressure, sound_speed, density = spec.key, spec.pressure, spec.sound_speed, spec.density
+    key, pressure, sound_speed = spec.key, spec.pressure, spec.sound_speed
 
     def equation_of_state(offset: int, params: SphParams, state: ParticleArrays):
         i = wp.tid() + offset
         ui = float(0.0)
         if wp.static(key.energy):
             ui = state.u_pred[i]
-        rhoi = density(state, i)
+        rho = state.rho
+        if wp.static(key.continuity):  # the density the force pass sees: predicted to the end of the step
+            rho = state.rho_pred
+        rhoi = rho[i]
         pi = pressure(rhoi, ui, params.eos)
         state.p[i] = pi
         state.c[i] = sound_speed(rhoi, ui, pi, params.eos)

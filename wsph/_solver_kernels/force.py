@@ -7,11 +7,11 @@ Momentum ``dv_a/dt = g - sum_b m_b [A_a F_ab(h_a) + A_b F_ab(h_b)] r_ab/|r_ab| +
 that interact are those with ``r < max(H_a, H_b)`` and ``r < s min(H_a, H_b)`` (s the search factor): a set
 symmetric in a and b, so momentum and energy stay conserved to round-off while each particle queries ``s H_a``.
 
-Neighbours come from the grid, or (``key.neighbour_list``, ``params.list_mode``) mode 1 queries the grid out to
-``(1 + skin) H`` and records those pairs in a Verlet list while it computes the forces of the pairs within H;
-mode 2 loops over the list. A list stays valid while no particle has moved more than ``skin H / 2`` since it
-was recorded (the solver checks before each pass); it visits about 1.4 entries per neighbour where the grid
-scan inspects 6.4 candidates in 3D.
+Neighbours come from the grid (mode ``GRID``), or, with ``key.neighbour_list``, mode ``RECORD`` queries the grid
+out to ``(1 + skin) H`` and records those pairs in a Verlet list while it computes the forces of the pairs within
+H, and mode ``LISTED`` loops over the list; each mode is a kernel of its own. A list stays valid while no
+particle has moved more than ``skin H / 2`` since it was recorded (the solver checks before each pass); it
+visits about 1.4 entries per neighbour where the grid scan inspects 6.4 candidates in 3D.
 """
 
 from __future__ import annotations
@@ -39,22 +39,40 @@ from ..terms import (
     viscous_pressure,
     viscous_signal_velocity,
 )
-from .key import NeighbourLists, Spec, SphParams
+from .key import GRID, LISTED, MODE_NAMES, RECORD, NeighbourLists, Spec, SphParams
 
 __all__ = ["create_force"]
 
 
-def create_force(spec: Spec):
+def create_force(spec: Spec, mode: int = GRID):
     key = spec.key
-    DWDR, DWDR_INV, sep, DIM, density = spec.dwdr, spec.dwdr_inv, spec.sep, spec.dim, spec.density
+    DWDR, DWDR_INV, sep, DIM = spec.dwdr, spec.dwdr_inv, spec.sep, spec.dim
     smoothing_j = key.adaptive_h or key.balsara  # read h_b
 
     def force(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
         i = wp.tid() + offset
+        rho = state.rho
+        if wp.static(key.continuity):  # predicted to the end of the step, as v_pred and u_pred
+            rho = state.rho_pred
+        # the arrays the pair loop reads, taken from their structs once (a field read inside the loop copies the
+        # array's header at every pair)
+        x = state.x
+        v_pred = state.v_pred
+        m = state.m
+        h = state.h
+        omega = state.omega
+        p = state.p
+        c = state.c
+        alpha = state.alpha
+        div_v = state.div_v
+        curl_v = state.curl_v
+        u_pred = state.u_pred
+        v_wall = state.v_wall
+        nbr = lists.nbr
         xi = state.x[i]
         vi = state.v_pred[i]
         hi = state.h[i]
-        rhoi = density(state, i)
+        rhoi = rho[i]
         ci = state.c[i]
         big_hi = params.support * hi
         ell = 0.5 * big_hi
@@ -83,41 +101,35 @@ def create_force(spec: Spec):
         if wp.static(key.adaptive_h):
             radius = params.search * big_hi
         reach = radius
-        if wp.static(key.neighbour_list):
-            if params.list_mode == 1:
-                reach = params.list_reach * radius
+        if wp.static(mode == RECORD):
+            reach = params.list_reach * radius
         query = wp.hash_grid_query(params.grid, xi, reach)
         j = int(0)
         slot = int(0)
         listed = int(0)
-        base = int(0)
-        if wp.static(key.neighbour_list):
-            base = i * params.list_cap
-            if params.list_mode == 2:
-                listed = lists.nbr_count[i]
+        base = i * params.list_cap
+        if wp.static(mode == LISTED):
+            listed = lists.nbr_count[i]
         while True:
-            if wp.static(key.neighbour_list):
-                if params.list_mode == 2:
-                    if slot >= listed:
-                        break
-                    j = lists.nbr[base + slot]
-                    slot += 1
-                elif not wp.hash_grid_query_next(query, j):
+            if wp.static(mode == LISTED):
+                if slot >= listed:
                     break
+                j = nbr[base + slot]
+                slot += 1
             elif not wp.hash_grid_query_next(query, j):
                 break
-            dx = sep(xi - state.x[j], params.per)
+            dx = sep(xi - x[j], params.per)
             r2 = wp.dot(dx, dx)
-            if wp.static(key.neighbour_list):
-                if params.list_mode == 1 and r2 <= reach * reach:
+            if wp.static(mode == RECORD):
+                if r2 <= reach * reach:
                     if slot < params.list_cap:
-                        lists.nbr[base + slot] = j
+                        nbr[base + slot] = j
                     slot += 1  # counts past the capacity, so the host sees an overflow
             if r2 <= radius * radius and r2 > 0.0:  # cheap rejection first: no sqrt for non-neighbours
                 r = wp.sqrt(r2)
                 hj = hi
                 if wp.static(smoothing_j):
-                    hj = state.h[j]
+                    hj = h[j]
                 big_hj = params.support * hj
                 inside = True
                 if wp.static(key.adaptive_h):
@@ -129,13 +141,13 @@ def create_force(spec: Spec):
                     fj = fi
                     if wp.static(key.adaptive_h):
                         fj = DWDR(r, hj)
-                    rhoj = density(state, j)
+                    rhoj = rho[j]
                     inv_rhoj = 1.0 / rhoj
                     inv_orho2_j = inv_rhoj * inv_rhoj
                     if wp.static(key.adaptive_h):
-                        inv_orho2_j = inv_orho2_j / state.omega[j]
-                    mj = state.m[j]
-                    vij = vi - state.v_pred[j]
+                        inv_orho2_j = inv_orho2_j / omega[j]
+                    mj = m[j]
+                    vij = vi - v_pred[j]
                     w = wp.dot(vij, rhat)
                     fluid_j = True
                     if wp.static(key.walls):
@@ -156,7 +168,7 @@ def create_force(spec: Spec):
                             viscous = False
                             if wp.static(key.no_slip):
                                 viscous = True
-                                vis_v = vi - state.v_wall[j]
+                                vis_v = vi - v_wall[j]
                     if wp.static(key.laminar):
                         if viscous:
                             visc_sum += morris_laminar(mj, params.nu, rhoi, rhoj, inv_rhoi, inv_rhoj, fi, inv_r,
@@ -171,27 +183,27 @@ def create_force(spec: Spec):
                     if wp.static(key.viscosity):
                         alpha_j = params.alpha
                         if wp.static(key.switch):
-                            alpha_j = state.alpha[j]
+                            alpha_j = alpha[j]
                         if wp.static(key.balsara):
-                            alpha_j = alpha_j * balsara(state.div_v[j], state.curl_v[j], state.c[j], 0.5 * big_hj)
+                            alpha_j = alpha_j * balsara(div_v[j], curl_v[j], c[j], 0.5 * big_hj)
                         qi = viscous_pressure(rhoi, viscous_signal_velocity(alpha_i, ci, params.beta, w_visc), w_visc)
-                        qj = viscous_pressure(rhoj, viscous_signal_velocity(alpha_j, state.c[j], params.beta, w_visc),
+                        qj = viscous_pressure(rhoj, viscous_signal_velocity(alpha_j, c[j], params.beta, w_visc),
                                               w_visc)
                     pair_i = pa
-                    pair_j = (state.p[j] + params.p_background) * inv_orho2_j
+                    pair_j = (p[j] + params.p_background) * inv_orho2_j
                     if wp.static(key.pressure_difference):  # the seed's (P_b - P_a) / (rho_a rho_b), fixed h
                         pair_i = 0.0
-                        pair_j = (state.p[j] - state.p[i]) * (inv_rhoi * inv_rhoj)
+                        pair_j = (p[j] - state.p[i]) * (inv_rhoi * inv_rhoj)
                     ai = pair_i + qi * inv_orho2_i
                     aj = pair_j + qj * inv_orho2_j
                     a_sum -= momentum_pair(mj, ai, fi, aj, fj, rhat)
                     if wp.static(key.energy):
                         du_sum += energy_rate(mj, ai, fi, w)
                         if wp.static(key.conductivity):
-                            vsu = conductivity_signal_velocity(state.p[i], state.p[j], rhoi, rhoj)
-                            du_sum += conductivity_rate(mj, params.alpha_u, vsu, ui, state.u_pred[j], fi, inv_rhoi,
-                                                        state.omega[i], fj, inv_rhoj, state.omega[j])
-                    v_sig_max = wp.max(v_sig_max, pair_signal_velocity(ci, state.c[j], params.beta, w))
+                            vsu = conductivity_signal_velocity(state.p[i], p[j], rhoi, rhoj)
+                            du_sum += conductivity_rate(mj, params.alpha_u, vsu, ui, u_pred[j], fi, inv_rhoi,
+                                                        state.omega[i], fj, inv_rhoj, omega[j])
+                    v_sig_max = wp.max(v_sig_max, pair_signal_velocity(ci, c[j], params.beta, w))
         if wp.static(key.laminar_normalised):
             visc_sum = normalise_laminar(visc_sum, moment, DIM)
         a_sum += visc_sum
@@ -204,12 +216,11 @@ def create_force(spec: Spec):
             state.drho[i] = drho_sum
         if wp.static(key.shifting):
             state.grad_c[i] = gc_sum
-        if wp.static(key.neighbour_list):
-            if params.list_mode == 1:
-                lists.nbr_count[i] = slot
+        if wp.static(mode == RECORD):
+            lists.nbr_count[i] = slot
         dt_i = courant_dt(params.courant, ell, v_sig_max)
         if wp.static(key.laminar):
             dt_i = viscous_dt(dt_i, ell, params.nu)
         state.dt_p[i] = force_dt(dt_i, params.force_factor, ell, a_sum)
 
-    return spec.kernel(force, "force")
+    return spec.kernel(force, "force" + MODE_NAMES[mode])

@@ -10,12 +10,15 @@ import warp as wp
 from .. import eos as _eos
 from .. import kernels as _kernels
 from ..neighbours import Periodicity, separation
-from ..state import ParticleArrays
 from ..terms import OPTIONS, check_consistent
 
-__all__ = ["KernelKey", "SphParams", "NeighbourLists", "Spec", "FLAGS"]
+__all__ = ["KernelKey", "SphParams", "NeighbourLists", "Spec", "FLAGS", "GRID", "RECORD", "LISTED", "MODE_NAMES"]
 
 FLAGS = tuple(o.flag for o in OPTIONS)
+# where a pair pass finds its neighbours: a grid query, a grid query that records the Verlet list, the list.
+# A kernel is compiled per mode (the mode is no run-time branch of the pair loop).
+GRID, RECORD, LISTED = 0, 1, 2
+MODE_NAMES = {GRID: "", RECORD: "_record", LISTED: "_listed"}
 
 
 @dataclass(frozen=True)
@@ -87,7 +90,6 @@ class SphParams:
     damping: float  # velocity damping rate [1/s] of a settling phase (0 after it)
     p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
     shift: float  # particle shifting: A U_ref [m/s] in dr = -A (H/2) U_ref dt grad C (Lind et al. 2012)
-    list_mode: int  # neighbour list: 0 query the grid, 1 query it and record the list, 2 loop over the list
     list_cap: int  # list slots per particle
     list_reach: float  # recorded pairs: r <= list_reach H_a (1 + skin)
     courant: float
@@ -115,26 +117,6 @@ class NeighbourLists:
     wall_nbr: wp.array(dtype=int)
 
 
-@wp.func
-def _summed_density(state: ParticleArrays, i: int) -> float:
-    return state.rho[i]
-
-
-@wp.func
-def _predicted_density(state: ParticleArrays, i: int) -> float:
-    return state.rho_pred[i]
-
-
-@wp.func
-def _set_summed_density(state: ParticleArrays, i: int, value: float):
-    state.rho[i] = value
-
-
-@wp.func
-def _set_predicted_density(state: ParticleArrays, i: int, value: float):
-    state.rho_pred[i] = value
-
-
 @dataclass(frozen=True)
 class Spec:
     """The funcs a key resolves to, once, for every factory.
@@ -145,8 +127,6 @@ class Spec:
         w, dwdr, dwdr_inv: the smoothing kernel's ``W(r, h)``, ``dW/dr(r, h)``, ``dW/dr(r, 1/h)``.
         sep: the separation func (minimum image in a periodic box).
         pressure, sound_speed, density_of: the EOS funcs (``density_of`` None for the ideal gas).
-        density, set_density: ``(state, i) -> rho`` and ``(state, i, rho)``: the density the force pass sees,
-            ``rho`` (summation) or ``rho_pred`` (continuity, predicted to the end of the step).
     """
 
     key: KernelKey
@@ -158,19 +138,15 @@ class Spec:
     pressure: object
     sound_speed: object
     density_of: object
-    density: object
-    set_density: object
 
     @classmethod
     def of(cls, key: KernelKey) -> Spec:
         kernel = _kernels.get(key.kernel)
         pressure, sound_speed, density_of = _eos.FUNCTIONS[key.eos]
         return cls(key, float(key.dim), kernel.w(key.dim), kernel.dwdr(key.dim), kernel.dwdr_inv(key.dim),
-                   separation(key.periodic), pressure, sound_speed, density_of,
-                   _predicted_density if key.continuity else _summed_density,
-                   _set_predicted_density if key.continuity else _set_summed_density)
+                   separation(key.periodic), pressure, sound_speed, density_of)
 
     def kernel(self, fn, name: str):
-        """``fn`` as a Warp kernel named ``sph_<name>_<suffix>`` in a module of its own."""
+        """``fn`` as a Warp kernel named ``sph_<name>_<key suffix>`` in a module of its own."""
         fn.__name__ = fn.__qualname__ = f"sph_{name}_{self.key.suffix}"
         return wp.kernel(fn, enable_backward=False, module="unique")

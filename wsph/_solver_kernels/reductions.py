@@ -32,13 +32,16 @@ def create_min_dt(spec: Spec):
 
 
 def create_health(spec: Spec):
-    key, density = spec.key, spec.density
+    key = spec.key
 
     def health(n: int, lo: wp.vec3, hi: wp.vec3, state: ParticleArrays, out: wp.array(dtype=int)):
         # out = (code, particle) of the first bad particle (HEALTH_CAUSES); code 0 = healthy
+        rho = state.rho
+        if wp.static(key.continuity):  # the density the force pass saw
+            rho = state.rho_pred
         for i in range(n):
             xi = state.x[i]
-            rhoi = density(state, i)
+            rhoi = rho[i]
             code = int(0)
             if not (wp.isfinite(xi) and wp.isfinite(state.v[i]) and wp.isfinite(state.a[i])):
                 code = 1

@@ -2,8 +2,9 @@
 around them (Adami, Hu & Adams 2012, JCP 231, 7057), and, with Verlet lists, the record of that fluid.
 
 One thread per wall particle ``w = offset + tid`` (``offset >= n_active``) gathers the fluid particles (grid
-group 0) within its support. With a neighbour list, list mode 1 counts the fluid within ``(1 + skin) H`` while it
-gathers and ``wall_record`` then lists them in compressed rows; mode 2 loops over those rows (no grid query).
+group 0) within its support. With a neighbour list, mode ``RECORD`` counts the fluid within ``(1 + skin) H`` while
+it gathers and ``wall_record`` then lists them in compressed rows; mode ``LISTED`` loops over those rows (no grid
+query); each mode is a kernel of its own.
 """
 
 from __future__ import annotations
@@ -12,18 +13,26 @@ import warp as wp
 
 from ..state import ParticleArrays
 from ..terms import adami_wall_pressure, adami_wall_velocity
-from .key import NeighbourLists, Spec, SphParams
+from .key import GRID, LISTED, MODE_NAMES, RECORD, NeighbourLists, Spec, SphParams
 
 __all__ = ["create_wall_state", "create_wall_record"]
 
 
-def create_wall_state(spec: Spec):
+def create_wall_state(spec: Spec, mode: int = GRID):
     key = spec.key
-    W, sep, sound_speed, density_of, density, set_density = (spec.w, spec.sep, spec.sound_speed, spec.density_of,
-                                                              spec.density, spec.set_density)
+    W, sep, sound_speed, density_of = spec.w, spec.sep, spec.sound_speed, spec.density_of
 
     def wall_state(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
         i = wp.tid() + offset
+        rho = state.rho
+        if wp.static(key.continuity):  # the density the force pass sees: predicted to the end of the step
+            rho = state.rho_pred
+        # the arrays the pair loop reads, taken from their structs once (a field read inside the loop copies the
+        # array's header at every pair)
+        x = state.x
+        p = state.p
+        v = state.v
+        wall_nbr = lists.wall_nbr
         xi = state.x[i]
         hi = state.h[i]
         radius = params.support * hi
@@ -32,55 +41,53 @@ def create_wall_state(spec: Spec):
         sum_rho_r = wp.vec3(0.0, 0.0, 0.0)
         sum_v = wp.vec3(0.0, 0.0, 0.0)
         reach = radius
-        listed = int(-1)  # -1: query the grid
+        listed = int(0)
         base = int(0)
-        if wp.static(key.neighbour_list):
-            if params.list_mode == 1:
-                reach = params.list_reach * radius
-            elif params.list_mode == 2:
-                listed = lists.wall_count[i - params.n_active]
-                base = lists.wall_start[i - params.n_active]
+        if wp.static(mode == RECORD):
+            reach = params.list_reach * radius
+        if wp.static(mode == LISTED):
+            listed = lists.wall_count[i - params.n_active]
+            base = lists.wall_start[i - params.n_active]
         query = wp.hash_grid_query(params.grid, xi, reach, 0)  # group 0: the fluid particles only
         j = int(0)
         slot = int(0)
         while True:
-            if listed >= 0:
+            if wp.static(mode == LISTED):
                 if slot >= listed:
                     break
-                j = lists.wall_nbr[base + slot]
+                j = wall_nbr[base + slot]
                 slot += 1
             elif not wp.hash_grid_query_next(query, j):
                 break
             if j < params.n_active:
-                dx = sep(xi - state.x[j], params.per)
+                dx = sep(xi - x[j], params.per)
                 r2 = wp.dot(dx, dx)
-                if wp.static(key.neighbour_list):
-                    if listed < 0 and r2 <= reach * reach:
+                if wp.static(mode == RECORD):
+                    if r2 <= reach * reach:
                         slot += 1
                 if r2 <= radius * radius:
                     wij = W(wp.sqrt(r2), hi)
                     sum_w += wij
-                    sum_p += state.p[j] * wij
-                    sum_rho_r += density(state, j) * wij * dx
+                    sum_p += p[j] * wij
+                    sum_rho_r += rho[j] * wij * dx
                     if wp.static(key.no_slip):
-                        sum_v += wij * state.v[j]
+                        sum_v += wij * v[j]
         pw = float(0.0)
         vw = state.v[i]
         if sum_w > 0.0:
             pw = adami_wall_pressure(sum_p, sum_rho_r, sum_w, params.gravity, state.a[i])
             if wp.static(key.no_slip):
                 vw = adami_wall_velocity(state.v[i], sum_v, sum_w)
-        if wp.static(key.neighbour_list):
-            if params.list_mode == 1:
-                lists.wall_count[i - params.n_active] = slot
+        if wp.static(mode == RECORD):
+            lists.wall_count[i - params.n_active] = slot
         state.p[i] = pw
         rw = density_of(pw, params.eos)
-        set_density(state, i, rw)
+        rho[i] = rw
         state.c[i] = sound_speed(rw, 0.0, pw, params.eos)
         if wp.static(key.no_slip):
             state.v_wall[i] = vw
 
-    return spec.kernel(wall_state, "wall_state")
+    return spec.kernel(wall_state, "wall_state" + MODE_NAMES[mode])
 
 
 def create_wall_record(spec: Spec):
@@ -93,7 +100,8 @@ def create_wall_record(spec: Spec):
         w = i - params.n_active
         if lists.wall_count[w] == 0:
             return
-        xi = state.x[i]
+        x = state.x
+        xi = x[i]
         reach = params.list_reach * params.support * state.h[i]
         base = lists.wall_start[w]
         slot = int(0)
@@ -101,7 +109,7 @@ def create_wall_record(spec: Spec):
         j = int(0)
         while wp.hash_grid_query_next(query, j):
             if j < params.n_active:
-                dx = sep(xi - state.x[j], params.per)
+                dx = sep(xi - x[j], params.per)
                 if wp.dot(dx, dx) <= reach * reach:
                     lists.wall_nbr[base + slot] = j
                     slot += 1
