@@ -29,12 +29,13 @@ def main(argv=None):
     parser.add_argument("--particles", type=int, default=2000)
     parser.add_argument("--t-end", type=float, default=0.3)
     parser.add_argument("--wind", type=float, default=20.0, help="wind acceleration [m/s^2]")
+    parser.add_argument("--device", default="cpu", help="Warp device (default cpu)")
     args = parser.parse_args(argv)
 
     fronts = {}
     for strength in (0.0, args.wind):
         scene = DamBreak(particles=args.particles, t_end=args.t_end)
-        cfg, state = scene.build("cpu")
+        cfg, state = scene.build(args.device)
         solver = Solver(cfg, state)
         while solver.time < args.t_end:
             dt = min(solver.stable_dt(), args.t_end - solver.time)

@@ -15,9 +15,10 @@ def main(argv=None):
     parser.add_argument("--particles", type=int, default=400)
     parser.add_argument("--out", default="scene.usdc")
     parser.add_argument("--fps", type=float, default=50.0)
+    parser.add_argument("--device", default="cpu", help="Warp device (default cpu)")
     args = parser.parse_args(argv)
     scene = scenes.get(args.scene)(particles=args.particles)
-    result = run_scene(scene, args.scene, out=args.out, fps=args.fps, progress=False)
+    result = run_scene(scene, args.scene, out=args.out, fps=args.fps, device=args.device, progress=False)
     print(f"wrote {args.out}: {result.frames} frames; {result.summary()}")
     return 0
 

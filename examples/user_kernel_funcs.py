@@ -34,16 +34,18 @@ def colour(grid: wp.uint64, h: float, volume: float, x: wp.array(dtype=wp.vec3),
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=40, help="particles per side of a square blob")
+    parser.add_argument("--device", default="cpu", help="Warp device (default cpu)")
     args = parser.parse_args(argv)
+    device = args.device
     dx = 1.0 / args.n
     axis = (np.arange(args.n) + 0.5) * dx
     pts = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
-    x = wp.array(pad_positions(pts), dtype=wp.vec3, device="cpu")
+    x = wp.array(pad_positions(pts), dtype=wp.vec3, device=device)
     h = 3.0 * dx
-    grid = NeighbourGrid(len(pts), h, dim=2, device="cpu")
+    grid = NeighbourGrid(len(pts), h, dim=2, device=device)
     grid.build(x)
-    c = wp.empty(len(pts), dtype=float, device="cpu")
-    wp.launch(colour, len(pts), inputs=[grid.id, h, dx * dx, x, c], device="cpu")
+    c = wp.empty(len(pts), dtype=float, device=device)
+    wp.launch(colour, len(pts), inputs=[grid.id, h, dx * dx, x, c], device=device)
     c = c.numpy()
     surface = c < 0.9
     inner = np.all((pts > 3 * dx) & (pts < 1 - 3 * dx), axis=1)

@@ -12,9 +12,10 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 @pytest.mark.parametrize(
     "script,args",
     [
-        ("external_force.py", ["--particles", "400", "--t-end", "0.1"]),
-        ("user_kernel_funcs.py", ["--n", "30"]),
-        ("run_scene_to_usd.py", ["--scene", "shock-tube", "--particles", "200", "--out", "tube.usdc"]),
+        ("external_force.py", ["--particles", "400", "--t-end", "0.1", "--device", "cpu"]),
+        ("user_kernel_funcs.py", ["--n", "30", "--device", "cpu"]),
+        ("run_scene_to_usd.py",
+         ["--scene", "shock-tube", "--particles", "200", "--out", "tube.usdc", "--device", "cpu"]),
     ],
 )
 def test_example_runs(script, args, tmp_path):

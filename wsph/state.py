@@ -187,6 +187,12 @@ class ParticleState:
         for name in ParticleArrays.vars:
             setattr(self.arrays, name, getattr(self, name))
 
+    def __setattr__(self, name, value):
+        # an array assigned to the state is the one its kernels' struct passes too
+        object.__setattr__(self, name, value)
+        if name in ParticleArrays.vars and "arrays" in self.__dict__:
+            setattr(self.arrays, name, value)
+
     @classmethod
     def for_config(cls, config, positions, velocities, masses, densities, internal_energy=None, n_fixed=0,
                    smoothing_lengths=None, device=None):

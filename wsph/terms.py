@@ -150,6 +150,14 @@ def viscous_signal_velocity(alpha: float, c: float, beta: float, w: float) -> fl
 
 
 @wp.func
+def viscous_pressures(alpha_a: float, alpha_b: float, c_a: float, c_b: float, rho_a: float, rho_b: float,
+                      beta: float, w: float) -> wp.vec2:
+    """``(q_a, q_b)`` [Pa] of one pair: :func:`viscous_pressure` of each particle with its own signal velocity."""
+    return wp.vec2(viscous_pressure(rho_a, viscous_signal_velocity(alpha_a, c_a, beta, w), w),
+                   viscous_pressure(rho_b, viscous_signal_velocity(alpha_b, c_b, beta, w), w))
+
+
+@wp.func
 def conductivity_signal_velocity(p_a: float, p_b: float, rho_a: float, rho_b: float) -> float:
     """Signal velocity of artificial conductivity, ``sqrt(|P_a - P_b| / rho_ab)`` [m/s] (Price 2008, JCP 227)."""
     return wp.sqrt(wp.abs(p_a - p_b) / (0.5 * (rho_a + rho_b)))

@@ -36,8 +36,7 @@ from ..terms import (
     normalise_laminar,
     pair_signal_velocity,
     viscous_dt,
-    viscous_pressure,
-    viscous_signal_velocity,
+    viscous_pressures,
 )
 from .key import GRID, LISTED, MODE_NAMES, RECORD, NeighbourLists, Spec, SphParams
 
@@ -45,8 +44,7 @@ __all__ = ["create_force"]
 
 
 def create_force(spec: Spec, mode: int = GRID):
-    key = spec.key
-    DWDR, DWDR_INV, sep, DIM = spec.dwdr, spec.dwdr_inv, spec.sep, spec.dim
+    key, DWDR, DWDR_INV, sep, DIM = spec.key, spec.dwdr, spec.dwdr_inv, spec.sep, spec.dim
     smoothing_j = key.adaptive_h or key.balsara  # read h_b
 
     def force(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
@@ -54,59 +52,37 @@ def create_force(spec: Spec, mode: int = GRID):
         rho = state.rho
         if wp.static(key.continuity):  # predicted to the end of the step, as v_pred and u_pred
             rho = state.rho_pred
-        # the arrays the pair loop reads, taken from their structs once (a field read inside the loop copies the
-        # array's header at every pair)
-        x = state.x
-        v_pred = state.v_pred
-        m = state.m
-        h = state.h
-        omega = state.omega
-        p = state.p
-        c = state.c
-        alpha = state.alpha
-        div_v = state.div_v
-        curl_v = state.curl_v
-        u_pred = state.u_pred
-        v_wall = state.v_wall
+        # the arrays the pair loop reads, from their structs once (a field read in the loop copies an array header)
+        x, v_pred, m, h, omega, p, c = state.x, state.v_pred, state.m, state.h, state.omega, state.p, state.c
+        alpha, div_v, curl_v, u_pred, v_wall = state.alpha, state.div_v, state.curl_v, state.u_pred, state.v_wall
         nbr = lists.nbr
-        xi = state.x[i]
-        vi = state.v_pred[i]
-        hi = state.h[i]
-        rhoi = rho[i]
-        ci = state.c[i]
+        xi, vi, hi, rhoi, ci = x[i], v_pred[i], h[i], rho[i], c[i]
         big_hi = params.support * hi
         ell = 0.5 * big_hi
-        inv_hi = 1.0 / hi
-        inv_rhoi = 1.0 / rhoi
-        inv_orho2_i = inv_rhoi * inv_rhoi / state.omega[i]  # 1 / (Omega_a rho_a^2)
-        pa = (state.p[i] + params.p_background) * inv_orho2_i
+        inv_hi, inv_rhoi = 1.0 / hi, 1.0 / rhoi
+        inv_orho2_i = inv_rhoi * inv_rhoi / omega[i]  # 1 / (Omega_a rho_a^2)
+        pa = (p[i] + params.p_background) * inv_orho2_i
         diffusion_i = delta_sph_coefficient(params.delta, ell, params.eos.c0)
         rho_h_i = params.eos.rho0 / (ci * ci)
         alpha_i = params.alpha
         if wp.static(key.switch):
-            alpha_i = state.alpha[i]
+            alpha_i = alpha[i]
         if wp.static(key.balsara):
-            alpha_i = alpha_i * balsara(state.div_v[i], state.curl_v[i], ci, ell)
+            alpha_i = alpha_i * balsara(div_v[i], curl_v[i], ci, ell)
         ui = float(0.0)
         if wp.static(key.energy):
-            ui = state.u_pred[i]
-        a_sum = wp.vec3(0.0, 0.0, 0.0)
-        du_sum = float(0.0)
-        drho_sum = float(0.0)
-        gc_sum = wp.vec3(0.0, 0.0, 0.0)
-        visc_sum = wp.vec3(0.0, 0.0, 0.0)
-        moment = float(0.0)
+            ui = u_pred[i]
+        a_sum, gc_sum, visc_sum = wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 0.0)
+        du_sum, drho_sum, moment = float(0.0), float(0.0), float(0.0)
         v_sig_max = ci
         radius = big_hi
         if wp.static(key.adaptive_h):
             radius = params.search * big_hi
-        reach = radius
+        reach = radius  # the query: the interaction radius, or (1 + skin) times it where the list is recorded
         if wp.static(mode == RECORD):
             reach = params.list_reach * radius
         query = wp.hash_grid_query(params.grid, xi, reach)
-        j = int(0)
-        slot = int(0)
-        listed = int(0)
+        j, slot, listed = int(0), int(0), int(0)
         base = i * params.list_cap
         if wp.static(mode == LISTED):
             listed = lists.nbr_count[i]
@@ -136,7 +112,7 @@ def create_force(spec: Spec, mode: int = GRID):
                     inside = (r <= wp.max(big_hi, big_hj)) and (r <= params.search * wp.min(big_hi, big_hj))
                 if inside:
                     inv_r = 1.0 / r
-                    rhat = dx * inv_r
+                    rhat = dx * inv_r  # r_ab / |r_ab|
                     fi = DWDR_INV(r, inv_hi)
                     fj = fi
                     if wp.static(key.adaptive_h):
@@ -146,8 +122,7 @@ def create_force(spec: Spec, mode: int = GRID):
                     inv_orho2_j = inv_rhoj * inv_rhoj
                     if wp.static(key.adaptive_h):
                         inv_orho2_j = inv_orho2_j / omega[j]
-                    mj = m[j]
-                    vij = vi - v_pred[j]
+                    mj, vij = m[j], vi - v_pred[j]
                     w = wp.dot(vij, rhat)
                     fluid_j = True
                     if wp.static(key.walls):
@@ -178,31 +153,26 @@ def create_force(spec: Spec, mode: int = GRID):
                     w_visc = wp.dot(vis_v, rhat)
                     if not viscous:
                         w_visc = 0.0
-                    qi = float(0.0)
-                    qj = float(0.0)
+                    q = wp.vec2(0.0, 0.0)  # the viscous pressures (q_a, q_b)
                     if wp.static(key.viscosity):
                         alpha_j = params.alpha
                         if wp.static(key.switch):
                             alpha_j = alpha[j]
                         if wp.static(key.balsara):
                             alpha_j = alpha_j * balsara(div_v[j], curl_v[j], c[j], 0.5 * big_hj)
-                        qi = viscous_pressure(rhoi, viscous_signal_velocity(alpha_i, ci, params.beta, w_visc), w_visc)
-                        qj = viscous_pressure(rhoj, viscous_signal_velocity(alpha_j, c[j], params.beta, w_visc),
-                                              w_visc)
-                    pair_i = pa
-                    pair_j = (p[j] + params.p_background) * inv_orho2_j
+                        q = viscous_pressures(alpha_i, alpha_j, ci, c[j], rhoi, rhoj, params.beta, w_visc)
+                    pair = wp.vec2(pa, (p[j] + params.p_background) * inv_orho2_j)  # (A_a, A_b) without q
                     if wp.static(key.pressure_difference):  # the seed's (P_b - P_a) / (rho_a rho_b), fixed h
-                        pair_i = 0.0
-                        pair_j = (p[j] - state.p[i]) * (inv_rhoi * inv_rhoj)
-                    ai = pair_i + qi * inv_orho2_i
-                    aj = pair_j + qj * inv_orho2_j
+                        pair = wp.vec2(0.0, (p[j] - p[i]) * (inv_rhoi * inv_rhoj))
+                    ai = pair[0] + q[0] * inv_orho2_i
+                    aj = pair[1] + q[1] * inv_orho2_j
                     a_sum -= momentum_pair(mj, ai, fi, aj, fj, rhat)
                     if wp.static(key.energy):
                         du_sum += energy_rate(mj, ai, fi, w)
                         if wp.static(key.conductivity):
-                            vsu = conductivity_signal_velocity(state.p[i], p[j], rhoi, rhoj)
+                            vsu = conductivity_signal_velocity(p[i], p[j], rhoi, rhoj)
                             du_sum += conductivity_rate(mj, params.alpha_u, vsu, ui, u_pred[j], fi, inv_rhoi,
-                                                        state.omega[i], fj, inv_rhoj, omega[j])
+                                                        omega[i], fj, inv_rhoj, omega[j])
                     v_sig_max = wp.max(v_sig_max, pair_signal_velocity(ci, c[j], params.beta, w))
         if wp.static(key.laminar_normalised):
             visc_sum = normalise_laminar(visc_sum, moment, DIM)

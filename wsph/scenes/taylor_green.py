@@ -8,15 +8,9 @@ viscosity nu = U L / Re.  Plain WCSPH's particle noise eats the vortex; this sce
 keeps the particles regular with particle shifting (Lind et al. 2012), takes the
 pressure gradient in the seed's difference form (exact for a uniform pressure, so the
 negative pressures of the vortex cores do not clump the particles) and normalises the
-laminar term by the discrete kernel moment (the Morris operator is otherwise 1.3% weak
-at H = 3 dx, at every resolution).
-
-Measured (``TaylorGreen(...).score`` at t = 1, 50 x 50 unless said): Re 100 -0.25%
-(100 x 100 -0.34%, 25 x 25 -0.6%), Re 50 +0.95%, Re 1000 -1.8% (100 x 100 -1.2%),
-inviscid -2.0% (what shifting dissipates); the conservative symmetric form with the same
-shifting loses 16.5% at Re 100 (tensile clumping in the cores), and with the
-unnormalised operator the difference form gains 2.5% (Re 100) to 6% (Re 50) because the
-viscosity is too weak.
+laminar term by the discrete kernel moment (the Morris operator is otherwise weak by
+the lattice's moment at every resolution). The measured errors are in README.md
+(Accuracy; Stability, particle disorder) and their tests in ``tests/test_liquid.py``.
 """
 
 from __future__ import annotations
@@ -46,10 +40,8 @@ class TaylorGreen:
         courant: Courant factor.
         kernel, h_factor: solver choices.
         c0_factor: c0 = c0_factor U.
-        shift: particle-shifting coefficient A (0: plain WCSPH) in wsph's ``dr = -A (H/2) U dt grad C``;
-            measured at Re 100, 50 x 50 (difference form): A = 2 -0.3%, 5 -0.02%, 10 -0.25%, 20 -0.4%,
-            30 -5.6% (shifting itself dissipates: inviscid, 2% of the energy by t = 1 at A = 10); no
-            shifting loses the vortex.
+        shift: particle-shifting coefficient A (0: plain WCSPH) in wsph's ``dr = -A (H/2) U dt grad C``
+            (README.md gives the measured sweep of A).
         delta: delta-SPH density diffusion coefficient.
         pressure_gradient: ``"difference"`` or ``"symmetric"`` (see :class:`wsph.solver.SolverConfig`).
         laminar_normalised: normalise the laminar term by the discrete kernel moment.

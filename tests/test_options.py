@@ -1,0 +1,134 @@
+"""The table of optional terms (wsph.terms.OPTIONS) and what every layer derives from it."""
+
+import contextlib
+import io
+import re
+
+import numpy as np
+import pytest
+from regression_cases import build_case, case_names
+
+import wsph
+from wsph import cli, eos
+from wsph._solver_kernels import FLAGS, KernelKey, build
+from wsph.solver import Solver, SolverConfig
+from wsph.state import OPTIONAL, ParticleState
+from wsph.terms import OPTIONS, option, resolve
+
+
+def key_with(flag):
+    """A key with ``flag`` and everything it requires on."""
+    on, todo = set(), [flag]
+    while todo:
+        f = todo.pop()
+        on.add(f)
+        todo += option(f).requires
+    return KernelKey(2, "wendland_c4", "tait", frozenset(on))
+
+
+def test_table_in_dependency_order_with_unique_flags_and_tags():
+    seen = set()
+    for o in OPTIONS:
+        assert set(o.requires) | set(o.excludes) <= seen, o.flag  # resolve() reads them before o
+        assert set(o.arrays) <= set(OPTIONAL), o.flag
+        assert o.label and o.how, o.flag
+        seen.add(o.flag)
+    assert len({o.tag for o in OPTIONS}) == len(OPTIONS)
+    assert FLAGS == tuple(o.flag for o in OPTIONS)
+
+
+@pytest.mark.parametrize("flag", FLAGS)
+def test_key_refuses_a_flag_without_what_it_requires(flag):
+    o = option(flag)
+    key = key_with(flag)
+    assert getattr(key, flag) and o.tag in key.suffix.split("_")
+    for r in o.requires:
+        with pytest.raises(ValueError, match=f"{flag} .* needs {r}"):
+            KernelKey(2, "wendland_c4", "tait", key.flags - {r})
+    for x in o.excludes:
+        with pytest.raises(ValueError, match=f"{flag} .* cannot be on with {x}"):
+            KernelKey(2, "wendland_c4", "tait", key.flags | {x})
+
+
+def test_key_names_every_flag_in_its_suffix_and_refuses_unknown_ones():
+    suffixes = {key_with(f).suffix for f in FLAGS}
+    assert len(suffixes) == len(FLAGS)  # no two flags give the same kernel names
+    with pytest.raises(ValueError, match="unknown flag 'warp_drive'"):
+        KernelKey(2, "wendland_c4", "tait", frozenset({"warp_drive"}))
+    with pytest.raises(AttributeError):
+        _ = key_with("walls").warp_drive
+
+
+def test_config_resolution_drops_terms_whose_requirements_are_off():
+    gas = SolverConfig(dim=1, eos=eos.isothermal(1.0), conductivity=1.0, viscosity="none", switch="morris_monaghan")
+    on = resolve(gas)
+    assert not on["conductivity"] and not on["switch"]  # no energy equation, no viscosity to switch
+    liquid = SolverConfig(dim=2, eos=eos.tait(1.0, 10.0), adaptive_h=False, no_slip=True, delta=0.1)
+    on = resolve(liquid)
+    assert not on["no_slip"] and not on["density_diffusion"]  # no walls, summation density
+    assert resolve(SolverConfig(dim=2, eos=eos.ideal_gas(1.4)))["neighbour_list"] is False  # adaptive h
+
+
+@pytest.mark.parametrize("name", case_names())
+def test_for_config_allocates_the_arrays_of_every_term_on_and_the_solver_names_a_missing_one(name):
+    cfg, state = build_case(name)
+    key = cfg.kernel_key()
+    needed = {a for o in OPTIONS if getattr(key, o.flag) for a in o.arrays}
+    for array in OPTIONAL:
+        assert getattr(state, array).shape[0] == (state.n if array in needed else 0), array
+    for o in OPTIONS:
+        if not getattr(key, o.flag) or not o.arrays:
+            continue
+        array = o.arrays[-1]
+        kept = getattr(state, array)
+        setattr(state, array, wp_empty_like(kept))
+        assert getattr(state.arrays, array).shape[0] == 0  # the struct follows the state's arrays
+        with pytest.raises(ValueError, match=f"the {re.escape(o.label)} .* needs the state array '{array}'"):
+            Solver(cfg, state)
+        setattr(state, array, kept)
+
+
+def wp_empty_like(arr):
+    import warp as wp
+
+    return wp.zeros(0, dtype=arr.dtype, device=arr.device)
+
+
+def test_state_refuses_unknown_arrays_and_energy_arrays_without_energy():
+    args = (np.zeros((4, 3)), np.zeros((4, 3)), 1.0, 1.0, 0.1)
+    with pytest.raises(ValueError, match="arrays: unknown name 'pressure_gradient'"):
+        ParticleState(*args, arrays=("pressure_gradient",), device="cpu")
+    with pytest.raises(ValueError, match="internal_energy is needed"):
+        ParticleState(*args, arrays=("u",), device="cpu")
+    state = ParticleState(*args, arrays=("alpha", "rho_pred"), alpha0=0.5, device="cpu")
+    assert np.all(state.alpha.numpy() == 0.5) and np.all(state.rho_pred.numpy() == 1.0)
+    assert state.arrays.alpha.ptr == state.alpha.ptr  # the struct holds the state's own arrays
+
+
+def test_build_makes_only_the_kernels_a_key_needs():
+    gas = build(KernelKey(1, "wendland_c4", "ideal_gas", frozenset({"energy", "adaptive_h", "viscosity"})))
+    assert set(gas) == {"kick_drift", "equation_of_state", "kick", "min_dt", "health", "density", "force"}
+    liquid = build(key_with("walls").with_flags(continuity=True, neighbour_list=True))
+    assert {"force_record", "force_listed", "wall_state_record", "wall_state_listed", "list_status",
+            "wall_record"} <= set(liquid)
+    assert "density" not in liquid and "force" not in liquid
+
+
+def test_scenes_listing_shows_every_term_a_scene_turns_on():
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert cli.main(["scenes"]) == 0
+    blocks = out.getvalue().split("\n")
+    physics = [line for line in blocks if line.strip().startswith("physics:")]
+    assert len(physics) == len(wsph.scenes.names())
+    for name, line in zip(wsph.scenes.names(), physics, strict=True):
+        key = wsph.scenes.get(name)().config().kernel_key()
+        for o in OPTIONS:
+            assert (o.label in line) == getattr(key, o.flag), (name, o.flag)
+
+
+def test_user_facing_names_at_the_top_level():
+    for name in ("Solver", "SolverConfig", "ParticleState", "NeighbourGrid", "SimulationDiverged"):
+        assert name in wsph.__all__ and getattr(wsph, name) is not None
+    for module in ("scenes", "kernels", "eos", "usd", "terms"):
+        assert getattr(wsph, module).__all__
