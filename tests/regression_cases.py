@@ -2,8 +2,12 @@
 
 ``tests/data/regression.npz`` holds the positions, velocities and densities these runs gave on commit
 95e49ae, the last one before the solver was rebuilt from kernel factories and a table of optional terms
-(issue 12); ``test_regression.py`` checks that today's code gives the same numbers. Re-record (only for an
-intended change of the arithmetic, stated in the commit) with ``python tests/regression_cases.py``.
+(issue 12); ``test_regression.py`` checks that today's code gives the same numbers. The ``*-grid`` cases run
+fixed-h scenes with ``neighbour_skin = 0``: the grid-query kernels the CUDA path uses, on the CPU.
+
+``python tests/regression_cases.py`` records the cases the file lacks (run it on the commit whose numbers
+are the reference: ``PYTHONPATH=<a checkout of it> python tests/regression_cases.py``); ``--all`` records every
+case again, only for an intended change of the arithmetic, stated in the commit.
 """
 
 from __future__ import annotations
@@ -75,6 +79,11 @@ def scene_cases() -> dict:
     }
 
 
+# name -> the fixed-h case it runs with neighbour_skin = 0 (grid queries every step, no Verlet list)
+GRID_CASES = {"dam-break-grid": "dam-break", "hydrostatic-grid": "hydrostatic", "taylor-green-grid": "taylor-green",
+              "poiseuille-no-slip-grid": "poiseuille-no-slip"}
+
+
 def config_cases() -> dict:
     """name -> (SolverConfig, ParticleState.for_config keyword arguments) for configurations no scene uses."""
     return {"poiseuille-no-slip": _poiseuille(True), "poiseuille-free-slip": _poiseuille(False),
@@ -85,6 +94,9 @@ def build_case(name: str, device="cpu"):
     """(config, state) of case ``name``."""
     from wsph.state import ParticleState
 
+    if name in GRID_CASES:
+        cfg, state = build_case(GRID_CASES[name], device)
+        return dataclasses.replace(cfg, neighbour_skin=0.0), state
     scenes = scene_cases()
     if name in scenes:
         return scenes[name].build(device=device)
@@ -93,16 +105,14 @@ def build_case(name: str, device="cpu"):
 
 
 def case_names() -> list[str]:
-    return list(scene_cases()) + list(config_cases())
+    return list(scene_cases()) + list(config_cases()) + list(GRID_CASES)
 
 
-def run_case(name: str, device="cpu", skin: float | None = None) -> dict:
+def run_case(name: str, device="cpu") -> dict:
     """STEPS adaptive steps of case ``name`` (sorting as ``advance_to`` does); fields ordered by particle id."""
     from wsph.solver import Solver
 
     cfg, state = build_case(name, device)
-    if skin is not None:
-        cfg = dataclasses.replace(cfg, neighbour_skin=skin)
     solver = Solver(cfg, state)
     for _ in range(STEPS):
         solver.step(solver.stable_dt())
@@ -113,10 +123,16 @@ def run_case(name: str, device="cpu", skin: float | None = None) -> dict:
     return {f: state.numpy(f)[order] for f in FIELDS} | {"time": np.array(solver.time)}
 
 
-def record(path: str = DATA) -> None:
+def record(path: str = DATA, everything: bool = False) -> None:
+    """Record the cases ``path`` lacks (every case with ``everything``), keeping the others as they are."""
     os.makedirs(os.path.dirname(path), exist_ok=True)
     out = {}
+    if os.path.exists(path) and not everything:
+        with np.load(path) as data:
+            out = {k: data[k] for k in data.files}
     for name in case_names():
+        if f"{name}/time" in out:
+            continue
         for key, value in run_case(name).items():
             out[f"{name}/{key}"] = value
         print(f"recorded {name}")
@@ -124,5 +140,6 @@ def record(path: str = DATA) -> None:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    record()
+    if not os.environ.get("PYTHONPATH"):
+        sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    record(everything="--all" in sys.argv[1:])

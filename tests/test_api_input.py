@@ -127,3 +127,31 @@ def test_runs_are_bit_identical():
         outputs.append((solver.steps, state.numpy("x", False).tobytes(), state.numpy("rho", False).tobytes()))
     parallel.set_num_threads(2)
     assert outputs[0] == outputs[1] == outputs[2]
+
+
+def test_solver_sees_a_state_edited_after_it_was_built():
+    """Velocities and energies assigned to a built state are what the first force pass (and the ghosts' fixed
+    pressure) see: the solver starts the predicted fields at the state's own."""
+    from wsph.scenes import DamBreak, ShockTube
+
+    scene = DamBreak(particles=200)
+    cfg, edited = scene.build("cpu")
+    x = edited.x.numpy()
+    swirl = np.stack([-x[:, 1], x[:, 0], np.zeros(len(x))], axis=1).astype(np.float32)
+    swirl[edited.n_active:] = 0.0
+    edited.v.assign(swirl)
+    _, given = scene.build("cpu")
+    given = ParticleState.for_config(cfg, given.x.numpy(), swirl, given.m.numpy(), given.rho.numpy(),
+                                     n_fixed=given.n_fixed, smoothing_lengths=given.h.numpy(), device="cpu")
+    Solver(cfg, edited)
+    Solver(cfg, given)
+    for name in ("a", "drho", "dt_p"):
+        assert np.array_equal(edited.numpy(name), given.numpy(name)), name
+    tube = ShockTube(particles=200)
+    cfg, state = tube.build("cpu")
+    p_built = cfg.eos.pressure_np(state.rho.numpy().astype(np.float64), state.u.numpy().astype(np.float64))
+    state.u.assign(2.0 * state.u.numpy())
+    Solver(cfg, state)  # sorts the particles: compare by id
+    ghosts = np.flatnonzero(np.arange(state.n) >= state.n_active)
+    ids = state.ids.numpy()[ghosts]
+    np.testing.assert_allclose(state.p.numpy()[ghosts], 2.0 * p_built[ids], rtol=1e-6)

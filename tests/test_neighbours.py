@@ -154,7 +154,7 @@ def test_verlet_list_matches_the_grid_and_is_rerecorded(scene_name, steps):
         if step % (steps // 10) == 19 and modes[-1] == 2:
             listed = [state.numpy(name, active_only=False) for name in ("a", "drho", "p")]
             solver._list_valid = False  # the same state again, its neighbours from the grid
-            solver.evaluate()
+            solver._rates()  # the same passes at the same predicted fields, from the grid
             fresh = [state.numpy(name, active_only=False) for name in ("a", "drho", "p")]
             for a, b in zip(listed, fresh, strict=True):
                 assert np.abs(a - b).max() <= 1e-4 * np.abs(b).max()

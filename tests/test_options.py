@@ -26,6 +26,17 @@ def key_with(flag):
     return KernelKey(2, "wendland_c4", "tait", frozenset(on))
 
 
+# what the kernel factories read for each term, written down from wsph/_solver_kernels (a second source, so a
+# term whose `arrays` misses one is caught: the kernel would read a zero-length array)
+ARRAYS_READ = {"energy": {"u", "u_pred", "du"}, "switch": {"alpha", "div_v"}, "balsara": {"div_v", "curl_v"},
+               "continuity": {"drho", "rho_pred"}, "no_slip": {"v_wall"}, "shifting": {"grad_c"}}
+
+
+def test_each_term_declares_the_arrays_its_kernels_read():
+    for o in OPTIONS:
+        assert set(o.arrays) == ARRAYS_READ.get(o.flag, set()), o.flag
+
+
 def test_table_in_dependency_order_with_unique_flags_and_tags():
     seen = set()
     for o in OPTIONS:
@@ -77,15 +88,17 @@ def test_for_config_allocates_the_arrays_of_every_term_on_and_the_solver_names_a
     for array in OPTIONAL:
         assert getattr(state, array).shape[0] == (state.n if array in needed else 0), array
     for o in OPTIONS:
-        if not getattr(key, o.flag) or not o.arrays:
+        if not getattr(key, o.flag):
             continue
-        array = o.arrays[-1]
-        kept = getattr(state, array)
-        setattr(state, array, wp_empty_like(kept))
-        assert getattr(state.arrays, array).shape[0] == 0  # the struct follows the state's arrays
-        with pytest.raises(ValueError, match=f"the {re.escape(o.label)} .* needs the state array '{array}'"):
-            Solver(cfg, state)
-        setattr(state, array, kept)
+        for array in o.arrays:
+            kept = getattr(state, array)
+            setattr(state, array, wp_empty_like(kept))
+            assert getattr(state.arrays, array).shape[0] == 0  # the struct follows the state's arrays
+            # the first term (in table order) that needs the array is the one named
+            first = next(t for t in OPTIONS if getattr(key, t.flag) and array in t.arrays)
+            with pytest.raises(ValueError, match=f"the {re.escape(first.label)} .* needs the state array '{array}'"):
+                Solver(cfg, state)
+            setattr(state, array, kept)
 
 
 def wp_empty_like(arr):
@@ -121,10 +134,22 @@ def test_scenes_listing_shows_every_term_a_scene_turns_on():
     blocks = out.getvalue().split("\n")
     physics = [line for line in blocks if line.strip().startswith("physics:")]
     assert len(physics) == len(wsph.scenes.names())
-    for name, line in zip(wsph.scenes.names(), physics, strict=True):
+    listed = dict(zip(wsph.scenes.names(), physics, strict=True))
+    for name, line in listed.items():
         key = wsph.scenes.get(name)().config().kernel_key()
         for o in OPTIONS:
             assert (o.label in line) == getattr(key, o.flag), (name, o.flag)
+    # what the scenes' docs say they model (README's scene table)
+    expected = {"dam-break": ["continuity density", "delta-SPH", "Adami walls", "gravity", "artificial viscosity"],
+                "hydrostatic": ["settling phase", "Adami walls"],
+                "taylor-green": ["laminar viscosity", "moment-normalised", "particle shifting", "difference-form",
+                                 "periodic box"],
+                "shock-tube": ["energy equation", "adaptive h", "viscosity switch", "artificial conductivity"],
+                "gresho": ["Balsara limiter", "viscosity switch", "periodic box"]}
+    for name, labels in expected.items():
+        for label in labels:
+            assert label in listed[name], (name, label)
+    assert "Adami walls" not in listed["shock-tube"] and "energy equation" not in listed["dam-break"]
 
 
 def test_user_facing_names_at_the_top_level():

@@ -311,10 +311,11 @@ class Solver:
             self.sort()
         self.time = 0.0
         self.steps = 0
+        self._predict_from_state()
         # every particle's pressure and sound speed, ghosts included (they keep them)
         parallel.launch(self.kernels["equation_of_state"], state.n, [self.params, state.arrays], self.device,
                         light=True)
-        self.evaluate()
+        self._rates()
         self.stable_dt()  # loads the reduction and health kernels now, not inside a timed loop
         self.check()
 
@@ -369,11 +370,26 @@ class Solver:
         return p
 
     def evaluate(self) -> None:
-        """The right-hand side at the current state: neighbour grid, density and EOS, wall state, forces.
+        """The right-hand side at the current state: ``state.a`` (and ``du``, ``drho``, ``grad_c``, ``dt_p``, the
+        densities and pressures) from the positions, velocities, energies and densities as they are now.
 
-        Fills ``state.a`` (and ``du``, ``drho``, ``grad_c``, ``dt_p``) from the positions and the predicted
-        velocities, energies and densities; :meth:`step` calls it between its two half kicks.
+        Sets the predicted velocities, energies and densities (``v_pred``, ``u_pred``, ``rho_pred``) to the
+        current ones first; :meth:`step` runs the same passes between its half kicks at the predicted values.
         """
+        self._predict_from_state()
+        self._rates()
+
+    def _predict_from_state(self) -> None:
+        """The force pass reads the predicted fields: start them at the state's own (edited or not)."""
+        s = self.state
+        wp.copy(s.v_pred, s.v)
+        if self.key.energy:
+            wp.copy(s.u_pred, s.u)
+        if self.key.continuity:
+            wp.copy(s.rho_pred, s.rho)
+
+    def _rates(self) -> None:
+        """Neighbour grid, density and EOS, wall state, forces, at the positions and the predicted fields."""
         s, k, p, dev, lists = self.state, self.kernels, self.params, self.device, self.lists
         if self.key.neighbour_list:
             self.list_mode = LISTED if self._list_valid and self._list_moved() <= self._list_slack else RECORD
@@ -445,7 +461,7 @@ class Solver:
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0
         parallel.launch(k["kick_drift"], s.n, [p, dt, s.arrays], dev, light=True)
-        self.evaluate()
+        self._rates()
         parallel.launch(k["kick"], s.n_active, [p, dt, s.arrays], dev, light=True)
         self.time += dt
         self.steps += 1

@@ -194,7 +194,7 @@ class ParticleState:
             setattr(self.arrays, name, value)
 
     @classmethod
-    def for_config(cls, config, positions, velocities, masses, densities, internal_energy=None, n_fixed=0,
+    def for_config(cls, config, positions, velocities, masses, densities, *, internal_energy=None, n_fixed=0,
                    smoothing_lengths=None, device=None):
         """A state carrying exactly the arrays the terms of ``config`` need (:data:`wsph.terms.OPTIONS`).
 

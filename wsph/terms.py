@@ -32,7 +32,7 @@ class Option:
     """One optional term of the solver.
 
     Attributes:
-        flag: its :class:`~wsph._solver_kernels.KernelKey` field.
+        flag: its name in ``KernelKey.flags`` (and ``key.<flag>``, True when on).
         tag: its part of the generated kernels' names.
         label: what it is, for listings and messages.
         how: the :class:`~wsph.solver.SolverConfig` setting that turns it on.

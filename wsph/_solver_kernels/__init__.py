@@ -5,9 +5,9 @@ optional terms of :data:`wsph.terms.OPTIONS` that are on — so a term a scene d
 and costs nothing at run time. One factory per kernel (``create_<kernel>(spec)``, a module per pass) turns
 the key's flags into ``wp.static`` branches; the kernels only loop and gather, and call the physics of
 :mod:`wsph.terms`, :mod:`wsph.eos` and :mod:`wsph.kernels`. Every per-particle kernel takes ``offset`` first
-(:func:`wsph.parallel.launch`), then the :class:`SphParams`, then the :class:`~wsph.state.ParticleArrays` of
-the state. Kernels are cached per key for the life of the process and Warp's kernel cache keeps the compiled
-code across runs.
+(:func:`wsph.parallel.launch`), then the :class:`SphParams` (then ``dt`` for the kicks), then the
+:class:`~wsph.state.ParticleArrays` of the state, then (pair passes) the :class:`NeighbourLists`. Kernels
+are cached per key for the life of the process and Warp's kernel cache keeps the compiled code across runs.
 """
 
 from __future__ import annotations

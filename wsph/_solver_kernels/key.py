@@ -41,6 +41,8 @@ class KernelKey:
     flags: frozenset = field(default_factory=frozenset)
 
     def __post_init__(self):
+        if isinstance(self.flags, str):
+            raise TypeError(f"flags must be a set of flag names, got the string {self.flags!r}")
         object.__setattr__(self, "flags", frozenset(self.flags))
         unknown = sorted(self.flags - set(FLAGS))
         if unknown:
