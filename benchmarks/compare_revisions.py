@@ -4,7 +4,8 @@ The revision's ``wsph/`` is exported with ``git archive`` into a temporary folde
 (wsph imports itself relatively, so both load side by side), both build the same scene, and rounds of steps
 alternate between them, so that both see the same machine load. Prints the median time per step of each and
 their ratio (new / base; < 1 is faster). The two runs start from the same particles and step at their own
-stable time step; with the same arithmetic they stay bit-identical (``tests/test_regression.py``).
+stable time step, the same number of steps; ``bit_identical`` says whether their positions and velocities
+still agree bit for bit at the end (they do where the arithmetic is the same: ``tests/test_regression.py``).
 
 Usage:  python benchmarks/compare_revisions.py --base REV [--scene dam-break] [--dim 3] [--particles 65536]
         [--rounds 5] [--steps 10] [--threads K] [--json]
@@ -22,6 +23,7 @@ import sys
 import tempfile
 import time
 
+import numpy as np
 import warp as wp
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -53,6 +55,14 @@ def timed_steps(solver, steps: int) -> list[float]:
     return out
 
 
+def same_state(a, b) -> bool:
+    """Positions and velocities equal bit for bit, particle by particle (by id: sorting reorders them)."""
+    def by_id(state, name):
+        return getattr(state, name).numpy()[np.argsort(state.ids.numpy())]
+
+    return all(np.array_equal(by_id(a, name), by_id(b, name)) for name in ("x", "v"))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", required=True, help="git revision to compare with (e.g. a commit or HEAD~1)")
@@ -82,14 +92,15 @@ def main(argv=None) -> int:
                 times[name] += timed_steps(solver, args.steps)
     ms = {name: 1e3 * statistics.median(t) for name, t in times.items()}
     out = {"scene": args.scene, "base": args.base, "fluid_particles": solvers["new"].state.n_active,
-           "ms_per_step": ms, "ratio_new_over_base": ms["new"] / ms["base"]}
+           "ms_per_step": ms, "ratio_new_over_base": ms["new"] / ms["base"],
+           "bit_identical": same_state(solvers["base"].state, solvers["new"].state)}
     if args.json:
         print(json.dumps(out))
     else:
         print(f"{args.scene}, {out['fluid_particles']} fluid particles, {args.rounds} x {args.steps} steps each")
         for name, value in ms.items():
             print(f"  {name:<5} {value:8.1f} ms/step (median)")
-        print(f"  new / base x{out['ratio_new_over_base']:.3f}")
+        print(f"  new / base x{out['ratio_new_over_base']:.3f}; bit-identical at the end: {out['bit_identical']}")
     return 0
 
 

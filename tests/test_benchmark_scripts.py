@@ -46,6 +46,15 @@ def test_neighbour_list():
     assert out["speedup"] > 0 and 0.0 < out["recorded_fraction"] <= 1.0 and out["list_slots_per_particle"] > 40
 
 
+def test_compare_revisions_against_this_revision():
+    out = json.loads(run("compare_revisions.py", "--base", "HEAD", "--particles", "2000", "--rounds", "1",
+                         "--steps", "3", "--json").strip().splitlines()[-1])
+    assert out["ratio_new_over_base"] > 0 and out["fluid_particles"] > 1000
+    unchanged = subprocess.run(["git", "diff", "--quiet", "HEAD", "--", "wsph"], cwd=BENCH.parent).returncode == 0
+    if unchanged:  # the same code in both packages: the same numbers
+        assert out["bit_identical"] is True
+
+
 def test_gpu_check_without_a_gpu():
     import warp as wp
 
