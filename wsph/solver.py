@@ -110,6 +110,11 @@ class SolverConfig:
             since M depends on H/dx only (``test_laminar_term_on_the_taylor_green_field``). The pair forces are
             then no longer antisymmetric: momentum is conserved to the truncation error, not to round-off. Off by
             default.
+        pressure_normalised: divide particle a's pressure (and artificial viscosity) force by its discrete kernel
+            moment ``M_a`` (the scalar kernel-gradient correction, :func:`wsph.terms.moment_normalised`): exact
+            for a linear pressure on a full support, so a still liquid's pressure gradient is rho g where it is
+            otherwise steeper by 1/M (``tests/test_geometry.py``). Momentum is then conserved to the truncation
+            error only. Fixed h. Off by default.
         pressure_gradient: ``"symmetric"`` — ``sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2) grad W_ab``, conserves
             momentum and energy to round-off; or ``"difference"`` — the seed's difference form
             ``(1/rho_a) sum_b m_b (P_b - P_a)/rho_b grad W_ab`` (from ``rho grad P = grad(rho P) - P grad rho``
@@ -157,6 +162,7 @@ class SolverConfig:
     shift_speed: float = 0.0
     pressure_gradient: str = "symmetric"
     laminar_normalised: bool = False
+    pressure_normalised: bool = False
     sort_every: int = 25
     neighbour_skin: float = 0.1
 
@@ -194,6 +200,8 @@ class SolverConfig:
         _check_range("shift_speed", self.shift_speed, 0.0)
         if self.pressure_gradient not in ("symmetric", "difference"):
             raise ValueError(f"pressure_gradient must be 'symmetric' or 'difference', got {self.pressure_gradient!r}")
+        if self.pressure_normalised and self.adaptive_h:
+            raise ValueError("pressure_normalised=True needs adaptive_h=False (the moment is taken at a fixed h)")
         if self.pressure_gradient == "difference" and (self.adaptive_h or self.eos.has_energy
                                                        or self.background_pressure > 0.0):
             raise ValueError("pressure_gradient='difference' needs adaptive_h=False, a barotropic EOS and "

@@ -78,6 +78,8 @@ OPTIONS: tuple[Option, ...] = (
     Option("laminar", "laminar", "laminar viscosity (Morris et al. 1997)", "nu > 0", lambda c: c.nu > 0.0),
     Option("laminar_normalised", "normalised", "moment-normalised laminar viscosity", "laminar_normalised=True",
            lambda c: c.laminar_normalised, requires=("laminar",)),
+    Option("pressure_normalised", "pnormalised", "moment-corrected pressure gradient", "pressure_normalised=True",
+           lambda c: c.pressure_normalised, excludes=("adaptive_h",)),
     Option("walls", "walls", "Adami walls (Adami et al. 2012)", "walls=True", lambda c: c.walls),
     Option("no_slip", "noslip", "no-slip walls", "no_slip=True", lambda c: c.no_slip, arrays=("v_wall",),
            requires=("walls",)),
@@ -230,11 +232,30 @@ def kernel_moment(m_b: float, inv_rho_b: float, r: float, f_ab: float) -> float:
 
 
 @wp.func
-def normalise_laminar(laminar: wp.vec3, moment: float, dim: float) -> wp.vec3:
-    """The laminar sum divided by the particle's kernel moment ``M_a`` (exact for a quadratic velocity)."""
+def full_support_normalised(total: wp.vec3, moment: float, dim: float) -> wp.vec3:
+    """:func:`moment_normalised` where the support is full (``M_a`` within 5% of 1; a lattice gives 0.9906 for
+    Wendland C4 at 3 dx), ``total`` unchanged where it is truncated: at a free surface the missing neighbours
+    are the exterior at p = 0, which the uncorrected sum already models, and correcting there shifts the whole
+    column's pressure (measured -2% of rho g H in a still tank)."""
+    m = -moment / dim
+    if m > 0.95 and m < 1.05:
+        return total * (1.0 / m)
+    return total
+
+
+@wp.func
+def moment_normalised(total: wp.vec3, moment: float, dim: float) -> wp.vec3:
+    """A pair sum divided by the particle's kernel moment ``M_a`` (from :func:`kernel_moment` terms).
+
+    The scalar kernel-gradient correction: ``sum_b V_b (f_b - f_a) grad_a W_ab = M_a grad f`` for a linear f on
+    a full support, so dividing by ``M_a`` makes the pressure gradient exact for a linear pressure (the laminar
+    term exact for a quadratic velocity), where the lattice moment of the kernel gradient (0.9906 for Wendland C4
+    at 3 dx, at every resolution) otherwise weakens it; a scalar form of the correction matrix of Bonet & Lok
+    (1999, CMAME 180, 97). The pair forces are then no longer antisymmetric.
+    """
     if moment < 0.0:
-        return laminar * (-dim / moment)
-    return laminar
+        return total * (-dim / moment)
+    return total
 
 
 @wp.func

@@ -30,10 +30,11 @@ from ..terms import (
     delta_sph_diffusion,
     energy_rate,
     force_dt,
+    full_support_normalised,
     kernel_moment,
+    moment_normalised,
     momentum_pair,
     morris_laminar,
-    normalise_laminar,
     pair_signal_velocity,
     viscous_dt,
     viscous_pressures,
@@ -46,6 +47,7 @@ __all__ = ["create_force"]
 def create_force(spec: Spec, mode: int = GRID):
     key, DWDR, DWDR_INV, sep, DIM = spec.key, spec.dwdr, spec.dwdr_inv, spec.sep, spec.dim
     smoothing_j = key.adaptive_h or key.balsara  # read h_b
+    moments = key.laminar_normalised or key.pressure_normalised  # sum the kernel moment M_a
 
     def force(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
         i = wp.tid() + offset
@@ -148,8 +150,8 @@ def create_force(spec: Spec, mode: int = GRID):
                         if viscous:
                             visc_sum += morris_laminar(mj, params.nu, rhoi, rhoj, inv_rhoi, inv_rhoj, fi, inv_r,
                                                        vis_v)
-                        if wp.static(key.laminar_normalised):
-                            moment += kernel_moment(mj, inv_rhoj, r, fi)
+                    if wp.static(moments):
+                        moment += kernel_moment(mj, inv_rhoj, r, fi)
                     w_visc = wp.dot(vis_v, rhat)
                     if not viscous:
                         w_visc = 0.0
@@ -174,8 +176,10 @@ def create_force(spec: Spec, mode: int = GRID):
                             du_sum += conductivity_rate(mj, params.alpha_u, vsu, ui, u_pred[j], fi, inv_rhoi,
                                                         omega[i], fj, inv_rhoj, omega[j])
                     v_sig_max = wp.max(v_sig_max, pair_signal_velocity(ci, c[j], params.beta, w))
+        if wp.static(key.pressure_normalised):
+            a_sum = full_support_normalised(a_sum, moment, DIM)
         if wp.static(key.laminar_normalised):
-            visc_sum = normalise_laminar(visc_sum, moment, DIM)
+            visc_sum = moment_normalised(visc_sum, moment, DIM)
         a_sum += visc_sum
         if wp.static(key.gravity):
             a_sum += params.gravity

@@ -1,0 +1,373 @@
+"""Shapes for containers, obstacles and liquid regions, and their sampling into particles.
+
+Every shape offers a signed distance ``d(x)`` [m]: negative inside, positive outside, ``|d|`` the distance to
+the surface (exact for the analytic shapes and meshes; for :class:`Transformed`, exact under rotations,
+translations and uniform scaling). Positions are ``(n, dim)`` arrays in the shape's dimension (2 or 3; y up).
+
+Sampling uses one cell-centred lattice of spacing ``dx`` for everything (``(k + 1/2) dx + origin`` on each axis),
+so fluid and wall particles never come closer than ``dx``:
+
+* a **container** holds liquid inside; its wall particles are the lattice points outside it with
+  ``0 <= d < layers dx`` (:func:`wall_points`), ``layers`` from the kernel support
+  (:func:`wsph.scenes.tank.layers_for`);
+* an **obstacle** keeps liquid out; its wall particles are the lattice points inside it with ``-layers dx <= d < 0``;
+* a **region** is filled with the lattice points inside it (``d < 0``), inside every container (``d < 0``) and
+  outside every obstacle (``d >= 0``) (:func:`fill_points`).
+
+For an axis-aligned box whose faces lie on lattice cell faces this gives exactly the walls of the tank scenes
+(``layers`` full layers; corner points farther than ``layers dx`` from the box, which no fluid particle's
+support reaches, are left out).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+__all__ = ["Shape", "Box", "Sphere", "Cylinder", "Capsule", "Polygon", "TriangleMesh", "Transformed", "box_mesh",
+           "lattice_points", "wall_points", "fill_points", "smallest_extent"]
+
+
+class Shape:
+    """A closed shape: ``dim``, ``signed_distance(points)`` [m] and ``bounds()`` (lo, hi) [m]."""
+
+    dim: int
+
+    def signed_distance(self, points) -> np.ndarray:
+        raise NotImplementedError
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def _points(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != self.dim:
+            raise ValueError(f"points must have shape (n, {self.dim}), got {p.shape}")
+        return p
+
+
+def _vector(name, value, dim=None) -> np.ndarray:
+    v = np.asarray(value, dtype=np.float64).reshape(-1)
+    if dim is not None and v.shape != (dim,):
+        raise ValueError(f"{name} must have {dim} components, got {v.size}")
+    if v.size not in (2, 3) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be 2 or 3 finite numbers, got {value!r}")
+    return v
+
+
+def _positive(name, value) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Box(Shape):
+    """An axis-aligned box [lo, hi] (a rectangle in 2D)."""
+
+    lo: tuple
+    hi: tuple
+
+    def __post_init__(self):
+        lo = _vector("lo", self.lo)
+        hi = _vector("hi", self.hi, lo.size)
+        if not np.all(hi > lo):
+            raise ValueError(f"box: hi must exceed lo on every axis, got lo {lo.tolist()}, hi {hi.tolist()}")
+        object.__setattr__(self, "lo", tuple(lo))
+        object.__setattr__(self, "hi", tuple(hi))
+
+    @property
+    def dim(self) -> int:
+        return len(self.lo)
+
+    def signed_distance(self, points) -> np.ndarray:
+        p = self._points(points)
+        lo, hi = np.array(self.lo), np.array(self.hi)
+        q = np.abs(p - 0.5 * (lo + hi)) - 0.5 * (hi - lo)
+        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+    def bounds(self):
+        return np.array(self.lo), np.array(self.hi)
+
+
+@dataclass(frozen=True)
+class Sphere(Shape):
+    """A sphere (a circle in 2D) of ``radius`` [m] about ``centre``."""
+
+    centre: tuple
+    radius: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "centre", tuple(_vector("centre", self.centre)))
+        object.__setattr__(self, "radius", _positive("radius", self.radius))
+
+    @property
+    def dim(self) -> int:
+        return len(self.centre)
+
+    def signed_distance(self, points) -> np.ndarray:
+        return np.linalg.norm(self._points(points) - np.array(self.centre), axis=1) - self.radius
+
+    def bounds(self):
+        c = np.array(self.centre)
+        return c - self.radius, c + self.radius
+
+
+def _segment_distance(p, a, b) -> np.ndarray:
+    """Distance from points p (n, d) to the segments a-b (broadcast over segments (m, d)): (n, m)."""
+    ab = b - a
+    t = np.clip(np.einsum("nmd,md->nm", p[:, None, :] - a[None], ab) / np.einsum("md,md->m", ab, ab), 0.0, 1.0)
+    closest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(p[:, None, :] - closest, axis=2)
+
+
+@dataclass(frozen=True)
+class Cylinder(Shape):
+    """A 3D cylinder of ``radius`` and ``height`` [m] whose axis (0, 1 or 2) runs up from ``base`` (its base centre)."""
+
+    base: tuple
+    radius: float
+    height: float
+    axis: int = 1
+
+    def __post_init__(self):
+        object.__setattr__(self, "base", tuple(_vector("base", self.base, 3)))
+        object.__setattr__(self, "radius", _positive("radius", self.radius))
+        object.__setattr__(self, "height", _positive("height", self.height))
+        if self.axis not in (0, 1, 2):
+            raise ValueError(f"axis must be 0, 1 or 2, got {self.axis!r}")
+
+    dim = 3
+
+    def signed_distance(self, points) -> np.ndarray:
+        p = self._points(points) - np.array(self.base)
+        axial = p[:, self.axis]
+        radial = np.linalg.norm(np.delete(p, self.axis, axis=1), axis=1)
+        q = np.stack([radial - self.radius, np.abs(axial - 0.5 * self.height) - 0.5 * self.height], axis=1)
+        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+    def bounds(self):
+        lo = np.array(self.base) - self.radius
+        hi = np.array(self.base) + self.radius
+        lo[self.axis] = self.base[self.axis]
+        hi[self.axis] = self.base[self.axis] + self.height
+        return lo, hi
+
+
+@dataclass(frozen=True)
+class Capsule(Shape):
+    """A capsule (a stadium in 2D): the points within ``radius`` [m] of the segment from ``a`` to ``b``."""
+
+    a: tuple
+    b: tuple
+    radius: float
+
+    def __post_init__(self):
+        a = _vector("a", self.a)
+        object.__setattr__(self, "a", tuple(a))
+        object.__setattr__(self, "b", tuple(_vector("b", self.b, a.size)))
+        object.__setattr__(self, "radius", _positive("radius", self.radius))
+
+    @property
+    def dim(self) -> int:
+        return len(self.a)
+
+    def signed_distance(self, points) -> np.ndarray:
+        p = self._points(points)
+        return _segment_distance(p, np.array([self.a]), np.array([self.b]))[:, 0] - self.radius
+
+    def bounds(self):
+        a, b = np.array(self.a), np.array(self.b)
+        return np.minimum(a, b) - self.radius, np.maximum(a, b) + self.radius
+
+
+@dataclass(frozen=True)
+class Polygon(Shape):
+    """A closed 2D polygon (its vertices in order, either sense; the last joins the first); not self-crossing."""
+
+    vertices: np.ndarray = field(compare=False)
+
+    def __post_init__(self):
+        v = np.asarray(self.vertices, dtype=np.float64)
+        if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
+            raise ValueError(f"polygon vertices must be an (n >= 3, 2) array of finite numbers, got shape {v.shape}")
+        area = 0.5 * np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
+        if abs(area) <= 1e-12 * np.ptp(v) ** 2:
+            raise ValueError("polygon vertices enclose no area")
+        object.__setattr__(self, "vertices", v)
+
+    dim = 2
+
+    def signed_distance(self, points) -> np.ndarray:
+        p = self._points(points)
+        a = self.vertices
+        b = np.roll(a, -1, axis=0)
+        dist = _segment_distance(p, a, b).min(axis=1)
+        # even-odd rule: a ray towards +x crosses the edges that straddle the point's y to its right
+        y = p[:, 1:2]
+        straddle = (a[None, :, 1] > y) != (b[None, :, 1] > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slope = (b[None, :, 0] - a[None, :, 0]) / (b[None, :, 1] - a[None, :, 1])
+            x_cross = a[None, :, 0] + (y - a[None, :, 1]) * slope
+        inside = (np.sum(straddle & (x_cross > p[:, 0:1]), axis=1) % 2) == 1
+        return np.where(inside, -dist, dist)
+
+    def bounds(self):
+        return self.vertices.min(axis=0), self.vertices.max(axis=0)
+
+
+@wp.kernel(enable_backward=False)
+def _mesh_signed_distance(mesh: wp.uint64, points: wp.array(dtype=wp.vec3), max_dist: float,
+                          out: wp.array(dtype=float)):
+    i = wp.tid()
+    p = points[i]
+    query = wp.mesh_query_point_sign_winding_number(mesh, p, max_dist, 2.0, 0.5)
+    d = max_dist
+    if query.result:
+        d = wp.length(p - wp.mesh_eval_position(mesh, query.face, query.u, query.v))
+    if query.sign < 0.0:
+        d = -d
+    out[i] = d
+
+
+class TriangleMesh(Shape):
+    """A closed triangle mesh in 3D: (points, faces) arrays, or a ``wp.Mesh``.
+
+    Inside/outside from Warp's winding-number query (``wp.mesh_query_point_sign_winding_number``), the distance
+    from its closest point. A mesh with an edge not shared by exactly two faces is refused (not closed).
+
+    Args:
+        points: (n, 3) vertex positions [m].
+        faces: (m, 3) vertex indices of the triangles (or a flat array of 3m).
+        device: Warp device of the queries (default ``"cpu"``).
+    """
+
+    dim = 3
+
+    def __init__(self, points, faces, device="cpu"):
+        pts = np.asarray(points, dtype=np.float64)
+        tri = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        if pts.ndim != 2 or pts.shape[1] != 3 or not np.all(np.isfinite(pts)):
+            raise ValueError(f"mesh points must be an (n, 3) array of finite numbers, got shape {pts.shape}")
+        if len(tri) < 4 or tri.min() < 0 or tri.max() >= len(pts):
+            raise ValueError(f"mesh faces must index the {len(pts)} points and form a closed surface (>= 4 faces)")
+        edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+        _, counts = np.unique(edges, axis=0, return_counts=True)
+        if np.any(counts != 2):
+            raise ValueError(f"mesh is not closed: {int(np.sum(counts != 2))} edges are not shared by exactly two "
+                             "faces")
+        self.points = pts
+        self.faces = tri
+        self.device = wp.get_device(device)
+        self._mesh = wp.Mesh(points=wp.array(pts.astype(np.float32), dtype=wp.vec3, device=self.device),
+                             indices=wp.array(tri.reshape(-1).astype(np.int32), dtype=wp.int32, device=self.device),
+                             support_winding_number=True)
+
+    @classmethod
+    def from_warp(cls, mesh: wp.Mesh) -> TriangleMesh:
+        """The shape of a ``wp.Mesh`` (its points and indices)."""
+        return cls(mesh.points.numpy(), mesh.indices.numpy(), device=mesh.points.device)
+
+    def signed_distance(self, points) -> np.ndarray:
+        p = self._points(points)
+        lo, hi = self.bounds()
+        max_dist = float(np.linalg.norm(hi - lo) + np.abs(p).max() + 1.0) * 4.0
+        out = wp.empty(len(p), dtype=float, device=self.device)
+        if len(p):
+            wp.launch(_mesh_signed_distance, len(p),
+                      inputs=[self._mesh.id, wp.array(p.astype(np.float32), dtype=wp.vec3, device=self.device),
+                              max_dist, out], device=self.device)
+        return out.numpy().astype(np.float64)
+
+    def bounds(self):
+        return self.points.min(axis=0), self.points.max(axis=0)
+
+
+def box_mesh(lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """(points, faces) of the closed, outward-wound triangle mesh of the box [lo, hi] (3D)."""
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64)
+    points = lo + corners * (hi - lo)
+    # corner index = 4x + 2y + z; two triangles per face, wound counter-clockwise seen from outside
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], dtype=np.int64)
+    return points, faces
+
+
+@dataclass(frozen=True)
+class Transformed(Shape):
+    """``shape`` moved by ``x -> scale R x + translation`` (R a rotation matrix; USD's gprim transforms)."""
+
+    shape: Shape
+    rotation: np.ndarray = field(default=None, compare=False)
+    translation: tuple = None
+    scale: float = 1.0
+
+    def __post_init__(self):
+        d = self.shape.dim
+        r = np.eye(d) if self.rotation is None else np.asarray(self.rotation, dtype=np.float64)
+        if r.shape != (d, d) or not np.allclose(r @ r.T, np.eye(d), atol=1e-6) or np.linalg.det(r) < 0:
+            raise ValueError(f"rotation must be a proper {d} x {d} rotation matrix")
+        object.__setattr__(self, "rotation", r)
+        t = np.zeros(d) if self.translation is None else _vector("translation", self.translation, d)
+        object.__setattr__(self, "translation", tuple(t))
+        object.__setattr__(self, "scale", _positive("scale", self.scale))
+
+    @property
+    def dim(self) -> int:
+        return self.shape.dim
+
+    def signed_distance(self, points) -> np.ndarray:
+        local = (self._points(points) - np.array(self.translation)) @ self.rotation / self.scale
+        return self.scale * self.shape.signed_distance(local)
+
+    def bounds(self):
+        lo, hi = self.shape.bounds()
+        corners = np.array(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij")).reshape(self.dim, -1).T
+        moved = self.scale * corners @ self.rotation.T + np.array(self.translation)
+        return moved.min(axis=0), moved.max(axis=0)
+
+
+def lattice_points(lo, hi, dx: float, origin=None) -> np.ndarray:
+    """The cell-centred lattice points ``(k + 1/2) dx + origin`` inside the box [lo, hi]."""
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    origin = np.zeros(lo.size) if origin is None else np.asarray(origin, dtype=np.float64)
+    first = np.ceil((lo - origin) / dx - 0.5 - 1e-9)
+    last = np.floor((hi - origin) / dx - 0.5 + 1e-9)
+    axes = [(np.arange(f, l + 1) + 0.5) * dx + o for f, l, o in zip(first, last, origin, strict=True)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, lo.size)
+
+
+def smallest_extent(shape: Shape) -> float:
+    """The smallest side of a shape's bounding box [m] (the resolution check: about 3 spacings at least)."""
+    lo, hi = shape.bounds()
+    return float(np.min(hi - lo))
+
+
+def wall_points(shape: Shape, role: str, dx: float, layers: int, origin=None) -> np.ndarray:
+    """Wall particles of a ``"container"`` (outside, ``0 <= d < layers dx``) or an ``"obstacle"`` (inside,
+    ``-layers dx <= d < 0``), on the lattice of spacing ``dx``."""
+    if role not in ("container", "obstacle"):
+        raise ValueError(f"role must be 'container' or 'obstacle', got {role!r}")
+    lo, hi = shape.bounds()
+    pad = (layers + 1) * dx if role == "container" else dx
+    pts = lattice_points(lo - pad, hi + pad, dx, origin)
+    d = shape.signed_distance(pts)
+    band = (d >= 0.0) & (d < layers * dx) if role == "container" else (d < 0.0) & (d >= -layers * dx)
+    return pts[band]
+
+
+def fill_points(region: Shape, dx: float, containers=(), obstacles=(), origin=None) -> np.ndarray:
+    """The lattice points inside ``region``, inside every container and outside every obstacle."""
+    lo, hi = region.bounds()
+    pts = lattice_points(lo, hi, dx, origin)
+    keep = region.signed_distance(pts) < 0.0
+    for c in containers:
+        keep &= c.signed_distance(pts) < 0.0
+    for o in obstacles:
+        keep &= o.signed_distance(pts) >= 0.0
+    return pts[keep]

@@ -1,0 +1,213 @@
+"""Pressure probes and wave gauges: what a flush-mounted sensor and a wave gauge read in a liquid run.
+
+* A **pressure probe** at a point ``s`` reads the fluid pressure interpolated there with Shepard normalisation,
+  ``p(s) = sum_b p_b W(s - r_b, h) / sum_b W(s - r_b, h)`` over the fluid particles within the kernel support
+  (wall particles excluded: a probe on a wall face reads the liquid against it); 0 where no fluid is within it.
+* A **wave gauge** at a horizontal position reads the height of the free surface there [m, the up coordinate]:
+  along the vertical line through it, the fluid fraction ``C(y) = sum_b V_b W(s(y) - r_b, h)`` (``V_b = m_b/rho_b``,
+  1 inside the liquid, 0 outside) sampled every quarter spacing, and the height where it last falls through 1/2
+  going up (linear between samples); the bottom of the line where there is no liquid.
+
+:class:`Probes` samples both with Warp kernels over a neighbour grid of its own, built over the fluid particles
+at each sample (the solver's grid may be stale: a Verlet-list step builds none), and keeps one row per sample.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from functools import lru_cache
+
+import numpy as np
+import warp as wp
+
+from . import kernels as _kernels
+from .neighbours import NeighbourGrid
+
+__all__ = ["Probes", "parse_measure"]
+
+
+@lru_cache(maxsize=None)
+def _sampling_kernels(kernel_name: str, dim: int):
+    W = _kernels.get(kernel_name).w(dim)
+
+    def shepard_pressure(grid: wp.uint64, radius: float, h: float, points: wp.array(dtype=wp.vec3),
+                         x: wp.array(dtype=wp.vec3), p: wp.array(dtype=float), out: wp.array(dtype=float)):
+        i = wp.tid()
+        s = points[i]
+        sum_w = float(0.0)
+        sum_p = float(0.0)
+        query = wp.hash_grid_query(grid, s, radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            r = wp.length(s - x[j])
+            if r <= radius:
+                w = W(r, h)
+                sum_w += w
+                sum_p += p[j] * w
+        value = float(0.0)
+        if sum_w > 0.0:
+            value = sum_p / sum_w
+        out[i] = value
+
+    def fluid_fraction(grid: wp.uint64, radius: float, h: float, points: wp.array(dtype=wp.vec3),
+                       x: wp.array(dtype=wp.vec3), m: wp.array(dtype=float), rho: wp.array(dtype=float),
+                       out: wp.array(dtype=float)):
+        i = wp.tid()
+        s = points[i]
+        total = float(0.0)
+        query = wp.hash_grid_query(grid, s, radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            r = wp.length(s - x[j])
+            if r <= radius:
+                total += m[j] / rho[j] * W(r, h)
+        out[i] = total
+
+    built = {}
+    for fn in (shepard_pressure, fluid_fraction):
+        name = fn.__name__
+        fn.__name__ = fn.__qualname__ = f"probe_{name}_{kernel_name}_{dim}d"
+        built[name] = wp.kernel(fn, enable_backward=False, module="unique")
+    return built
+
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
+
+
+def parse_measure(kind: str, text: str, dim: int) -> tuple[str, str, tuple]:
+    """``NAME:x,y[,z]`` (a probe: ``dim`` coordinates) or ``NAME:x[,z]`` (a gauge: ``dim - 1``) ->
+    (kind, name, coordinates); ``ValueError`` naming the option otherwise."""
+    option = f"--{kind}"
+    want = dim if kind == "probe" else dim - 1
+    form = {("probe", 2): "NAME:x,y", ("probe", 3): "NAME:x,y,z", ("gauge", 2): "NAME:x", ("gauge", 3): "NAME:x,z"}
+    name, sep, coords = str(text).partition(":")
+    try:
+        values = tuple(float(c) for c in coords.split(","))
+    except ValueError:
+        values = ()
+    if not sep or not _NAME.match(name) or len(values) != want or not all(map(math.isfinite, values)):
+        raise ValueError(f"{option} expects {form[(kind, dim)]} in {dim}D (a name of letters, digits, _ . -), "
+                         f"got {text!r}")
+    return kind, name, values
+
+
+class Probes:
+    """Pressure probes and wave gauges over a liquid's fluid particles, sampled on request.
+
+    Args:
+        state: the :class:`~wsph.state.ParticleState` (fluid first, walls after, as the liquid scenes build it).
+        kernel: smoothing kernel name; ``h`` [m] its scale (the liquid's fixed smoothing length).
+        dim: 2 or 3; the up axis is y.
+        measures: ``(kind, name, coordinates)`` in the order of the output columns: ``("probe", name, point)``
+            with ``dim`` coordinates [m], ``("gauge", name, horizontal)`` with x (2D) or (x, z) (3D) [m].
+        domain: ``(lo, hi)`` [m] of the tank interior: a probe or gauge outside it is refused (``ValueError``
+            naming it); gauges read between ``lo`` and ``hi`` along y.
+        device: Warp device (default: the state's).
+    """
+
+    def __init__(self, state, kernel: str, h: float, dim: int, measures, domain, device=None):
+        self.state = state
+        self.device = wp.get_device(device) if device is not None else state.device
+        self.dim = dim
+        self.h = float(h)
+        self.radius = _kernels.get(kernel).support * self.h
+        lo, hi = (np.asarray(b, dtype=np.float64) for b in domain)
+        self.measures = list(measures)
+        names = [name for _, name, _ in self.measures]
+        if len(set(names)) != len(names):
+            raise ValueError(f"probe and gauge names must differ, got {names}")
+        probes, gauges = [], []
+        tol = 1e-9 * max(1.0, float(np.abs(np.concatenate([lo, hi])).max()))
+        for kind, name, coords in self.measures:
+            point = np.array(coords, dtype=np.float64)
+            axes = list(range(dim)) if kind == "probe" else [a for a in range(dim) if a != 1]
+            if np.any(point < lo[axes] - tol) or np.any(point > hi[axes] + tol):
+                raise ValueError(f"--{kind} {name}: {list(coords)} is outside the tank "
+                                 f"[{lo[axes].tolist()}, {hi[axes].tolist()}]")
+            (probes if kind == "probe" else gauges).append(point)
+        self._n_probes = len(probes)
+        self._n_gauges = len(gauges)
+        n = state.n_active
+        volume = state.m.numpy()[:n].astype(np.float64) / state.rho.numpy()[:n]
+        self.spacing = float(np.median(volume)) ** (1.0 / dim)  # the particle spacing: gauges sample every quarter
+        self._samples = max(2, int(math.ceil((hi[1] - lo[1]) / (0.25 * self.spacing))) + 1) if gauges else 0
+        self._heights = np.linspace(lo[1], hi[1], self._samples) if gauges else np.zeros(0)
+        line_points = []
+        for g in gauges:
+            pts = np.zeros((self._samples, 3))
+            pts[:, 1] = self._heights
+            pts[:, 0] = g[0]
+            if dim == 3:
+                pts[:, 2] = g[1]
+            line_points.append(pts)
+        probe_points = np.zeros((len(probes), 3))
+        if probes:
+            probe_points[:, :dim] = np.array(probes)
+        self._probe_points = wp.array(probe_points.astype(np.float32), dtype=wp.vec3, device=self.device)
+        self._line_points = wp.array(np.concatenate(line_points).astype(np.float32) if gauges
+                                     else np.zeros((0, 3), np.float32), dtype=wp.vec3, device=self.device)
+        self._pressure = wp.zeros(len(probes), dtype=float, device=self.device)
+        self._fraction = wp.zeros(self._line_points.shape[0], dtype=float, device=self.device)
+        self.grid = NeighbourGrid(max(1, state.n_active), self.radius, dim, device=self.device)
+        self._kernels = _sampling_kernels(kernel, dim)
+        self.times: list[float] = []
+        self.rows: list[np.ndarray] = []
+
+    @property
+    def names(self) -> list[str]:
+        """The column names, in the order given."""
+        return [name for _, name, _ in self.measures]
+
+    def sample(self) -> np.ndarray:
+        """The current readings, in the order of :attr:`names`: pressures [Pa] and heights [m]."""
+        s, n = self.state, self.state.n_active
+        self.grid.build(s.x[:n])
+        k = self._kernels
+        if self._n_probes:
+            wp.launch(k["shepard_pressure"], self._n_probes,
+                      inputs=[self.grid.id, self.radius, self.h, self._probe_points, s.x, s.p, self._pressure],
+                      device=self.device)
+        if self._n_gauges:
+            wp.launch(k["fluid_fraction"], self._fraction.shape[0],
+                      inputs=[self.grid.id, self.radius, self.h, self._line_points, s.x, s.m, s.rho, self._fraction],
+                      device=self.device)
+        pressures = iter(self._pressure.numpy().astype(np.float64))
+        heights = iter(self._surface_heights(self._fraction.numpy().astype(np.float64)))
+        return np.array([next(pressures) if kind == "probe" else next(heights) for kind, _, _ in self.measures])
+
+    def _surface_heights(self, fraction: np.ndarray) -> list[float]:
+        out = []
+        y = self._heights
+        for c in fraction.reshape(self._n_gauges, self._samples) if self._n_gauges else []:
+            wet = np.flatnonzero(c >= 0.5)
+            if wet.size == 0:
+                out.append(float(y[0]))
+                continue
+            k = int(wet[-1])
+            if k == len(y) - 1:
+                out.append(float(y[-1]))
+                continue
+            t = (c[k] - 0.5) / (c[k] - c[k + 1])  # C falls through 1/2 between samples k and k + 1
+            out.append(float(y[k] + t * (y[k + 1] - y[k])))
+        return out
+
+    def record(self, t: float) -> np.ndarray:
+        """Sample and keep the row at time ``t`` [s]."""
+        row = self.sample()
+        self.times.append(float(t))
+        self.rows.append(row)
+        return row
+
+    def table(self) -> tuple[np.ndarray, np.ndarray]:
+        """(times [s], readings (samples, columns)) of the recorded rows."""
+        return np.array(self.times), np.array(self.rows).reshape(len(self.rows), len(self.measures))
+
+    def write_csv(self, path: str) -> None:
+        """The recorded rows: a ``time`` column [s], then one per probe [Pa] and gauge [m], in the order given."""
+        with open(path, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(["time", *self.names])
+            for t, row in zip(self.times, self.rows, strict=True):
+                writer.writerow([f"{t:.9g}", *(f"{v:.9g}" for v in row)])

@@ -1,0 +1,125 @@
+"""Your own liquid problem: a region of water, the containers that hold it and the obstacles in it, as
+``(SolverConfig, ParticleState)`` for the weakly compressible solver (the physics of the tank scenes).
+
+    from wsph import geometry
+    from wsph.scenes.liquid import liquid
+
+    tank = geometry.Box((0, 0), (4, 3))
+    cfg, state = liquid(fluid=geometry.Box((0, 0), (1, 2)), containers=[tank],
+                        obstacles=[geometry.Sphere((2.5, 0.3), 0.25)], spacing=0.02)
+
+The shapes (:mod:`wsph.geometry`) are sampled on one lattice of the given spacing: the containers' walls outside
+them and the obstacles' inside, as many layers as the kernel support needs (Adami walls), and the fluid region
+clipped to the containers' interior and the obstacles' exterior. Each fluid particle starts at the hydrostatic
+density of its depth below the free surface above it (the top of its lattice column plus half a spacing) and
+holds its lattice cell (mass ``rho dx^d``), so the lattice starts at equilibrium as in the tank scenes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import eos as _eos
+from .. import kernels as _kernels
+from ..geometry import Shape, fill_points, smallest_extent, wall_points
+from ..solver import SolverConfig
+from ..state import ParticleState
+from .tank import hydrostatic_density, layers_for, pad3
+
+__all__ = ["liquid", "MIN_CELLS_ACROSS"]
+
+MIN_CELLS_ACROSS = 3  # a shape must be at least this many spacings across to be resolved
+
+
+def _check_shapes(role: str, shapes, dim: int, spacing: float) -> list:
+    shapes = list(shapes)
+    for k, s in enumerate(shapes):
+        if not isinstance(s, Shape):
+            raise TypeError(f"{role}[{k}] must be a wsph.geometry shape, got {type(s).__name__}")
+        if s.dim != dim:
+            raise ValueError(f"{role}[{k}] is {s.dim}D, the fluid region {dim}D")
+        extent = smallest_extent(s)
+        if extent < MIN_CELLS_ACROSS * spacing:
+            raise ValueError(f"{role}[{k}]: spacing {spacing:g} m is too coarse to resolve it ({extent:g} m across: "
+                             f"at least {MIN_CELLS_ACROSS} spacings needed)")
+    return shapes
+
+
+def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float = 1000.0, g: float = 9.81,
+           kernel: str = "wendland_c4", h_factor: float | None = None, alpha: float = 0.1, delta: float = 0.1,
+           c0: float | None = None, c0_factor: float = 10.0, courant: float = 0.4, settle_time: float = 0.0,
+           settle_rate: float | None = None, pressure_normalised: bool = True, device=None):
+    """``(SolverConfig, ParticleState)`` of a liquid ``fluid`` region held by ``containers`` around ``obstacles``.
+
+    Args:
+        fluid: the region to fill [m] (2D or 3D; y up).
+        containers: shapes that hold the liquid inside (at least one); the liquid fills their common interior.
+        spacing: particle spacing dx [m].
+        obstacles: shapes the liquid stays out of.
+        rho0: rest density [kg/m^dim]; g: gravity [m/s^2] along -y.
+        kernel, h_factor: smoothing kernel and ``h = h_factor dx`` (default the kernel's).
+        alpha, delta: artificial viscosity (beta = 0) and delta-SPH coefficients.
+        c0: sound speed [m/s]; default ``c0_factor sqrt(2 g H)``, H the liquid's height (10x the fastest
+            free-fall speed, so the density varies by about 1%).
+        courant: Courant factor.
+        settle_time, settle_rate: a damped settling phase [s], [1/s] (rate default ``4 sqrt(g / H)``).
+        pressure_normalised: the moment-corrected pressure gradient (:class:`~wsph.solver.SolverConfig`), so
+            that the liquid at rest has the pressure gradient rho g.
+        device: Warp device.
+
+    Raises:
+        ValueError: naming what is wrong, before any particle is built: a shape too small for the spacing, no
+        container, or a region that leaves no liquid inside the containers and outside the obstacles.
+    """
+    if not isinstance(fluid, Shape):
+        raise TypeError(f"fluid must be a wsph.geometry shape, got {type(fluid).__name__}")
+    dim = fluid.dim
+    if dim not in (2, 3):
+        raise ValueError(f"the fluid region must be 2D or 3D, got {dim}D")
+    dx = float(spacing)
+    if not (math.isfinite(dx) and dx > 0.0):
+        raise ValueError(f"spacing must be a positive length [m], got {spacing!r}")
+    for name, value in (("rho0", rho0), ("g", g), ("c0_factor", c0_factor)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be positive, got {value!r}")
+    k = _kernels.get(kernel)
+    hf = k.default_h_factor if h_factor is None else float(h_factor)
+    containers = _check_shapes("containers", containers, dim, dx)
+    obstacles = _check_shapes("obstacles", obstacles, dim, dx)
+    _check_shapes("fluid", [fluid], dim, dx)
+    if not containers:
+        raise ValueError("containers: at least one container must hold the liquid")
+    points = fill_points(fluid, dx, containers, obstacles)
+    if len(points) == 0:
+        raise ValueError("fluid: the region holds no liquid inside the containers and outside the obstacles")
+    layers = layers_for(k.support * hf * dx, dx)
+    walls = np.concatenate([wall_points(s, "container", dx, layers) for s in containers]
+                           + [wall_points(s, "obstacle", dx, layers) for s in obstacles])
+    walls = np.unique(np.round(walls / (0.5 * dx)).astype(np.int64), axis=0) * (0.5 * dx)  # one particle a site
+    # depth below the free surface: the top of each lattice column of liquid, plus half a spacing
+    columns = np.round(np.delete(points, 1, axis=1) / dx).astype(np.int64)
+    _, column, = np.unique(columns, axis=0, return_inverse=True)[:2]
+    column = column.reshape(-1)
+    top = np.full(column.max() + 1, -np.inf)
+    np.maximum.at(top, column, points[:, 1])
+    depth = top[column] + 0.5 * dx - points[:, 1]
+    height = float(points[:, 1].max() - points[:, 1].min() + dx)
+    sound = float(c0) if c0 is not None else c0_factor * math.sqrt(2.0 * g * height)
+    eos = _eos.tait(rho0, sound)
+    rho_fluid = hydrostatic_density(eos, depth, g)
+    everything = np.concatenate([points, walls])
+    lo = everything.min(axis=0) - 0.5 * dx
+    hi = everything.max(axis=0) + 0.5 * dx
+    cfg = SolverConfig(
+        dim=dim, eos=eos, kernel=kernel, h_factor=hf, adaptive_h=False, density="continuity", delta=delta,
+        alpha=alpha, beta=0.0, walls=True, gravity=(0.0, -g) + ((0.0,) if dim == 3 else ()), courant=courant,
+        box_lo=tuple(lo), box_hi=tuple(hi), settle_time=settle_time, pressure_normalised=pressure_normalised,
+        settle_rate=(4.0 * math.sqrt(g / height) if settle_rate is None else settle_rate) if settle_time else 0.0,
+    )
+    x = pad3(everything)
+    rho = np.concatenate([rho_fluid, np.full(len(walls), rho0)])
+    state = ParticleState.for_config(cfg, x, np.zeros_like(x), rho * dx**dim, rho, n_fixed=len(walls),
+                                     smoothing_lengths=np.full(len(x), hf * dx), device=device)
+    return cfg, state
