@@ -102,7 +102,7 @@ def still_tank(dim, n, t_end, tank=None, probe_x=0.0):
     side = (0.5 * H,) if dim == 3 else ()
     measures = [("probe", f"p{d}", (probe_x, H - d * H) + side) for d in depths] + [("gauge", "level", (0.5,) + side)]
     solver = Solver(cfg, state)
-    probes = Probes(state, cfg.kernel, cfg.h_factor * dx, dim, measures, tank.bounds())
+    probes = Probes(state, cfg.kernel, cfg.h_factor * dx, dim, measures, tank.bounds(), gravity=cfg.gravity)
     solver.advance_to(t_end, callback=None)
     row = probes.record(solver.time)
     x, p, rho = state.numpy("x"), state.numpy("p").astype(np.float64), state.numpy("rho").astype(np.float64)
@@ -152,7 +152,7 @@ def test_tilted_mesh_container_holds_water_at_rest():
     depths = (0.3, 0.5, 0.7)
     measures = [("probe", f"p{d}", (0.8, H - d * H, 0.8)) for d in depths] + [("gauge", "level", (0.8, 0.8))]
     solver = Solver(cfg, state)
-    probes = Probes(state, cfg.kernel, cfg.h_factor * dx, 3, measures, tank.bounds())
+    probes = Probes(state, cfg.kernel, cfg.h_factor * dx, 3, measures, tank.bounds(), gravity=cfg.gravity)
     solver.advance_to(5.0)
     row = probes.record(solver.time)
     errors = (row[:3] - RHO0 * G * H * np.array(depths)) / (RHO0 * G * H)

@@ -63,7 +63,25 @@ def _scene_fields(cls):
 
 
 def _scene_kwargs(args, cls) -> dict:
-    return {f.name: getattr(args, f.name) for f in _scene_fields(cls) if getattr(args, f.name) is not None}
+    kwargs = {f.name: getattr(args, f.name) for f in _scene_fields(cls) if getattr(args, f.name) is not None}
+    for f in _scene_fields(cls):
+        if str(f.type).startswith("Boxes") and f.name in kwargs:  # repeated options: one tuple of boxes
+            kwargs[f.name] = tuple(box for boxes in kwargs[f.name] for box in boxes)
+    return kwargs
+
+
+def _measures(args, scene) -> list:
+    """The --probe and --gauge options, parsed for the scene's dimension and checked against its tank."""
+    from .probes import check_measures, parse_measure
+
+    given = getattr(args, "measures", None) or []
+    try:
+        measures = [parse_measure(kind, text, scene.dim) for kind, text in given]
+        if measures:
+            check_measures(measures, scene.probe_domain(), scene.dim)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return measures
 
 
 def _scene_and_threads(args):
@@ -90,6 +108,7 @@ def _cmd_run(args) -> int:
     from .usd import check_output_path
 
     scene = _scene_and_threads(args)
+    measures = _measures(args, scene)
     try:
         out = check_output_path(args.out or f"{args.scene}.usdc")
         if not args.fps > 0:
@@ -100,11 +119,13 @@ def _cmd_run(args) -> int:
 
     try:
         result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device,
-                           interrupt_between_steps=True)
+                           interrupt_between_steps=True, measures=measures)
     except SimulationDiverged as exc:
         print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
         return 1
     print(f"wrote {out}: {result.frames} frames; {result.summary()}")
+    if result.probes_csv:
+        print(f"wrote {result.probes_csv}: {', '.join(result.probes.names)} at {len(result.probes.times)} times")
     return 0
 
 
@@ -220,9 +241,18 @@ def _add_scene_options(p, scene_name):
     defaults = cls()
     group = p.add_argument_group(f"{scene_name or scenes.DEFAULT} options")
     for f in _scene_fields(cls):
-        flag = "--" + f.name.replace("_", "-")
+        repeat = {"action": "append"} if str(f.type).startswith("Boxes") else {}
+        # a repeatable option is named in the singular: --obstacle BOX --obstacle BOX for the field obstacles
+        flag = "--" + (f.name.removesuffix("s") if repeat else f.name).replace("_", "-")
         group.add_argument(flag, dest=f.name, type=_converter(str(f.type), flag),
-                           help=f"default {getattr(defaults, f.name)}")
+                           help=f"default {getattr(defaults, f.name)}" + ("; repeatable" if repeat else ""), **repeat)
+    if hasattr(cls, "probe_domain"):
+        group.add_argument("--probe", dest="measures", action="append", type=lambda t: ("probe", t),
+                           metavar="NAME:x,y[,z]", help="a pressure probe at a point [m] (repeatable); readings go "
+                           "to OUT's STEM.probes.csv [Pa]")
+        group.add_argument("--gauge", dest="measures", action="append", type=lambda t: ("gauge", t),
+                           metavar="NAME:x[,z]", help="a wave gauge at a horizontal position [m] (repeatable): the "
+                           "free-surface height [m] in STEM.probes.csv")
 
 
 def _scene_name(argv) -> str | None:

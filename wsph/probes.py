@@ -1,8 +1,11 @@
 """Pressure probes and wave gauges: what a flush-mounted sensor and a wave gauge read in a liquid run.
 
-* A **pressure probe** at a point ``s`` reads the fluid pressure interpolated there with Shepard normalisation,
-  ``p(s) = sum_b p_b W(s - r_b, h) / sum_b W(s - r_b, h)`` over the fluid particles within the kernel support
-  (wall particles excluded: a probe on a wall face reads the liquid against it); 0 where no fluid is within it.
+* A **pressure probe** at a point ``s`` reads the fluid pressure interpolated there with Shepard normalisation and
+  the hydrostatic part extrapolated, as the Adami walls take theirs (Adami, Hu & Adams 2012, eq. 27),
+  ``p(s) = sum_b (p_b + rho_b g . (s - r_b)) W(s - r_b, h) / sum_b W(s - r_b, h)`` over the fluid particles
+  within the kernel support (wall particles excluded: a probe on a wall face reads the liquid against it, and
+  one on a floor the pressure at the floor, not at the mean height of the fluid above it); 0 where no fluid is
+  within it.
 * A **wave gauge** at a horizontal position reads the height of the free surface there [m, the up coordinate]:
   along the vertical line through it, the fluid fraction ``C(y) = sum_b V_b W(s(y) - r_b, h)`` (``V_b = m_b/rho_b``,
   1 inside the liquid, 0 outside) sampled every quarter spacing, and the height where it last falls through 1/2
@@ -25,15 +28,16 @@ import warp as wp
 from . import kernels as _kernels
 from .neighbours import NeighbourGrid
 
-__all__ = ["Probes", "parse_measure"]
+__all__ = ["Probes", "parse_measure", "check_measures"]
 
 
 @lru_cache(maxsize=None)
 def _sampling_kernels(kernel_name: str, dim: int):
     W = _kernels.get(kernel_name).w(dim)
 
-    def shepard_pressure(grid: wp.uint64, radius: float, h: float, points: wp.array(dtype=wp.vec3),
-                         x: wp.array(dtype=wp.vec3), p: wp.array(dtype=float), out: wp.array(dtype=float)):
+    def shepard_pressure(grid: wp.uint64, radius: float, h: float, gravity: wp.vec3, points: wp.array(dtype=wp.vec3),
+                         x: wp.array(dtype=wp.vec3), p: wp.array(dtype=float), rho: wp.array(dtype=float),
+                         out: wp.array(dtype=float)):
         i = wp.tid()
         s = points[i]
         sum_w = float(0.0)
@@ -41,11 +45,12 @@ def _sampling_kernels(kernel_name: str, dim: int):
         query = wp.hash_grid_query(grid, s, radius)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
-            r = wp.length(s - x[j])
+            d = s - x[j]
+            r = wp.length(d)
             if r <= radius:
                 w = W(r, h)
                 sum_w += w
-                sum_p += p[j] * w
+                sum_p += (p[j] + rho[j] * wp.dot(gravity, d)) * w
         value = float(0.0)
         if sum_w > 0.0:
             value = sum_p / sum_w
@@ -93,6 +98,22 @@ def parse_measure(kind: str, text: str, dim: int) -> tuple[str, str, tuple]:
     return kind, name, values
 
 
+def check_measures(measures, domain, dim: int) -> None:
+    """Each probe inside the tank ``domain = (lo, hi)`` and each gauge over it, names unique; ``ValueError``
+    naming the first that is not."""
+    lo, hi = (np.asarray(b, dtype=np.float64) for b in domain)
+    names = [name for _, name, _ in measures]
+    if len(set(names)) != len(names):
+        raise ValueError(f"probe and gauge names must differ, got {names}")
+    tol = 1e-9 * max(1.0, float(np.abs(np.concatenate([lo, hi])).max()))
+    for kind, name, coords in measures:
+        point = np.array(coords, dtype=np.float64)
+        axes = list(range(dim)) if kind == "probe" else [a for a in range(dim) if a != 1]
+        if point.shape != (len(axes),) or np.any(point < lo[axes] - tol) or np.any(point > hi[axes] + tol):
+            raise ValueError(f"--{kind} {name}: {list(coords)} is outside the tank "
+                             f"[{lo[axes].tolist()}, {hi[axes].tolist()}]")
+
+
 class Probes:
     """Pressure probes and wave gauges over a liquid's fluid particles, sampled on request.
 
@@ -104,29 +125,23 @@ class Probes:
             with ``dim`` coordinates [m], ``("gauge", name, horizontal)`` with x (2D) or (x, z) (3D) [m].
         domain: ``(lo, hi)`` [m] of the tank interior: a probe or gauge outside it is refused (``ValueError``
             naming it); gauges read between ``lo`` and ``hi`` along y.
+        gravity: the body acceleration [m/s^2] (``dim`` components) whose hydrostatic part probes extrapolate.
         device: Warp device (default: the state's).
     """
 
-    def __init__(self, state, kernel: str, h: float, dim: int, measures, domain, device=None):
+    def __init__(self, state, kernel: str, h: float, dim: int, measures, domain, gravity=None, device=None):
         self.state = state
         self.device = wp.get_device(device) if device is not None else state.device
         self.dim = dim
         self.h = float(h)
         self.radius = _kernels.get(kernel).support * self.h
+        g = list(gravity or [0.0] * dim) + [0.0] * (3 - dim)
+        self.gravity = wp.vec3(*g)
         lo, hi = (np.asarray(b, dtype=np.float64) for b in domain)
         self.measures = list(measures)
-        names = [name for _, name, _ in self.measures]
-        if len(set(names)) != len(names):
-            raise ValueError(f"probe and gauge names must differ, got {names}")
-        probes, gauges = [], []
-        tol = 1e-9 * max(1.0, float(np.abs(np.concatenate([lo, hi])).max()))
-        for kind, name, coords in self.measures:
-            point = np.array(coords, dtype=np.float64)
-            axes = list(range(dim)) if kind == "probe" else [a for a in range(dim) if a != 1]
-            if np.any(point < lo[axes] - tol) or np.any(point > hi[axes] + tol):
-                raise ValueError(f"--{kind} {name}: {list(coords)} is outside the tank "
-                                 f"[{lo[axes].tolist()}, {hi[axes].tolist()}]")
-            (probes if kind == "probe" else gauges).append(point)
+        check_measures(self.measures, domain, dim)
+        probes = [np.array(c, dtype=np.float64) for kind, _, c in self.measures if kind == "probe"]
+        gauges = [np.array(c, dtype=np.float64) for kind, _, c in self.measures if kind == "gauge"]
         self._n_probes = len(probes)
         self._n_gauges = len(gauges)
         n = state.n_active
@@ -167,7 +182,8 @@ class Probes:
         k = self._kernels
         if self._n_probes:
             wp.launch(k["shepard_pressure"], self._n_probes,
-                      inputs=[self.grid.id, self.radius, self.h, self._probe_points, s.x, s.p, self._pressure],
+                      inputs=[self.grid.id, self.radius, self.h, self.gravity, self._probe_points, s.x, s.p, s.rho,
+                              self._pressure],
                       device=self.device)
         if self._n_gauges:
             wp.launch(k["fluid_fraction"], self._fraction.shape[0],
@@ -191,6 +207,18 @@ class Probes:
                 continue
             t = (c[k] - 0.5) / (c[k] - c[k + 1])  # C falls through 1/2 between samples k and k + 1
             out.append(float(y[k] + t * (y[k + 1] - y[k])))
+        return out
+
+    def points(self, readings) -> np.ndarray:
+        """(k, 3) positions to draw [m]: each probe at its point, each gauge at the surface height it read."""
+        out = np.zeros((len(self.measures), 3))
+        for k, (kind, _, coords) in enumerate(self.measures):
+            if kind == "probe":
+                out[k, : self.dim] = coords
+            else:
+                out[k, 0], out[k, 1] = coords[0], readings[k]
+                if self.dim == 3:
+                    out[k, 2] = coords[1]
         return out
 
     def record(self, t: float) -> np.ndarray:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import os
 import signal
 import sys
 import threading
@@ -15,17 +16,19 @@ import warp as wp
 
 from . import __version__
 from .eos import temperature
+from .probes import Probes
 from .solver import Solver
 from .usd import UsdWriter, check_output_path
 
-__all__ = ["run_scene", "RunResult", "FRAMES_PER_CHUNK"]
+__all__ = ["run_scene", "RunResult", "FRAMES_PER_CHUNK", "probes_csv_path"]
 
 FRAMES_PER_CHUNK = 50  # frames per USD chunk layer: bounds the writer's memory on long runs
 
 
 @dataclasses.dataclass
 class RunResult:
-    """What a run did: steps, wall time [s], particles, final time [s], score, frames written."""
+    """What a run did: steps, wall time [s], particles, final time [s], score, frames written, and the probes
+    (:class:`wsph.probes.Probes` with their recorded rows) and the CSV they went to, where the run had any."""
 
     steps: int
     wall_time: float
@@ -33,6 +36,8 @@ class RunResult:
     time: float
     score: dict
     frames: int
+    probes: Probes | None = None
+    probes_csv: str | None = None
 
     def summary(self) -> str:
         rate = self.particles * self.steps / max(self.wall_time, 1e-12)
@@ -89,13 +94,24 @@ def _interrupt_between_steps(enabled: bool):
         signal.signal(signal.SIGINT, previous)
 
 
+def probes_csv_path(out: str) -> str:
+    """``DIR/STEM.probes.csv`` for the output ``DIR/STEM.usdc``."""
+    return os.path.splitext(out)[0] + ".probes.csv"
+
+
 def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progress: bool | None = None,
-              extra_metadata=None, interrupt_between_steps: bool = False) -> RunResult:
+              extra_metadata=None, interrupt_between_steps: bool = False, measures=(),
+              probes_every_step: bool = False) -> RunResult:
     """Run ``scene`` to its ``t_end``, writing frames every 1/fps [s] of simulation time to ``out``.
 
     ``progress``: show a tqdm bar (default: when stderr is a terminal). ``interrupt_between_steps``: hold a
     Ctrl-C until the current step ends, then raise KeyboardInterrupt (for applications such as the command
     line; a library caller keeps its own SIGINT handling). Either way the frames written so far are saved.
+
+    ``measures``: pressure probes and wave gauges, ``(kind, name, coordinates)`` as :class:`wsph.probes.Probes`
+    takes them (scenes with a ``probe_domain()``, the liquid ones); sampled at every frame (and after every step
+    with ``probes_every_step``), in ``result.probes``, and with ``out`` written to ``DIR/STEM.probes.csv`` and
+    to the stage's ``/World/probes``. A probe outside the tank is refused before anything is written.
     """
     fps = float(fps)
     if not (math.isfinite(fps) and fps > 0.0):
@@ -103,6 +119,12 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     if out is not None:
         out = check_output_path(out)
     cfg, state = scene.build(device)
+    probes = None
+    if measures:
+        if not hasattr(scene, "probe_domain"):
+            raise ValueError(f"scene {name!r} has no probes or gauges (only the liquid scenes with a tank do)")
+        probes = Probes(state, cfg.kernel, float(np.median(state.h.numpy()[: state.n_active])), cfg.dim, measures,
+                        scene.probe_domain(), gravity=cfg.gravity, device=device)
     solver = Solver(cfg, state)
     mu = getattr(scene, "mu", 1.0)
     writer = None
@@ -118,14 +140,20 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                            ids=np.arange(state.n_active),
                            boundary_masses=m[state.n_active:] if state.n_fixed else None,
                            boundary_ids=np.arange(state.n_active, state.n), metadata=meta,
-                           frames_per_chunk=FRAMES_PER_CHUNK)
+                           frames_per_chunk=FRAMES_PER_CHUNK, probes=probes.names if probes else None)
 
     def write(t):
+        readings = None
+        if probes is not None:  # with probes_every_step the step that ended at t recorded it already
+            recorded = probes_every_step and probes.times and probes.times[-1] == t
+            readings = probes.rows[-1] if recorded else probes.record(t)
         if writer is None:
             return
         fluid = _frame(solver, mu, False)
         boundary = _frame(solver, mu, True) if state.n_fixed else None
-        writer.write_frame(t, fluid["positions"], fluid["velocities"], fluid["widths"], fluid["fields"], boundary)
+        probed = (probes.points(readings), readings) if probes is not None else None
+        writer.write_frame(t, fluid["positions"], fluid["velocities"], fluid["widths"], fluid["fields"], boundary,
+                           probed)
 
     n_frames = int(math.floor(scene.t_end * fps + 1e-9))
     frame_times = [k / fps for k in range(1, n_frames + 1)]
@@ -146,6 +174,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
             between_steps()
             if monitor is not None:
                 monitor(so.state, so.time)
+            if probes is not None and probes_every_step:
+                probes.record(so.time)
 
         try:
             write(0.0)
@@ -159,9 +189,12 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         finally:  # the frames so far are saved on an error or an interrupt too
             if writer is not None:
                 writer.close()
+            if probes is not None and out is not None:
+                probes.write_csv(probes_csv_path(out))
             if bar is not None:
                 bar.close()
     wall = time.perf_counter() - start
     score = scene.score(state, solver.time) if hasattr(scene, "score") else {}
     return RunResult(solver.steps, wall, state.n_active, solver.time, score,
-                     writer.frames if writer is not None else 0)
+                     writer.frames if writer is not None else 0, probes,
+                     probes_csv_path(out) if probes is not None and out is not None else None)

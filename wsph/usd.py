@@ -115,6 +115,9 @@ class UsdWriter:
         fields: names of the per-frame float fields of the fluid (e.g. ``["density", "pressure"]``).
         ids: stable fluid particle ids (default 0..n-1).
         boundary_masses, boundary_ids: the same for boundary particles (None: no boundary prim).
+        probes: names of probes and gauges (:mod:`wsph.probes`): a ``/World/probes`` Points prim, one point per
+            name (a probe at its point, a gauge at the surface it reads), its reading in the ``reading`` primvar
+            [Pa or m] and the names in the ``wsph:names`` attribute (None: no probes prim).
         metadata: dict stored in the layer's customLayerData.
         flush_seconds: save the stage at least this often [s of wall time].
         frames_per_chunk: None to keep every sample in the root layer; else the number of frames per
@@ -122,7 +125,7 @@ class UsdWriter:
     """
 
     def __init__(self, path, fps, masses, fields=(), ids=None, boundary_masses=None, boundary_ids=None,
-                 metadata=None, flush_seconds=5.0, frames_per_chunk=None):
+                 metadata=None, flush_seconds=5.0, frames_per_chunk=None, probes=None):
         self.path = check_output_path(path)
         fps = float(fps)
         if not (np.isfinite(fps) and fps > 0.0):
@@ -148,7 +151,17 @@ class UsdWriter:
             bm = _host(boundary_masses)
             self._ids["/World/boundary"] = np.arange(len(bm)) if boundary_ids is None else boundary_ids
             self._masses["/World/boundary"] = bm
-        self.root_prims = {p: _PointsPrim(stage, p, self.fields, self._ids[p], self._masses[p]) for p in self._ids}
+        self._fields = {p: self.fields for p in self._ids}
+        if probes:
+            self._ids["/World/probes"] = np.arange(len(probes))
+            self._masses["/World/probes"] = None
+            self._fields["/World/probes"] = ["reading"]
+        self.root_prims = {p: _PointsPrim(stage, p, self._fields[p], self._ids[p], self._masses[p])
+                           for p in self._ids}
+        if probes:
+            names = self.root_prims["/World/probes"].prim.GetPrim().CreateAttribute(
+                "wsph:names", Sdf.ValueTypeNames.StringArray, custom=True)
+            names.Set(list(probes))
         self.frames_per_chunk = None if frames_per_chunk is None else int(frames_per_chunk)
         self._chunk = None  # (stage, prims, frames in it)
         self._clip_assets: list[str] = []
@@ -167,6 +180,10 @@ class UsdWriter:
     def has_boundary(self) -> bool:
         return "/World/boundary" in self._ids
 
+    @property
+    def has_probes(self) -> bool:
+        return "/World/probes" in self._ids
+
     def time_code(self, t: float) -> float:
         """The time code of simulation time ``t`` [s] (rounded to 1e-9 so frame k/fps gets code k)."""
         return round(float(t) * self.fps, 9)
@@ -179,7 +196,7 @@ class UsdWriter:
             self._finish_chunk()
             name = f"chunk.{len(self._clip_assets):05d}.usdc"
             chunk = Usd.Stage.CreateNew(os.path.join(self.chunk_dir, name))
-            prims = {p: _PointsPrim(chunk, p, self.fields, self._ids[p]) for p in self._ids}
+            prims = {p: _PointsPrim(chunk, p, self._fields[p], self._ids[p]) for p in self._ids}
             self._chunk = [chunk, prims, 0]
             self._clip_assets.append(f"./{os.path.basename(self.chunk_dir)}/{name}")
             self._clip_active.append((code, len(self._clip_assets) - 1))
@@ -202,7 +219,7 @@ class UsdWriter:
             clips.SetClipTimes(times)
             clips.SetClipPrimPath(str(prim.prim.GetPath()))
 
-    def write_frame(self, t, positions, velocities, widths, fields=None, boundary=None):
+    def write_frame(self, t, positions, velocities, widths, fields=None, boundary=None, probes=None):
         """Add a frame at simulation time ``t`` [s].
 
         Args:
@@ -211,15 +228,23 @@ class UsdWriter:
             fields: dict name -> (n,) values, exactly the names given at construction.
             boundary: for the boundary prim, a dict with the same keys
                 ``positions``, ``velocities``, ``widths``, ``fields``.
+            probes: for the probes prim, (positions (k, 3) [m], readings (k,)).
         """
         if self.has_boundary and boundary is None:
             raise ValueError("this stage has a boundary prim: pass boundary=... with every frame")
+        if self.has_probes and probes is None:
+            raise ValueError("this stage has a probes prim: pass probes=(positions, readings) with every frame")
         code = self.time_code(t)
         prims = self._target(code)
         prims["/World/fluid"].write(code, positions, velocities, widths, fields or {})
         if self.has_boundary:
             prims["/World/boundary"].write(code, boundary["positions"], boundary["velocities"],
                                            boundary["widths"], boundary.get("fields") or {})
+        if self.has_probes:
+            points, readings = _host(probes[0]), _host(probes[1])
+            size = float(np.max(_host(widths))) if len(_host(widths)) else 1.0  # drawn at the particles' size
+            prims["/World/probes"].write(code, points, np.zeros_like(points), np.full(len(points), size),
+                                         {"reading": readings})
         self._first = code if self._first is None else self._first
         self._last = code
         self.stage.SetStartTimeCode(self._first)

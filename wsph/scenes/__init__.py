@@ -18,6 +18,7 @@ from .kelvin_helmholtz import KelvinHelmholtz
 from .sedov import Sedov
 from .shock_tube import ShockTube, parse_state
 from .taylor_green import TaylorGreen
+from .validate import parse_box, parse_floats
 
 __all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters", "DamBreak", "Hydrostatic",
            "ShockTube", "Sedov", "Gresho", "KelvinHelmholtz", "TaylorGreen"]
@@ -62,6 +63,10 @@ def parse_value(type_name: str, text: str, name: str):
         return None
     if type_name == "State":
         return parse_state(text, name)
+    if type_name.startswith("Floats"):
+        return parse_floats(text, name)
+    if type_name.startswith("Boxes"):  # "box;box;..."
+        return tuple(parse_box(part, name) for part in text.split(";") if part)
     try:
         if type_name.startswith("int"):
             return int(text)

@@ -2,8 +2,8 @@
 
 Weakly compressible SPH (Tait EOS, continuity density with delta-SPH, Adami
 walls, gravity, artificial viscosity), no energy equation.  Coordinates: back
-wall at x = 0, floor at y = 0, y up; the column fills [0, L] x [0, 2L] (x [0, D] in 3D); the tank is
-[0, 4L] x [0, 3L] (x [0, D]), closed by a lid.
+wall at x = 0, floor at y = 0, y up; by default the column fills [0, L] x [0, 2L] (x [0, D] in 3D) and the
+tank is [0, 4L] x [0, 3L] (x [0, D]), closed by a lid; ``column``, ``tank`` and box ``obstacles`` pose others.
 References: the surge front Z = x_front/L against T = t sqrt(2g/L), measured by
 Martin & Moyce (1952) (``wsph/data/dam_break_martin_moyce_1952.csv``), and
 PySPH's WCSPH front at 50 particles across L (issue #4).
@@ -18,10 +18,11 @@ from importlib import resources
 import numpy as np
 
 from .. import eos as _eos
+from ..geometry import Box, fill_points, wall_points
 from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
-from .validate import check_count, check_positive
+from .validate import Boxes, Floats, check_count, check_positive
 
 __all__ = ["DamBreak", "martin_moyce", "PYSPH_FRONT"]
 
@@ -47,8 +48,8 @@ class DamBreak:
         dim: 2 or 3.
         particles: approximate number of fluid particles (sets the spacing).
         t_end: end time [s].
-        width: column width L [m].
-        depth: tank depth in 3D [m] (default L).
+        width: column width L [m] (where ``column`` is not given).
+        depth: tank depth in 3D [m] (default L; where ``column`` is not given).
         rho0: water density [kg/m^3].
         g: gravity [m/s^2].
         courant: Courant factor of the time step (dt = C (H/2) / v_sig).
@@ -56,7 +57,12 @@ class DamBreak:
         h_factor: h / particle spacing (default: the kernel's ``default_h_factor``).
         alpha: artificial viscosity (signal-velocity form, beta = 0).
         delta: delta-SPH density diffusion coefficient.
-        c0_factor: c0 = c0_factor x sqrt(2 g 2L), the expected maximum speed.
+        c0_factor: c0 = c0_factor x sqrt(2 g H), H the column height: c0 over the largest speed.
+        column: the water column's size (W, H[, D]) [m], filling [0, W] x [0, H] (x [0, D]); default
+            (L, 2L[, D]). W sets L (the front's scale).
+        tank: the tank's inner size (L_tank, H_tank[, D]) [m], [0, L_tank] x [0, H_tank] (x [0, D]), closed by a
+            lid; default (4L, 3L[, D]).
+        obstacles: boxes ((x0, y0[, z0]), (x1, y1[, z1])) [m] inside the tank that the water flows around.
     """
 
     dim: int = 2
@@ -72,6 +78,9 @@ class DamBreak:
     alpha: float = 0.1
     delta: float = 0.1
     c0_factor: float = 10.0
+    column: Floats | None = None
+    tank: Floats | None = None
+    obstacles: Boxes = ()
     front: list = field(default_factory=list, init=False, compare=False, repr=False)
 
     def __post_init__(self):
@@ -79,27 +88,55 @@ class DamBreak:
             raise ValueError(f"dim must be 2 or 3 for the dam-break scene, got {self.dim!r}")
         check_count("particles", self.particles, 50)
         check_positive(self, "t_end", "width", "depth", "rho0", "g", "c0_factor")
+        for name in ("column", "tank"):
+            size = getattr(self, name)
+            if size is not None and (len(size) != self.dim or not all(math.isfinite(v) and v > 0 for v in size)):
+                raise ValueError(f"{name} must be {self.dim} positive sizes [m] in {self.dim}D, got {size!r}")
+        if any(c > t * (1 + 1e-9) for c, t in zip(self.column_size, self.tank_size, strict=True)):
+            raise ValueError(f"column {self.column_size} must fit in the tank {self.tank_size}")
         self.config()
+        self._check_obstacles()
+
+    def _check_obstacles(self) -> None:
+        dx = self.spacing
+        for k, (lo, hi) in enumerate(self.obstacles):
+            name = f"obstacle {k} ({','.join(map(str, lo))}:{','.join(map(str, hi))})"
+            if len(lo) != self.dim:
+                raise ValueError(f"{name}: needs {self.dim} coordinates per corner in {self.dim}D")
+            if any(a < 0.0 or b > t for a, b, t in zip(lo, hi, self.tank_size, strict=True)):
+                raise ValueError(f"{name} must lie inside the tank [0, {self.tank_size}]")
+            if min(b - a for a, b in zip(lo, hi, strict=True)) < 3 * dx:
+                raise ValueError(f"{name} is too thin for the spacing {dx:.4g} m (at least 3 spacings across)")
+        if self.obstacles and len(self._fluid_points()) == 0:
+            raise ValueError("obstacles leave no room for the water column")
 
     @property
-    def column(self):
+    def column_size(self) -> list:
+        """The column's size [m]: ``column``, or (L, 2L[, D])."""
+        if self.column is not None:
+            return list(self.column)
         L = self.width
         return [L, 2 * L] + ([self.depth or L] if self.dim == 3 else [])
 
     @property
+    def length_scale(self) -> float:
+        """L [m], the column width: the scale of the front Z = x/L and time T = t sqrt(2 g / L)."""
+        return self.column_size[0]
+
+    @property
     def spacing(self) -> float:
         """Lattice spacing [m]: about (column volume / particles)^(1/dim), snapped so that L holds whole spacings."""
-        dx = (math.prod(self.column) / self.particles) ** (1.0 / self.dim)
-        return self.width / max(1, round(self.width / dx))
+        dx = (math.prod(self.column_size) / self.particles) ** (1.0 / self.dim)
+        return self.length_scale / max(1, round(self.length_scale / dx))
 
     @property
     def c0(self) -> float:
-        return self.c0_factor * math.sqrt(2.0 * self.g * 2.0 * self.width)
+        return self.c0_factor * math.sqrt(2.0 * self.g * self.column_size[1])
 
     @property
     def time_scale(self) -> float:
         """t -> T = t sqrt(2 g / L)."""
-        return math.sqrt(2.0 * self.g / self.width)
+        return math.sqrt(2.0 * self.g / self.length_scale)
 
     def config(self) -> SolverConfig:
         return SolverConfig(
@@ -109,7 +146,7 @@ class DamBreak:
             gravity=(0.0, -self.g) + ((0.0,) if self.dim == 3 else ()), courant=self.courant,
             # the closed tank: particles may enter the wall layers but not leave them
             box_lo=(-self.wall_thickness,) * self.dim,
-            box_hi=tuple(b + self.wall_thickness for b in self.tank),
+            box_hi=tuple(b + self.wall_thickness for b in self.tank_size),
         )
 
     @property
@@ -117,20 +154,40 @@ class DamBreak:
         return wall_thickness(self.kernel, self.h_factor, self.spacing)
 
     @property
-    def tank(self):
-        """The tank's inner upper corner [m]: 4L long, 3L high (closed by a lid: the surge runs up the far wall
-        faster than 7 m/s and would leave an open tank), L deep in 3D; the inner lower corner is the origin."""
-        return [4 * self.width, 3 * self.width] + ([self.column[2]] if self.dim == 3 else [])
+    def tank_size(self) -> list:
+        """The tank's inner upper corner [m]: ``tank``, or 4L long, 3L high (closed by a lid: the surge runs up the
+        far wall faster than 7 m/s and would leave an open tank), the column's depth in 3D; the inner lower corner
+        is the origin."""
+        if self.tank is not None:
+            return list(self.tank)
+        L = self.width
+        return [4 * L, 3 * L] + ([self.column_size[2]] if self.dim == 3 else [])
+
+    def probe_domain(self):
+        """The tank interior (lo, hi) [m], where probes and gauges may be placed."""
+        return [0.0] * self.dim, self.tank_size
+
+    def _obstacle_shapes(self) -> list:
+        return [Box(lo, hi) for lo, hi in self.obstacles]
+
+    def _fluid_points(self) -> np.ndarray:
+        col = self.column_size
+        fluid = lattice([0.0] * self.dim, col, self.spacing)
+        if self.obstacles:  # the column less the obstacles (on the same lattice)
+            fluid = fill_points(Box([0.0] * self.dim, col), self.spacing, obstacles=self._obstacle_shapes())
+        return fluid
 
     def build(self, device=None):
         cfg = self.config()
         dx = self.spacing
-        L = self.width
-        col = self.column
-        fluid = lattice([0.0] * self.dim, col, dx)
+        fluid = self._fluid_points()
         layers = layers_for(cfg.support * cfg.h_factor * dx, dx)
-        walls = wall_layers([0.0] * self.dim, self.tank, dx, layers, open_top=False)
-        rho_fluid = hydrostatic_density(cfg.eos, 2 * L - fluid[:, 1], self.g)  # hydrostatic start
+        walls = wall_layers([0.0] * self.dim, self.tank_size, dx, layers, open_top=False)
+        if self.obstacles:
+            inside = np.concatenate([wall_points(b, "obstacle", dx, layers) for b in self._obstacle_shapes()])
+            walls = np.concatenate([walls, np.unique(np.round(inside / (0.5 * dx)).astype(np.int64), axis=0)
+                                    * (0.5 * dx)])
+        rho_fluid = hydrostatic_density(cfg.eos, self.column_size[1] - fluid[:, 1], self.g)  # hydrostatic start
         x = pad3(np.concatenate([fluid, walls]))
         rho = np.concatenate([rho_fluid, np.full(len(walls), self.rho0)])
         m = rho * dx**self.dim  # each particle's volume m/rho is its lattice cell
@@ -147,7 +204,7 @@ class DamBreak:
     def front_curve(self) -> np.ndarray:
         """Recorded (T, Z) pairs."""
         arr = np.array(self.front, dtype=np.float64).reshape(-1, 2)
-        return np.stack([arr[:, 0] * self.time_scale, arr[:, 1] / self.width], axis=1)
+        return np.stack([arr[:, 0] * self.time_scale, arr[:, 1] / self.length_scale], axis=1)
 
     def score(self, state, t) -> dict:
         """Front errors against PySPH (max |relative error| over its points with T <= T_end) and experiment."""

@@ -84,6 +84,14 @@ class Hydrostatic:
             settle_rate=4.0 * math.sqrt(self.g / self.depth),
         )
 
+    @property
+    def dim(self) -> int:
+        return 2
+
+    def probe_domain(self):
+        """The tank interior (lo, hi) [m], where probes and gauges may be placed."""
+        return [0.0, 0.0], [2.0 * self.depth, 1.5 * self.depth]
+
     def build(self, device=None):
         cfg = self.config()
         dx = self.spacing

@@ -4,8 +4,35 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["check_count", "check_positive"]
+__all__ = ["check_count", "check_positive", "Floats", "Boxes", "parse_floats", "parse_box"]
 
+# annotations of scene fields that the command line parses: ``Floats`` from "a,b[,c]", ``Boxes`` from repeated
+# "x0,y0[,z0]:x1,y1[,z1]" options (a tuple of (lo, hi) corner pairs)
+Floats = tuple
+Boxes = tuple
+
+
+def parse_floats(text: str, name: str) -> tuple:
+    """``"a,b[,c]"`` -> a tuple of 2 or 3 finite floats; ``ValueError`` naming ``name`` otherwise."""
+    try:
+        values = tuple(float(v) for v in str(text).split(","))
+    except ValueError:
+        values = ()
+    if len(values) not in (2, 3) or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name} expects 2 or 3 comma-separated numbers (x,y[,z]), got {text!r}")
+    return values
+
+
+def parse_box(text: str, name: str) -> tuple:
+    """``"x0,y0[,z0]:x1,y1[,z1]"`` -> ((lo), (hi)) with hi > lo on every axis."""
+    lo_text, sep, hi_text = str(text).partition(":")
+    if not sep:
+        raise ValueError(f"{name} expects x0,y0[,z0]:x1,y1[,z1] (two corners), got {text!r}")
+    lo, hi = parse_floats(lo_text, name), parse_floats(hi_text, name)
+    if len(lo) != len(hi) or not all(b > a for a, b in zip(lo, hi, strict=True)):
+        raise ValueError(f"{name} expects two corners of as many coordinates with x1 > x0, y1 > y0 (, z1 > z0), "
+                         f"got {text!r}")
+    return lo, hi
 
 def check_count(name: str, value, minimum: int) -> None:
     """``value`` must be an integer >= ``minimum``."""
