@@ -12,3 +12,12 @@ def test_readme_tour_runs():
     namespace = {}
     exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102 - the project's own documentation
     assert namespace["scene"].score(namespace["state"], namespace["solver"].time)["l1_density"] < 0.003
+
+
+def test_readme_liquid_problem_runs():
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
+    assert len(blocks) >= 2
+    namespace = {}
+    exec(compile(blocks[1], "README.md", "exec"), namespace)  # noqa: S102 - the project's own documentation
+    wall, level = namespace["probes"].rows[-1]
+    assert abs(wall - 1000.0 * 9.81 * 0.5) < 0.03 * 1000.0 * 9.81 and abs(level - 1.0) < 0.025
