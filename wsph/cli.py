@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 
@@ -64,6 +65,8 @@ def _scene_fields(cls):
 
 def _scene_kwargs(args, cls) -> dict:
     kwargs = {f.name: getattr(args, f.name) for f in _scene_fields(cls) if getattr(args, f.name) is not None}
+    if "path" in {f.name for f in dataclasses.fields(cls)}:  # a scene read from a file: its name is the path
+        kwargs["path"] = args.scene
     for f in _scene_fields(cls):
         if str(f.type).startswith("Boxes") and f.name in kwargs:  # repeated options: one tuple of boxes
             kwargs[f.name] = tuple(box for boxes in kwargs[f.name] for box in boxes)
@@ -77,8 +80,9 @@ def _measures(args, scene) -> list:
     given = getattr(args, "measures", None) or []
     try:
         measures = [parse_measure(kind, text, scene.dim) for kind, text in given]
-        if measures:
-            check_measures(measures, scene.probe_domain(), scene.dim)
+        everything = measures + list(scene.measures() if hasattr(scene, "measures") else [])  # a stage's own too
+        if everything:
+            check_measures(everything, scene.probe_domain(), scene.dim)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     return measures
@@ -110,7 +114,8 @@ def _cmd_run(args) -> int:
     scene = _scene_and_threads(args)
     measures = _measures(args, scene)
     try:
-        out = check_output_path(args.out or f"{args.scene}.usdc")
+        stem = os.path.splitext(os.path.basename(args.scene))[0]  # a scene's name, or a USD file's stem
+        out = check_output_path(args.out or f"{stem}.usdc")
         if not args.fps > 0:
             raise ValueError(f"--fps must be positive, got {args.fps}")
     except ValueError as exc:
@@ -238,14 +243,13 @@ def _add_scene_options(p, scene_name):
         cls = scenes.get(scene_name or scenes.DEFAULT)
     except ValueError:
         return  # reported by the command itself
-    defaults = cls()
     group = p.add_argument_group(f"{scene_name or scenes.DEFAULT} options")
     for f in _scene_fields(cls):
         repeat = {"action": "append"} if str(f.type).startswith("Boxes") else {}
         # a repeatable option is named in the singular: --obstacle BOX --obstacle BOX for the field obstacles
         flag = "--" + (f.name.removesuffix("s") if repeat else f.name).replace("_", "-")
         group.add_argument(flag, dest=f.name, type=_converter(str(f.type), flag),
-                           help=f"default {getattr(defaults, f.name)}" + ("; repeatable" if repeat else ""), **repeat)
+                           help=f"default {f.default}" + ("; repeatable" if repeat else ""), **repeat)
     if hasattr(cls, "probe_domain"):
         group.add_argument("--probe", dest="measures", action="append", type=lambda t: ("probe", t),
                            metavar="NAME:x,y[,z]", help="a pressure probe at a point [m] (repeatable); readings go "

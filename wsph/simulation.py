@@ -120,6 +120,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         out = check_output_path(out)
     cfg, state = scene.build(device)
     probes = None
+    measures = list(measures) + list(scene.measures() if hasattr(scene, "measures") else [])
     if measures:
         if not hasattr(scene, "probe_domain"):
             raise ValueError(f"scene {name!r} has no probes or gauges (only the liquid scenes with a tank do)")
@@ -141,6 +142,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                            boundary_masses=m[state.n_active:] if state.n_fixed else None,
                            boundary_ids=np.arange(state.n_active, state.n), metadata=meta,
                            frames_per_chunk=FRAMES_PER_CHUNK, probes=probes.names if probes else None)
+        if hasattr(scene, "add_to_stage"):  # e.g. the geometry of a scene authored in USD
+            scene.add_to_stage(writer.stage, out)
 
     def write(t):
         readings = None

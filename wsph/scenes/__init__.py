@@ -18,10 +18,11 @@ from .kelvin_helmholtz import KelvinHelmholtz
 from .sedov import Sedov
 from .shock_tube import ShockTube, parse_state
 from .taylor_green import TaylorGreen
+from .usd_scene import USD_SUFFIXES, UsdScene
 from .validate import parse_box, parse_floats
 
 __all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters", "DamBreak", "Hydrostatic",
-           "ShockTube", "Sedov", "Gresho", "KelvinHelmholtz", "TaylorGreen"]
+           "ShockTube", "Sedov", "Gresho", "KelvinHelmholtz", "TaylorGreen", "UsdScene"]
 
 _REGISTRY = {
     "dam-break": DamBreak,
@@ -41,7 +42,10 @@ def names() -> list[str]:
 
 
 def get(name: str):
-    """The scene class called ``name``; ``ValueError`` listing the names otherwise."""
+    """The scene class called ``name`` (:class:`UsdScene` for a USD file's path); ``ValueError`` listing the names
+    otherwise."""
+    if str(name).lower().endswith(USD_SUFFIXES):
+        return UsdScene
     try:
         return _REGISTRY[name]
     except KeyError:
@@ -49,8 +53,8 @@ def get(name: str):
 
 
 def fields(cls) -> list:
-    """The dataclass fields of a scene that are its parameters."""
-    return [f for f in dataclasses.fields(cls) if f.init]
+    """The dataclass fields of a scene that are its options (a USD scene's ``path`` is its name)."""
+    return [f for f in dataclasses.fields(cls) if f.init and f.name != "path"]
 
 
 def parse_value(type_name: str, text: str, name: str):
