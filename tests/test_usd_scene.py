@@ -31,7 +31,7 @@ def test_the_shipped_scene_runs_from_the_command_line(tmp_path, capsys):
     with open(tmp_path / "dbo.probes.csv") as f:
         header = next(csv.reader(f))
     assert header == ["time", "extra", "far_wall", "behind_block"]  # the options first, then the stage's
-    scene = UsdScene(str(SHIPPED))
+    scene = UsdScene(path=str(SHIPPED))
     _, state = scene.build("cpu")
     x = state.numpy("x")
     assert np.all(x[:, 0] < 1.0) and np.all(x[:, 1] < 2.0) and np.all(x[:, 2] < 1.0)
@@ -65,7 +65,7 @@ def z_up_centimetre_stage(path, role_of_fluid="fluid", spacing=10.0, close_mesh=
 
 
 def test_stage_units_and_up_axis_are_honoured(tmp_path):
-    scene = UsdScene(str(z_up_centimetre_stage(tmp_path / "z.usda")))
+    scene = UsdScene(path=str(z_up_centimetre_stage(tmp_path / "z.usda")))
     cfg, state = scene.build("cpu")
     x = state.numpy("x")
     assert state.n_active == 1000  # 1 m cube at 10 cm

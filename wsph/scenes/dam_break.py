@@ -21,6 +21,7 @@ from .. import eos as _eos
 from ..geometry import Box, fill_points, wall_points
 from ..solver import SolverConfig
 from ..state import ParticleState
+from .liquid import LiquidOptions
 from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
 from .validate import Boxes, Floats, check_count, check_positive
 
@@ -41,22 +42,15 @@ def martin_moyce() -> dict[str, np.ndarray]:
 
 
 @dataclass(frozen=True)
-class DamBreak:
+class DamBreak(LiquidOptions):
     """A collapsing water column (dam break) in a tank.
 
-    Attributes:
+    Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`):
         dim: 2 or 3.
         particles: approximate number of fluid particles (sets the spacing).
         t_end: end time [s].
         width: column width L [m] (where ``column`` is not given).
         depth: tank depth in 3D [m] (default L; where ``column`` is not given).
-        rho0: water density [kg/m^3].
-        g: gravity [m/s^2].
-        courant: Courant factor of the time step (dt = C (H/2) / v_sig).
-        kernel: smoothing kernel.
-        h_factor: h / particle spacing (default: the kernel's ``default_h_factor``).
-        alpha: artificial viscosity (signal-velocity form, beta = 0).
-        delta: delta-SPH density diffusion coefficient.
         c0_factor: c0 = c0_factor x sqrt(2 g H), H the column height: c0 over the largest speed.
         column: the water column's size (W, H[, D]) [m], filling [0, W] x [0, H] (x [0, D]); default
             (L, 2L[, D]). W sets L (the front's scale).
@@ -70,14 +64,6 @@ class DamBreak:
     t_end: float = 1.5
     width: float = 1.0
     depth: float | None = None
-    rho0: float = 1000.0
-    g: float = 9.81
-    courant: float = 0.4
-    kernel: str = "wendland_c4"
-    h_factor: float | None = None
-    alpha: float = 0.1
-    delta: float = 0.1
-    c0_factor: float = 10.0
     column: Floats | None = None
     tank: Floats | None = None
     obstacles: Boxes = ()

@@ -22,6 +22,7 @@ import numpy as np
 from .. import eos as _eos
 from ..solver import SolverConfig
 from ..state import ParticleState
+from .liquid import LiquidOptions
 from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
 from .validate import check_count, check_positive
 
@@ -29,16 +30,13 @@ __all__ = ["Hydrostatic"]
 
 
 @dataclass(frozen=True)
-class Hydrostatic:
+class Hydrostatic(LiquidOptions):
     """Water at rest in a 2D tank.
 
-    Attributes:
+    Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`):
         particles: approximate number of fluid particles.
         t_end: end time [s].
         depth: water depth H [m]; the tank is 2H wide and 1.5H high.
-        rho0, g: water density [kg/m^3] and gravity [m/s^2].
-        courant: Courant factor of the time step.
-        kernel, h_factor, alpha, delta: solver choices.
         c0_factor: c0 = c0_factor x sqrt(g H).
         settle_time: velocities are damped for this long [s] while the lattice relaxes to equilibrium.
     """
@@ -46,14 +44,6 @@ class Hydrostatic:
     particles: int = 2000
     t_end: float = 2.0
     depth: float = 1.0
-    rho0: float = 1000.0
-    g: float = 9.81
-    courant: float = 0.4
-    kernel: str = "wendland_c4"
-    h_factor: float | None = None
-    alpha: float = 0.1
-    delta: float = 0.1
-    c0_factor: float = 10.0
     settle_time: float = 1.0
 
     def __post_init__(self):

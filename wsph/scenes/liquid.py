@@ -18,6 +18,7 @@ holds its lattice cell (mass ``rho dx^d``), so the lattice starts at equilibrium
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,9 +29,34 @@ from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import hydrostatic_density, layers_for, pad3
 
-__all__ = ["liquid", "MIN_CELLS_ACROSS"]
+__all__ = ["liquid", "LiquidOptions", "MIN_CELLS_ACROSS"]
 
 MIN_CELLS_ACROSS = 3  # a shape must be at least this many spacings across to be resolved
+
+
+@dataclass(frozen=True)
+class LiquidOptions:
+    """The weakly compressible liquid's parameters, shared by the liquid scenes (their first options).
+
+    Attributes:
+        rho0: water density [kg/m^3].
+        g: gravity [m/s^2], along -y.
+        courant: Courant factor of the time step (dt = C (H/2) / v_sig).
+        kernel: smoothing kernel.
+        h_factor: h / particle spacing (default: the kernel's ``default_h_factor``).
+        alpha: artificial viscosity (signal-velocity form, beta = 0).
+        delta: delta-SPH density diffusion coefficient.
+        c0_factor: the sound speed over the scene's speed scale (each scene says which).
+    """
+
+    rho0: float = 1000.0
+    g: float = 9.81
+    courant: float = 0.4
+    kernel: str = "wendland_c4"
+    h_factor: float | None = None
+    alpha: float = 0.1
+    delta: float = 0.1
+    c0_factor: float = 10.0
 
 
 def _check_shapes(role: str, shapes, dim: int, spacing: float) -> list:
@@ -100,8 +126,7 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
     walls = np.unique(np.round(walls / (0.5 * dx)).astype(np.int64), axis=0) * (0.5 * dx)  # one particle a site
     # depth below the free surface: the top of each lattice column of liquid, plus half a spacing
     columns = np.round(np.delete(points, 1, axis=1) / dx).astype(np.int64)
-    _, column, = np.unique(columns, axis=0, return_inverse=True)[:2]
-    column = column.reshape(-1)
+    column = np.unique(columns, axis=0, return_inverse=True)[1].reshape(-1)
     top = np.full(column.max() + 1, -np.inf)
     np.maximum.at(top, column, points[:, 1])
     depth = top[column] + 0.5 * dx - points[:, 1]

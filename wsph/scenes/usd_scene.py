@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 from ..geometry import Box, Capsule, Cylinder, Sphere, Transformed, TriangleMesh
-from .liquid import liquid
+from .liquid import LiquidOptions, liquid
 
 __all__ = ["UsdScene", "ROLES", "USD_SUFFIXES"]
 
@@ -104,29 +104,20 @@ def _shape(prim, to_wsph: np.ndarray, unit: float):
 
 
 @dataclass(frozen=True)
-class UsdScene:
+class UsdScene(LiquidOptions):
     """A liquid problem read from a USD stage (see the module docstring).
 
-    Attributes:
-        path: the stage file.
+    Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`; gravity along -up):
+        path: the stage file (keyword only).
         spacing: particle spacing [m] (default the fluid prim's ``wsph:spacing``, in stage units).
         t_end: end time [s].
-        rho0, g: liquid density [kg/m^3] and gravity [m/s^2] along -up.
-        courant, kernel, h_factor, alpha, delta, c0_factor: the liquid's solver choices (as the dam break).
+        c0_factor: c0 = c0_factor x sqrt(2 g H), H the liquid's height.
         settle_time: a damped settling phase at the start [s] (0: none).
     """
 
-    path: str
+    path: str = field(kw_only=True)
     spacing: float | None = None
     t_end: float = 1.0
-    rho0: float = 1000.0
-    g: float = 9.81
-    courant: float = 0.4
-    kernel: str = "wendland_c4"
-    h_factor: float | None = None
-    alpha: float = 0.1
-    delta: float = 0.1
-    c0_factor: float = 10.0
     settle_time: float = 0.0
 
     def __post_init__(self):
