@@ -84,7 +84,7 @@ def test_probe_and_gauge_options_and_positions_are_checked():
         with pytest.raises(ValueError, match=f"--{kind} expects"):
             parse_measure(kind, text, dim)
     cfg, state = liquid(g.Box((0, 0), (1, 1)), [g.Box((0, 0), (2, 1.5))], 0.05)
-    with pytest.raises(ValueError, match=r"--probe far: \[3.0, 0.5\] is outside the tank"):
+    with pytest.raises(ValueError, match=r"probe far: \[3.0, 0.5\] is outside the tank"):
         Probes(state, cfg.kernel, 0.15, 2, [("probe", "far", (3.0, 0.5))], ((0, 0), (2, 1.5)))
     with pytest.raises(ValueError, match="names must differ"):
         Probes(state, cfg.kernel, 0.15, 2, [("probe", "a", (0.0, 0.5)), ("gauge", "a", (1.0,))], ((0, 0), (2, 1.5)))
@@ -161,3 +161,25 @@ def test_tilted_mesh_container_holds_water_at_rest():
     assert np.linalg.norm(state.numpy("v"), axis=1).max() < 0.02 * math.sqrt(G * H)
     layers = math.ceil(cfg.support * cfg.h_factor - 1e-9)
     assert tank.signed_distance(state.numpy("x").astype(np.float64)).max() < layers * dx
+
+
+def test_mesh_wound_inwards_or_mirrored_is_the_same_solid(rng):
+    pts, faces = g.box_mesh((0, 0, 0), (1, 2, 1))
+    q = rng.uniform(-0.5, 2.5, (200, 3))
+    exact = g.Box((0, 0, 0), (1, 2, 1)).signed_distance(q)
+    np.testing.assert_allclose(g.TriangleMesh(pts, faces[:, ::-1]).signed_distance(q), exact, atol=2e-6)
+    mirror = np.array([-1.0, 1.0, 1.0])
+    np.testing.assert_allclose(g.TriangleMesh(pts * mirror, faces).signed_distance(q * mirror), exact, atol=2e-6)
+
+
+def test_liquid_starts_each_column_at_its_own_depth():
+    """A sloping surface (a triangle of water): each lattice column's density is that of its own depth."""
+    dx = 0.1
+    wedge = g.Polygon([[0, 0], [2, 0], [0, 2]])
+    cfg, state = liquid(wedge, [g.Box((0, 0), (2.5, 2.5))], dx)
+    x, rho = state.numpy("x")[:, :2].astype(np.float64), state.numpy("rho").astype(np.float64)
+    for k in range(12):
+        col = np.abs(x[:, 0] - (k + 0.5) * dx) < 1e-6
+        depth = x[col, 1].max() + 0.5 * dx - x[col, 1]
+        b = cfg.eos.rho0 * cfg.eos.c0**2 / cfg.eos.gamma
+        np.testing.assert_allclose(rho[col], RHO0 * (1 + RHO0 * G * depth / b) ** (1 / cfg.eos.gamma), rtol=1e-6)

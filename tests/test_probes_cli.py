@@ -46,7 +46,7 @@ def test_probes_and_gauges_go_to_csv_and_usd(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv,message", [
-    (["hydrostatic", "--probe", "far:3,0.5"], r"--probe far: \[3.0, 0.5\] is outside the tank"),
+    (["hydrostatic", "--probe", "far:3,0.5"], r"probe far: \[3.0, 0.5\] is outside the tank"),
     (["hydrostatic", "--gauge", "g:1,2"], "--gauge expects NAME:x in 2D"),
     (["dam-break", "--dim", "3", "--probe", "p:1,1"], "--probe expects NAME:x,y,z in 3D"),
     (["dam-break", "--probe", "a:1,1", "--gauge", "a:2"], "names must differ"),
@@ -119,3 +119,8 @@ def test_dam_break_3d_against_an_obstacle():
     scene, x, dv, depth = dam_break_against_an_obstacle(3, 4000, 0.6)
     assert abs(dv) < 0.01 and depth < 0.5
     assert np.all(x >= -scene.wall_thickness) and np.all(x <= np.array(scene.tank_size) + scene.wall_thickness)
+
+
+def test_the_default_tank_follows_the_column():
+    scene = DamBreak(column=(2.0, 4.0), particles=800)
+    assert scene.tank_size == [8.0, 6.0]  # 4 L x 3 L with L the column's width

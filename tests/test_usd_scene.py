@@ -27,7 +27,7 @@ def test_the_shipped_scene_runs_from_the_command_line(tmp_path, capsys):
     assert "2000 particles" in capsys.readouterr().out  # 1 x 2 x 1 m at the fluid's wsph:spacing 0.1
     stage = Usd.Stage.Open(str(out))
     assert not validation_errors(stage)
-    assert stage.GetPrimAtPath("/World/input/Block").IsValid()  # the input geometry beside the fluid
+    assert stage.GetPrimAtPath("/World/input/Scene/Block").IsValid()  # the input geometry beside the fluid
     with open(tmp_path / "dbo.probes.csv") as f:
         header = next(csv.reader(f))
     assert header == ["time", "extra", "far_wall", "behind_block"]  # the options first, then the stage's
@@ -90,3 +90,24 @@ def test_bad_stages_are_refused_in_one_line(tmp_path, capsys, make, message):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and re.search(re.escape(message), err), err
     assert not list(out.iterdir())
+
+
+def test_input_geometry_keeps_its_transforms_in_the_output(tmp_path):
+    """The input's root prim keeps its own transform in the output (the simulation used the world transform)."""
+    stage = Usd.Stage.Open(str(SHIPPED))
+    moved = tmp_path / "moved.usda"
+    layer = Sdf.Layer.CreateNew(str(moved))
+    layer.TransferContent(stage.GetRootLayer())
+    layer.Save()
+    edited = Usd.Stage.Open(str(moved))
+    UsdGeom.Xformable(edited.GetPrimAtPath("/Scene")).AddTranslateOp().Set(Gf.Vec3d(5.0, 0.0, 0.0))
+    edited.GetRootLayer().Save()
+    scene = UsdScene(path=str(moved), t_end=0.02)
+    assert np.allclose(scene.probe_domain()[0], [5.0, 0.0, 0.0])  # the tank moved with its root
+    out = tmp_path / "out.usdc"
+    assert cli.main(["run", str(moved), "--t-end", "0.02", "--out", str(out)]) == 0
+    result = Usd.Stage.Open(str(out))
+    block = UsdGeom.Xformable(result.GetPrimAtPath("/World/input/Scene/Block"))
+    where = block.ComputeLocalToWorldTransform(Usd.TimeCode.Default()).ExtractTranslation()
+    assert np.allclose(list(where), [7.2, 0.15, 0.5])  # the block's (2.2, 0.15, 0.5) plus the root's (5, 0, 0)
+    assert cli.main(["run", str(moved), "--out", str(moved)]) == 2  # the output would overwrite the input

@@ -40,8 +40,19 @@ def _cmd_scenes(args) -> int:
         physics += [o.label for o in OPTIONS if getattr(key, o.flag)]
         print(f"  physics: {', '.join(physics)}")
         for f in _scene_fields(cls):
-            print(f"  --{f.name.replace('_', '-'):<14} default {getattr(scene, f.name)}")
+            print(f"  {_flag(f):<16} default {getattr(scene, f.name)}")
+        if hasattr(cls, "probe_domain"):
+            print(f"  {'--probe':<16} NAME:x,y[,z], repeatable\n  {'--gauge':<16} NAME:x[,z], repeatable")
     return 0
+
+
+def _repeatable(f) -> bool:
+    return str(f.type).startswith("Boxes")
+
+
+def _flag(f) -> str:
+    """A scene field's option: ``--kebab-name``, in the singular for a repeatable one (``--obstacle``)."""
+    return "--" + (f.name.removesuffix("s") if _repeatable(f) else f.name).replace("_", "-")
 
 
 def _converter(type_name: str, flag: str):
@@ -68,7 +79,7 @@ def _scene_kwargs(args, cls) -> dict:
     if "path" in {f.name for f in dataclasses.fields(cls)}:  # a scene read from a file: its name is the path
         kwargs["path"] = args.scene
     for f in _scene_fields(cls):
-        if str(f.type).startswith("Boxes") and f.name in kwargs:  # repeated options: one tuple of boxes
+        if _repeatable(f) and f.name in kwargs:  # repeated options: one tuple of boxes
             kwargs[f.name] = tuple(box for boxes in kwargs[f.name] for box in boxes)
     return kwargs
 
@@ -116,6 +127,8 @@ def _cmd_run(args) -> int:
     try:
         stem = os.path.splitext(os.path.basename(args.scene))[0]  # a scene's name, or a USD file's stem
         out = check_output_path(args.out or f"{stem}.usdc")
+        if os.path.exists(args.scene) and os.path.abspath(out) == os.path.abspath(args.scene):
+            raise ValueError(f"--out {out} is the scene file itself: give another --out")
         if not args.fps > 0:
             raise ValueError(f"--fps must be positive, got {args.fps}")
     except ValueError as exc:
@@ -245,9 +258,8 @@ def _add_scene_options(p, scene_name):
         return  # reported by the command itself
     group = p.add_argument_group(f"{scene_name or scenes.DEFAULT} options")
     for f in _scene_fields(cls):
-        repeat = {"action": "append"} if str(f.type).startswith("Boxes") else {}
-        # a repeatable option is named in the singular: --obstacle BOX --obstacle BOX for the field obstacles
-        flag = "--" + (f.name.removesuffix("s") if repeat else f.name).replace("_", "-")
+        repeat = {"action": "append"} if _repeatable(f) else {}
+        flag = _flag(f)
         group.add_argument(flag, dest=f.name, type=_converter(str(f.type), flag),
                            help=f"default {f.default}" + ("; repeatable" if repeat else ""), **repeat)
     if hasattr(cls, "probe_domain"):

@@ -260,6 +260,12 @@ class TriangleMesh(Shape):
         if np.any(counts != 2):
             raise ValueError(f"mesh is not closed: {int(np.sum(counts != 2))} edges are not shared by exactly two "
                              "faces")
+        a, b, c = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
+        volume = float(np.sum(np.einsum("ij,ij->i", a, np.cross(b, c)))) / 6.0
+        if abs(volume) <= 1e-12 * float(np.ptp(pts, axis=0).prod()):
+            raise ValueError("mesh encloses no volume")
+        if volume < 0.0:  # wound inwards (or mirrored): turn the faces out, so that inside is inside
+            tri = tri[:, ::-1]
         self.points = pts
         self.faces = tri
         self.device = wp.get_device(device)

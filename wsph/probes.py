@@ -110,7 +110,7 @@ def check_measures(measures, domain, dim: int) -> None:
         point = np.array(coords, dtype=np.float64)
         axes = list(range(dim)) if kind == "probe" else [a for a in range(dim) if a != 1]
         if point.shape != (len(axes),) or np.any(point < lo[axes] - tol) or np.any(point > hi[axes] + tol):
-            raise ValueError(f"--{kind} {name}: {list(coords)} is outside the tank "
+            raise ValueError(f"{kind} {name}: {list(coords)} is outside the tank "
                              f"[{lo[axes].tolist()}, {hi[axes].tolist()}]")
 
 

@@ -146,7 +146,7 @@ class DamBreak(LiquidOptions):
         is the origin."""
         if self.tank is not None:
             return list(self.tank)
-        L = self.width
+        L = self.length_scale
         return [4 * L, 3 * L] + ([self.column_size[2]] if self.dim == 3 else [])
 
     def probe_domain(self):

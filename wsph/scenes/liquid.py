@@ -12,7 +12,9 @@ The shapes (:mod:`wsph.geometry`) are sampled on one lattice of the given spacin
 them and the obstacles' inside, as many layers as the kernel support needs (Adami walls), and the fluid region
 clipped to the containers' interior and the obstacles' exterior. Each fluid particle starts at the hydrostatic
 density of its depth below the free surface above it (the top of its lattice column plus half a spacing) and
-holds its lattice cell (mass ``rho dx^d``), so the lattice starts at equilibrium as in the tank scenes.
+holds its lattice cell (mass ``rho dx^d``), so the lattice starts at equilibrium as in the tank scenes. (Under
+an obstacle or an overhang that caps a column, that top is the solid's underside: such a start is not at
+equilibrium, and a settling phase lets it relax.)
 """
 
 from __future__ import annotations
@@ -125,7 +127,7 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
                            + [wall_points(s, "obstacle", dx, layers) for s in obstacles])
     walls = np.unique(np.round(walls / (0.5 * dx)).astype(np.int64), axis=0) * (0.5 * dx)  # one particle a site
     # depth below the free surface: the top of each lattice column of liquid, plus half a spacing
-    columns = np.round(np.delete(points, 1, axis=1) / dx).astype(np.int64)
+    columns = np.floor(np.delete(points, 1, axis=1) / dx).astype(np.int64)  # (k + 1/2) dx -> k
     column = np.unique(columns, axis=0, return_inverse=True)[1].reshape(-1)
     top = np.full(column.max() + 1, -np.inf)
     np.maximum.at(top, column, points[:, 1])

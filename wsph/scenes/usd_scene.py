@@ -10,8 +10,8 @@ Prims carrying the attribute ``wsph:role`` (a string) pose the problem, in their
 
 The stage's ``metersPerUnit`` and ``upAxis`` are honoured: lengths are converted to metres and gravity acts
 along the up axis (a Z-up stage is turned into wsph's y-up frame: ``(x, y, z) -> (x, z, -y)``). The output stage
-references the input's default prim under ``/World/input``, scaled and turned back, so a viewer shows the input
-geometry with the fluid.
+references the input's default prim as ``/World/input/<its name>``, under an Xform that scales and turns it into
+wsph's frame, so a viewer shows the input geometry with the fluid.
 """
 
 from __future__ import annotations
@@ -193,7 +193,8 @@ class UsdScene(LiquidOptions):
         return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
 
     def add_to_stage(self, stage, out_path: str) -> None:
-        """Reference the input's default prim under ``/World/input``, in metres and y up."""
+        """Reference the input's default prim as ``/World/input/<its name>`` (keeping its own transform), under
+        an Xform that turns stage units and up axis into metres and y up."""
         from pxr import Gf, UsdGeom
 
         info = self._read()
@@ -204,4 +205,5 @@ class UsdScene(LiquidOptions):
         m[:3, :3] = _TO_Y_UP[info["up"]] * info["unit"]
         xform.AddTransformOp().Set(Gf.Matrix4d(m.T.tolist()))
         relative = os.path.relpath(os.path.abspath(self.path), os.path.dirname(os.path.abspath(out_path)))
-        xform.GetPrim().GetReferences().AddReference(relative.replace(os.sep, "/"), info["root"])
+        child = stage.DefinePrim(xform.GetPath().AppendChild(info["root"].name))
+        child.GetReferences().AddReference(relative.replace(os.sep, "/"), info["root"])
