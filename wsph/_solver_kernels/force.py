@@ -46,8 +46,6 @@ __all__ = ["create_force"]
 
 def create_force(spec: Spec, mode: int = GRID):
     key, DWDR, DWDR_INV, sep, DIM = spec.key, spec.dwdr, spec.dwdr_inv, spec.sep, spec.dim
-    smoothing_j = key.adaptive_h or key.balsara  # read h_b
-    moments = key.laminar_normalised or key.pressure_normalised  # sum the kernel moment M_a
 
     def force(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
         i = wp.tid() + offset
@@ -106,7 +104,7 @@ def create_force(spec: Spec, mode: int = GRID):
             if r2 <= radius * radius and r2 > 0.0:  # cheap rejection first: no sqrt for non-neighbours
                 r = wp.sqrt(r2)
                 hj = hi
-                if wp.static(smoothing_j):
+                if wp.static(key.adaptive_h or key.balsara):  # h_b is read
                     hj = h[j]
                 big_hj = params.support * hj
                 inside = True
@@ -150,11 +148,9 @@ def create_force(spec: Spec, mode: int = GRID):
                         if viscous:
                             visc_sum += morris_laminar(mj, params.nu, rhoi, rhoj, inv_rhoi, inv_rhoj, fi, inv_r,
                                                        vis_v)
-                    if wp.static(moments):
+                    if wp.static(key.laminar_normalised or key.pressure_normalised):  # M_a is summed
                         moment += kernel_moment(mj, inv_rhoj, r, fi)
-                    w_visc = wp.dot(vis_v, rhat)
-                    if not viscous:
-                        w_visc = 0.0
+                    w_visc = wp.where(viscous, wp.dot(vis_v, rhat), 0.0)
                     q = wp.vec2(0.0, 0.0)  # the viscous pressures (q_a, q_b)
                     if wp.static(key.viscosity):
                         alpha_j = params.alpha
