@@ -28,22 +28,40 @@ def _cmd_kernels(args) -> int:
 
 
 def _cmd_scenes(args) -> int:
+    import textwrap
+
     from . import scenes
     from .terms import OPTIONS
 
-    for name in scenes.names():
+    try:
+        names = [scenes.get(args.scene) and args.scene] if args.scene else scenes.names()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    for name in names:
         cls = scenes.get(name)
         print(f"{name}: {(cls.__doc__ or '').strip().splitlines()[0]}")
-        scene = cls()
-        key = scene.config().kernel_key()
-        physics = [f"{key.dim}D", f"kernel {key.kernel}", f"EOS {key.eos}"]
-        physics += [o.label for o in OPTIONS if getattr(key, o.flag)]
+        key = cls().config().kernel_key()
+        fields = {f.name: f for f in _scene_fields(cls)}
+        print(f"  dimensions: {'2 or 3 (--dim)' if 'dim' in fields else key.dim}")
+        physics = [f"kernel {key.kernel}", f"EOS {key.eos}"] + [o.label for o in OPTIONS if getattr(key, o.flag)]
         print(f"  physics: {', '.join(physics)}")
-        for f in _scene_fields(cls):
-            print(f"  {_flag(f):<16} default {getattr(scene, f.name)}")
+        if not args.scene:
+            continue
+        rows = [(f"{_flag(f)} {scenes.option_metavar(f, cls) or f.name.upper()}", scenes.option_help(cls, f))
+                for f in fields.values()]
         if hasattr(cls, "probe_domain"):
-            print(f"  {'--probe':<16} NAME:x,y[,z], repeatable\n  {'--gauge':<16} NAME:x[,z], repeatable")
+            rows += [(f"--probe {PROBE_FORM}", PROBE_HELP), (f"--gauge {GAUGE_FORM}", GAUGE_HELP)]
+        for flag, text in rows:
+            print(textwrap.fill(text, 116, initial_indent=f"  {flag:<30} ", subsequent_indent=" " * 33))
+    if not args.scene:
+        print("`wsph scenes SCENE` lists a scene's options, their units and ranges")
     return 0
+
+
+PROBE_FORM, GAUGE_FORM = "NAME:x,y[,z]", "NAME:x[,z]"
+PROBE_HELP = "a pressure probe at a point [m], inside the tank; repeatable; readings [Pa] to STEM.probes.csv"
+GAUGE_HELP = ("a wave gauge at a horizontal position [m], over the tank; repeatable; the free-surface height [m] "
+              "to STEM.probes.csv")
 
 
 def _repeatable(f) -> bool:
@@ -213,7 +231,8 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command")
     p = sub.add_parser("kernels", help="list the smoothing kernels")
     p.set_defaults(func=_cmd_kernels)
-    p = sub.add_parser("scenes", help="list the scenes, their parameters and the physics they model")
+    p = sub.add_parser("scenes", help="list the scenes and the physics they model; one scene's options in full")
+    p.add_argument("scene", nargs="?", help="a scene: its options with their units, ranges and defaults")
     p.set_defaults(func=_cmd_scenes)
     p = sub.add_parser("run", help="run a scene and write its frames to USD",
                        description="Run a scene; `wsph run SCENE --help` lists that scene's own options.")
@@ -260,15 +279,13 @@ def _add_scene_options(p, scene_name):
     for f in _scene_fields(cls):
         repeat = {"action": "append"} if _repeatable(f) else {}
         flag = _flag(f)
-        group.add_argument(flag, dest=f.name, type=_converter(str(f.type), flag),
-                           help=f"default {f.default}" + ("; repeatable" if repeat else ""), **repeat)
+        group.add_argument(flag, dest=f.name, type=_converter(str(f.type), flag), metavar=scenes.option_metavar(f, cls),
+                           help=scenes.option_help(cls, f) + ("; repeatable" if repeat else ""), **repeat)
     if hasattr(cls, "probe_domain"):
         group.add_argument("--probe", dest="measures", action="append", type=lambda t: ("probe", t),
-                           metavar="NAME:x,y[,z]", help="a pressure probe at a point [m] (repeatable); readings go "
-                           "to OUT's STEM.probes.csv [Pa]")
+                           metavar=PROBE_FORM, help=PROBE_HELP)
         group.add_argument("--gauge", dest="measures", action="append", type=lambda t: ("gauge", t),
-                           metavar="NAME:x[,z]", help="a wave gauge at a horizontal position [m] (repeatable): the "
-                           "free-surface height [m] in STEM.probes.csv")
+                           metavar=GAUGE_FORM, help=GAUGE_HELP)
 
 
 def _scene_name(argv) -> str | None:

@@ -10,6 +10,7 @@ compiled or run.
 from __future__ import annotations
 
 import dataclasses
+import re
 
 from .dam_break import DamBreak
 from .gresho import Gresho
@@ -21,7 +22,8 @@ from .taylor_green import TaylorGreen
 from .usd_scene import USD_SUFFIXES, UsdScene
 from .validate import parse_box, parse_floats
 
-__all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters", "DamBreak", "Hydrostatic",
+__all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters", "field_docs", "option_help",
+           "option_metavar", "DamBreak", "Hydrostatic",
            "ShockTube", "Sedov", "Gresho", "KelvinHelmholtz", "TaylorGreen", "UsdScene"]
 
 _REGISTRY = {
@@ -55,6 +57,55 @@ def get(name: str):
 def fields(cls) -> list:
     """The dataclass fields of a scene that are its options (a USD scene's ``path`` is its name)."""
     return [f for f in dataclasses.fields(cls) if f.init and f.name != "path"]
+
+
+_ENTRY = re.compile(r"^(\s+)([a-z_][a-z0-9_]*(?:, [a-z_][a-z0-9_]*)*): (.*)$")
+
+
+def field_docs(cls) -> dict[str, str]:
+    """name -> its text in the ``Attributes`` sections of the scene's docstring and its bases' (the one source of
+    the options' help: meaning, unit in brackets, allowed range, and what a None default means)."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        doc = klass.__dict__.get("__doc__") or ""
+        if "Attributes" not in doc:
+            continue
+        current, indent = [], None
+        for line in doc.split("Attributes", 1)[1].splitlines()[1:]:
+            entry = _ENTRY.match(line)
+            if entry and (indent is None or len(entry.group(1)) == indent):
+                indent = len(entry.group(1))
+                current = entry.group(2).split(", ")
+                for name in current:
+                    docs[name] = entry.group(3)
+            elif current and line.startswith(" " * (indent + 1)) and line.strip():
+                for name in current:
+                    docs[name] += " " + line.strip()
+            else:
+                break
+    return docs
+
+
+def option_help(cls, f) -> str:
+    """The help of a scene option: its documentation, then the default (a None default's meaning is in the text)."""
+    text = field_docs(cls).get(f.name, "")
+    if f.default is None:
+        return text
+    shown = "none" if f.default == () else f.default
+    return f"{text.rstrip('.')} (default {shown})"
+
+
+def option_metavar(f, cls) -> str | None:
+    """The form of an option that takes several numbers (from its documentation), else None."""
+    kind = str(f.type)
+    if kind == "State":
+        return "rho,u,p"
+    if kind.startswith("Boxes"):
+        return "x0,y0[,z0]:x1,y1[,z1]"
+    if kind.startswith("Floats"):
+        form = re.search(r"\(([^()]*,[^()]*)\)", field_docs(cls).get(f.name, ""))
+        return form.group(1).replace(" ", "") if form else "x,y[,z]"
+    return None
 
 
 def parse_value(type_name: str, text: str, name: str):

@@ -46,17 +46,18 @@ class DamBreak(LiquidOptions):
     """A collapsing water column (dam break) in a tank.
 
     Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`):
-        dim: 2 or 3.
-        particles: approximate number of fluid particles (sets the spacing).
-        t_end: end time [s].
-        width: column width L [m] (where ``column`` is not given).
-        depth: tank depth in 3D [m] (default L; where ``column`` is not given).
-        c0_factor: c0 = c0_factor x sqrt(2 g H), H the column height: c0 over the largest speed.
-        column: the water column's size (W, H[, D]) [m], filling [0, W] x [0, H] (x [0, D]); default
-            (L, 2L[, D]). W sets L (the front's scale).
-        tank: the tank's inner size (L_tank, H_tank[, D]) [m], [0, L_tank] x [0, H_tank] (x [0, D]), closed by a
-            lid; default (4L, 3L[, D]).
-        obstacles: boxes ((x0, y0[, z0]), (x1, y1[, z1])) [m] inside the tank that the water flows around.
+        dim: dimension [-], 2 or 3.
+        particles: approximate number of fluid particles [-], >= 50 (sets the spacing).
+        t_end: end time [s], > 0.
+        width: column width L [m], > 0 (used where column is not given).
+        depth: tank depth in 3D [m], > 0 (default: L; used where column is not given).
+        c0_factor: c0 = c0_factor x sqrt(2 g H), H the column height [-], > 0.
+        column: the water column's size (W, H[, D]) [m], each > 0, filling [0, W] x [0, H] (x [0, D]) (default:
+            L, 2L[, D]); W sets L, the front's scale.
+        tank: the tank's inner size (L_tank, H_tank[, D]) [m], holding the column, closed by a lid (default:
+            4L, 3L[, D]).
+        obstacles: boxes (x0, y0[, z0]):(x1, y1[, z1]) [m] inside the tank that the water flows around, each at
+            least 3 spacings across.
     """
 
     dim: int = 2

@@ -43,13 +43,15 @@ class Gresho:
     """The Gresho-Chan vortex in [-0.5, 0.5]^2 (periodic).
 
     Attributes:
-        particles: approximate number of particles (a lattice of sqrt(particles) per side).
-        t_end: end time [s] (one orbit at r = 0.2 takes 2 pi 0.2 / 1 = 1.26 s).
-        kernel, h_factor, courant: solver choices.
-        alpha: viscosity (the switch's maximum).
-        switch: ``"morris_monaghan"`` (default) or ``"none"`` (constant alpha: standard SPH).
-        balsara: the Balsara limiter.
-        mu: mean molecular weight for the temperature written to USD.
+        particles: approximate number of particles [-], >= 100 (a lattice of sqrt(particles) per side).
+        t_end: end time [s], > 0 (one orbit at r = 0.2 takes 2 pi 0.2 / 1 = 1.26 s).
+        courant: Courant factor of the time step [-], in (0, 10].
+        kernel: smoothing kernel [-], a name of ``wsph kernels``.
+        h_factor: h / (m/rho)^(1/d) [-], in (0, 20] (default: the kernel's default_h_factor).
+        alpha: viscosity coefficient (the switch's maximum) [-], in [0, 10].
+        switch: viscosity switch [-], "morris_monaghan" or "none" (constant alpha: standard SPH).
+        balsara: the Balsara limiter [-], true or false.
+        mu: mean molecular weight for the temperature written to USD [-], > 0.
     """
 
     particles: int = 2500

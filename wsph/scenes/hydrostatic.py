@@ -34,11 +34,11 @@ class Hydrostatic(LiquidOptions):
     """Water at rest in a 2D tank.
 
     Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`):
-        particles: approximate number of fluid particles.
-        t_end: end time [s].
-        depth: water depth H [m]; the tank is 2H wide and 1.5H high.
-        c0_factor: c0 = c0_factor x sqrt(g H).
-        settle_time: velocities are damped for this long [s] while the lattice relaxes to equilibrium.
+        particles: approximate number of fluid particles [-], >= 50.
+        t_end: end time [s], > 0.
+        depth: water depth H [m], > 0; the tank is 2H wide and 1.5H high.
+        c0_factor: c0 = c0_factor x sqrt(g H) [-], > 0.
+        settle_time: velocities are damped for this long while the lattice relaxes to equilibrium [s], >= 0.
     """
 
     particles: int = 2000

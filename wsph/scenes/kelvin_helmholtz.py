@@ -65,17 +65,21 @@ class KelvinHelmholtz:
     """Two shear layers in the periodic box [0, wavelengths/2] x [0, 1] (2D), equal-mass particles.
 
     Attributes:
-        particles: approximate number of particles; the light layers get a lattice of
-            n = sqrt(particles / (1.5 width)) per unit length (a multiple of 4), the dense layer about sqrt(2) n
-            (even).
-        wavelengths: box width in wavelengths of the seeded mode (width = wavelengths / 2; McNally et al.: 2).
-        t_end: end time [s] (the linear e-folding time is 1/5.92 = 0.17 s).
-        seed: amplitude A of the v_y seed [m/s].
-        kernel, h_factor, courant: solver choices.
-        alpha: viscosity (the switch's maximum); switch, balsara: as the gas solver.
-        conductivity: artificial conductivity coefficient (Price 2008); 0 is standard SPH.
-        sample_every: time between recorded mode amplitudes [s].
-        mu: mean molecular weight for the temperature written to USD.
+        particles: approximate number of particles [-], >= 300; the light layers get a lattice of
+            n = sqrt(particles / (1.5 width)) per unit length (a multiple of 4), the dense layer about sqrt(2) n.
+        wavelengths: box width in wavelengths of the seeded mode [-], >= 1 (width = wavelengths / 2; McNally et
+            al.: 2).
+        t_end: end time [s], > 0 (the linear e-folding time is 1/5.92 = 0.17 s).
+        seed: amplitude A of the v_y seed [m/s], > 0.
+        courant: Courant factor of the time step [-], in (0, 10].
+        kernel: smoothing kernel [-], a name of ``wsph kernels``.
+        h_factor: h / (m/rho)^(1/d) [-], in (0, 20] (default: the kernel's default_h_factor).
+        alpha: viscosity coefficient (the switch's maximum) [-], in [0, 10].
+        switch: viscosity switch [-], "morris_monaghan" or "none".
+        balsara: the Balsara limiter [-], true or false.
+        conductivity: artificial conductivity coefficient (Price 2008) [-], in [0, 10]; 0 is standard SPH.
+        sample_every: time between recorded mode amplitudes [s], > 0.
+        mu: mean molecular weight for the temperature written to USD [-], > 0.
     """
 
     particles: int = 12000

@@ -41,14 +41,15 @@ class LiquidOptions:
     """The weakly compressible liquid's parameters, shared by the liquid scenes (their first options).
 
     Attributes:
-        rho0: water density [kg/m^3].
-        g: gravity [m/s^2], along -y.
-        courant: Courant factor of the time step (dt = C (H/2) / v_sig).
-        kernel: smoothing kernel.
-        h_factor: h / particle spacing (default: the kernel's ``default_h_factor``).
-        alpha: artificial viscosity (signal-velocity form, beta = 0).
-        delta: delta-SPH density diffusion coefficient.
-        c0_factor: the sound speed over the scene's speed scale (each scene says which).
+        rho0: water density [kg/m^3], > 0.
+        g: gravity [m/s^2] along -y, > 0.
+        courant: Courant factor C of the time step dt = C (H/2) / v_sig [-], in (0, 10].
+        kernel: smoothing kernel [-], a name of ``wsph kernels``.
+        h_factor: smoothing length over the particle spacing [-], in (0, 20] (default: the kernel's
+            default_h_factor).
+        alpha: artificial viscosity coefficient [-], in [0, 10] (signal-velocity form, beta = 0).
+        delta: delta-SPH density diffusion coefficient [-], in [0, 1].
+        c0_factor: sound speed over the scene's speed scale [-], > 0 (each scene says which).
     """
 
     rho0: float = 1000.0

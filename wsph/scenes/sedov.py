@@ -67,15 +67,21 @@ class Sedov:
     """A point explosion in a uniform gas (2D or 3D).
 
     Attributes:
-        dim: 2 or 3.
-        particles: approximate number of particles (a lattice of round(particles^(1/dim)) per side).
-        gamma: adiabatic index.
-        energy: blast energy [J] (per unit length in 2D).
-        t_end: end time [s].
-        kernel, h_factor, switch, conductivity, alpha: solver choices (h_factor None: 5/6 of the kernel's
-            default, see the module docstring).
-        mu: mean molecular weight for the temperature written to USD.
-        layout: ``"rings"`` (2D only) or ``"lattice"``; None: rings in 2D, the cubic lattice in 3D.
+        dim: dimension [-], 2 or 3.
+        particles: approximate number of particles [-], >= 64 (a lattice of round(particles^(1/dim)) per side).
+        gamma: adiabatic index [-], > 1.
+        energy: blast energy [J] (per unit length in 2D), > 0.
+        t_end: end time [s], > 0 (the shock must stay inside R < 0.45).
+        courant: Courant factor of the time step [-], in (0, 10].
+        kernel: smoothing kernel [-], a name of ``wsph kernels``.
+        h_factor: h / (m/rho)^(1/d) [-], in (0, 20] (default: 5/6 of the kernel's default_h_factor, see the
+            module docstring).
+        alpha: viscosity coefficient [-], in [0, 10].
+        switch: viscosity switch [-], "morris_monaghan" or "none".
+        conductivity: artificial conductivity coefficient [-], in [0, 10] (0: off).
+        mu: mean molecular weight for the temperature written to USD [-], > 0.
+        layout: particle layout [-], "rings" (2D only) or "lattice" (default: rings in 2D, the cubic lattice in
+            3D).
     """
 
     dim: int = 2

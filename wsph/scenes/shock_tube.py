@@ -50,13 +50,19 @@ class ShockTube:
     """A Riemann problem set up as SPH particles.
 
     Attributes:
-        left, right: states on either side of x = 0.
-        gamma: adiabatic index (> 1).
-        particles: fluid particles in [-0.5, 0.5] at t = 0 (more beyond it where :meth:`extents` says).
-        t_end: end time [s].
-        courant: Courant factor of the time step.
-        kernel, h_factor, switch, conductivity, viscosity, alpha: solver choices (see SolverConfig).
-        mu: mean molecular weight for the temperature written to USD (0.5: ionised hydrogen).
+        left: the state (rho, u, p) left of x = 0 [kg/m, m/s, Pa], rho and p > 0.
+        right: the state (rho, u, p) right of x = 0 [kg/m, m/s, Pa], rho and p > 0.
+        gamma: adiabatic index [-], > 1.
+        particles: fluid particles in [-0.5, 0.5] at t = 0 [-], >= 20 (more beyond it where extents says).
+        t_end: end time [s], > 0.
+        courant: Courant factor of the time step [-], in (0, 10].
+        kernel: smoothing kernel [-], a name of ``wsph kernels``.
+        h_factor: h / (m/rho)^(1/d) [-], in (0, 20] (default: the kernel's default_h_factor).
+        viscosity: artificial viscosity [-], "artificial" or "none".
+        alpha: viscosity coefficient (the switch's maximum) [-], in [0, 10].
+        switch: viscosity switch [-], "morris_monaghan" or "none".
+        conductivity: artificial conductivity coefficient [-], in [0, 10] (0: off).
+        mu: mean molecular weight for the temperature written to USD [-], > 0 (0.5: ionised hydrogen).
     """
 
     left: State = SOD_LEFT

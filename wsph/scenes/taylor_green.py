@@ -34,18 +34,19 @@ class TaylorGreen:
     """The Taylor-Green vortex in the periodic unit box.
 
     Attributes:
-        re: Reynolds number U L / nu.
-        particles: approximate number of particles (a lattice of sqrt(particles) per side).
-        t_end: end time [s].
-        courant: Courant factor.
-        kernel, h_factor: solver choices.
-        c0_factor: c0 = c0_factor U.
-        shift: particle-shifting coefficient A (0: plain WCSPH) in wsph's ``dr = -A (H/2) U dt grad C``
-            (README.md gives the measured sweep of A).
-        delta: delta-SPH density diffusion coefficient.
-        pressure_gradient: ``"difference"`` or ``"symmetric"`` (see :class:`wsph.solver.SolverConfig`).
-        laminar_normalised: normalise the laminar term by the discrete kernel moment.
-        background_pressure: in units of rho0 c0^2 (0: none; symmetric form only).
+        re: Reynolds number U L / nu [-], > 0.
+        particles: approximate number of particles [-], >= 100 (a lattice of sqrt(particles) per side).
+        t_end: end time [s], > 0.
+        courant: Courant factor of the time step [-], in (0, 10].
+        kernel: smoothing kernel [-], a name of ``wsph kernels``.
+        h_factor: h / particle spacing [-], in (0, 20] (default: the kernel's default_h_factor).
+        c0_factor: c0 = c0_factor U [-], > 0.
+        shift: particle-shifting coefficient A in wsph's dr = -A (H/2) U dt grad C [-], >= 0 (0: plain WCSPH;
+            README.md gives the measured sweep of A).
+        delta: delta-SPH density diffusion coefficient [-], in [0, 1].
+        pressure_gradient: the pressure gradient's form [-], "difference" or "symmetric" (see SolverConfig).
+        laminar_normalised: normalise the laminar term by the discrete kernel moment [-], true or false.
+        background_pressure: background pressure in units of rho0 c0^2 [-], >= 0 (0: none; symmetric form only).
     """
 
     re: float = 100.0

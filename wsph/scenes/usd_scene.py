@@ -108,11 +108,11 @@ class UsdScene(LiquidOptions):
     """A liquid problem read from a USD stage (see the module docstring).
 
     Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`; gravity along -up):
-        path: the stage file (keyword only).
-        spacing: particle spacing [m] (default the fluid prim's ``wsph:spacing``, in stage units).
-        t_end: end time [s].
-        c0_factor: c0 = c0_factor x sqrt(2 g H), H the liquid's height.
-        settle_time: a damped settling phase at the start [s] (0: none).
+        path: the stage file (keyword only; the scene's name on the command line).
+        spacing: particle spacing [m], > 0 (default: the fluid prim's wsph:spacing, in stage units).
+        t_end: end time [s], > 0.
+        c0_factor: c0 = c0_factor x sqrt(2 g H), H the liquid's height [-], > 0.
+        settle_time: a damped settling phase at the start [s], >= 0 (0: none).
     """
 
     path: str = field(kw_only=True)
