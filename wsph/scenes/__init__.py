@@ -90,6 +90,9 @@ def option_help(cls, f) -> str:
     """The help of a scene option: its documentation, then the default (a None default's meaning is in the text)."""
     text = field_docs(cls).get(f.name, "")
     if f.default is None:
+        if f.name == "h_factor" and hasattr(cls, "config"):  # the value the default resolves to
+            cfg = cls().config()
+            return f"{text.rstrip('.')}; {cfg.h_factor:g} with the default kernel {cfg.kernel}"
         return text
     shown = "none" if f.default == () else f.default
     return f"{text.rstrip('.')} (default {shown})"
