@@ -14,6 +14,8 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
     [
         ("external_force.py", ["--particles", "400", "--t-end", "0.1", "--device", "cpu"]),
         ("user_kernel_funcs.py", ["--n", "30", "--device", "cpu"]),
+        ("kinematic_paddle.py", ["--spacing", "0.05", "--t-end", "0.1", "--device", "cpu"]),
+        ("spring_mounted_body.py", ["--spacing", "0.04", "--t-end", "0.1", "--device", "cpu"]),
         ("run_scene_to_usd.py",
          ["--scene", "shock-tube", "--particles", "200", "--out", "tube.usdc", "--device", "cpu"]),
     ],

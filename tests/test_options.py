@@ -29,7 +29,8 @@ def key_with(flag):
 # what the kernel factories read for each term, written down from wsph/_solver_kernels (a second source, so a
 # term whose `arrays` misses one is caught: the kernel would read a zero-length array)
 ARRAYS_READ = {"energy": {"u", "u_pred", "du"}, "switch": {"alpha", "div_v"}, "balsara": {"div_v", "curl_v"},
-               "continuity": {"drho", "rho_pred"}, "no_slip": {"v_wall"}, "shifting": {"grad_c"}}
+               "continuity": {"drho", "rho_pred"}, "no_slip": {"v_wall"}, "shifting": {"grad_c"},
+               "bodies": {"body", "x_body", "f_wall", "force_scale"}}
 
 
 def test_each_term_declares_the_arrays_its_kernels_read():

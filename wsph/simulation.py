@@ -15,12 +15,13 @@ import numpy as np
 import warp as wp
 
 from . import __version__
+from .bodies import BodyLog
 from .eos import temperature
 from .probes import Probes
 from .solver import Solver
 from .usd import UsdWriter, check_output_path
 
-__all__ = ["run_scene", "RunResult", "FRAMES_PER_CHUNK", "probes_csv_path"]
+__all__ = ["run_scene", "RunResult", "FRAMES_PER_CHUNK", "probes_csv_path", "bodies_csv_path"]
 
 FRAMES_PER_CHUNK = 50  # frames per USD chunk layer: bounds the writer's memory on long runs
 
@@ -28,7 +29,8 @@ FRAMES_PER_CHUNK = 50  # frames per USD chunk layer: bounds the writer's memory 
 @dataclasses.dataclass
 class RunResult:
     """What a run did: steps, wall time [s], particles, final time [s], score, frames written, and the probes
-    (:class:`wsph.probes.Probes` with their recorded rows) and the CSV they went to, where the run had any."""
+    (:class:`wsph.probes.Probes` with their recorded rows) and the CSV they went to, where the run had any, and
+    the bodies' log (:class:`wsph.bodies.BodyLog`, a row per frame) and its CSV, where it had bodies."""
 
     steps: int
     wall_time: float
@@ -38,6 +40,8 @@ class RunResult:
     frames: int
     probes: Probes | None = None
     probes_csv: str | None = None
+    bodies: BodyLog | None = None
+    bodies_csv: str | None = None
 
     def summary(self) -> str:
         rate = self.particles * self.steps / max(self.wall_time, 1e-12)
@@ -47,13 +51,24 @@ class RunResult:
         return ", ".join(parts)
 
 
-def _frame(solver: Solver, mu: float, fixed: bool) -> dict:
-    """Positions, velocities, widths and fields of the fluid (or fixed) particles, in id order."""
-    s = solver.state
-    ids = s.ids.numpy()
-    sel = ids >= s.n_active if fixed else ids < s.n_active
+def _members(state, part: str) -> np.ndarray:
+    """Indices of the fluid particles (``part`` "fluid"), the fixed ones outside bodies ("boundary") or a body's
+    wall particles (its name), in id order."""
+    ids = state.ids.numpy()
+    if part == "fluid":
+        sel = ids < state.n_active
+    else:
+        body = state.body.numpy() if state.bodies is not None else np.full(state.n, -1)
+        k = -1 if part == "boundary" else state.bodies.index(part)
+        sel = (ids >= state.n_active) & (body == k)
     idx = np.flatnonzero(sel)
-    idx = idx[np.argsort(ids[idx])]
+    return idx[np.argsort(ids[idx])]
+
+
+def _frame(solver: Solver, mu: float, part: str) -> dict:
+    """Positions, velocities, widths and fields of the fluid, boundary or a body's particles, in id order."""
+    s = solver.state
+    idx = _members(s, part)
     rho = s.rho.numpy()[idx]
     fields = {"density": rho, "pressure": s.p.numpy()[idx]}
     if s.has_energy:
@@ -99,6 +114,11 @@ def probes_csv_path(out: str) -> str:
     return os.path.splitext(out)[0] + ".probes.csv"
 
 
+def bodies_csv_path(out: str) -> str:
+    """``DIR/STEM.bodies.csv`` for the output ``DIR/STEM.usdc``."""
+    return os.path.splitext(out)[0] + ".bodies.csv"
+
+
 def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progress: bool | None = None,
               extra_metadata=None, interrupt_between_steps: bool = False, measures=(),
               probes_every_step: bool = False) -> RunResult:
@@ -112,6 +132,9 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     takes them (scenes with a ``probe_domain()``, the liquid ones); sampled at every frame (and after every step
     with ``probes_every_step``), in ``result.probes``, and with ``out`` written to ``DIR/STEM.probes.csv`` and
     to the stage's ``/World/probes``. A probe outside the tank is refused before anything is written.
+
+    A scene with rigid bodies (``state.bodies``) logs their pose, velocity, force and torque at every frame, in
+    ``result.bodies`` and with ``out`` in ``DIR/STEM.bodies.csv`` and the stage's ``/World/bodies``.
     """
     fps = float(fps)
     if not (math.isfinite(fps) and fps > 0.0):
@@ -127,6 +150,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         probes = Probes(state, cfg.kernel, float(np.median(state.h.numpy()[: state.n_active])), cfg.dim, measures,
                         scene.probe_domain(), gravity=cfg.gravity, device=device)
     solver = Solver(cfg, state)
+    bodies = BodyLog(state.bodies) if state.bodies is not None else None
     mu = getattr(scene, "mu", 1.0)
     writer = None
     if out is not None:
@@ -135,13 +159,18 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                          "wsph_version": __version__, "warp_version": wp.config.version}}
         if extra_metadata:
             meta["wsph"].update(extra_metadata)
-        ids = state.ids.numpy()
-        m = state.m.numpy()[np.argsort(ids)]  # ids are 0..n-1: fluid first, then the fixed particles
-        writer = UsdWriter(out, fps, m[: state.n_active], fields=list(_frame(solver, mu, False)["fields"]),
-                           ids=np.arange(state.n_active),
-                           boundary_masses=m[state.n_active:] if state.n_fixed else None,
-                           boundary_ids=np.arange(state.n_active, state.n), metadata=meta,
-                           frames_per_chunk=FRAMES_PER_CHUNK, probes=probes.names if probes else None)
+        ids, m = state.ids.numpy(), state.m.numpy()
+        fluid, boundary = _members(state, "fluid"), _members(state, "boundary")
+        shapes = None
+        if bodies is not None:
+            x_body = state.x_body.numpy()
+            shapes = {name: (x_body[idx], _frame(solver, mu, name)["widths"])
+                      for name in bodies.bodies.names for idx in [_members(state, name)]}
+        writer = UsdWriter(out, fps, m[fluid], fields=list(_frame(solver, mu, "fluid")["fields"]),
+                           ids=ids[fluid], boundary_masses=m[boundary] if len(boundary) else None,
+                           boundary_ids=ids[boundary], metadata=meta,
+                           frames_per_chunk=FRAMES_PER_CHUNK, probes=probes.names if probes else None,
+                           bodies=shapes)
         if hasattr(scene, "add_to_stage"):  # e.g. the geometry of a scene authored in USD
             scene.add_to_stage(writer.stage, out)
 
@@ -150,13 +179,19 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         if probes is not None:  # with probes_every_step the step that ended at t recorded it already
             recorded = probes_every_step and probes.times and probes.times[-1] == t
             readings = probes.rows[-1] if recorded else probes.record(t)
+        if bodies is not None:
+            bodies.record(t)
         if writer is None:
             return
-        fluid = _frame(solver, mu, False)
-        boundary = _frame(solver, mu, True) if state.n_fixed else None
+        fluid = _frame(solver, mu, "fluid")
+        boundary = _frame(solver, mu, "boundary") if writer.has_boundary else None
         probed = (probes.points(readings), readings) if probes is not None else None
+        poses = None
+        if bodies is not None:
+            x, q = state.bodies.position.numpy(), state.bodies.orientation.numpy()
+            poses = {name: (x[k], q[k]) for k, name in enumerate(state.bodies.names)}
         writer.write_frame(t, fluid["positions"], fluid["velocities"], fluid["widths"], fluid["fields"], boundary,
-                           probed)
+                           probed, poses)
 
     n_frames = int(math.floor(scene.t_end * fps + 1e-9))
     frame_times = [k / fps for k in range(1, n_frames + 1)]
@@ -194,10 +229,13 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                 writer.close()
             if probes is not None and out is not None:
                 probes.write_csv(probes_csv_path(out))
+            if bodies is not None and out is not None:
+                bodies.write_csv(bodies_csv_path(out))
             if bar is not None:
                 bar.close()
     wall = time.perf_counter() - start
     score = scene.score(state, solver.time) if hasattr(scene, "score") else {}
     return RunResult(solver.steps, wall, state.n_active, solver.time, score,
                      writer.frames if writer is not None else 0, probes,
-                     probes_csv_path(out) if probes is not None and out is not None else None)
+                     probes_csv_path(out) if probes is not None and out is not None else None, bodies,
+                     bodies_csv_path(out) if bodies is not None and out is not None else None)

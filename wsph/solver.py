@@ -128,6 +128,12 @@ class SolverConfig:
         settle_time: for t < settle_time [s] velocities are damped at ``settle_rate`` [1/s] (a settling
             phase that lets a set-up relax to equilibrium; 0 = none).
         settle_rate: damping rate of the settling phase [1/s].
+        bodies: the walls include rigid bodies (:mod:`wsph.bodies`; the state's ``bodies``) that move, are
+            moved, or report the fluid's force on them; needs walls and fixed h.
+        absorb_start, absorb_end: an absorbing zone along x [m] (a wave tank's far end): velocities are damped
+            at ``absorb_rate s^2`` [1/s], s rising from 0 at absorb_start to 1 at absorb_end (Altomare et al.
+            2017); absorb_end may be below absorb_start (a zone at the low end).
+        absorb_rate: the zone's damping rate [1/s] at full strength; 0 = no zone.
     """
 
     dim: int
@@ -165,6 +171,10 @@ class SolverConfig:
     pressure_normalised: bool = False
     sort_every: int = 25
     neighbour_skin: float = 0.1
+    bodies: bool = False
+    absorb_start: float = 0.0
+    absorb_end: float = 0.0
+    absorb_rate: float = 0.0
 
     def __post_init__(self):
         if self.dim not in (1, 2, 3):
@@ -181,7 +191,8 @@ class SolverConfig:
             raise ValueError(f"switch must be one of {SWITCHES}, got {self.switch!r}")
         _check_range("alpha", self.alpha, 0.0, 10.0)
         _check_range("beta", self.beta, 0.0, 20.0)
-        _check_range("alpha_min", self.alpha_min, 0.0, self.alpha)
+        if self.switch != "none":
+            _check_range("alpha_min", self.alpha_min, 0.0, self.alpha)
         _check_range("conductivity", self.conductivity, 0.0, 10.0)
         _check_range("courant", self.courant, 0.0, 10.0, lo_open=True)
         _check_range("force_factor", self.force_factor, 0.0, 10.0, lo_open=True)
@@ -212,6 +223,16 @@ class SolverConfig:
         if isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int) or self.sort_every < 0:
             raise ValueError(f"sort_every must be an integer >= 0, got {self.sort_every!r}")
         _check_range("neighbour_skin", self.neighbour_skin, 0.0, 1.0)
+        if self.bodies and not self.walls:
+            raise ValueError("bodies=True needs walls=True (a body's particles are walls)")
+        if self.bodies and (self.adaptive_h or self.switch != "none" or self.balsara):
+            raise ValueError("bodies=True needs adaptive_h=False, switch='none' and balsara=False (the liquid's "
+                             "terms: the reaction on the walls is summed with the fluid's fixed h and constant alpha)")
+        _check_range("absorb_rate", self.absorb_rate, 0.0)
+        if self.absorb_rate > 0.0 and not (math.isfinite(self.absorb_start) and math.isfinite(self.absorb_end)
+                                           and self.absorb_start != self.absorb_end):
+            raise ValueError(f"absorb_start and absorb_end must be finite and differ, got {self.absorb_start!r}, "
+                             f"{self.absorb_end!r}")
         if self.walls and self.eos.density is None:
             raise ValueError("walls need a barotropic EOS (tait, linear or isothermal)")
         if self.gravity is not None and len(self.gravity) != self.dim:
@@ -257,6 +278,10 @@ class Solver:
         key = config.kernel_key()
         self._check_state(key, state)
         h0 = state.h.numpy()
+        self.bodies = state.bodies
+        if key.bodies and float(h0.min()) != float(h0.max()):
+            raise ValueError("bodies need one smoothing length for every particle (the walls' reactions are summed "
+                             f"at the fluid's h), got h in [{h0.min():g}, {h0.max():g}] m")
         cell = float(np.median(h0)) * config.support
         self.grid = NeighbourGrid(
             state.n, cell, config.dim,
@@ -304,6 +329,8 @@ class Solver:
         self.list_mode = GRID  # where the last pass found its neighbours: GRID, RECORD or LISTED
         self._list_valid = False
         self._list_out = wp.zeros(2, dtype=float, device=self.device)
+        # the lists' reference positions: the fluid's, and the walls' where bodies move them
+        self._n_ref = state.n if key.bodies and self.bodies.moving else state.n_active
         n_list = state.n_active if key.neighbour_list else 0
         n_wall_list = state.n_fixed if key.neighbour_list and key.walls else 0
         self.lists = NeighbourLists()
@@ -312,7 +339,7 @@ class Solver:
         self.lists.wall_start = wp.zeros(n_wall_list, dtype=int, device=self.device)
         self.lists.wall_count = wp.zeros(n_wall_list, dtype=int, device=self.device)
         self.lists.wall_nbr = wp.zeros(0, dtype=int, device=self.device)
-        self._x_ref = wp.zeros(n_list, dtype=wp.vec3, device=self.device)
+        self._x_ref = wp.zeros(self._n_ref if key.neighbour_list else 0, dtype=wp.vec3, device=self.device)
         self._list_slack = 0.5 * config.neighbour_skin * config.support * float(h0.min())  # skin H / 2
         self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)
         if config.sort_every:
@@ -341,6 +368,12 @@ class Solver:
             raise ValueError("the state carries internal energy but the EOS has no energy equation")
         if key.walls and state.n_fixed == 0:
             raise ValueError("walls=True needs wall particles (n_fixed > 0)")
+        if key.bodies and state.bodies is None:
+            raise ValueError("bodies=True needs the state's bodies: attach them with wsph.bodies.Bodies.attach")
+        if state.bodies is not None and not key.bodies:
+            raise ValueError("the state has bodies: the configuration needs bodies=True")
+        if state.bodies is not None and state.bodies.device != state.device:
+            raise ValueError(f"the bodies are on {state.bodies.device}, the state on {state.device}")
 
     def _params(self) -> SphParams:
         c = self.config
@@ -366,6 +399,9 @@ class Solver:
         p.delta = c.delta
         p.nu = c.nu
         p.damping = c.settle_rate
+        p.absorb_start = c.absorb_start
+        p.absorb_end = c.absorb_end
+        p.absorb_rate = c.absorb_rate
         p.p_background = c.background_pressure
         p.shift = c.shift_coefficient * c.shift_speed
         p.list_cap = 0
@@ -413,19 +449,24 @@ class Solver:
         parallel.launch(k["force" + mode], n, [p, s.arrays, lists], dev)
         if self.list_mode == RECORD:
             self._list_recorded()
+        if self.key.bodies:  # after the recording: with lists, the wall rows are those of this step
+            b = self.bodies
+            body_force = k["body_force" + MODE_NAMES[LISTED if self.key.neighbour_list else GRID]]
+            parallel.launch(body_force, s.n_fixed, [p, s.arrays, lists], dev, start=n)
+            wp.launch(k["body_sum"], b.count, inputs=[p, s.n, s.arrays, b.arrays], device=dev)
 
     def _list_moved(self) -> float:
         """Largest displacement [m] of a fluid particle since the neighbour lists were recorded."""
         s = self.state
         wp.launch(self.kernels["list_status"], 1,
-                  inputs=[s.n_active, self.params, s.arrays, self._x_ref, self.lists, self._list_out],
+                  inputs=[self._n_ref, self.params, s.arrays, self._x_ref, self.lists, self._list_out],
                   device=self.device)
         return float(self._list_out.numpy()[0])
 
     def _list_recorded(self) -> None:
         """After a recording pass: keep the reference positions, or grow a list that overflowed."""
         s, p, lists = self.state, self.params, self.lists
-        wp.copy(self._x_ref, s.x, count=s.n_active)
+        wp.copy(self._x_ref, s.x, count=self._n_ref)
         self._list_moved()
         most = int(self._list_out.numpy()[1])
         self._list_valid = most <= p.list_cap
@@ -469,8 +510,15 @@ class Solver:
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0
         parallel.launch(k["kick_drift"], s.n, [p, dt, s.arrays], dev, light=True)
+        if self.key.bodies and self.bodies.moving:
+            b = self.bodies
+            b.follow_trajectories(self.time + dt)
+            wp.launch(k["body_drift"], b.count, inputs=[p, dt, b.arrays], device=dev)
+            parallel.launch(k["place_walls"], s.n_fixed, [p, s.arrays, b.arrays], dev, start=s.n_active, light=True)
         self._rates()
         parallel.launch(k["kick"], s.n_active, [p, dt, s.arrays], dev, light=True)
+        if self.key.bodies and self.bodies.moving:
+            wp.launch(k["body_kick"], self.bodies.count, inputs=[dt, self.bodies.arrays], device=dev)
         self.time += dt
         self.steps += 1
 

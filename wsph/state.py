@@ -20,7 +20,8 @@ __all__ = ["ParticleState"]
 CORE = ("x", "v", "a", "v_pred", "m", "rho", "h", "omega", "p", "c", "dt_p", "ids")
 # allocated by name (length n) where a term needs them (wsph.terms.OPTIONS), else length 0: name -> dtype
 OPTIONAL = {"u": float, "u_pred": float, "du": float, "alpha": float, "div_v": float, "curl_v": float,
-            "drho": float, "rho_pred": float, "v_wall": wp.vec3, "grad_c": wp.vec3}
+            "drho": float, "rho_pred": float, "v_wall": wp.vec3, "grad_c": wp.vec3, "body": wp.int32,
+            "x_body": wp.vec3, "f_wall": wp.vec3, "force_scale": wp.vec2}
 PER_PARTICLE = CORE + tuple(OPTIONAL)
 ENERGY_ARRAYS = ("u", "u_pred", "du")
 
@@ -50,6 +51,10 @@ class ParticleArrays:
     rho_pred: wp.array(dtype=float)
     v_wall: wp.array(dtype=wp.vec3)
     grad_c: wp.array(dtype=wp.vec3)
+    body: wp.array(dtype=wp.int32)
+    x_body: wp.array(dtype=wp.vec3)
+    f_wall: wp.array(dtype=wp.vec3)
+    force_scale: wp.array(dtype=wp.vec2)
 
 
 @wp.kernel(enable_backward=False)
@@ -86,9 +91,16 @@ class ParticleState:
         drho, rho_pred: drho/dt [kg/m^dim/s] and the predicted density, with the continuity equation, else (0,).
         v_wall: mirrored wall velocities [m/s] (Adami et al. 2012), with no-slip walls, else (0,).
         grad_c: gradient of the particle concentration [1/m], with particle shifting, else (0,).
+        body, x_body: with rigid bodies (:mod:`wsph.bodies`), the body a wall particle belongs to (-1: none) and
+            its position in the body frame [m] (relative to the centre of mass), else (0,).
+        f_wall: with rigid bodies, the fluid's force on each wall particle of a body [N] (2D [N/m]), else (0,).
+        force_scale: with rigid bodies, the factors a fluid particle's pressure and laminar pair sums were
+            scaled by (the moment corrections; 1 without), so the walls' reactions match, else (0,).
         dt_p: per-particle stable time step [s], (n,).
         ids: stable particle ids, (n,), int32.
         arrays: all of the above as one :class:`ParticleArrays` struct (what the solver's kernels take).
+        bodies: the rigid bodies among the fixed particles (:class:`wsph.bodies.Bodies`, set by its
+            :meth:`~wsph.bodies.Bodies.attach`), or None.
 
     Args:
         positions, velocities: (n, 3) [m], [m/s]; masses, densities, smoothing_lengths: (n,) or scalars.
@@ -164,7 +176,7 @@ class ParticleState:
         unknown = sorted(wanted - set(OPTIONAL))
         if unknown:
             raise ValueError(f"arrays: unknown name {unknown[0]!r}; the optional arrays are {', '.join(OPTIONAL)}")
-        initial = {"alpha": float(alpha0), "rho_pred": rho}
+        initial = {"alpha": float(alpha0), "rho_pred": rho, "body": -1}
         if internal_energy is not None:
             u = per_particle("internal_energy", internal_energy)
             if np.any(u < 0.0):
@@ -176,13 +188,14 @@ class ParticleState:
         for name, dtype in OPTIONAL.items():
             if name not in wanted:
                 setattr(self, name, empty(dtype))
-            elif isinstance(initial.get(name), float):
+            elif isinstance(initial.get(name), (float, int)):
                 setattr(self, name, wp.full(n, initial[name], dtype=dtype, device=d))
             elif name in initial:
                 setattr(self, name, arr(initial[name], dtype))
             else:
                 setattr(self, name, wp.zeros(n, dtype=dtype, device=d))
         self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=d)
+        self.bodies = None
         self.arrays = ParticleArrays()
         for name in ParticleArrays.vars:
             setattr(self.arrays, name, getattr(self, name))

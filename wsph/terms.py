@@ -83,8 +83,12 @@ OPTIONS: tuple[Option, ...] = (
     Option("walls", "walls", "Adami walls (Adami et al. 2012)", "walls=True", lambda c: c.walls),
     Option("no_slip", "noslip", "no-slip walls", "no_slip=True", lambda c: c.no_slip, arrays=("v_wall",),
            requires=("walls",)),
+    Option("bodies", "bodies", "rigid bodies (wsph.bodies)", "bodies=True (walls, fixed h)", lambda c: c.bodies,
+           arrays=("body", "x_body", "f_wall", "force_scale"), requires=("walls",), excludes=("adaptive_h",)),
     Option("damping", "damping", "settling phase (velocity damping)", "settle_time > 0 and settle_rate > 0",
            lambda c: c.settle_time > 0.0 and c.settle_rate > 0.0),
+    Option("absorbing", "absorb", "absorbing zone (Altomare et al. 2017)", "absorb_rate > 0",
+           lambda c: c.absorb_rate > 0.0),
     Option("shifting", "shifting", "particle shifting (Lind et al. 2012)", "shift_coefficient, shift_speed > 0",
            lambda c: c.shift_coefficient > 0.0 and c.shift_speed > 0.0, arrays=("grad_c",)),
     Option("pressure_difference", "pdiff", "difference-form pressure gradient", "pressure_gradient='difference'",
@@ -237,10 +241,16 @@ def full_support_normalised(total: wp.vec3, moment: float, dim: float) -> wp.vec
     Wendland C4 at 3 dx), ``total`` unchanged where it is truncated: at a free surface the missing neighbours
     are the exterior at p = 0, which the uncorrected sum already models, and correcting there shifts the whole
     column's pressure (measured -2% of rho g H in a still tank)."""
+    return total * full_support_factor(moment, dim)
+
+
+@wp.func
+def full_support_factor(moment: float, dim: float) -> float:
+    """The factor :func:`full_support_normalised` scales by: ``1 / M_a`` where ``M_a`` is within 5% of 1, else 1."""
     m = -moment / dim
     if m > 0.95 and m < 1.05:
-        return total * (1.0 / m)
-    return total
+        return 1.0 / m
+    return 1.0
 
 
 @wp.func
@@ -253,9 +263,15 @@ def moment_normalised(total: wp.vec3, moment: float, dim: float) -> wp.vec3:
     at 3 dx, at every resolution) otherwise weakens it; a scalar form of the correction matrix of Bonet & Lok
     (1999, CMAME 180, 97). The pair forces are then no longer antisymmetric.
     """
+    return total * moment_factor(moment, dim)
+
+
+@wp.func
+def moment_factor(moment: float, dim: float) -> float:
+    """The factor :func:`moment_normalised` scales by: ``1 / M_a`` (1 where the sum is empty)."""
     if moment < 0.0:
-        return total * (-dim / moment)
-    return total
+        return -dim / moment
+    return 1.0
 
 
 @wp.func
@@ -348,6 +364,42 @@ def grad_h_omega(h: float, rho: float, drho_dh: float, dim: float) -> float:
 def settling_damping(v: wp.vec3, dt: float, rate: float) -> wp.vec3:
     """Implicit velocity damping ``v / (1 + dt rate)`` of a settling phase [m/s]."""
     return v / (1.0 + dt * rate)
+
+
+@wp.func
+def rigid_rotation(q: wp.quat, omega: wp.vec3, dt: float) -> wp.quat:
+    """The orientation after turning at ``omega`` [rad/s] for ``dt`` [s]: ``exp(dt omega / 2) q``, normalised."""
+    speed = wp.length(omega)
+    if speed == 0.0:
+        return q
+    return wp.normalize(wp.quat_from_axis_angle(omega / speed, speed * dt) * q)
+
+
+@wp.func
+def rigid_point_velocity(v: wp.vec3, omega: wp.vec3, r: wp.vec3) -> wp.vec3:
+    """Velocity of a body's point at ``r`` from its centre of mass [m/s]: ``v + omega x r``."""
+    return v + wp.cross(omega, r)
+
+
+@wp.func
+def rigid_point_acceleration(a: wp.vec3, alpha: wp.vec3, omega: wp.vec3, r: wp.vec3) -> wp.vec3:
+    """Acceleration of a body's point at ``r`` [m/s^2]: ``a + alpha x r + omega x (omega x r)``."""
+    return a + wp.cross(alpha, r) + wp.cross(omega, wp.cross(omega, r))
+
+
+@wp.func
+def euler_angular_acceleration(inertia: wp.mat33, torque: wp.vec3, omega: wp.vec3) -> wp.vec3:
+    """Euler's equations in the world frame, ``I dW/dt = T - W x (I W)`` [rad/s^2], ``I`` the world inertia."""
+    return wp.inverse(inertia) * (torque - wp.cross(omega, inertia * omega))
+
+
+@wp.func
+def absorbing_damping(v: wp.vec3, x: float, start: float, end: float, rate: float, dt: float) -> wp.vec3:
+    """Velocity damping of an absorbing zone [m/s] (Altomare et al. 2017, Coastal Eng. 127, 37):
+    ``v exp(-rate s^2 dt)``, ``s = (x - start) / (end - start)`` clamped to [0, 1], so waves entering the zone die
+    out over it instead of reflecting from the wall behind it."""
+    s = wp.clamp((x - start) / (end - start), 0.0, 1.0)
+    return v * wp.exp(-rate * s * s * dt)
 
 
 @wp.func

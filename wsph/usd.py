@@ -8,7 +8,10 @@ serves any Warp pipeline.  Layout of a stage:
   ``velocities`` [m/s], ``widths`` (diameters) [m], ``ids``, ``extent`` and one
   float ``vertex`` primvar per field (e.g. ``density``, ``pressure``), plus a
   constant ``mass`` primvar;
-* ``/World/boundary``: the same for boundary/ghost particles, where there are any.
+* ``/World/boundary``: the same for boundary/ghost particles, where there are any;
+* ``/World/bodies/<name>``: each rigid body an ``Xform`` with time-sampled ``xformOp:translate`` (its centre of
+  mass) [m] and ``xformOp:orient`` (a quaternion), over a ``geometry`` Points prim of its wall particles in the
+  body frame (constant), so a viewer shows the body moving with the fluid.
 
 Time: ``timeCodesPerSecond = framesPerSecond = fps`` and a frame at simulation
 time t [s] has time code ``t * fps``, so time code / timeCodesPerSecond is the
@@ -118,6 +121,8 @@ class UsdWriter:
         probes: names of probes and gauges (:mod:`wsph.probes`): a ``/World/probes`` Points prim, one point per
             name (a probe at its point, a gauge at the surface it reads), its reading in the ``reading`` primvar
             [Pa or m] and the names in the ``wsph:names`` attribute (None: no probes prim).
+        bodies: rigid bodies, ``{name: (points (k, 3) in the body frame [m], widths (k,) [m])}``: an Xform per body
+            whose pose every frame gives (None: no bodies).
         metadata: dict stored in the layer's customLayerData.
         flush_seconds: save the stage at least this often [s of wall time].
         frames_per_chunk: None to keep every sample in the root layer; else the number of frames per
@@ -125,7 +130,7 @@ class UsdWriter:
     """
 
     def __init__(self, path, fps, masses, fields=(), ids=None, boundary_masses=None, boundary_ids=None,
-                 metadata=None, flush_seconds=5.0, frames_per_chunk=None, probes=None):
+                 metadata=None, flush_seconds=5.0, frames_per_chunk=None, probes=None, bodies=None):
         self.path = check_output_path(path)
         fps = float(fps)
         if not (np.isfinite(fps) and fps > 0.0):
@@ -162,6 +167,16 @@ class UsdWriter:
             names = self.root_prims["/World/probes"].prim.GetPrim().CreateAttribute(
                 "wsph:names", Sdf.ValueTypeNames.StringArray, custom=True)
             names.Set(list(probes))
+        self._bodies = {}
+        if bodies:
+            UsdGeom.Xform.Define(stage, "/World/bodies")
+        for name, (points, widths) in (bodies or {}).items():
+            xform = UsdGeom.Xform.Define(stage, f"/World/bodies/{name}")
+            ops = (xform.AddTranslateOp(), xform.AddOrientOp())
+            shape = UsdGeom.Points.Define(stage, f"/World/bodies/{name}/geometry")
+            shape.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(_host(points)))
+            shape.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(_host(widths)))
+            self._bodies[name] = ops
         self.frames_per_chunk = None if frames_per_chunk is None else int(frames_per_chunk)
         self._chunk = None  # (stage, prims, frames in it)
         self._clip_assets: list[str] = []
@@ -219,7 +234,7 @@ class UsdWriter:
             clips.SetClipTimes(times)
             clips.SetClipPrimPath(str(prim.prim.GetPath()))
 
-    def write_frame(self, t, positions, velocities, widths, fields=None, boundary=None, probes=None):
+    def write_frame(self, t, positions, velocities, widths, fields=None, boundary=None, probes=None, bodies=None):
         """Add a frame at simulation time ``t`` [s].
 
         Args:
@@ -229,12 +244,19 @@ class UsdWriter:
             boundary: for the boundary prim, a dict with the same keys
                 ``positions``, ``velocities``, ``widths``, ``fields``.
             probes: for the probes prim, (positions (k, 3) [m], readings (k,)).
+            bodies: for the bodies' Xforms, ``{name: (position (3,) [m], orientation (x, y, z, w))}``.
         """
         if self.has_boundary and boundary is None:
             raise ValueError("this stage has a boundary prim: pass boundary=... with every frame")
         if self.has_probes and probes is None:
             raise ValueError("this stage has a probes prim: pass probes=(positions, readings) with every frame")
+        if self._bodies and set(bodies or {}) != set(self._bodies):
+            raise ValueError(f"this stage has the bodies {sorted(self._bodies)}: pass bodies=... for each, every frame")
         code = self.time_code(t)
+        for name, (position, q) in (bodies or {}).items():
+            translate, orient = self._bodies[name]
+            translate.Set(Gf.Vec3d(*(float(c) for c in position)), code)
+            orient.Set(Gf.Quatf(float(q[3]), float(q[0]), float(q[1]), float(q[2])), code)
         prims = self._target(code)
         prims["/World/fluid"].write(code, positions, velocities, widths, fields or {})
         if self.has_boundary:

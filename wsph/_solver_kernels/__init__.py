@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+from .bodies import create_body_drift, create_body_force, create_body_kick, create_body_sum, create_place_walls
 from .density import MAX_H_ITERATIONS, create_density, create_equation_of_state
 from .force import create_force
 from .integrate import create_kick, create_kick_drift
@@ -29,7 +30,8 @@ __all__ = ["build", "KernelKey", "SphParams", "NeighbourLists", "FLAGS", "HEALTH
 def build(key: KernelKey) -> dict:
     """The kernels ``key`` needs, by name: kick_drift, equation_of_state, kick, min_dt, health, density
     (summation), and force and (walls) wall_state per neighbour mode: ``force`` for ``GRID``; with neighbour
-    lists ``force_record`` and ``force_listed`` (:data:`MODE_NAMES`), list_status and wall_record."""
+    lists ``force_record`` and ``force_listed`` (:data:`MODE_NAMES`), list_status and wall_record; with bodies
+    body_drift, place_walls, body_force (``body_force_listed`` with lists), body_sum and body_kick."""
     spec = Spec.of(key)
     kernels = {"kick_drift": create_kick_drift(spec), "equation_of_state": create_equation_of_state(spec),
                "kick": create_kick(spec), "min_dt": create_min_dt(spec), "health": create_health(spec)}
@@ -43,4 +45,9 @@ def build(key: KernelKey) -> dict:
         kernels["list_status"] = create_list_status(spec)
         if key.walls:
             kernels["wall_record"] = create_wall_record(spec)
+    if key.bodies:
+        kernels.update(body_drift=create_body_drift(spec), place_walls=create_place_walls(spec),
+                       body_sum=create_body_sum(spec), body_kick=create_body_kick(spec))
+        mode = LISTED if key.neighbour_list else GRID
+        kernels["body_force" + MODE_NAMES[mode]] = create_body_force(spec, mode)
     return kernels

@@ -30,8 +30,10 @@ from ..terms import (
     delta_sph_diffusion,
     energy_rate,
     force_dt,
+    full_support_factor,
     full_support_normalised,
     kernel_moment,
+    moment_factor,
     moment_normalised,
     momentum_pair,
     morris_laminar,
@@ -176,6 +178,13 @@ def create_force(spec: Spec, mode: int = GRID):
             a_sum = full_support_normalised(a_sum, moment, DIM)
         if wp.static(key.laminar_normalised):
             visc_sum = moment_normalised(visc_sum, moment, DIM)
+        if wp.static(key.bodies):  # the walls' reactions are scaled as the fluid's sums (wsph.bodies)
+            scale = wp.vec2(1.0, 1.0)
+            if wp.static(key.pressure_normalised):
+                scale[0] = full_support_factor(moment, DIM)
+            if wp.static(key.laminar_normalised):
+                scale[1] = moment_factor(moment, DIM)
+            state.force_scale[i] = scale
         a_sum += visc_sum
         if wp.static(key.gravity):
             a_sum += params.gravity

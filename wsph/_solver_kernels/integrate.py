@@ -11,7 +11,7 @@ import warp as wp
 
 from ..neighbours import wrap_into_box
 from ..state import ParticleArrays
-from ..terms import morris_monaghan_alpha, settling_damping, shifting_displacement
+from ..terms import absorbing_damping, morris_monaghan_alpha, settling_damping, shifting_displacement
 from .key import Spec, SphParams
 
 __all__ = ["create_kick_drift", "create_kick"]
@@ -54,6 +54,8 @@ def create_kick(spec: Spec):
         vi = state.v[i] + (0.5 * dt) * state.a[i]
         if wp.static(key.damping):
             vi = settling_damping(vi, dt, params.damping)
+        if wp.static(key.absorbing):
+            vi = absorbing_damping(vi, state.x[i][0], params.absorb_start, params.absorb_end, params.absorb_rate, dt)
         state.v[i] = vi
         if wp.static(key.energy):
             state.u[i] = wp.max(state.u[i] + 0.5 * dt * state.du[i], 0.0)

@@ -90,6 +90,9 @@ class SphParams:
     delta: float  # delta-SPH coefficient
     nu: float  # kinematic viscosity [m^2/s] (laminar)
     damping: float  # velocity damping rate [1/s] of a settling phase (0 after it)
+    absorb_start: float  # absorbing zone along x [m]: from no damping at start to absorb_rate at end
+    absorb_end: float
+    absorb_rate: float
     p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
     shift: float  # particle shifting: A U_ref [m/s] in dr = -A (H/2) U_ref dt grad C (Lind et al. 2012)
     list_cap: int  # list slots per particle

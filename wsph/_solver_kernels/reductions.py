@@ -71,11 +71,13 @@ def create_list_status(spec: Spec):
 
     def list_status(n: int, params: SphParams, state: ParticleArrays, x_ref: wp.array(dtype=wp.vec3),
                     lists: NeighbourLists, out: wp.array(dtype=float)):
-        # out = (largest displacement since the list was recorded [m], largest recorded count)
+        # out = (largest displacement since the list was recorded [m] of particles 0..n-1 (the fluid, and the
+        # walls where bodies move), largest recorded count)
         moved = float(0.0)
         most = int(0)
         for k in range(n):
             moved = wp.max(moved, wp.length(sep(state.x[k] - x_ref[k], params.per)))
+        for k in range(params.n_active):
             most = wp.max(most, lists.nbr_count[k])
         out[0] = moved
         out[1] = float(most)

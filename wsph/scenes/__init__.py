@@ -13,6 +13,7 @@ import dataclasses
 import re
 
 from .dam_break import DamBreak
+from .floating_body import FloatingBody
 from .gresho import Gresho
 from .hydrostatic import Hydrostatic
 from .kelvin_helmholtz import KelvinHelmholtz
@@ -21,9 +22,10 @@ from .shock_tube import ShockTube, parse_state
 from .taylor_green import TaylorGreen
 from .usd_scene import USD_SUFFIXES, UsdScene
 from .validate import parse_box, parse_floats
+from .wave_tank import WaveTank
 
 __all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters", "field_docs", "option_help",
-           "option_metavar", "DamBreak", "Hydrostatic",
+           "option_metavar", "DamBreak", "Hydrostatic", "FloatingBody", "WaveTank",
            "ShockTube", "Sedov", "Gresho", "KelvinHelmholtz", "TaylorGreen", "UsdScene"]
 
 _REGISTRY = {
@@ -34,6 +36,8 @@ _REGISTRY = {
     "gresho": Gresho,
     "kelvin-helmholtz": KelvinHelmholtz,
     "taylor-green": TaylorGreen,
+    "floating-body": FloatingBody,
+    "wave-tank": WaveTank,
 }
 DEFAULT = "dam-break"
 

@@ -26,6 +26,7 @@ import numpy as np
 
 from .. import eos as _eos
 from .. import kernels as _kernels
+from ..bodies import Bodies, Body
 from ..geometry import Shape, fill_points, smallest_extent, wall_points
 from ..solver import SolverConfig
 from ..state import ParticleState
@@ -76,10 +77,30 @@ def _check_shapes(role: str, shapes, dim: int, spacing: float) -> list:
     return shapes
 
 
+def _check_bodies(bodies, dim: int, spacing: float, containers, obstacles) -> list:
+    """The bodies, each resolvable, inside every container, and clear of the obstacles and of each other."""
+    bodies = list(bodies)
+    for k, b in enumerate(bodies):
+        if not isinstance(b, Body):
+            raise TypeError(f"bodies[{k}] must be a wsph.bodies.Body, got {type(b).__name__}")
+    _check_shapes("bodies", [b.shape for b in bodies], dim, spacing)
+    surfaces = [wall_points(b.shape, "obstacle", spacing, 1) for b in bodies]  # each body's outer layer
+    for b, surface in zip(bodies, surfaces, strict=True):
+        lo, hi = b.shape.bounds()
+        if any(np.any(c.signed_distance(surface) >= 0.0) for c in containers):
+            raise ValueError(f"body {b.name!r} (bounds {lo.tolist()} .. {hi.tolist()} m) is not inside the "
+                             "container")
+    for k, (b, surface) in enumerate(zip(bodies, surfaces, strict=True)):
+        for other in [o.shape for o in bodies[k + 1:]] + list(obstacles):
+            if np.any(other.signed_distance(surface) < 0.0):
+                raise ValueError(f"body {b.name!r} overlaps another body or an obstacle")
+    return bodies
+
+
 def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float = 1000.0, g: float = 9.81,
            kernel: str = "wendland_c4", h_factor: float | None = None, alpha: float = 0.1, delta: float = 0.1,
            c0: float | None = None, c0_factor: float = 10.0, courant: float = 0.4, settle_time: float = 0.0,
-           settle_rate: float | None = None, pressure_normalised: bool = True, device=None):
+           settle_rate: float | None = None, pressure_normalised: bool = True, bodies=(), absorb=None, device=None):
     """``(SolverConfig, ParticleState)`` of a liquid ``fluid`` region held by ``containers`` around ``obstacles``.
 
     Args:
@@ -96,11 +117,16 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
         settle_time, settle_rate: a damped settling phase [s], [1/s] (rate default ``4 sqrt(g / H)``).
         pressure_normalised: the moment-corrected pressure gradient (:class:`~wsph.solver.SolverConfig`), so
             that the liquid at rest has the pressure gradient rho g.
+        bodies: rigid bodies (:class:`wsph.bodies.Body`): sampled as obstacles, their wall particles last (in
+            this order), attached to the state as ``state.bodies``.
+        absorb: ``(start, end, rate)`` an absorbing zone along x [m, m, 1/s] (:class:`~wsph.solver.SolverConfig`)
+            or None.
         device: Warp device.
 
     Raises:
         ValueError: naming what is wrong, before any particle is built: a shape too small for the spacing, no
-        container, or a region that leaves no liquid inside the containers and outside the obstacles.
+        container, a region that leaves no liquid inside the containers and outside the obstacles, or a body
+        outside a container or overlapping another body or an obstacle.
     """
     if not isinstance(fluid, Shape):
         raise TypeError(f"fluid must be a wsph.geometry shape, got {type(fluid).__name__}")
@@ -120,13 +146,15 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
     _check_shapes("fluid", [fluid], dim, dx)
     if not containers:
         raise ValueError("containers: at least one container must hold the liquid")
-    points = fill_points(fluid, dx, containers, obstacles)
+    bodies = _check_bodies(bodies, dim, dx, containers, obstacles)
+    points = fill_points(fluid, dx, containers, list(obstacles) + [b.shape for b in bodies])
     if len(points) == 0:
         raise ValueError("fluid: the region holds no liquid inside the containers and outside the obstacles")
     layers = layers_for(k.support * hf * dx, dx)
     walls = np.concatenate([wall_points(s, "container", dx, layers) for s in containers]
                            + [wall_points(s, "obstacle", dx, layers) for s in obstacles])
     walls = np.unique(np.round(walls / (0.5 * dx)).astype(np.int64), axis=0) * (0.5 * dx)  # one particle a site
+    body_walls = [wall_points(b.shape, "obstacle", dx, layers) for b in bodies]
     # depth below the free surface: the top of each lattice column of liquid, plus half a spacing
     columns = np.floor(np.delete(points, 1, axis=1) / dx).astype(np.int64)  # (k + 1/2) dx -> k
     column = np.unique(columns, axis=0, return_inverse=True)[1].reshape(-1)
@@ -137,7 +165,7 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
     sound = float(c0) if c0 is not None else c0_factor * math.sqrt(2.0 * g * height)
     eos = _eos.tait(rho0, sound)
     rho_fluid = hydrostatic_density(eos, depth, g)
-    everything = np.concatenate([points, walls])
+    everything = np.concatenate([points, walls, *body_walls])
     lo = everything.min(axis=0) - 0.5 * dx
     hi = everything.max(axis=0) + 0.5 * dx
     cfg = SolverConfig(
@@ -145,9 +173,17 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
         alpha=alpha, beta=0.0, walls=True, gravity=(0.0, -g) + ((0.0,) if dim == 3 else ()), courant=courant,
         box_lo=tuple(lo), box_hi=tuple(hi), settle_time=settle_time, pressure_normalised=pressure_normalised,
         settle_rate=(4.0 * math.sqrt(g / height) if settle_rate is None else settle_rate) if settle_time else 0.0,
+        bodies=bool(bodies), **({} if absorb is None else dict(zip(("absorb_start", "absorb_end", "absorb_rate"),
+                                                                   absorb, strict=True))),
     )
     x = pad3(everything)
-    rho = np.concatenate([rho_fluid, np.full(len(walls), rho0)])
-    state = ParticleState.for_config(cfg, x, np.zeros_like(x), rho * dx**dim, rho, n_fixed=len(walls),
+    n_walls = len(walls) + sum(len(w) for w in body_walls)
+    rho = np.concatenate([rho_fluid, np.full(n_walls, rho0)])
+    state = ParticleState.for_config(cfg, x, np.zeros_like(x), rho * dx**dim, rho, n_fixed=n_walls,
                                      smoothing_lengths=np.full(len(x), hf * dx), device=device)
+    if bodies:
+        first = len(points) + len(walls)
+        ends = first + np.cumsum([len(w) for w in body_walls])
+        members = [np.arange(a, b) for a, b in zip(np.concatenate([[first], ends[:-1]]), ends, strict=True)]
+        Bodies(bodies, device=state.device).attach(state, members)
     return cfg, state

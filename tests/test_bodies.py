@@ -1,0 +1,155 @@
+"""Rigid bodies (wsph.bodies): momentum of fluid plus bodies, kinematic walls that follow the pipeline's pose
+exactly, Archimedes for a floating body, the outputs, and bad input refused before any work."""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+from wsph import eos, geometry
+from wsph.bodies import Bodies, Body, BodyLog, angle_of, mass_properties
+from wsph.scenes import FloatingBody
+from wsph.scenes.liquid import liquid
+from wsph.scenes.tank import layers_for, pad3
+from wsph.solver import Solver, SolverConfig
+from wsph.state import ParticleState
+
+DX = 0.05
+
+
+def periodic_box_with_body(velocity=(0.5, 0.0), density=2000.0, pressure_normalised=False):
+    """Still water filling a periodic 1 m box, no gravity, around a dynamic box body moving at ``velocity``."""
+    shape = geometry.Box((0.35, 0.4), (0.65, 0.6))
+    body = Body("block", shape, "dynamic", density=density, velocity=velocity)
+    fluid = geometry.fill_points(geometry.Box((0.0, 0.0), (1.0, 1.0)), DX, obstacles=[shape])
+    cfg = SolverConfig(dim=2, eos=eos.tait(1000.0, 20.0), adaptive_h=False, density="continuity", delta=0.1,
+                       alpha=0.1, beta=0.0, walls=True, bodies=True, periodic=(True, True), box_lo=(0.0, 0.0),
+                       box_hi=(1.0, 1.0), kernel="wendland_c4", pressure_normalised=pressure_normalised)
+    walls = geometry.wall_points(shape, "obstacle", DX, layers_for(cfg.support * cfg.h_factor * DX, DX))
+    x = pad3(np.concatenate([fluid, walls]))
+    state = ParticleState.for_config(cfg, x, np.zeros_like(x), 1000.0 * DX * DX, 1000.0, n_fixed=len(walls),
+                                     smoothing_lengths=np.full(len(x), cfg.h_factor * DX))
+    Bodies([body]).attach(state, [np.arange(len(fluid), len(x))])
+    return cfg, state
+
+
+def total_momentum(solver):
+    b = solver.bodies
+    return solver.momentum() + b.mass.numpy()[0] * b.velocity.numpy()[0].astype(np.float64)
+
+
+def test_mass_properties_of_a_box_and_a_disc():
+    mass, com, inertia = mass_properties(geometry.Box((0.0, 0.0), (0.4, 0.2)), 500.0)
+    assert mass == pytest.approx(40.0, rel=1e-9) and com == pytest.approx([0.2, 0.1])
+    assert inertia[2, 2] == pytest.approx(40.0 * (0.4**2 + 0.2**2) / 12.0, rel=1e-9)  # exact for a box
+    mass, _, inertia = mass_properties(geometry.Sphere((0.0, 0.0), 0.1), 1.0)
+    assert mass == pytest.approx(math.pi * 0.01, rel=1e-3)
+    assert inertia[2, 2] == pytest.approx(0.5 * mass * 0.01, rel=2e-3)
+    mass, _, inertia = mass_properties(geometry.Box((0, 0, 0), (0.3, 0.2, 0.1)), 1.0)
+    assert np.diag(inertia) == pytest.approx(mass / 12.0 * np.array([0.05, 0.1, 0.13]), rel=1e-9)
+
+
+@pytest.mark.parametrize("pressure_normalised", [False])
+def test_fluid_plus_body_momentum_is_conserved_to_round_off(pressure_normalised):
+    cfg, state = periodic_box_with_body(pressure_normalised=pressure_normalised)
+    solver = Solver(cfg, state)
+    p0 = total_momentum(solver)
+    scale = solver.bodies.mass.numpy()[0] * 0.5
+    solver.advance_to(0.1)
+    p1 = total_momentum(solver)
+    v = solver.bodies.velocity.numpy()[0]
+    assert v[0] < 0.5 * 0.999  # the water brakes the block: momentum went into the fluid
+    assert np.abs(solver.momentum()[0]) > 1e-3 * scale
+    assert np.all(np.abs(p1 - p0) < 1e-5 * scale), (p0, p1)
+
+
+def test_kinematic_body_follows_the_users_kernel_exactly_and_pushes_the_fluid():
+    @wp.kernel
+    def drive(t: float, speed: float, x0: wp.vec3, position: wp.array(dtype=wp.vec3),
+              velocity: wp.array(dtype=wp.vec3)):
+        position[0] = x0 + wp.vec3(speed * t, 0.0, 0.0)
+        velocity[0] = wp.vec3(speed, 0.0, 0.0)
+
+    shape = geometry.Box((0.3, 0.2), (0.5, 0.5))
+    speed = 0.3
+    cfg, state = liquid(geometry.Box((0.0, 0.0), (2.0, 0.6)), [geometry.Box((0.0, 0.0), (2.0, 1.0))], 0.025,
+                        bodies=[Body("paddle", shape, "kinematic")])
+    solver = Solver(cfg, state)
+    b = solver.bodies
+    x0 = wp.vec3(*b.position.numpy()[0])
+    while solver.time < 0.5:
+        dt = solver.stable_dt()
+        wp.launch(drive, 1, inputs=[solver.time + dt, speed, x0, b.position, b.velocity])  # the pose at the step's end
+        solver.step(dt)
+    walls = state.body.numpy() == 0
+    x = state.x.numpy()[walls]
+    expected = b.position.numpy()[0] + state.x_body.numpy()[walls]
+    assert np.max(np.abs(x - expected)) < 1e-6  # round-off of one float32 addition
+    assert b.position.numpy()[0][0] == pytest.approx(x0[0] + speed * solver.time, abs=1e-6)
+    assert np.allclose(state.v.numpy()[walls], [speed, 0.0, 0.0])
+    # the water just ahead of the front face moves with it; far ahead it does not
+    front = b.position.numpy()[0][0] + 0.1
+    xf, vf = state.numpy("x"), state.numpy("v")
+    band = (xf[:, 0] > front) & (xf[:, 0] < front + 2 * 0.025) & (xf[:, 1] > 0.25) & (xf[:, 1] < 0.45)
+    far = xf[:, 0] > front + 0.8
+    assert np.mean(vf[band, 0]) == pytest.approx(speed, rel=0.25)
+    assert np.abs(np.mean(vf[far, 0])) < 0.1 * speed
+    assert b.force.numpy()[0][0] < 0.0  # the water resists
+
+
+def test_floating_box_2d_archimedes_quick():
+    """Released near its draft with a settling phase: floats at d = s H within 5% at this coarse spacing."""
+    scene = FloatingBody(particles=800, t_end=2.0, settle_time=1.5, release_height=-0.075)
+    from wsph.simulation import run_scene
+    result = run_scene(scene, "floating-body")
+    assert abs(result.score["draft_error"]) < 0.05, result.score
+    assert abs(result.score["force_error"]) < 0.01, result.score
+    assert abs(result.score["tilt"]) < 0.01
+
+
+def test_body_log_columns_2d():
+    cfg, state = periodic_box_with_body()
+    log = BodyLog(state.bodies)
+    log.record(0.0)
+    assert log.columns() == ["time", "block.x", "block.y", "block.angle", "block.vx", "block.vy", "block.fx",
+                             "block.fy", "block.tz"]
+    assert log.array("block.vx")[0] == pytest.approx(0.5)
+
+
+def test_angle_of_round_trip():
+    from wsph.bodies import quat_of_angle
+    for a in (-3.0, -0.5, 0.0, 0.7, 3.1):
+        assert float(angle_of(quat_of_angle(a))) == pytest.approx(a, abs=1e-12)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(bodies=[Body("b", geometry.Box((1.5, 0.2), (2.5, 0.5)), "dynamic", density=500.0)]), "not inside"),
+    (dict(bodies=[Body("a", geometry.Box((0.2, 0.2), (0.5, 0.5)), "fixed"),
+                  Body("b", geometry.Box((0.4, 0.3), (0.7, 0.6)), "fixed")]), "overlaps"),
+])
+def test_bad_bodies_refused_before_any_particle(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        liquid(geometry.Box((0.0, 0.0), (2.0, 0.5)), [geometry.Box((0.0, 0.0), (2.0, 1.0))], 0.05, **kwargs)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(motion="dynamic"), "needs a density or a mass"),
+    (dict(motion="dynamic", density=-1.0), "density must be positive"),
+    (dict(motion="dynamic", mass=0.0), "mass must be positive"),
+    (dict(motion="spinning"), "motion must be one of"),
+    (dict(motion="dynamic", density=1.0, dofs=("z",)), "dofs must be among"),
+    (dict(motion="fixed", trajectory=lambda t: ((0, 0), (0, 0))), "trajectory is for a kinematic"),
+])
+def test_bad_body_descriptions(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Body("b", geometry.Box((0.0, 0.0), (1.0, 1.0)), **kwargs)
+
+
+def test_floating_body_scene_refuses_bad_input():
+    with pytest.raises(ValueError, match="body_density must be positive"):
+        FloatingBody(body_density=0.0)
+    with pytest.raises(ValueError, match="release_height must be in"):
+        FloatingBody(release_height=1.0)
+    with pytest.raises(ValueError, match="narrower than the tank"):
+        FloatingBody(body_size=(2.0, 0.2))
