@@ -40,11 +40,11 @@ class FloatingBody(LiquidOptions):
         dim: dimension [-], 2 or 3.
         particles: approximate number of fluid particles [-], >= 200 (sets the spacing).
         t_end: end time [s], > 0.
-        tank: the tank's inner size (W, H[, D]) [m], each > 0, closed by a lid (default 1.6, 0.8 in 2D;
+        tank: the tank's inner size (W, H[, D]) [m], each > 0, closed by a lid (default: 1.6, 0.8 in 2D;
             1.2, 0.8, 0.8 in 3D).
         water_depth: still water depth [m], > 0, below the tank's height.
         body_shape: ``box`` or ``cylinder`` [-] (a 3D cylinder lies along z).
-        body_size: the body's size (W, H[, D]) [m], each > 0 (default 0.4, 0.2[, 0.4]); a cylinder's diameter
+        body_size: the body's size (W, H[, D]) [m], each > 0 (default: 0.4, 0.2[, 0.4]); a cylinder's diameter
             is H (W must equal H), its length D.
         body_density: the body's density relative to rho0 [-], > 0 (below 1 it floats).
         release_height: the height of the body's bottom above the still water at release [m] (negative:

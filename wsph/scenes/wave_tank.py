@@ -79,6 +79,8 @@ class PistonMotion:
 class WaveTank(LiquidOptions):
     """Regular waves from a piston wavemaker in a 2D flume with an absorbing far end.
 
+    Two wave gauges, ``g1`` one wavelength from the piston and ``g2`` two (``--gauge`` adds more), read the surface.
+
     Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`):
         particles: approximate number of fluid particles [-], >= 500 (sets the spacing).
         t_end: end time [s], > 0.
@@ -88,15 +90,14 @@ class WaveTank(LiquidOptions):
         stroke: the piston's peak-to-peak excursion S [m], > 0.
         period: the piston's period T [s], > 0.
         absorb_length: length of the absorbing zone at the far end [m], > 0 (default: one wavelength).
-        gauges: two wave gauges one wavelength apart, the first a wavelength from the piston [-] (``--gauge``
-            adds more).
+        alpha: artificial viscosity coefficient [-], in [0, 10] (lower than the other liquids': it damps the waves).
     """
 
     particles: int = 3000
     t_end: float = 10.0
     water_depth: float = 0.3
     tank_length: float = 5.0
-    stroke: float = 0.03
+    stroke: float = 0.06
     period: float = 1.0
     absorb_length: float | None = None
     alpha: float = 0.02
