@@ -233,3 +233,24 @@ def test_bodies_csv_and_usd_xform(tmp_path):
     gaps = np.linalg.norm(body_world[:, None, :] - np.array(boundary)[None, :, :], axis=2)
     assert len(points) > 0 and gaps.min() > 1e-3  # the body's particles are its own prim's, not the boundary's
     assert np.max(np.abs(np.array(points))[:, :2]) < 0.21  # in the body frame: within its half-size of the centre
+
+
+def test_constrained_body_moves_only_along_its_free_dofs():
+    """A block twice as dense as water sinks; held to sway only (dofs x), it keeps its height and angle exactly."""
+    tank, water = geometry.Box((0.0, 0.0), (1.0, 0.8)), geometry.Box((0.0, 0.0), (1.0, 0.6))
+    shape = geometry.Box((0.4, 0.3), (0.6, 0.45))
+    heights = {}
+    for dofs in (("x", "y", "rz"), ("x",)):
+        cfg, state = liquid(water, [tank], DX, bodies=[Body("block", shape, "dynamic", density=2000.0, dofs=dofs)])
+        solver = Solver(cfg, state)
+        y0 = float(solver.bodies.position.numpy()[0][1])
+        solver.advance_to(0.2)
+        heights[dofs] = float(solver.bodies.position.numpy()[0][1]) - y0
+        if dofs == ("x",):
+            assert heights[dofs] == 0.0 and float(angle_of(solver.bodies.orientation.numpy()[0])) == 0.0
+    assert heights[("x", "y", "rz")] < -0.02  # free, it sinks
+
+
+def test_initial_velocity_on_a_locked_dof_refused():
+    with pytest.raises(ValueError, match="locked degree of freedom 'x'"):
+        Body("b", geometry.Box((0.0, 0.0), (1.0, 1.0)), "dynamic", density=1.0, dofs=("y",), velocity=(1.0, 0.0))

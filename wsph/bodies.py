@@ -144,8 +144,14 @@ class Body:
         object.__setattr__(self, "dofs", tuple(dofs))
         if self.trajectory is not None and self.motion != "kinematic":
             raise ValueError(f"body {self.name!r}: a trajectory is for a kinematic body, not a {self.motion} one")
-        _triple("velocity", self.velocity, self.dim)
-        _triple("angular_velocity", self.angular_velocity, 1 if self.dim == 2 else 3)
+        v = _triple("velocity", self.velocity, self.dim)
+        w = _triple("angular_velocity", self.angular_velocity, 1 if self.dim == 2 else 3)
+        if self.motion == "dynamic":
+            spin = (0.0, 0.0, w[0]) if self.dim == 2 else w
+            locked = [d for d, value in zip(DOFS, (*v, *spin), strict=True) if value != 0.0 and d not in self.dofs]
+            if locked:
+                raise ValueError(f"body {self.name!r}: an initial velocity along the locked degree of freedom "
+                                 f"{locked[0]!r} (dofs {', '.join(self.dofs)})")
 
     @property
     def dim(self) -> int:
