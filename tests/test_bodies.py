@@ -18,14 +18,14 @@ from wsph.state import ParticleState
 DX = 0.05
 
 
-def periodic_box_with_body(velocity=(0.5, 0.0), density=2000.0, pressure_normalised=False):
-    """Still water filling a periodic 1 m box, no gravity, around a dynamic box body moving at ``velocity``."""
+def periodic_box_with_body():
+    """Still water filling a periodic 1 m box, no gravity, around a dynamic block twice as dense moving at 0.5 m/s."""
     shape = geometry.Box((0.35, 0.4), (0.65, 0.6))
-    body = Body("block", shape, "dynamic", density=density, velocity=velocity)
+    body = Body("block", shape, "dynamic", density=2000.0, velocity=(0.5, 0.0))
     fluid = geometry.fill_points(geometry.Box((0.0, 0.0), (1.0, 1.0)), DX, obstacles=[shape])
     cfg = SolverConfig(dim=2, eos=eos.tait(1000.0, 20.0), adaptive_h=False, density="continuity", delta=0.1,
                        alpha=0.1, beta=0.0, walls=True, bodies=True, periodic=(True, True), box_lo=(0.0, 0.0),
-                       box_hi=(1.0, 1.0), kernel="wendland_c4", pressure_normalised=pressure_normalised)
+                       box_hi=(1.0, 1.0), kernel="wendland_c4")
     walls = geometry.wall_points(shape, "obstacle", DX, layers_for(cfg.support * cfg.h_factor * DX, DX))
     x = pad3(np.concatenate([fluid, walls]))
     state = ParticleState.for_config(cfg, x, np.zeros_like(x), 1000.0 * DX * DX, 1000.0, n_fixed=len(walls),
@@ -50,9 +50,9 @@ def test_mass_properties_of_a_box_and_a_disc():
     assert np.diag(inertia) == pytest.approx(mass / 12.0 * np.array([0.05, 0.1, 0.13]), rel=1e-9)
 
 
-@pytest.mark.parametrize("pressure_normalised", [False])
-def test_fluid_plus_body_momentum_is_conserved_to_round_off(pressure_normalised):
-    cfg, state = periodic_box_with_body(pressure_normalised=pressure_normalised)
+def test_fluid_plus_body_momentum_is_conserved_to_round_off():
+    """Without the moment correction (whose fluid-fluid forces are not antisymmetric)."""
+    cfg, state = periodic_box_with_body()
     solver = Solver(cfg, state)
     p0 = total_momentum(solver)
     scale = solver.bodies.mass.numpy()[0] * 0.5
@@ -180,6 +180,12 @@ def test_bad_bodies_refused_before_any_particle(kwargs, message):
 def test_bad_body_descriptions(kwargs, message):
     with pytest.raises(ValueError, match=message):
         Body("b", geometry.Box((0.0, 0.0), (1.0, 1.0)), **kwargs)
+
+
+@pytest.mark.parametrize("name", ["my-box", "2nd", "", "a b"])
+def test_body_names_must_be_usd_prim_names(name):
+    with pytest.raises(ValueError, match="body name must be letters, digits and '_'"):
+        Body(name, geometry.Box((0.0, 0.0), (1.0, 1.0)))
 
 
 def test_floating_body_scene_refuses_bad_input():

@@ -28,6 +28,7 @@ Bodies do not touch each other or the containers: there is no solid contact, onl
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -41,6 +42,7 @@ __all__ = ["Body", "Bodies", "BodyArrays", "MOTIONS", "DOFS", "mass_properties",
 MOTIONS = ("fixed", "kinematic", "dynamic")
 DOFS = ("x", "y", "z", "rx", "ry", "rz")  # translations along, rotations about the world axes
 MOTION_CODE = {name: k for k, name in enumerate(MOTIONS)}
+MAX_SAMPLES = 4_000_000  # lattice cells of mass_properties' integration, at most
 
 
 def quat_of_angle(angle: float) -> tuple:
@@ -60,13 +62,14 @@ def mass_properties(shape: Shape, density: float, samples: int | None = None):
     [kg m^2] (2D: per unit depth, only ``I_zz`` used) of ``shape`` filled at ``density`` [kg/m^dim].
 
     Integrated on a cell-centred lattice of ``samples`` cells across the shape's smallest extent (default 200
-    in 2D, 60 in 3D), each cell counted with its own inertia (``m dx^2 / 6`` about each axis in 3D): exact for a
-    box whose sides the lattice divides, second order in the cell size otherwise.
+    in 2D, 60 in 3D; coarser where the bounding box would hold more than 4 million cells), each cell counted with
+    its own inertia (``m dx^2 / 6`` about each axis in 3D): exact for a box whose sides the lattice divides, second
+    order in the cell size otherwise.
     """
     dim = shape.dim
     samples = samples or (200 if dim == 2 else 60)
-    dx = smallest_extent(shape) / samples
     lo, hi = shape.bounds()
+    dx = max(smallest_extent(shape) / samples, (float(np.prod(hi - lo)) / MAX_SAMPLES) ** (1.0 / dim))
     points = lattice_points(lo, hi, dx, origin=lo)
     points = points[shape.signed_distance(points) < 0.0]
     if len(points) == 0:
@@ -96,7 +99,8 @@ class Body:
     """A rigid body of the fluid's walls.
 
     Attributes:
-        name: its name in outputs (``NAME.x`` ... in ``STEM.bodies.csv``); letters, digits, ``_`` and ``-``.
+        name: its name in outputs (``NAME.x`` ... in ``STEM.bodies.csv``, the prim ``/World/bodies/NAME``): letters,
+            digits and ``_``, not starting with a digit (a USD prim name).
         shape: its shape (:mod:`wsph.geometry`) at the start [m]; the wall particles fill it ``layers`` deep.
         motion: ``"fixed"``, ``"kinematic"`` or ``"dynamic"`` (see the module docstring).
         density: its density [kg/m^dim] (dynamic: this or ``mass``), > 0.
@@ -124,8 +128,8 @@ class Body:
     trajectory: Callable | None = field(default=None, compare=False)
 
     def __post_init__(self):
-        if not (isinstance(self.name, str) and self.name and all(ch.isalnum() or ch in "_-" for ch in self.name)):
-            raise ValueError(f"body name must be letters, digits, '_' or '-', got {self.name!r}")
+        if not (isinstance(self.name, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.name)):
+            raise ValueError(f"body name must be letters, digits and '_', not starting with a digit, got {self.name!r}")
         if not isinstance(self.shape, Shape):
             raise TypeError(f"body {self.name!r}: shape must be a wsph.geometry shape, got {type(self.shape).__name__}")
         if self.motion not in MOTIONS:

@@ -456,7 +456,8 @@ class Solver:
             wp.launch(k["body_sum"], b.count, inputs=[p, s.n, s.arrays, b.arrays], device=dev)
 
     def _list_moved(self) -> float:
-        """Largest displacement [m] of a fluid particle since the neighbour lists were recorded."""
+        """Largest displacement [m] of a fluid particle (or a moving body's wall particle) since the neighbour
+        lists were recorded."""
         s = self.state
         wp.launch(self.kernels["list_status"], 1,
                   inputs=[self._n_ref, self.params, s.arrays, self._x_ref, self.lists, self._list_out],
@@ -504,7 +505,8 @@ class Solver:
         """Advance by ``dt`` [s] with kick-drift-kick leapfrog.
 
         No host synchronisation on a CUDA device; on the CPU with a neighbour list, one scalar read per
-        step decides whether the list is still valid.
+        step decides whether the list is still valid. A kinematic body with a Python ``trajectory`` is set from
+        the host before the step (not capture-safe: drive it from a Warp kernel instead).
         """
         s, k, p, dev = self.state, self.kernels, self.params, self.device
         if self.key.damping and self.time >= self.config.settle_time:

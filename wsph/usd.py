@@ -176,6 +176,10 @@ class UsdWriter:
             shape = UsdGeom.Points.Define(stage, f"/World/bodies/{name}/geometry")
             shape.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(_host(points)))
             shape.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(_host(widths)))
+            half = 0.5 * float(np.max(_host(widths)))
+            pts = _host(points)
+            shape.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(0) - half, pts.max(0) + half])
+                                                              .astype(np.float32)))
             self._bodies[name] = ops
         self.frames_per_chunk = None if frames_per_chunk is None else int(frames_per_chunk)
         self._chunk = None  # (stage, prims, frames in it)

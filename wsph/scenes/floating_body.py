@@ -196,15 +196,15 @@ class FloatingBody(LiquidOptions):
         """The still-water level [m] for the body at pose (xb, q): the height L at which the fluid's volume
         (``sum m/rho``) and the body's volume below L fill the tank's cross-section, ``A L = V_f + V_body(< L)``
         (free of the free-surface particles' half-spacing ambiguity and of the waves)."""
-        if self._cache is None:
-            object.__setattr__(self, "_cache", self._samples())
+        if self._cache is None:  # (samples, the body's volume), once per scene
+            volume = self._body().properties()[0] / (self.body_density * self.rho0)
+            object.__setattr__(self, "_cache", (self._samples(), volume))
+        pts, body_volume = self._cache
         qv, w = np.asarray(q[:3], dtype=np.float64), float(q[3])
-        pts = self._cache
         heights = xb[1] + (pts + 2.0 * np.cross(qv, np.cross(qv, pts) + w * pts))[:, 1]
         t = self.tank_size
         area = t[0] * (t[2] if self.dim == 3 else 1.0)
         volume = float(np.sum(state.numpy("m").astype(np.float64) / state.numpy("rho")))
-        body_volume = self._body().properties()[0] / (self.body_density * self.rho0)
         level = volume / area
         for _ in range(50):  # a contraction: dV_body/dL < A
             level = (volume + body_volume * np.mean(heights < level)) / area

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import kernels as _kernels
 from ..bodies import Body
 from ..geometry import Box
 from ..probes import Probes
@@ -101,7 +102,6 @@ class WaveTank(LiquidOptions):
     period: float = 1.0
     absorb_length: float | None = None
     alpha: float = 0.02
-    records: list = field(default_factory=list, init=False, compare=False, repr=False)
     _probes: list = field(default_factory=list, init=False, compare=False, repr=False)
 
     def __post_init__(self):
@@ -159,8 +159,6 @@ class WaveTank(LiquidOptions):
         return (back, 0.0), (self.tank_length, 2.0 * self.water_depth)
 
     def _support_radius(self) -> float:
-        from .. import kernels as _kernels
-
         k = _kernels.get(self.kernel)
         return k.support * (k.default_h_factor if self.h_factor is None else self.h_factor) * self.spacing
 
@@ -182,7 +180,6 @@ class WaveTank(LiquidOptions):
                             bodies=[self._piston()], rho0=self.rho0, g=self.g, kernel=self.kernel,
                             h_factor=self.h_factor, alpha=self.alpha, delta=self.delta, c0_factor=self.c0_factor,
                             courant=self.courant, absorb=zone, device=device)
-        self.records.clear()
         self._probes.clear()
         self._probes.append(Probes(state, cfg.kernel, float(state.h.numpy()[0]), 2, self.measures(),
                                    self.probe_domain(), gravity=cfg.gravity, device=device))
