@@ -163,6 +163,8 @@ def test_angle_of_round_trip():
     (dict(bodies=[Body("b", geometry.Box((1.5, 0.2), (2.5, 0.5)), "dynamic", density=500.0)]), "not inside"),
     (dict(bodies=[Body("a", geometry.Box((0.2, 0.2), (0.5, 0.5)), "fixed"),
                   Body("b", geometry.Box((0.4, 0.3), (0.7, 0.6)), "fixed")]), "overlaps"),
+    (dict(bodies=[Body("pin", geometry.Box((1.0, 0.6), (1.1, 0.7)), "fixed")]),
+     r"body 'pin': spacing 0.05 m is too coarse to resolve it \(0.1 m across"),
 ])
 def test_bad_bodies_refused_before_any_particle(kwargs, message):
     with pytest.raises(ValueError, match=message):

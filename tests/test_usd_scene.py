@@ -111,3 +111,93 @@ def test_input_geometry_keeps_its_transforms_in_the_output(tmp_path):
     where = block.ComputeLocalToWorldTransform(Usd.TimeCode.Default()).ExtractTranslation()
     assert np.allclose(list(where), [7.2, 0.15, 0.5])  # the block's (2.2, 0.15, 0.5) plus the root's (5, 0, 0)
     assert cli.main(["run", str(moved), "--out", str(moved)]) == 2  # the output would overwrite the input
+
+
+def stage_with_bodies(path, paddle_scale=1.0, float_attrs=None, motion="kinematic"):
+    """The centimetre Z-up tank with a kinematic paddle (a 40 cm cube animated over 1 s at 24 codes/s: 50 cm
+    towards the water and 20 degrees about the vertical) and a 40 cm dynamic float of density 500 kg/m^3."""
+    z_up_centimetre_stage(path)
+    stage = Usd.Stage.Open(str(path))
+    stage.SetTimeCodesPerSecond(24.0)
+    stage.SetStartTimeCode(0.0)
+    stage.SetEndTimeCode(24.0)
+    paddle = UsdGeom.Cube.Define(stage, "/Root/Paddle")
+    paddle.GetSizeAttr().Set(40.0)
+    translate, turn = paddle.AddTranslateOp(), paddle.AddRotateZOp()
+    translate.Set(Gf.Vec3d(300, 50, 50), 0.0)
+    translate.Set(Gf.Vec3d(250, 50, 50), 24.0)
+    turn.Set(0.0, 0.0)
+    turn.Set(20.0, 24.0)
+    if paddle_scale != 1.0:
+        scale = paddle.AddScaleOp()
+        scale.Set(Gf.Vec3f(1, 1, 1), 0.0)
+        scale.Set(Gf.Vec3f(paddle_scale, 1, 1), 24.0)
+    paddle.GetPrim().CreateAttribute("wsph:role", Sdf.ValueTypeNames.String).Set("body")
+    paddle.GetPrim().CreateAttribute("wsph:motion", Sdf.ValueTypeNames.String).Set(motion)
+    float_ = UsdGeom.Cube.Define(stage, "/Root/Float")
+    float_.GetSizeAttr().Set(40.0)
+    float_.AddTranslateOp().Set(Gf.Vec3d(200, 50, 150))
+    prim = float_.GetPrim()
+    prim.CreateAttribute("wsph:role", Sdf.ValueTypeNames.String).Set("body")
+    for name, value in (float_attrs or {"wsph:motion": "dynamic", "wsph:density": 500.0}).items():
+        kind = Sdf.ValueTypeNames.String if isinstance(value, str) else Sdf.ValueTypeNames.Double
+        prim.CreateAttribute(name, kind).Set(value)
+    stage.GetRootLayer().Save()
+    return path
+
+
+def test_bodies_from_a_stage_follow_its_animation_and_fall(tmp_path):
+    """A kinematic body follows its prim's time-sampled transform, turned into wsph's frame (Z up, cm): the stage's
+    rotation about z is one about wsph's y; a dynamic body gets its mass from wsph:density; both in the CSV."""
+    path = stage_with_bodies(tmp_path / "bodies.usda")
+    scene = UsdScene(path=str(path))
+    _, state = scene.build("cpu")
+    assert state.bodies.names == ["Paddle", "Float"]
+    paddle, float_ = state.bodies.bodies
+    assert paddle.motion == "kinematic" and float_.motion == "dynamic"
+    assert np.isclose(state.bodies.mass.numpy()[1], 500.0 * 0.4**3, rtol=1e-5)  # 32 kg
+    start = state.bodies.position.numpy()[0].astype(float)
+    assert np.allclose(start, [3.0, 0.5, -0.5], atol=1e-6)  # (300, 50, 50) cm -> (x, z, -y) m
+    x, v, q, w = paddle.trajectory(0.5)
+    half = 0.5 * np.radians(10.0)  # 10 degrees at half time (USD interpolates linearly)
+    assert np.allclose(x, start + [-0.25, 0.0, 0.0], atol=1e-9)
+    assert np.allclose(q, [0.0, np.sin(half), 0.0, np.cos(half)], atol=1e-9)
+    assert np.allclose(v, [-0.5, 0.0, 0.0], atol=1e-6)
+    assert np.allclose(w, [0.0, np.radians(20.0), 0.0], rtol=1e-4, atol=0.0)  # rotateZ is a float op
+    corner = np.array([20.0, 20.0, 20.0])  # a corner of the cube in its own frame [cm]: the prim's transform ...
+    stage = Usd.Stage.Open(str(path))
+    prim = stage.GetPrimAtPath("/Root/Paddle")
+    m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(12.0))).T
+    stage_corner = (m @ np.append(corner, 1.0))[:3] * 0.01
+    expected = np.array([stage_corner[0], stage_corner[2], -stage_corner[1]])
+    m0 = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(0.0))).T
+    c0 = (m0 @ np.append(corner, 1.0))[:3] * 0.01
+    r = np.array(Gf.Matrix3d(Gf.Rotation(Gf.Quatd(q[3], *q[:3]))).GetTranspose())  # ... and the pose agree
+    assert np.allclose(r @ (np.array([c0[0], c0[2], -c0[1]]) - start) + x, expected, atol=1e-9)
+    out = tmp_path / "run.usdc"
+    assert cli.main(["run", str(path), "--t-end", "0.1", "--fps", "50", "--out", str(out)]) == 0
+    with open(tmp_path / "run.bodies.csv") as f:
+        rows = list(csv.DictReader(f))
+    t = np.array([float(r["time"]) for r in rows])
+    assert np.allclose([float(r["Paddle.x"]) for r in rows], 3.0 - 0.5 * t, atol=2e-6)
+    assert np.allclose([float(r["Paddle.qy"]) for r in rows], np.sin(np.radians(10.0) * t), atol=2e-6)
+    vy = float(rows[-1]["Float.vy"])
+    assert np.isclose(vy, -9.81 * t[-1], rtol=1e-3)  # the float falls freely in the air
+    result = Usd.Stage.Open(str(out))
+    assert result.GetPrimAtPath("/World/bodies/Paddle").IsValid() and not validation_errors(result)
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"paddle_scale": 1.5}, "/Root/Paddle: a kinematic body's animation must be rigid; at time code 24"),
+    ({"motion": "moving"}, "/Root/Paddle: wsph:motion must be one of fixed, dynamic, kinematic"),
+    ({"float_attrs": {"wsph:motion": "dynamic"}}, "/Root/Float: a dynamic body needs wsph:density"),
+    ({"float_attrs": {"wsph:motion": "dynamic", "wsph:mass": -1.0}}, "/Root/Float: wsph:mass must be a positive"),
+])
+def test_bad_bodies_in_a_stage_are_refused_in_one_line(tmp_path, capsys, kwargs, message):
+    stage = stage_with_bodies(tmp_path / "bad.usda", **kwargs)
+    out = tmp_path / "out"
+    out.mkdir()
+    assert cli.main(["run", str(stage), "--out", str(out / "x.usdc")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not list(out.iterdir())

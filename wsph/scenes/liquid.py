@@ -63,16 +63,19 @@ class LiquidOptions:
     c0_factor: float = 10.0
 
 
-def _check_shapes(role: str, shapes, dim: int, spacing: float) -> list:
+def _check_shapes(role: str, shapes, dim: int, spacing: float, labels=None) -> list:
+    """The shapes, each of the fluid's dimension and resolved at ``spacing``; ``labels`` name them in errors
+    (default ``role[k]``)."""
     shapes = list(shapes)
     for k, s in enumerate(shapes):
+        label = labels[k] if labels is not None else f"{role}[{k}]"
         if not isinstance(s, Shape):
-            raise TypeError(f"{role}[{k}] must be a wsph.geometry shape, got {type(s).__name__}")
+            raise TypeError(f"{label} must be a wsph.geometry shape, got {type(s).__name__}")
         if s.dim != dim:
-            raise ValueError(f"{role}[{k}] is {s.dim}D, the fluid region {dim}D")
+            raise ValueError(f"{label} is {s.dim}D, the fluid region {dim}D")
         extent = smallest_extent(s)
-        if extent < MIN_CELLS_ACROSS * spacing:
-            raise ValueError(f"{role}[{k}]: spacing {spacing:g} m is too coarse to resolve it ({extent:g} m across: "
+        if extent < MIN_CELLS_ACROSS * spacing * (1.0 - 1e-9):  # a shape exactly 3 spacings across passes
+            raise ValueError(f"{label}: spacing {spacing:g} m is too coarse to resolve it ({extent:g} m across: "
                              f"at least {MIN_CELLS_ACROSS} spacings needed)")
     return shapes
 
@@ -83,7 +86,7 @@ def _check_bodies(bodies, dim: int, spacing: float, containers, obstacles) -> li
     for k, b in enumerate(bodies):
         if not isinstance(b, Body):
             raise TypeError(f"bodies[{k}] must be a wsph.bodies.Body, got {type(b).__name__}")
-    _check_shapes("bodies", [b.shape for b in bodies], dim, spacing)
+    _check_shapes("bodies", [b.shape for b in bodies], dim, spacing, [f"body {b.name!r}" for b in bodies])
     surfaces = [wall_points(b.shape, "obstacle", spacing, 1) for b in bodies]  # each body's outer layer
     for b, surface in zip(bodies, surfaces, strict=True):
         lo, hi = b.shape.bounds()

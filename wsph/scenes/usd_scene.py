@@ -7,6 +7,13 @@ Prims carrying the attribute ``wsph:role`` (a string) pose the problem, in their
   carry ``wsph:spacing`` (a double, in stage units), the particle spacing, unless ``--spacing`` is given.
 * ``"probe"`` and ``"gauge"``: an ``Xform`` (or any ``Xformable``) whose world translation is the point; its
   name is the prim's name. A gauge reads at its horizontal position.
+* ``"body"``: a rigid body (:mod:`wsph.bodies`) of one of the shape prims above, named after the prim, with a
+  string ``wsph:motion``: ``"fixed"`` (the default: its load is measured), ``"dynamic"`` (wsph moves it; a
+  double ``wsph:density`` [kg/m^3] or ``wsph:mass`` [kg], SI whatever the stage's units) or ``"kinematic"``
+  (it follows the prim's own time-sampled world transform, time code = start time code + t x
+  timeCodesPerSecond; the animation must be rigid: no scale changes).
+
+Every transform is read at the stage's start time code (the value of an unanimated attribute at any time).
 
 The stage's ``metersPerUnit`` and ``upAxis`` are honoured: lengths are converted to metres and gravity acts
 along the up axis (a Z-up stage is turned into wsph's y-up frame: ``(x, y, z) -> (x, z, -y)``). The output stage
@@ -23,21 +30,25 @@ from functools import cached_property
 
 import numpy as np
 
+from ..bodies import Body, mass_properties
 from ..geometry import Box, Capsule, Cylinder, Sphere, Transformed, TriangleMesh
 from .liquid import LiquidOptions, liquid
 
 __all__ = ["UsdScene", "ROLES", "USD_SUFFIXES"]
 
-ROLES = ("container", "obstacle", "fluid", "probe", "gauge")
+ROLES = ("container", "obstacle", "fluid", "probe", "gauge", "body")
+BODY_MOTIONS = ("fixed", "dynamic", "kinematic")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 _TO_Y_UP = {"Y": np.eye(3), "Z": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])}
 
 
-def _world_matrix(prim) -> np.ndarray:
-    """The 4 x 4 local-to-world matrix, column-vector convention (USD's is row-vector: transposed)."""
+def _world_matrix(prim, time: float | None = None) -> np.ndarray:
+    """The 4 x 4 local-to-world matrix at time code ``time`` (default the stage's start), column-vector convention
+    (USD's is row-vector: transposed)."""
     from pxr import Usd, UsdGeom
 
-    m = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
+    code = prim.GetStage().GetStartTimeCode() if time is None else time
+    m = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(code))
     return np.array(m, dtype=np.float64).T
 
 
@@ -57,15 +68,12 @@ def _axis(prim) -> int:
     return "XYZ".index(str(prim.GetAttribute("axis").Get() or "Z"))
 
 
-def _shape(prim, to_wsph: np.ndarray, unit: float):
-    """The wsph.geometry shape of a gprim, in metres and wsph's frame."""
+def _shape(prim, frame: np.ndarray):
+    """The wsph.geometry shape of a gprim, in metres and wsph's frame (``frame``: stage to wsph, 4 x 4)."""
     from pxr import UsdGeom
 
     name = str(prim.GetPath())
-    world = _world_matrix(prim)
-    frame = np.eye(4)
-    frame[:3, :3] = to_wsph * unit
-    m = frame @ world
+    m = frame @ _world_matrix(prim)
     kind = prim.GetTypeName()
     if kind == "Mesh":
         mesh = UsdGeom.Mesh(prim)
@@ -101,6 +109,104 @@ def _shape(prim, to_wsph: np.ndarray, unit: float):
         return Transformed(local, rotation=rotation, translation=tuple(translation))
     raise ValueError(f"{name}: wsph:role on a {kind or 'typeless prim'}; a shape must be a Cube, Sphere, Cylinder, "
                      "Capsule or Mesh")
+
+
+def _time_samples(prim) -> list[float]:
+    """The time codes at which the prim's world transform is sampled (its own and its ancestors' xform ops)."""
+    from pxr import UsdGeom
+
+    codes = set()
+    while prim and prim.IsValid() and not prim.IsPseudoRoot():
+        if prim.IsA(UsdGeom.Xformable):
+            codes.update(UsdGeom.Xformable(prim).GetTimeSamples())
+        prim = prim.GetParent()
+    return sorted(codes)
+
+
+def _quaternion(rotation: np.ndarray) -> np.ndarray:
+    """The unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (Shepperd's method, column vectors)."""
+    r = rotation
+    trace = np.trace(r)
+    k = int(np.argmax([trace, r[0, 0], r[1, 1], r[2, 2]]))
+    if k == 0:
+        w = 0.5 * math.sqrt(1.0 + trace)
+        q = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1], 0.0]) / (4.0 * w)
+        q[3] = w
+    else:
+        i, j, m = k - 1, k % 3, (k + 1) % 3
+        v = 0.5 * math.sqrt(1.0 + r[i, i] - r[j, j] - r[m, m])
+        q = np.zeros(4)
+        q[i] = v
+        q[j] = (r[j, i] + r[i, j]) / (4.0 * v)
+        q[m] = (r[m, i] + r[i, m]) / (4.0 * v)
+        q[3] = (r[m, j] - r[j, m]) / (4.0 * v)
+    return q if q[3] >= 0.0 else -q
+
+
+class PrimMotion:
+    """A kinematic body's trajectory (:class:`wsph.bodies.Body`): its prim's world transform over time, relative to
+    the start, in wsph's frame and metres.
+
+    At time ``t`` [s] (time code ``start + t x timeCodesPerSecond``) the relative motion is
+    ``F M(t) M(start)^-1 F^-1`` (``M`` the prim's local-to-world matrix, ``F`` the stage-to-wsph frame), applied to
+    the centre of mass at the start; the velocities are central differences over ``DT`` (exact between samples,
+    where USD interpolates linearly).
+    """
+
+    DT = 1.0e-3  # [s]
+
+    def __init__(self, prim, frame: np.ndarray, com: np.ndarray):
+        stage = prim.GetStage()
+        self.stage = stage  # holds the stage open while the run reads the prim
+        self.prim, self.frame, self.com = prim, frame, np.asarray(com, dtype=np.float64)
+        self.start = float(stage.GetStartTimeCode())
+        self.per_second = float(stage.GetTimeCodesPerSecond())
+        self._back = np.linalg.inv(frame @ _world_matrix(prim, self.start))
+        name = str(prim.GetPath())
+        for code in _time_samples(prim):
+            rotation, scale, _ = _split(self._relative_at(code), name)
+            if not np.allclose(scale, 1.0, rtol=0.0, atol=1e-6):
+                raise ValueError(f"{name}: a kinematic body's animation must be rigid; at time code {code:g} it is "
+                                 f"scaled by {np.round(scale, 6).tolist()}")
+
+    def _relative_at(self, code: float) -> np.ndarray:
+        return self.frame @ _world_matrix(self.prim, code) @ self._back
+
+    def _pose(self, t: float):
+        m = self._relative_at(self.start + t * self.per_second)
+        return m[:3, :3] @ self.com + m[:3, 3], m[:3, :3]
+
+    def __call__(self, t: float):
+        """``(position, velocity, orientation, angular_velocity)`` of the centre of mass at ``t`` [s]."""
+        x, r = self._pose(t)
+        x_back, r_back = self._pose(t - self.DT)
+        x_ahead, r_ahead = self._pose(t + self.DT)
+        turn = _quaternion(r_ahead @ r_back.T)  # the rotation over 2 DT
+        sine = float(np.linalg.norm(turn[:3]))
+        omega = turn[:3] * (2.0 * math.atan2(sine, turn[3]) / sine / (2.0 * self.DT)) if sine > 0.0 else np.zeros(3)
+        return x, (x_ahead - x_back) / (2.0 * self.DT), _quaternion(r), omega
+
+
+def _body(prim, shape, frame: np.ndarray) -> Body:
+    """The rigid body of a prim with ``wsph:role = "body"``."""
+    name = str(prim.GetPath())
+
+    def value(attr):
+        a = prim.GetAttribute(attr)
+        return a.Get() if a and a.HasAuthoredValue() else None
+
+    motion = str(value("wsph:motion") or "fixed")
+    if motion not in BODY_MOTIONS:
+        raise ValueError(f"{name}: wsph:motion must be one of {', '.join(BODY_MOTIONS)}, got {motion!r}")
+    density, mass = value("wsph:density"), value("wsph:mass")
+    if motion == "dynamic" and density is None and mass is None:
+        raise ValueError(f"{name}: a dynamic body needs wsph:density [kg/m^3] or wsph:mass [kg]")
+    for attr, v in (("wsph:density", density), ("wsph:mass", mass)):
+        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+            raise ValueError(f"{name}: {attr} must be a positive number, got {v!r}")
+    trajectory = PrimMotion(prim, frame, mass_properties(shape, 1.0)[1]) if motion == "kinematic" else None
+    return Body(prim.GetName(), shape, motion, density=None if density is None else float(density),
+                mass=None if mass is None else float(mass), trajectory=trajectory)
 
 
 @dataclass(frozen=True)
@@ -141,6 +247,8 @@ class UsdScene(LiquidOptions):
         up = str(UsdGeom.GetStageUpAxis(stage))
         to_wsph = _TO_Y_UP[up]
         parts = {role: [] for role in ROLES}
+        frame = np.eye(4)
+        frame[:3, :3] = to_wsph * unit
         spacing = self.spacing
         for prim in stage.Traverse():
             attr = prim.GetAttribute("wsph:role")
@@ -153,7 +261,8 @@ class UsdScene(LiquidOptions):
                 point = to_wsph @ _world_matrix(prim)[:3, 3] * unit
                 parts[role].append((prim.GetName(), point))
                 continue
-            parts[role].append(_shape(prim, to_wsph, unit))
+            shape = _shape(prim, frame)
+            parts[role].append(_body(prim, shape, frame) if role == "body" else shape)
             given = prim.GetAttribute("wsph:spacing")
             if role == "fluid" and spacing is None and given and given.HasAuthoredValue():
                 spacing = float(given.Get()) * unit
@@ -177,7 +286,8 @@ class UsdScene(LiquidOptions):
     def build(self, device=None):
         info = self._read()
         p = info["parts"]
-        return liquid(p["fluid"][0], p["container"], info["spacing"], obstacles=p["obstacle"], rho0=self.rho0,
+        return liquid(p["fluid"][0], p["container"], info["spacing"], obstacles=p["obstacle"], bodies=p["body"],
+                      rho0=self.rho0,
                       g=self.g, kernel=self.kernel, h_factor=self.h_factor, alpha=self.alpha, delta=self.delta,
                       c0_factor=self.c0_factor, courant=self.courant, settle_time=self.settle_time, device=device)
 
