@@ -16,6 +16,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
         ("user_kernel_funcs.py", ["--n", "30", "--device", "cpu"]),
         ("kinematic_paddle.py", ["--spacing", "0.05", "--t-end", "0.1", "--device", "cpu"]),
         ("spring_mounted_body.py", ["--spacing", "0.04", "--t-end", "0.1", "--device", "cpu"]),
+        ("newton_floating_body.py", ["--spacing", "0.04", "--t-end", "0.3", "--device", "cpu"]),
         ("run_scene_to_usd.py",
          ["--scene", "shock-tube", "--particles", "200", "--out", "tube.usdc", "--device", "cpu"]),
     ],
