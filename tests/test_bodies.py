@@ -98,18 +98,43 @@ def test_kinematic_body_follows_the_users_kernel_exactly_and_pushes_the_fluid():
     assert b.force.numpy()[0][0] < 0.0  # the water resists
 
 
-def test_floating_box_2d_quick_force_balance_and_upright():
-    """Coarse (the body 7 spacings high), released near its draft with a settling phase: the fluid force balances
-    the weight, the box stays upright; the draft is 14% short of Archimedes' at this spacing (measured -0.141;
-    +0.056 at twice the resolution and +0.0125 at four times, the run README's Accuracy table names)."""
+ARCHIMEDES = dict(tank=(0.8, 0.6), water_depth=0.3, body_size=(0.4, 0.2), t_end=1.6, settle_time=1.0,
+                  release_height=-0.075)  # released 0.025 m above its draft, damped for 1 s, scored over the rest
+
+
+def assert_archimedes(score):
+    """Issue 14's target: draft within 2% of s H, upright, the heave decayed, the fluid force = the weight (2%)."""
+    assert abs(score["draft_error"]) < 0.02, score
+    assert abs(score["force_error"]) < 0.02, score
+    assert abs(score["tilt"]) < 0.01, score
+    assert score["heave_amplitude_last"] < 0.2 * score["heave_amplitude_first"], score
+
+
+def test_archimedes_2d_quick():
+    """The 2:1 box 8 spacings high (384 particles): measured draft -1.5%, force +0.14%, tilt 4e-5 rad."""
     from wsph.simulation import run_scene
 
-    scene = FloatingBody(particles=800, t_end=2.0, settle_time=1.5, release_height=-0.075)
-    score = run_scene(scene, "floating-body").score
-    assert abs(score["force_error"]) < 0.002, score
-    assert abs(score["tilt"]) < 0.005, score
-    assert abs(score["draft_error"]) < 0.17, score
-    assert score["heave_amplitude_last"] < 0.1 * score["heave_amplitude_first"]
+    assert_archimedes(run_scene(FloatingBody(particles=384, **ARCHIMEDES), "floating-body").score)
+
+
+@pytest.mark.slow
+def test_archimedes_2d_box_of_half_density():
+    """The 2:1 box (0.4 x 0.2 m, s = 0.5) in a 0.8 m tank of 0.3 m water, 32 spacings high (6144 particles):
+    measured draft +1.4%, force +0.15% (at 8 and 16 spacings -1.5% and +0.8%; README's Accuracy table)."""
+    from wsph.simulation import run_scene
+
+    assert_archimedes(run_scene(FloatingBody(particles=6144, **ARCHIMEDES), "floating-body").score)
+
+
+@pytest.mark.slow
+def test_archimedes_3d_box_of_half_density():
+    """The 3D box (0.4 x 0.2 x 0.4 m, s = 0.5) in a 0.8 x 0.8 m tank of 0.3 m water, 8 spacings high (11,520
+    particles): measured draft +0.35%, force +0.42%, the heave amplitude down from 12 mm to 1.4 mm."""
+    from wsph.simulation import run_scene
+
+    scene = FloatingBody(dim=3, particles=12000, **{**ARCHIMEDES, "tank": (0.8, 0.6, 0.8),
+                                                     "body_size": (0.4, 0.2, 0.4)})
+    assert_archimedes(run_scene(scene, "floating-body").score)
 
 
 def test_floating_body_3d_runs_and_is_buoyed():
