@@ -17,6 +17,7 @@ import warp as wp
 from . import __version__
 from .bodies import BodyLog
 from .eos import temperature
+from .open_boundaries import DEAD
 from .probes import Probes
 from .solver import Solver
 from .usd import UsdWriter, check_output_path
@@ -52,15 +53,18 @@ class RunResult:
 
 
 def _members(state, part: str) -> np.ndarray:
-    """Indices of the fluid particles (``part`` "fluid"), the fixed ones outside bodies ("boundary") or a body's
-    wall particles (its name), in id order."""
+    """Indices of the fluid particles (``part`` "fluid": the live active ones, buffers included), the fixed ones
+    outside bodies ("boundary") or a body's wall particles (its name), in id order."""
     ids = state.ids.numpy()
+    index = np.arange(state.n)
     if part == "fluid":
-        sel = ids < state.n_active
+        sel = index < state.n_active
+        if state.kind.shape[0] == state.n:  # open boundaries: not the free slots
+            sel &= state.kind.numpy() != DEAD
     else:
         body = state.body.numpy() if state.bodies is not None else np.full(state.n, -1)
         k = -1 if part == "boundary" else state.bodies.index(part)
-        sel = (ids >= state.n_active) & (body == k)
+        sel = (index >= state.n_active) & (body == k)
     idx = np.flatnonzero(sel)
     return idx[np.argsort(ids[idx])]
 
@@ -75,8 +79,10 @@ def _frame(solver: Solver, mu: float, part: str) -> dict:
         u = s.u.numpy()[idx]
         fields["internalEnergy"] = u
         fields["temperature"] = temperature(u, solver.config.eos.gamma, mu).astype(np.float32)
-    widths = (s.m.numpy()[idx] / rho) ** (1.0 / solver.config.dim)
-    return {"positions": s.x.numpy()[idx], "velocities": s.v.numpy()[idx], "widths": widths, "fields": fields}
+    m = s.m.numpy()[idx]
+    widths = (m / rho) ** (1.0 / solver.config.dim)
+    return {"positions": s.x.numpy()[idx], "velocities": s.v.numpy()[idx], "widths": widths, "fields": fields,
+            "ids": s.ids.numpy()[idx], "masses": m}
 
 
 @contextlib.contextmanager
@@ -166,11 +172,12 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
             x_body = state.x_body.numpy()
             shapes = {name: (x_body[idx], _frame(solver, mu, name)["widths"])
                       for name in bodies.bodies.names for idx in [_members(state, name)]}
-        writer = UsdWriter(out, fps, m[fluid], fields=list(_frame(solver, mu, "fluid")["fields"]),
-                           ids=ids[fluid], boundary_masses=m[boundary] if len(boundary) else None,
+        varying = solver.open is not None  # open boundaries: the fluid's count changes
+        writer = UsdWriter(out, fps, None if varying else m[fluid], fields=list(_frame(solver, mu, "fluid")["fields"]),
+                           ids=None if varying else ids[fluid], boundary_masses=m[boundary] if len(boundary) else None,
                            boundary_ids=ids[boundary], metadata=meta,
                            frames_per_chunk=FRAMES_PER_CHUNK, probes=probes.names if probes else None,
-                           bodies=shapes)
+                           bodies=shapes, varying=varying)
         if hasattr(scene, "add_to_stage"):  # e.g. the geometry of a scene authored in USD
             scene.add_to_stage(writer.stage, out)
 
@@ -190,8 +197,9 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         if bodies is not None:
             x, q = state.bodies.position.numpy(), state.bodies.orientation.numpy()
             poses = {name: (x[k], q[k]) for k, name in enumerate(state.bodies.names)}
+        counted = {"ids": fluid["ids"], "masses": fluid["masses"]} if solver.open is not None else {}
         writer.write_frame(t, fluid["positions"], fluid["velocities"], fluid["widths"], fluid["fields"], boundary,
-                           probed, poses)
+                           probed, poses, **counted)
 
     n_frames = int(math.floor(scene.t_end * fps + 1e-9))
     frame_times = [k / fps for k in range(1, n_frames + 1)]

@@ -11,7 +11,7 @@ step is read with :meth:`Solver.stable_dt`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import warp as wp
@@ -28,9 +28,11 @@ from ._solver_kernels import (
     NeighbourLists,
     SphParams,
     build,
+    open_kernels,
 )
 from .eos import EquationOfState
 from .neighbours import NeighbourGrid
+from .open_boundaries import DEAD, CapacityExhausted, OpenFlow
 from .state import ParticleState
 from .terms import OPTIONS, resolve
 
@@ -134,6 +136,14 @@ class SolverConfig:
             at ``absorb_rate s^2`` [1/s], s rising from 0 at absorb_start to 1 at absorb_end (Altomare et al.
             2017); absorb_end may be below absorb_start (a zone at the low end).
         absorb_rate: the zone's damping rate [1/s] at full strength; 0 = no zone.
+        inlet_x, outlet_x: open boundaries (:mod:`wsph.open_boundaries`): fluid enters through the plane
+            ``x = inlet_x`` and leaves through ``x = outlet_x > inlet_x`` [m]; None (both) for none. The state's
+            active particles carry a ``kind`` (fluid, buffer or free slot). Fixed h, a barotropic EOS, no
+            periodic axis.
+        buffer_length: the buffers' length along x [m], at least the kernel's support radius.
+        outlet_pressure: the pressure the outlet buffer holds [Pa] (it sets the pressure level).
+        inflow: the inflow velocity, a Warp function ``(x: wp.vec3, t: float) -> wp.vec3`` [m/s]
+            (:func:`wsph.open_boundaries.parabolic`, :func:`~wsph.open_boundaries.uniform` or the user's own).
     """
 
     dim: int
@@ -175,6 +185,11 @@ class SolverConfig:
     absorb_start: float = 0.0
     absorb_end: float = 0.0
     absorb_rate: float = 0.0
+    inlet_x: float | None = None
+    outlet_x: float | None = None
+    buffer_length: float = 0.0
+    outlet_pressure: float = 0.0
+    inflow: object = field(default=None, compare=False)
 
     def __post_init__(self):
         if self.dim not in (1, 2, 3):
@@ -233,6 +248,26 @@ class SolverConfig:
                                            and self.absorb_start != self.absorb_end):
             raise ValueError(f"absorb_start and absorb_end must be finite and differ, got {self.absorb_start!r}, "
                              f"{self.absorb_end!r}")
+        if (self.inlet_x is None) != (self.outlet_x is None):
+            raise ValueError("inlet_x and outlet_x go together (open boundaries at both ends), got "
+                             f"{self.inlet_x!r}, {self.outlet_x!r}")
+        if self.inlet_x is not None:
+            for name in ("inlet_x", "outlet_x"):
+                _check_range(name, getattr(self, name), -math.inf)
+            if not self.outlet_x > self.inlet_x:
+                raise ValueError(f"outlet_x must exceed inlet_x, got {self.inlet_x}, {self.outlet_x}")
+            _check_range("buffer_length", self.buffer_length, 0.0, lo_open=True)
+            _check_range("outlet_pressure", self.outlet_pressure, -math.inf)
+            if not isinstance(self.inflow, wp.Function):
+                raise TypeError("inflow must be a Warp function (x: wp.vec3, t: float) -> wp.vec3, e.g. "
+                                f"wsph.open_boundaries.parabolic(...), got {type(self.inflow).__name__}")
+            if self.adaptive_h or self.eos.density is None or self.is_periodic:
+                raise ValueError("open boundaries need adaptive_h=False, a barotropic EOS and no periodic axis")
+            if self.box_lo is None or self.box_hi is None or not (
+                    self.box_lo[0] <= self.inlet_x - self.buffer_length
+                    and self.box_hi[0] >= self.outlet_x + self.buffer_length):
+                raise ValueError("open boundaries: box_lo and box_hi must hold both buffers along x, "
+                                 f"[{self.inlet_x - self.buffer_length:g}, {self.outlet_x + self.buffer_length:g}] m")
         if self.walls and self.eos.density is None:
             raise ValueError("walls need a barotropic EOS (tait, linear or isothermal)")
         if self.gravity is not None and len(self.gravity) != self.dim:
@@ -296,7 +331,11 @@ class Solver:
         key = key.with_flags(neighbour_list=key.neighbour_list and self.device.is_cpu
                              and reach <= self.grid.max_query_radius)
         self.key = key
-        self.kernels = build(key)
+        self.kernels = dict(build(key))
+        self.open = None
+        if key.open_boundaries:
+            self.open = self._open_boundaries(config, state, float(h0.max()) * config.support)
+            state.open = self.open
         for kernel in self.kernels.values():  # compile/load now, never inside the time loop
             wp.load_module(kernel.module, device=self.device)
         # grid groups: 0 fluid, 1 fixed (the wall pass queries the fluid only)
@@ -306,6 +345,9 @@ class Solver:
             groups[state.n_active:] = 1
             self._groups = wp.array(groups, dtype=wp.int32, device=self.device)
         self.params = self._params()
+        if self.open is not None:
+            self.params.grave = wp.vec3(*self._grave)
+            self.params.grave_step = self._grave_step
         self._dt_out = wp.zeros(1, dtype=float, device=self.device)
         self._health = wp.zeros(2, dtype=int, device=self.device)
         lo = [-math.inf] * 3
@@ -318,6 +360,8 @@ class Solver:
                     hi[a] = config.box_hi[a] + slack
         self._domain = (wp.vec3(*lo), wp.vec3(*hi))
         x0 = state.x.numpy()[: state.n_active]
+        if self.open is not None:  # free slots are parked outside
+            x0 = x0[state.kind.numpy()[: state.n_active] != DEAD]
         outside = np.flatnonzero(np.any((x0 < np.array(lo, dtype=np.float32)) | (x0 > np.array(hi, dtype=np.float32)),
                                         axis=1))
         if outside.size:
@@ -345,6 +389,7 @@ class Solver:
         if config.sort_every:
             self.sort()
         self.time = 0.0
+        self._t_rates = 0.0  # the time the rates are evaluated at (the inflow's)
         self.steps = 0
         self._predict_from_state()
         # every particle's pressure and sound speed, ghosts included (they keep them)
@@ -353,6 +398,24 @@ class Solver:
         self._rates()
         self.stable_dt()  # loads the reduction and health kernels now, not inside a timed loop
         self.check()
+
+    def _open_boundaries(self, config: SolverConfig, state: ParticleState, radius: float) -> OpenFlow:
+        """The open boundaries' kernels and bookkeeping; the free slots parked where they have no neighbour."""
+        if config.buffer_length < radius * (1.0 - 1e-6):
+            raise ValueError(f"buffer_length must be at least the kernel's support radius {radius:g} m, got "
+                             f"{config.buffer_length:g}")
+        self.kernels.update(open_kernels(self.key, config.inflow))
+        self._grave_step = 2.0 * radius * 1.001
+        span = max(abs(b) for b in (*config.box_lo, *config.box_hi))
+        self._grave = (config.box_hi[0] + span + 4.0 * radius, config.box_lo[1], 0.0)
+        kind = state.kind.numpy()
+        dead = np.flatnonzero(kind[: state.n_active] == DEAD)
+        if dead.size:
+            x = state.x.numpy()
+            x[dead] = np.stack([self._grave[0] + (dead % 1024) * self._grave_step,
+                                self._grave[1] + (dead // 1024) * self._grave_step, np.zeros(dead.size)], axis=1)
+            state.x.assign(x)
+        return OpenFlow(state)
 
     @staticmethod
     def _check_state(key: KernelKey, state: ParticleState) -> None:
@@ -402,6 +465,8 @@ class Solver:
         p.absorb_start = c.absorb_start
         p.absorb_end = c.absorb_end
         p.absorb_rate = c.absorb_rate
+        if c.inlet_x is not None:
+            p.inlet_x, p.outlet_x, p.buffer, p.p_outlet = c.inlet_x, c.outlet_x, c.buffer_length, c.outlet_pressure
         p.p_background = c.background_pressure
         p.shift = c.shift_coefficient * c.shift_speed
         p.list_cap = 0
@@ -421,6 +486,7 @@ class Solver:
         current ones first; :meth:`step` runs the same passes between its half kicks at the predicted values.
         """
         self._predict_from_state()
+        self._t_rates = self.time
         self._rates()
 
     def _predict_from_state(self) -> None:
@@ -437,13 +503,16 @@ class Solver:
         s, k, p, dev, lists = self.state, self.kernels, self.params, self.device, self.lists
         if self.key.neighbour_list:
             self.list_mode = LISTED if self._list_valid and self._list_moved() <= self._list_slack else RECORD
-        if not (self.list_mode == LISTED and self.key.continuity):
-            self.grid.build(s.x, self._groups)  # a step that loops over the lists queries no grid
+        if not (self.list_mode == LISTED and self.key.continuity) or self.open is not None:
+            self.grid.build(s.x, self._groups)  # a step that loops over the lists queries no grid (the open
+            # boundaries' buffers query it)
         n = s.n_active
         mode = MODE_NAMES[self.list_mode]
         if not self.key.continuity:
             parallel.launch(k["density"], n, [p, s.arrays], dev)
         parallel.launch(k["equation_of_state"], n, [p, s.arrays], dev, light=True)
+        if self.open is not None:  # the buffers' state, before the walls extrapolate theirs from all the liquid
+            parallel.launch(k["open_state"], n, [p, self._t_rates, s.arrays], dev)
         if self.key.walls:
             parallel.launch(k["wall_state" + mode], s.n_fixed, [p, s.arrays, lists], dev, start=n)
         parallel.launch(k["force" + mode], n, [p, s.arrays, lists], dev)
@@ -497,6 +566,8 @@ class Solver:
         order = self._cell_order.numpy()
         order = np.concatenate([order[order < s.n_active], order[order >= s.n_active]]).astype(np.int32)
         s.permute(wp.array(order, dtype=wp.int32, device=self.device))
+        if self.open is not None:
+            self.open.recount()  # the free slots moved
         self._list_valid = False  # the list holds the old indices
         # nothing to recompute: every per-particle value moved with its particle, and the next step
         # rebuilds the grid
@@ -512,6 +583,9 @@ class Solver:
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0
         parallel.launch(k["kick_drift"], s.n, [p, dt, s.arrays], dev, light=True)
+        if self.open is not None:
+            self._transfer()
+        self._t_rates = self.time + dt
         if self.key.bodies and self.bodies.moving:
             b = self.bodies
             b.follow_trajectories(self.time + dt)
@@ -523,6 +597,20 @@ class Solver:
             wp.launch(k["body_kick"], self.bodies.count, inputs=[dt, self.bodies.arrays], device=dev)
         self.time += dt
         self.steps += 1
+
+    def _transfer(self) -> None:
+        """Particles across the open boundaries (one thread); new ones invalidate the neighbour lists. One small
+        host read per step."""
+        o, s = self.open, self.state
+        wp.launch(self.kernels["open_transfer"], 1, inputs=[self.params, s.arrays, s.ids, o.free, o.count, o.flow],
+                  device=self.device)
+        free, _, created, exhausted = (int(v) for v in o.count.numpy())
+        if exhausted:
+            raise CapacityExhausted(f"open boundaries: no free slot for an inflow particle at t = {self.time:.6g} s "
+                                    f"(capacity {o.capacity} active slots, all live): build the state with more "
+                                    "free slots")
+        if created:
+            self._list_valid = False
 
     def stable_dt(self) -> float:
         """The largest stable time step [s] (Courant and force criteria) at the current state."""

@@ -21,7 +21,7 @@ CORE = ("x", "v", "a", "v_pred", "m", "rho", "h", "omega", "p", "c", "dt_p", "id
 # allocated by name (length n) where a term needs them (wsph.terms.OPTIONS), else length 0: name -> dtype
 OPTIONAL = {"u": float, "u_pred": float, "du": float, "alpha": float, "div_v": float, "curl_v": float,
             "drho": float, "rho_pred": float, "v_wall": wp.vec3, "grad_c": wp.vec3, "body": wp.int32,
-            "x_body": wp.vec3, "f_wall": wp.vec3, "force_scale": wp.vec2}
+            "x_body": wp.vec3, "f_wall": wp.vec3, "force_scale": wp.vec2, "kind": wp.int32}
 PER_PARTICLE = CORE + tuple(OPTIONAL)
 ENERGY_ARRAYS = ("u", "u_pred", "du")
 
@@ -55,6 +55,7 @@ class ParticleArrays:
     x_body: wp.array(dtype=wp.vec3)
     f_wall: wp.array(dtype=wp.vec3)
     force_scale: wp.array(dtype=wp.vec2)
+    kind: wp.array(dtype=wp.int32)
 
 
 @wp.kernel(enable_backward=False)
@@ -96,11 +97,15 @@ class ParticleState:
         f_wall: with rigid bodies, the fluid's force on each wall particle of a body [N] (2D [N/m]), else (0,).
         force_scale: with rigid bodies, the factors a fluid particle's pressure and laminar pair sums were
             scaled by (the moment corrections; 1 without), so the walls' reactions match, else (0,).
+        kind: with open boundaries (:mod:`wsph.open_boundaries`), what each active particle is: fluid, inflow or
+            outflow buffer, or a free slot (``FLUID``, ``INLET``, ``OUTLET``, ``DEAD``), else (0,).
         dt_p: per-particle stable time step [s], (n,).
         ids: stable particle ids, (n,), int32.
         arrays: all of the above as one :class:`ParticleArrays` struct (what the solver's kernels take).
         bodies: the rigid bodies among the fixed particles (:class:`wsph.bodies.Bodies`, set by its
             :meth:`~wsph.bodies.Bodies.attach`), or None.
+        open: with open boundaries, their bookkeeping (:class:`wsph.open_boundaries.OpenFlow`, set by the
+            solver), or None.
 
     Args:
         positions, velocities: (n, 3) [m], [m/s]; masses, densities, smoothing_lengths: (n,) or scalars.
@@ -196,6 +201,7 @@ class ParticleState:
                 setattr(self, name, wp.zeros(n, dtype=dtype, device=d))
         self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=d)
         self.bodies = None
+        self.open = None
         self.arrays = ParticleArrays()
         for name in ParticleArrays.vars:
             setattr(self.arrays, name, getattr(self, name))

@@ -93,6 +93,9 @@ OPTIONS: tuple[Option, ...] = (
            lambda c: c.shift_coefficient > 0.0 and c.shift_speed > 0.0, arrays=("grad_c",)),
     Option("pressure_difference", "pdiff", "difference-form pressure gradient", "pressure_gradient='difference'",
            lambda c: c.pressure_gradient == "difference", excludes=("adaptive_h", "energy")),
+    Option("open_boundaries", "open", "inflow and outflow buffers (Tafuni et al. 2018)",
+           "inlet_x and outlet_x (open ends along x; fixed h, barotropic EOS)", lambda c: c.inlet_x is not None,
+           arrays=("kind",), excludes=("adaptive_h", "energy", "periodic")),
     Option("neighbour_list", "list", "Verlet neighbour lists", "neighbour_skin > 0 (fixed h, CPU)",
            lambda c: c.neighbour_skin > 0.0, excludes=("adaptive_h",)),
 )
@@ -391,6 +394,19 @@ def rigid_point_acceleration(a: wp.vec3, alpha: wp.vec3, omega: wp.vec3, r: wp.v
 def euler_angular_acceleration(inertia: wp.mat33, torque: wp.vec3, omega: wp.vec3) -> wp.vec3:
     """Euler's equations in the world frame, ``I dW/dt = T - W x (I W)`` [rad/s^2], ``I`` the world inertia."""
     return wp.inverse(inertia) * (torque - wp.cross(omega, inertia * omega))
+
+
+@wp.func
+def mirror_across(x: wp.vec3, plane: float) -> wp.vec3:
+    """The mirror image [m] of ``x`` across the plane ``x = plane`` (an open boundary's; Tafuni et al. 2018)."""
+    return wp.vec3(2.0 * plane - x[0], x[1], x[2])
+
+
+@wp.func
+def parked_position(grave: wp.vec3, step: float, i: int) -> wp.vec3:
+    """Where free slot ``i`` is parked [m]: a square lattice of ``step`` (more than a support) from ``grave``,
+    1024 slots a row, so that no parked slot has a neighbour."""
+    return grave + wp.vec3(float(i % 1024) * step, float(i / 1024) * step, 0.0)
 
 
 @wp.func

@@ -75,7 +75,8 @@ def _to_custom(value):
 
 
 class _PointsPrim:
-    """A Points prim on one stage; ``masses`` (constant) are written only where given."""
+    """A Points prim on one stage; ``masses`` (constant) are written only where given. With ``ids`` None the
+    count varies: every frame gives its ids and masses (time-sampled)."""
 
     def __init__(self, stage, path, fields, ids, masses=None):
         self.prim = UsdGeom.Points.Define(stage, path)
@@ -84,22 +85,30 @@ class _PointsPrim:
             name: api.CreatePrimvar(name, Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
             for name in fields
         }
-        if masses is not None:
-            mass = api.CreatePrimvar("mass", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
-            mass.Set(Vt.FloatArray.FromNumpy(_host(masses)))
-        self.ids = Vt.Int64Array.FromNumpy(_host(ids, np.int64))
-        self.n = len(ids)
+        self.mass = None
+        if masses is not None or ids is None:
+            self.mass = api.CreatePrimvar("mass", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
+            if masses is not None:
+                self.mass.Set(Vt.FloatArray.FromNumpy(_host(masses)))
+        self.ids = None if ids is None else Vt.Int64Array.FromNumpy(_host(ids, np.int64))
+        self.n = None if ids is None else len(ids)
 
-    def write(self, code, positions, velocities, widths, fields):
+    def write(self, code, positions, velocities, widths, fields, ids=None, masses=None):
         pts = _host(positions)
-        if pts.shape != (self.n, 3):
-            raise ValueError(f"positions must have shape ({self.n}, 3), got {pts.shape}")
+        varying = self.ids is None
+        if varying and (ids is None or masses is None):
+            raise ValueError(f"{self.prim.GetPath()}: its count varies: pass ids= and masses= with every frame")
+        n = len(ids) if varying else self.n
+        if pts.shape != (n, 3):
+            raise ValueError(f"positions must have shape ({n}, 3), got {pts.shape}")
         p = self.prim
         p.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts), code)
         p.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(_host(velocities)), code)
         p.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(_host(widths)), code)
-        p.GetIdsAttr().Set(self.ids, code)
-        half = 0.5 * float(np.max(_host(widths))) if self.n else 0.0
+        p.GetIdsAttr().Set(Vt.Int64Array.FromNumpy(_host(ids, np.int64)) if varying else self.ids, code)
+        if varying:
+            self.mass.Set(Vt.FloatArray.FromNumpy(_host(masses)), code)
+        half = 0.5 * float(np.max(_host(widths))) if n else 0.0
         lo, hi = pts.min(axis=0) - half, pts.max(axis=0) + half
         p.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(np.stack([lo, hi]).astype(np.float32)), code)
         if set(fields) != set(self.fields):
@@ -117,6 +126,8 @@ class UsdWriter:
         masses: fluid particle masses [kg], written once as the ``mass`` primvar.
         fields: names of the per-frame float fields of the fluid (e.g. ``["density", "pressure"]``).
         ids: stable fluid particle ids (default 0..n-1).
+        varying: the fluid's count changes from frame to frame (open boundaries): ``masses`` and ``ids`` are not
+            given here but with every frame (:meth:`write_frame`), both time-sampled.
         boundary_masses, boundary_ids: the same for boundary particles (None: no boundary prim).
         probes: names of probes and gauges (:mod:`wsph.probes`): a ``/World/probes`` Points prim, one point per
             name (a probe at its point, a gauge at the surface it reads), its reading in the ``reading`` primvar
@@ -130,7 +141,7 @@ class UsdWriter:
     """
 
     def __init__(self, path, fps, masses, fields=(), ids=None, boundary_masses=None, boundary_ids=None,
-                 metadata=None, flush_seconds=5.0, frames_per_chunk=None, probes=None, bodies=None):
+                 metadata=None, flush_seconds=5.0, frames_per_chunk=None, probes=None, bodies=None, varying=False):
         self.path = check_output_path(path)
         fps = float(fps)
         if not (np.isfinite(fps) and fps > 0.0):
@@ -138,7 +149,7 @@ class UsdWriter:
         if frames_per_chunk is not None and (isinstance(frames_per_chunk, bool) or int(frames_per_chunk) < 1):
             raise ValueError(f"frames_per_chunk must be None or an integer >= 1, got {frames_per_chunk!r}")
         self.fps = fps
-        masses = _host(masses)
+        masses = None if varying else _host(masses)
         self.fields = list(fields)
         self.stage = Usd.Stage.CreateNew(self.path)
         stage = self.stage
@@ -150,7 +161,7 @@ class UsdWriter:
         stage.SetDefaultPrim(world.GetPrim())
         if metadata:
             stage.GetRootLayer().customLayerData = _to_custom(metadata)
-        self._ids = {"/World/fluid": np.arange(len(masses)) if ids is None else ids}
+        self._ids = {"/World/fluid": None if varying else np.arange(len(masses)) if ids is None else ids}
         self._masses = {"/World/fluid": masses}
         if boundary_masses is not None and len(boundary_masses):
             bm = _host(boundary_masses)
@@ -238,11 +249,13 @@ class UsdWriter:
             clips.SetClipTimes(times)
             clips.SetClipPrimPath(str(prim.prim.GetPath()))
 
-    def write_frame(self, t, positions, velocities, widths, fields=None, boundary=None, probes=None, bodies=None):
+    def write_frame(self, t, positions, velocities, widths, fields=None, boundary=None, probes=None, bodies=None,
+                    ids=None, masses=None):
         """Add a frame at simulation time ``t`` [s].
 
         Args:
             positions, velocities: (n, 3) arrays [m], [m/s].
+            ids, masses: the fluid's ids and masses [kg] this frame (a ``varying`` stage only).
             widths: (n,) particle diameters [m].
             fields: dict name -> (n,) values, exactly the names given at construction.
             boundary: for the boundary prim, a dict with the same keys
@@ -262,7 +275,7 @@ class UsdWriter:
             translate.Set(Gf.Vec3d(*(float(c) for c in position)), code)
             orient.Set(Gf.Quatf(float(q[3]), float(q[0]), float(q[1]), float(q[2])), code)
         prims = self._target(code)
-        prims["/World/fluid"].write(code, positions, velocities, widths, fields or {})
+        prims["/World/fluid"].write(code, positions, velocities, widths, fields or {}, ids, masses)
         if self.has_boundary:
             prims["/World/boundary"].write(code, boundary["positions"], boundary["velocities"],
                                            boundary["widths"], boundary.get("fields") or {})

@@ -19,11 +19,12 @@ from .density import MAX_H_ITERATIONS, create_density, create_equation_of_state
 from .force import create_force
 from .integrate import create_kick, create_kick_drift
 from .key import FLAGS, GRID, LISTED, MODE_NAMES, RECORD, KernelKey, NeighbourLists, Spec, SphParams
+from .open import create_open_state, create_open_transfer
 from .reductions import HEALTH_CAUSES, create_health, create_list_status, create_min_dt
 from .walls import create_wall_record, create_wall_state
 
 __all__ = ["build", "KernelKey", "SphParams", "NeighbourLists", "FLAGS", "HEALTH_CAUSES", "MAX_H_ITERATIONS", "GRID",
-           "RECORD", "LISTED", "MODE_NAMES"]
+           "RECORD", "LISTED", "MODE_NAMES", "open_kernels"]
 
 
 @lru_cache(maxsize=None)
@@ -51,3 +52,11 @@ def build(key: KernelKey) -> dict:
         mode = LISTED if key.neighbour_list else GRID
         kernels["body_force" + MODE_NAMES[mode]] = create_body_force(spec, mode)
     return kernels
+
+
+@lru_cache(maxsize=None)
+def open_kernels(key: KernelKey, inflow) -> dict:
+    """The open boundaries' kernels (:mod:`wsph.open_boundaries`): open_state, specialised on the inflow's Warp
+    function as well as the key, and open_transfer."""
+    spec = Spec.of(key)
+    return {"open_state": create_open_state(spec, inflow), "open_transfer": create_open_transfer(spec)}

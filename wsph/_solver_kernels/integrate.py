@@ -10,6 +10,7 @@ from __future__ import annotations
 import warp as wp
 
 from ..neighbours import wrap_into_box
+from ..open_boundaries import DEAD, FLUID
 from ..state import ParticleArrays
 from ..terms import absorbing_damping, morris_monaghan_alpha, settling_damping, shifting_displacement
 from .key import Spec, SphParams
@@ -23,7 +24,13 @@ def create_kick_drift(spec: Spec):
     def kick_drift(offset: int, params: SphParams, dt: float, state: ParticleArrays):
         i = wp.tid() + offset
         vi = state.v[i]
-        if i < params.n_active:
+        evolves = i < params.n_active
+        if wp.static(key.open_boundaries):  # buffers drift at the velocity they were given; free slots stay put
+            if evolves:
+                if state.kind[i] == DEAD:
+                    return
+                evolves = state.kind[i] == FLUID
+        if evolves:
             vi = vi + (0.5 * dt) * state.a[i]
             state.v[i] = vi
             state.v_pred[i] = vi + (0.5 * dt) * state.a[i]
@@ -37,7 +44,7 @@ def create_kick_drift(spec: Spec):
                 state.rho_pred[i] = ri + 0.5 * dt * state.drho[i]
         xi = state.x[i] + dt * vi
         if wp.static(key.shifting):
-            if i < params.n_active:
+            if evolves:
                 xi = xi - shifting_displacement(params.shift, params.support, state.h[i], dt, state.grad_c[i])
         if wp.static(key.periodic):
             xi = wrap_into_box(xi, params.box_lo, params.per)
@@ -51,6 +58,9 @@ def create_kick(spec: Spec):
 
     def kick(offset: int, params: SphParams, dt: float, state: ParticleArrays):
         i = wp.tid() + offset
+        if wp.static(key.open_boundaries):
+            if state.kind[i] != FLUID:
+                return
         vi = state.v[i] + (0.5 * dt) * state.a[i]
         if wp.static(key.damping):
             vi = settling_damping(vi, dt, params.damping)

@@ -93,6 +93,12 @@ class SphParams:
     absorb_start: float  # absorbing zone along x [m]: from no damping at start to absorb_rate at end
     absorb_end: float
     absorb_rate: float
+    inlet_x: float  # open boundaries: the inlet and outlet planes [m] and the buffers' length [m]
+    outlet_x: float
+    buffer: float
+    p_outlet: float  # the outlet buffer's pressure [Pa]
+    grave: wp.vec3  # where free slots are parked [m], grave_step apart (no two within a support)
+    grave_step: float
     p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
     shift: float  # particle shifting: A U_ref [m/s] in dr = -A (H/2) U_ref dt grad C (Lind et al. 2012)
     list_cap: int  # list slots per particle

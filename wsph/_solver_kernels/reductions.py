@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import warp as wp
 
+from ..open_boundaries import DEAD
 from ..state import ParticleArrays
 from .key import NeighbourLists, Spec, SphParams
 
@@ -22,9 +23,14 @@ HEALTH_CAUSES = {
 
 
 def create_min_dt(spec: Spec):
+    key = spec.key
+
     def min_dt(n: int, state: ParticleArrays, out: wp.array(dtype=float)):
         best = float(1.0e30)
         for k in range(n):
+            if wp.static(key.open_boundaries):
+                if state.kind[k] == DEAD:
+                    continue
             best = wp.min(best, state.dt_p[k])
         out[0] = best
 
@@ -40,6 +46,9 @@ def create_health(spec: Spec):
         if wp.static(key.continuity):  # the density the force pass saw
             rho = state.rho_pred
         for i in range(n):
+            if wp.static(key.open_boundaries):
+                if state.kind[i] == DEAD:
+                    continue
             xi = state.x[i]
             rhoi = rho[i]
             code = int(0)
@@ -67,7 +76,7 @@ def create_health(spec: Spec):
 
 
 def create_list_status(spec: Spec):
-    sep = spec.sep
+    key, sep = spec.key, spec.sep
 
     def list_status(n: int, params: SphParams, state: ParticleArrays, x_ref: wp.array(dtype=wp.vec3),
                     lists: NeighbourLists, out: wp.array(dtype=float)):
@@ -76,6 +85,10 @@ def create_list_status(spec: Spec):
         moved = float(0.0)
         most = int(0)
         for k in range(n):
+            if wp.static(key.open_boundaries):  # a slot freed since is parked far away; a new particle resets
+                if k < params.n_active:       # the lists (the solver's transfer)
+                    if state.kind[k] == DEAD:
+                        continue
             moved = wp.max(moved, wp.length(sep(state.x[k] - x_ref[k], params.per)))
         for k in range(params.n_active):
             most = wp.max(most, lists.nbr_count[k])

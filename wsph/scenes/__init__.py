@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import re
 
+from .channel import Channel, Cylinder
 from .dam_break import DamBreak
 from .floating_body import FloatingBody
 from .gresho import Gresho
@@ -25,7 +26,7 @@ from .validate import parse_box, parse_floats
 from .wave_tank import WaveTank
 
 __all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters", "field_docs", "option_help",
-           "option_metavar", "DamBreak", "Hydrostatic", "FloatingBody", "WaveTank",
+           "option_metavar", "Channel", "Cylinder", "DamBreak", "Hydrostatic", "FloatingBody", "WaveTank",
            "ShockTube", "Sedov", "Gresho", "KelvinHelmholtz", "TaylorGreen", "UsdScene"]
 
 _REGISTRY = {
@@ -38,6 +39,8 @@ _REGISTRY = {
     "taylor-green": TaylorGreen,
     "floating-body": FloatingBody,
     "wave-tank": WaveTank,
+    "channel": Channel,
+    "cylinder": Cylinder,
 }
 DEFAULT = "dam-break"
 

@@ -1,0 +1,149 @@
+"""Open boundaries (wsph.open_boundaries, issue 15): an inflow and an outflow buffer along x, particles created and
+removed as the fluid crosses them, stable ids, a capacity, and the channel and cylinder scenes."""
+
+import re
+
+import numpy as np
+import pytest
+from pxr import Usd, UsdGeom
+from test_usd_scene import validation_errors
+
+from wsph import cli, parallel
+from wsph.open_boundaries import DEAD, FLUID, INLET, OUTLET, CapacityExhausted, parabolic
+from wsph.scenes import Channel, Cylinder
+from wsph.scenes.channel import open_channel
+from wsph.simulation import run_scene
+from wsph.solver import Solver, SolverConfig
+
+
+def test_open_channel_keeps_the_poiseuille_profile_and_balances_its_mass():
+    """Plane Poiseuille flow (U = 0.2 m/s, nu = 1e-3, 20 rows) through a 1 m channel with open ends, from its steady
+    state, for 2 s (the fluid passes through 3 times at the centre): measured velocity error 0.45% of u_max,
+    outflow over inflow 1.005 over the last second; every particle counted (mass inside = start + in - out)."""
+    scene = Channel(t_end=2.0)
+    score = run_scene(scene, "channel").score
+    assert score["profile_error"] < 0.01, score
+    assert score["cross_flow"] < 0.005, score
+    assert abs(score["outflow_over_inflow"] - 1.0) < 0.01, score
+    start = 0.2 * 1.0 * 1.0  # rho0 L H
+    assert score["mass_inside"] == pytest.approx(start + score["mass_in"] - score["mass_out"], rel=1e-6)
+    assert score["mass_in"] == pytest.approx(0.2 * 0.2 * 2.0, rel=0.01)  # rho0 U H t
+
+
+def short_channel(**kwargs):
+    cfg, state = open_channel(0.4, 0.1, 0.01, 0.2, 1e-3, **kwargs)
+    return cfg, state
+
+
+def test_ids_are_never_reused_and_slots_are_conserved():
+    cfg, state = short_channel()
+    solver = Solver(cfg, state)
+    capacity = solver.open.capacity
+    first = state.ids.numpy()[: state.n_active][state.kind.numpy()[: state.n_active] != DEAD]
+    largest = int(state.ids.numpy().max())
+    seen = set(first.tolist())
+    gone = set()
+    for _ in range(8):
+        solver.advance_to(solver.time + 0.1)
+        kind = state.kind.numpy()[: state.n_active]
+        live = state.ids.numpy()[: state.n_active][kind != DEAD]
+        assert len(np.unique(live)) == len(live)  # no two live particles share an id
+        now = set(live.tolist())
+        gone |= seen - now
+        assert not (gone & now)  # a particle that left never comes back
+        assert all(i > largest for i in now - seen)  # new ids come after every id given at the start
+        seen |= now
+        report = solver.open.report()
+        assert report["live"] + report["free"] == capacity
+        assert set(np.unique(kind)) <= {FLUID, INLET, OUTLET, DEAD}
+    assert len(gone) > 100 and len(seen - set(first.tolist())) > 100  # the fluid went through
+
+
+def test_an_inflow_without_a_free_slot_stops_the_run_and_says_so():
+    cfg, state = short_channel(spare=0)
+    kind = state.kind.numpy()
+    v = state.v.numpy()
+    v[: state.n_active][kind[: state.n_active] == OUTLET] = 0.0  # the outflow holds its particles: no slot frees
+    state.v.assign(v)
+    solver = Solver(cfg, state)
+    with pytest.raises(CapacityExhausted, match=r"no free slot for an inflow particle at t = .* \(capacity 460 active"):
+        solver.advance_to(0.2)
+
+
+def test_open_boundaries_are_bit_identical_for_any_thread_count():
+    results = []
+    for threads in (1, 2):
+        parallel.set_num_threads(threads)
+        cfg, state = short_channel()
+        solver = Solver(cfg, state)
+        solver.advance_to(0.15)
+        results.append((state.x.numpy(), state.ids.numpy(), state.kind.numpy()))
+    parallel.set_num_threads(2)
+    for a, b in zip(*results, strict=True):
+        assert np.array_equal(a, b)
+
+
+def test_usd_of_a_changing_particle_count(tmp_path):
+    out = tmp_path / "ch.usdc"
+    assert cli.main(["run", "channel", "--channel", "0.4,0.1", "--particles", "400", "--t-end", "0.4",
+                     "--fps", "25", "--out", str(out)]) == 0
+    stage = Usd.Stage.Open(str(out))
+    assert not validation_errors(stage)
+    fluid = UsdGeom.Points(stage.GetPrimAtPath("/World/fluid"))
+    mass = UsdGeom.PrimvarsAPI(fluid).GetPrimvar("mass")
+    codes = fluid.GetPointsAttr().GetTimeSamples()
+    assert len(codes) == 11
+    left, counts = set(), set()
+    previous = None
+    for code in codes:
+        ids = np.array(fluid.GetIdsAttr().Get(code))
+        points = np.array(fluid.GetPointsAttr().Get(code))
+        assert len(points) == len(ids) == len(mass.Get(code)) == len(np.unique(ids))
+        assert points[:, 0].max() < 1.0  # no parked free slot in the output
+        counts.add(len(ids))
+        if previous is not None:
+            left |= previous - set(ids.tolist())
+            assert not (left & set(ids.tolist()))
+        previous = set(ids.tolist())
+    assert left  # particles left through the outflow, and those ids never returned
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    (dict(center=(0.2, 0.03)), "body 'cylinder' .* must clear the walls and the buffers"),
+    (dict(center=(0.04, 0.2)), "must clear the walls and the buffers"),
+    (dict(nu=0.0), "nu must be positive"),
+    (dict(u_mean=-0.1), "u_mean must be positive"),
+    (dict(diameter=0.0), "diameter must be positive"),
+])
+def test_bad_cylinder_scenes_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Cylinder(**kwargs)
+
+
+def test_bad_open_configurations_are_refused():
+    from wsph import eos
+
+    base = dict(dim=2, eos=eos.linear(1.0, 3.0), adaptive_h=False, density="continuity", box_lo=(-0.1, 0.0),
+                box_hi=(1.1, 1.0))
+    with pytest.raises(ValueError, match="inlet_x and outlet_x go together"):
+        SolverConfig(**base, inlet_x=0.0)
+    with pytest.raises(ValueError, match="outlet_x must exceed inlet_x"):
+        SolverConfig(**base, inlet_x=1.0, outlet_x=0.5, buffer_length=0.1, inflow=parabolic(1.0, 0.0, 1.0))
+    with pytest.raises(TypeError, match="inflow must be a Warp function"):
+        SolverConfig(**base, inlet_x=0.0, outlet_x=1.0, buffer_length=0.1, inflow=lambda x, t: 1.0)
+    with pytest.raises(ValueError, match=re.escape("box_lo and box_hi must hold both buffers along x, [-0.2, 1.2]")):
+        SolverConfig(**base, inlet_x=0.0, outlet_x=1.0, buffer_length=0.2, inflow=parabolic(1.0, 0.0, 1.0))
+    with pytest.raises(ValueError, match="channel: the length must be at least two buffer lengths"):
+        Channel(channel=(0.02, 0.2), particles=200)
+
+
+def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
+    """The Schäfer-Turek 2D-1 set-up at 10 spacings across the cylinder, 1 s: the fluid's force on the fixed
+    cylinder goes to STEM.bodies.csv and the summary's C_D; the mass in and out is counted."""
+    out = tmp_path / "cyl.usdc"
+    scene = Cylinder(t_end=1.0)
+    result = run_scene(scene, "cylinder", out=str(out))
+    score = result.score
+    assert result.bodies_csv and "cylinder.fx" in result.bodies.columns()
+    assert 2.0 < score["cd"] < 12.0, score  # on its way to the steady 5.58: drag, not noise, of the right sign
+    assert score["mass_in"] > 0.0 and score["mass_out"] > 0.0

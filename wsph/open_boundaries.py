@@ -1,0 +1,114 @@
+"""Open boundaries: fluid that flows in at one end of the domain and out at the other (along x).
+
+The active particles of a state with open boundaries carry a ``kind`` (``state.kind``):
+
+* ``FLUID``: evolves under the fluid's equations;
+* ``INLET``: a buffer particle upstream of the inlet plane ``x = inlet_x``, in ``[inlet_x - L, inlet_x)``
+  (``L = buffer_length``, at least a kernel support): it moves at the inflow velocity ``u(x, t)`` (a Warp
+  function of the configuration, e.g. :func:`parabolic`) and takes the pressure extrapolated from the fluid at
+  its mirror image across the plane (zeroth-order Shepard interpolation; Tafuni, Domínguez, Vacondio &
+  Crespo 2018, CMAME 342, 604). When it crosses the plane it becomes fluid, and a new buffer particle, a copy
+  of it, starts ``L`` behind it with a new id;
+* ``OUTLET``: a particle past the outlet plane ``x = outlet_x``, in ``[outlet_x, outlet_x + L)``: it keeps the
+  velocity it crossed with (each particle its own, so a steady profile leaves as it came) and holds the outlet
+  pressure (``outlet_pressure``, which sets the pressure level: a pressure outlet); past ``outlet_x + L`` it
+  leaves the state: its slot is freed (``DEAD``). A held pressure reflects sound waves (inverted); the
+  characteristic, non-reflecting outlet of Negi, Ramachandran & Haftu (2020) is not built;
+* ``DEAD``: a free slot, parked far outside the domain, isolated (no neighbours), frozen, skipped by the time
+  step and health checks and by the outputs; a new inflow particle takes it.
+
+The state is allocated with its capacity up front: the live particles plus free slots (:class:`OpenFlow`
+reports them; an inflow that finds no free slot stops the run with an error that says so). Ids are never
+reused: a new particle takes the next id after the largest given. The slots are assigned in one thread, in
+index order, so a run is bit-identical for any thread count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+__all__ = ["FLUID", "INLET", "OUTLET", "DEAD", "KINDS", "uniform", "parabolic", "OpenFlow", "CapacityExhausted"]
+
+FLUID, INLET, OUTLET, DEAD = 0, 1, 2, 3
+KINDS = {"fluid": FLUID, "inlet": INLET, "outlet": OUTLET, "dead": DEAD}
+
+
+class CapacityExhausted(RuntimeError):
+    """An inflow particle found no free slot: the state's capacity is too small for the run."""
+
+
+def uniform(u: float):
+    """The inflow velocity ``(u, 0, 0)`` [m/s] everywhere, as a Warp function ``(x, t) -> v``."""
+    u = float(u)
+
+    @wp.func
+    def inflow_uniform(x: wp.vec3, t: float) -> wp.vec3:
+        return wp.vec3(u, 0.0, 0.0)
+
+    return inflow_uniform
+
+
+def parabolic(u_max: float, y_lo: float, y_hi: float):
+    """The plane Poiseuille profile ``u = 4 u_max (y - y_lo)(y_hi - y) / (y_hi - y_lo)^2`` [m/s] along x, as a
+    Warp function ``(x, t) -> v`` (mean speed ``2 u_max / 3``; 0 outside the walls)."""
+    u_max, y_lo, y_hi = float(u_max), float(y_lo), float(y_hi)
+    if not y_hi > y_lo:
+        raise ValueError(f"parabolic: y_hi must exceed y_lo, got {y_lo}, {y_hi}")
+    scale = 4.0 * u_max / (y_hi - y_lo) ** 2
+
+    @wp.func
+    def inflow_parabolic(x: wp.vec3, t: float) -> wp.vec3:
+        s = wp.max((x[1] - y_lo) * (y_hi - x[1]), 0.0)
+        return wp.vec3(scale * s, 0.0, 0.0)
+
+    return inflow_parabolic
+
+
+class OpenFlow:
+    """The bookkeeping of a state with open boundaries, as ``wp.array``s on its device.
+
+    Attributes:
+        free: (capacity,) int32: the free slots (``DEAD`` particles) in ``free[:count[0]]``.
+        count: (4,) int32: free slots, the next id, particles created in the last step, an inflow that found
+            no slot (1).
+        flow: (2,) float64: the mass that has crossed the inlet plane into the fluid and the outlet plane out of
+            it [kg] (2D: per unit depth [kg/m]) since the start.
+        capacity: the number of active slots (live particles plus free ones).
+    """
+
+    def __init__(self, state):
+        self.state = state
+        self.device = state.device
+        self.capacity = state.n_active
+        d = self.device
+        self.free = wp.zeros(self.capacity, dtype=wp.int32, device=d)
+        self.count = wp.zeros(4, dtype=wp.int32, device=d)
+        self.flow = wp.zeros(2, dtype=wp.float64, device=d)
+        self.recount(next_id=int(state.ids.numpy().max()) + 1)
+
+    def recount(self, next_id: int | None = None) -> None:
+        """List the free slots again from ``state.kind`` (after a reordering of the particles)."""
+        kind = self.state.kind.numpy()[: self.capacity]
+        free = np.flatnonzero(kind == DEAD).astype(np.int32)
+        counts = self.count.numpy()
+        counts[0] = len(free)
+        if next_id is not None:
+            counts[1] = next_id
+        padded = np.zeros(self.capacity, dtype=np.int32)
+        padded[: len(free)] = free
+        self.free.assign(padded)
+        self.count.assign(counts)
+
+    def live(self) -> np.ndarray:
+        """Indices of the live active particles (fluid and buffers), in index order."""
+        return np.flatnonzero(self.state.kind.numpy()[: self.capacity] != DEAD)
+
+    def report(self) -> dict:
+        """Mass in and out [kg] (2D: per unit depth), the fluid's mass now, the live and free counts."""
+        kind = self.state.kind.numpy()[: self.capacity]
+        m = self.state.m.numpy()[: self.capacity].astype(np.float64)
+        flow = self.flow.numpy()
+        return {"mass_in": float(flow[0]), "mass_out": float(flow[1]), "mass_inside": float(m[kind == FLUID].sum()),
+                "live": int(np.count_nonzero(kind != DEAD)), "free": int(self.count.numpy()[0])}
+

@@ -1,0 +1,304 @@
+"""A 2D channel with open ends: plane Poiseuille flow between no-slip walls, fluid entering through an inflow
+buffer at x = 0 and leaving through an outflow buffer at x = L (:mod:`wsph.open_boundaries`).
+
+The liquid is weakly compressible (linear EOS, ``c0 = c0_factor u_max``), with the continuity density and
+delta-SPH, Morris' laminar viscosity and Adami's no-slip walls (the physics of the periodic Poiseuille test);
+it starts in the steady state of the inflow's profile: the velocity everywhere, the pressure falling linearly
+from the plane Poiseuille gradient ``dp/dx = -8 rho0 nu u_max / H^2`` to 0 at the outlet.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import eos as _eos
+from .. import kernels as _kernels
+from ..bodies import Bodies, Body
+from ..geometry import Sphere, lattice_points, wall_points
+from ..open_boundaries import DEAD, FLUID, INLET, OUTLET, parabolic, uniform
+from ..solver import SolverConfig
+from ..state import ParticleState
+from .tank import layers_for, pad3
+from .validate import Floats, check_count, check_positive
+
+__all__ = ["open_channel", "Channel", "Cylinder", "INFLOWS"]
+
+INFLOWS = ("parabolic", "uniform")
+SPARE = 0.25  # free slots reserved, a fraction of the live particles
+
+
+def open_channel(length: float, height: float, spacing: float, u_mean: float, nu: float, rho0: float = 1.0,
+                 inflow: str = "parabolic", kernel: str = "wendland_c4", h_factor: float | None = None,
+                 c0_factor: float = 10.0, delta: float = 0.1, courant: float = 0.4, outlet_pressure: float = 0.0,
+                 bodies=(), spare: int | None = None, device=None):
+    """``(SolverConfig, ParticleState)`` of the open channel ``[0, length] x [0, height]`` [m].
+
+    Args:
+        length, height: the channel's length L and height H [m].
+        spacing: particle spacing dx [m]; H must be a whole number of spacings.
+        u_mean: the inflow's mean speed U [m/s] (parabolic: maximum 1.5 U).
+        nu: kinematic viscosity [m^2/s].
+        rho0: density [kg/m^2] (2D).
+        inflow: ``"parabolic"`` or ``"uniform"``.
+        kernel, h_factor: smoothing kernel and ``h = h_factor dx``.
+        c0_factor: ``c0 = c0_factor u_max`` (Mach 0.1 at 10).
+        delta: delta-SPH coefficient.
+        courant: Courant factor.
+        outlet_pressure: the outlet's pressure [Pa] (the pressure level).
+        bodies: fixed rigid bodies in the channel (:class:`wsph.bodies.Body`; the fluid's force on each is logged),
+            clear of the walls and the buffers by a support.
+        spare: free slots for particles the inflow creates ahead of those the outflow removes (default a quarter
+            of the live particles, at least 64).
+        device: Warp device.
+    """
+    dx = float(spacing)
+    rows = round(height / dx)
+    if rows < 4 or not math.isclose(rows * dx, height, rel_tol=1e-6):
+        raise ValueError(f"spacing must divide the channel height {height} m into at least 4 rows, got {dx}")
+    if inflow not in INFLOWS:
+        raise ValueError(f"inflow must be one of {', '.join(INFLOWS)}, got {inflow!r}")
+    hf, radius, layers = _reach(kernel, h_factor, dx)
+    buffer = layers * dx
+    _check_length(length, buffer)
+    u_max = 1.5 * u_mean if inflow == "parabolic" else u_mean
+    profile = parabolic(u_max, 0.0, height) if inflow == "parabolic" else uniform(u_mean)
+    c0 = c0_factor * u_max
+    eos = _eos.linear(rho0, c0)
+    bodies = list(bodies)
+    _check_bodies(bodies, length, height, radius, buffer)
+    liquid = lattice_points((-buffer, 0.0), (length + buffer, height), dx, origin=(-buffer, 0.0))
+    for b in bodies:
+        liquid = liquid[b.shape.signed_distance(liquid) >= 0.0]
+    x, y = liquid[:, 0], liquid[:, 1]
+    kind = np.where(x < 0.0, INLET, np.where(x >= length, OUTLET, FLUID)).astype(np.int32)
+    u = 4.0 * u_max * y * (height - y) / height**2 if inflow == "parabolic" else np.full(len(y), u_mean)
+    gradient = 8.0 * rho0 * nu * u_max / height**2 if inflow == "parabolic" else 0.0
+    rho = rho0 + gradient * (length - x) / c0**2  # the linear EOS: p = c0^2 (rho - rho0)
+    spare = max(64, int(SPARE * len(liquid))) if spare is None else int(spare)
+    walls = np.concatenate([
+        lattice_points((-buffer, -buffer), (length + buffer, 0.0), dx, origin=(-buffer, -buffer)),
+        lattice_points((-buffer, height), (length + buffer, height + buffer), dx, origin=(-buffer, height)),
+    ])
+    body_walls = [wall_points(b.shape, "obstacle", dx, layers, origin=(-buffer, 0.0)) for b in bodies]
+    walls = np.concatenate([walls, *body_walls])
+    positions = np.concatenate([liquid, np.zeros((spare, 2)), walls])
+    velocity = np.zeros((len(positions), 3))
+    velocity[: len(liquid), 0] = u
+    density = np.concatenate([rho, np.full(spare, rho0), np.full(len(walls), rho0)])
+    cfg = SolverConfig(
+        dim=2, eos=eos, kernel=kernel, h_factor=hf, adaptive_h=False, density="continuity", delta=delta,
+        viscosity="none", nu=nu, walls=True, no_slip=True, courant=courant, box_lo=(-buffer, -buffer),
+        box_hi=(length + buffer, height + buffer), inlet_x=0.0, outlet_x=length, buffer_length=buffer,
+        inflow=profile, outlet_pressure=outlet_pressure, bodies=bool(bodies),
+    )
+    state = ParticleState.for_config(cfg, pad3(positions), velocity, rho0 * dx * dx * np.ones(len(positions)),
+                                     density, n_fixed=len(walls), smoothing_lengths=np.full(len(positions), hf * dx),
+                                     device=device)
+    state.kind.assign(np.concatenate([kind, np.full(spare, DEAD, dtype=np.int32)]))
+    if bodies:
+        ends = len(positions) - sum(len(w) for w in body_walls) + np.cumsum([len(w) for w in body_walls])
+        Bodies(bodies, device=state.device).attach(state, [np.arange(e - len(w), e)
+                                                          for e, w in zip(ends, body_walls, strict=True)])
+    return cfg, state
+
+
+def _reach(kernel: str, h_factor: float | None, dx: float):
+    """``(h_factor, support radius [m], wall and buffer layers)`` of the kernel at spacing dx."""
+    k = _kernels.get(kernel)
+    hf = k.default_h_factor if h_factor is None else float(h_factor)
+    radius = k.support * hf * dx
+    return hf, radius, layers_for(radius, dx)
+
+
+def _check_length(length: float, buffer: float) -> None:
+    if length < 2.0 * buffer:
+        raise ValueError(f"channel: the length must be at least two buffer lengths ({2.0 * buffer:.3g} m), got "
+                         f"{length}")
+
+
+def _check_bodies(bodies, length: float, height: float, radius: float, buffer: float) -> None:
+    """Fixed 2D bodies clear of the walls and the buffers by a support."""
+    for b in bodies:
+        lo, hi = b.shape.bounds()
+        if b.motion != "fixed" or b.dim != 2:
+            raise ValueError(f"body {b.name!r}: the channel takes fixed 2D bodies, got a {b.motion} {b.dim}D one")
+        if lo[0] < buffer + radius or hi[0] > length - buffer - radius or lo[1] < radius or hi[1] > height - radius:
+            raise ValueError(f"body {b.name!r} (bounds {np.round(lo, 6).tolist()} .. {np.round(hi, 6).tolist()} m) "
+                             f"must clear the walls and the buffers by a support ({radius:.3g} m): x in "
+                             f"[{buffer + radius:.3g}, {length - buffer - radius:.3g}], y in [{radius:.3g}, "
+                             f"{height - radius:.3g}] m")
+
+
+@dataclass(frozen=True)
+class Channel:
+    """Plane Poiseuille flow through an open channel: inflow at x = 0, outflow at x = L, no-slip walls.
+
+    Attributes:
+        channel: the channel's length and height L,H [m], each > 0.
+        particles: approximate number of fluid particles [-], >= 200 (sets the spacing; H a whole number of them).
+        t_end: end time [s], > 0.
+        inflow: the inflow's profile [-], parabolic or uniform.
+        u_mean: the inflow's mean speed U [m/s], > 0.
+        nu: kinematic viscosity [m^2/s], > 0.
+        rho0: density [kg/m^2], > 0.
+        kernel: smoothing kernel [-], a name of ``wsph kernels``.
+        h_factor: smoothing length over the particle spacing [-], in (0, 20] (default: the kernel's).
+        c0_factor: sound speed over the largest inflow speed [-], > 0.
+        delta: delta-SPH density diffusion coefficient [-], in [0, 1].
+        courant: Courant factor [-], in (0, 10].
+    """
+
+    channel: Floats = (1.0, 0.2)
+    particles: int = 2000
+    t_end: float = 2.0
+    inflow: str = "parabolic"
+    u_mean: float = 0.2
+    nu: float = 1.0e-3
+    rho0: float = 1.0
+    kernel: str = "wendland_c4"
+    h_factor: float | None = None
+    c0_factor: float = 10.0
+    delta: float = 0.1
+    courant: float = 0.4
+    history: list = field(default_factory=list, init=False, compare=False, repr=False)
+
+    def __post_init__(self):
+        check_count("particles", self.particles, 200)
+        check_positive(self, "t_end", "u_mean", "nu", "rho0", "c0_factor")
+        if len(self.channel) != 2 or not all(math.isfinite(v) and v > 0 for v in self.channel):
+            raise ValueError(f"channel must be two positive lengths L,H [m], got {self.channel!r}")
+        if self.inflow not in INFLOWS:
+            raise ValueError(f"inflow must be one of {', '.join(INFLOWS)}, got {self.inflow!r}")
+        _kernels.get(self.kernel)
+        _, radius, layers = _reach(self.kernel, self.h_factor, self.spacing)
+        _check_length(self.channel[0], layers * self.spacing)
+        _check_bodies(self._bodies(), *self.channel, radius, layers * self.spacing)
+
+    def _bodies(self) -> list:
+        return []
+
+    @property
+    def spacing(self) -> float:
+        length, height = self.channel
+        dx = math.sqrt(length * height / self.particles)
+        return height / max(4, round(height / dx))
+
+    def build(self, device=None):
+        length, height = self.channel
+        self.history.clear()
+        return open_channel(length, height, self.spacing, self.u_mean, self.nu, self.rho0, self.inflow, self.kernel,
+                            self.h_factor, self.c0_factor, self.delta, self.courant, device=device)
+
+    def monitor(self, state, t: float) -> None:
+        """Every 0.01 s: (t, mass in, mass out, mean pressure of the fluid in the middle fifth of the channel)."""
+        if self.history and t < self.history[-1][0] + 0.01:
+            return
+        length = self.channel[0]
+        kind = state.kind.numpy()[: state.n_active]
+        x = state.x.numpy()[: state.n_active, 0]
+        middle = (kind == FLUID) & (np.abs(x - 0.5 * length) < 0.1 * length)
+        report = state.open.report()
+        self.history.append((t, report["mass_in"], report["mass_out"], float(state.p.numpy()[: state.n_active]
+                                                                               [middle].mean())))
+
+    def exact_velocity(self, y) -> np.ndarray:
+        """The inflow's profile u(y) [m/s], which plane Poiseuille flow keeps along the channel."""
+        height = self.channel[1]
+        if self.inflow == "uniform":
+            return np.full(np.shape(y), self.u_mean)
+        return 6.0 * self.u_mean * np.asarray(y) * (height - np.asarray(y)) / height**2
+
+    def score(self, state, t) -> dict:
+        """The fluid's velocity against the inflow's profile (largest error over the largest speed), the outflow's
+        mass rate over the inflow's and the middle's pressure swing over the dynamic pressure, over the last
+        half."""
+        if len(self.history) < 10:
+            return {}
+        kind = state.kind.numpy()[: state.n_active]
+        fluid = kind == FLUID
+        x, v = state.x.numpy()[: state.n_active][fluid], state.v.numpy()[: state.n_active][fluid]
+        exact = self.exact_velocity(x[:, 1])
+        h = np.array(self.history)
+        late = h[h[:, 0] >= 0.5 * h[-1, 0]]
+        rate_in = (late[-1, 1] - late[0, 1]) / (late[-1, 0] - late[0, 0])
+        rate_out = (late[-1, 2] - late[0, 2]) / (late[-1, 0] - late[0, 0])
+        dynamic = 0.5 * self.rho0 * self.u_mean**2
+        report = state.open.report()
+        return {"profile_error": float(np.max(np.abs(v[:, 0] - exact)) / np.max(self.exact_velocity(x[:, 1]))),
+                "cross_flow": float(np.max(np.abs(v[:, 1])) / float(np.max(exact))),
+                "outflow_over_inflow": float(rate_out / rate_in) if rate_in > 0 else float("nan"),
+                "pressure_swing": 0.5 * float(np.ptp(late[:, 3])) / dynamic,
+                "mass_in": report["mass_in"], "mass_out": report["mass_out"], "mass_inside": report["mass_inside"]}
+
+
+@dataclass(frozen=True)
+class Cylinder(Channel):
+    """The flow past a circular cylinder in a channel (Schäfer & Turek 1996): the channel's set-up with a fixed
+    cylinder, no-slip; its drag and lift coefficients ``C_D = 2 F_x / (rho0 U^2 D)``, ``C_L = 2 F_y / (rho0 U^2 D)``
+    (U the mean inflow speed), and where the lift oscillates the Strouhal number ``St = f D / U``.
+
+    Attributes:
+        diameter: the cylinder's diameter D [m], > 0.
+        center: its centre x,y [m].
+        outlet_pressure: the outlet's pressure [Pa] (keeps the wake's pressure positive), >= 0 (default rho0
+            u_max^2).
+    """
+
+    channel: Floats = (2.2, 0.41)
+    particles: int = 9000
+    t_end: float = 8.0
+    diameter: float = 0.1
+    center: Floats = (0.2, 0.2)
+    outlet_pressure: float | None = None
+
+    def __post_init__(self):
+        check_positive(self, "diameter")
+        if len(self.center) != 2 or not all(math.isfinite(v) for v in self.center):
+            raise ValueError(f"center must be two finite coordinates x,y [m], got {self.center!r}")
+        if self.outlet_pressure is not None and not (math.isfinite(self.outlet_pressure)
+                                                     and self.outlet_pressure >= 0.0):
+            raise ValueError(f"outlet_pressure must be >= 0 [Pa], got {self.outlet_pressure!r}")
+        super().__post_init__()
+
+    def _bodies(self) -> list:
+        return [Body("cylinder", Sphere(tuple(self.center), 0.5 * self.diameter), "fixed")]
+
+    def build(self, device=None):
+        length, height = self.channel
+        self.history.clear()
+        u_max = 1.5 * self.u_mean if self.inflow == "parabolic" else self.u_mean
+        p_out = self.rho0 * u_max**2 if self.outlet_pressure is None else self.outlet_pressure
+        return open_channel(length, height, self.spacing, self.u_mean, self.nu, self.rho0, self.inflow, self.kernel,
+                            self.h_factor, self.c0_factor, self.delta, self.courant, outlet_pressure=p_out,
+                            bodies=self._bodies(), device=device)
+
+    def monitor(self, state, t: float) -> None:
+        """Every 0.01 s: the channel's record and the fluid's force on the cylinder."""
+        before = len(self.history)
+        super().monitor(state, t)
+        if len(self.history) > before:
+            f = state.bodies.force.numpy()[0]
+            self.history[-1] = (*self.history[-1], float(f[0]), float(f[1]))
+
+    def score(self, state, t) -> dict:
+        """Drag and lift coefficients over the last quarter (mean, min, max), the Strouhal number where the lift
+        oscillates, the mass in and out."""
+        if len(self.history) < 10:
+            return {}
+        h = np.array(self.history)
+        late = h[h[:, 0] >= 0.75 * h[-1, 0]]
+        scale = 2.0 / (self.rho0 * self.u_mean**2 * self.diameter)
+        cd, cl = scale * late[:, 4], scale * late[:, 5]
+        out = {"cd": float(cd.mean()), "cd_min": float(cd.min()), "cd_max": float(cd.max()),
+               "cl": float(cl.mean()), "cl_min": float(cl.min()), "cl_max": float(cl.max())}
+        swing = cl - cl.mean()
+        ups = np.flatnonzero((swing[:-1] < 0.0) & (swing[1:] >= 0.0))
+        if len(ups) >= 3 and np.ptp(cl) > 0.05 * max(abs(cl.mean()), 1e-3) and np.ptp(cl) > 0.01:
+            period = float(np.mean(np.diff(late[ups, 0])))
+            out["strouhal"] = self.diameter / (period * self.u_mean)
+        report = state.open.report()
+        out.update(mass_in=report["mass_in"], mass_out=report["mass_out"], mass_inside=report["mass_inside"])
+        return out
