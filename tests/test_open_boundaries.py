@@ -147,3 +147,21 @@ def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
     assert result.bodies_csv and "cylinder.fx" in result.bodies.columns()
     assert 2.0 < score["cd"] < 12.0, score  # on its way to the steady 5.58: drag, not noise, of the right sign
     assert score["mass_in"] > 0.0 and score["mass_out"] > 0.0
+
+
+def test_strouhal_number_from_a_shedding_lift_and_none_from_noise():
+    """The score's Strouhal number: a lift oscillating at 3 Hz (D = 0.1 m, U = 0.2 m/s: St = 1.5) under 3% noise
+    is found to the window's frequency resolution; white noise alone gives none."""
+    import types
+
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 8.0, 0.01)
+    state = types.SimpleNamespace(open=types.SimpleNamespace(report=lambda: {"mass_in": 0.0, "mass_out": 0.0,
+                                                                             "mass_inside": 0.0}))
+    for lift, expected in ((0.3 * np.sin(2 * np.pi * 3.0 * t) + 0.01 * rng.normal(size=t.size), 1.5),
+                           (rng.normal(size=t.size), None)):
+        scene = Cylinder()
+        force = lift * 0.5 * scene.rho0 * scene.u_mean**2 * scene.diameter  # C_L = 2 F / (rho0 U^2 D)
+        scene.history.extend((tk, 0.0, 0.0, 0.0, 0.01, fk) for tk, fk in zip(t, force, strict=True))
+        st = scene.score(state, 8.0).get("strouhal")
+        assert (st is None) if expected is None else abs(st - expected) < 0.5 * 0.1 / 0.2 / 2.0, st

@@ -186,6 +186,10 @@ class Channel:
         dx = math.sqrt(length * height / self.particles)
         return height / max(4, round(height / dx))
 
+    def config(self):
+        """The solver configuration (that of :meth:`build`, which samples the particles to find it)."""
+        return self.build("cpu")[0]
+
     def build(self, device=None):
         length, height = self.channel
         self.history.clear()
@@ -243,7 +247,7 @@ class Cylinder(Channel):
     Attributes:
         diameter: the cylinder's diameter D [m], > 0.
         center: its centre x,y [m].
-        outlet_pressure: the outlet's pressure [Pa] (keeps the wake's pressure positive), >= 0 (default rho0
+        outlet_pressure: the outlet's pressure [Pa] (keeps the wake's pressure positive), >= 0 (default: rho0
             u_max^2).
     """
 
@@ -294,11 +298,14 @@ class Cylinder(Channel):
         cd, cl = scale * late[:, 4], scale * late[:, 5]
         out = {"cd": float(cd.mean()), "cd_min": float(cd.min()), "cd_max": float(cd.max()),
                "cl": float(cl.mean()), "cl_min": float(cl.min()), "cl_max": float(cl.max())}
-        swing = cl - cl.mean()
-        ups = np.flatnonzero((swing[:-1] < 0.0) & (swing[1:] >= 0.0))
-        if len(ups) >= 3 and np.ptp(cl) > 0.05 * max(abs(cl.mean()), 1e-3) and np.ptp(cl) > 0.01:
-            period = float(np.mean(np.diff(late[ups, 0])))
-            out["strouhal"] = self.diameter / (period * self.u_mean)
+        times = np.linspace(late[0, 0], late[-1, 0], len(late))  # the record's times, evened out for a spectrum
+        power = np.abs(np.fft.rfft(np.interp(times, late[:, 0], cl) - cl.mean())) ** 2
+        if len(power) > 8:
+            peak = 1 + int(np.argmax(power[1:]))
+            window = late[-1, 0] - late[0, 0]
+            # a shedding lift: one frequency holds most of the swing, at least three periods in the window
+            if power[max(1, peak - 2): peak + 3].sum() > 0.5 * power[1:].sum() and peak >= 3:
+                out["strouhal"] = (peak / window) * self.diameter / self.u_mean
         report = state.open.report()
         out.update(mass_in=report["mass_in"], mass_out=report["mass_out"], mass_inside=report["mass_inside"])
         return out
