@@ -106,6 +106,10 @@ def test_usd_of_a_changing_particle_count(tmp_path):
             assert not (left & set(ids.tolist()))
         previous = set(ids.tolist())
     assert left  # particles left through the outflow, and those ids never returned
+    assert len(counts) > 1  # the count changed between frames
+    for picture in ("ch.png", "ch.gif"):  # the viewer draws each frame's own particles
+        assert cli.main(["view", str(out), "--out", str(tmp_path / picture), "--field", "speed"]) == 0
+        assert (tmp_path / picture).stat().st_size > 1000
 
 
 @pytest.mark.parametrize("kwargs,message", [
