@@ -203,3 +203,18 @@ def test_chunked_writer_bounds_memory_and_reads_back(tmp_path):
     density = UsdGeom.PrimvarsAPI(pts).GetPrimvar("density")
     assert np.all(np.array(density.Get(59.0)) == 59.0)
     assert len(list((tmp_path / "m_10.frames").glob("chunk.*.usdc"))) == 6
+
+
+def test_no_cuda_driver_warning_on_the_cpu(tmp_path):
+    """Issue 16: a CPU run does not print Warp's native "could not load the CUDA driver" warning (a fresh process,
+    where Warp initialises; on a machine with a driver there is nothing to hide and the test holds too)."""
+    import subprocess
+    import sys
+
+    from wsph.cli import CUDA_DRIVER_WARNING
+
+    code = ("import sys; from wsph.cli import main; sys.exit(main(['run', 'shock-tube', '--particles', '200', "
+            f"'--t-end', '0.01', '--out', {str(tmp_path / 'st.usdc')!r}]))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert CUDA_DRIVER_WARNING not in proc.stderr and "wrote" in proc.stdout

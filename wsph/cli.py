@@ -301,6 +301,34 @@ def _scene_name(argv) -> str | None:
     return None
 
 
+CUDA_DRIVER_WARNING = "Could not find or load the NVIDIA CUDA driver"
+
+
+def _init_warp(device: str) -> None:
+    """Initialise Warp; on the CPU without the CUDA warning that Warp's native library prints where no driver is
+    (noise to every CPU user). Everything else it prints still reaches stderr."""
+    import tempfile
+
+    import warp as wp
+
+    if str(device).startswith("cuda"):
+        wp.init()
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as caught:
+        os.dup2(caught.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        caught.seek(0)
+        for line in caught.read().decode(errors="replace").splitlines():
+            if CUDA_DRIVER_WARNING not in line:
+                print(line, file=sys.stderr)
+
+
 def main(argv=None) -> int:
     """Entry point; returns the exit status (0 success, 2 bad input)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -310,6 +338,8 @@ def main(argv=None) -> int:
         import warp as wp
 
         wp.config.log_level = wp.LOG_WARNING  # the command line is an application: its choice, not the library's
+    if hasattr(args, "device"):
+        _init_warp(args.device)
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0
