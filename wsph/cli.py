@@ -117,6 +117,17 @@ def _measures(args, scene) -> list:
     return measures
 
 
+def _as_typed(message: str, cls) -> str:
+    """A scene's error in the words of the command line: a message that starts with an option's Python name
+    (``t_end must be ...``) starts with the option (``--t-end must be ...``)."""
+    from . import scenes
+
+    for f in scenes.fields(cls):
+        if message.startswith(f.name + " ") or message.startswith(f.name + ":"):
+            return "--" + f.name.replace("_", "-") + message[len(f.name):]
+    return message
+
+
 def _scene_and_threads(args):
     """The scene the options describe, with --threads and --device checked; raises UsageError."""
     import warp as wp
@@ -125,6 +136,9 @@ def _scene_and_threads(args):
 
     try:
         cls = scenes.get(args.scene)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    try:
         scene = cls(**_scene_kwargs(args, cls))
         if args.threads is not None:
             parallel.set_num_threads(args.threads)
@@ -132,7 +146,7 @@ def _scene_and_threads(args):
         if args.device not in devices:
             raise ValueError(f"--device must be one of {', '.join(devices)}, got {args.device!r}")
     except (ValueError, TypeError) as exc:
-        raise UsageError(str(exc)) from None
+        raise UsageError(_as_typed(str(exc), cls)) from None
     return scene
 
 
