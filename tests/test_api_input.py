@@ -155,3 +155,47 @@ def test_solver_sees_a_state_edited_after_it_was_built():
     ghosts = np.flatnonzero(np.arange(state.n) >= state.n_active)
     ids = state.ids.numpy()[ghosts]
     np.testing.assert_allclose(state.p.numpy()[ghosts], 2.0 * p_built[ids], rtol=1e-6)
+
+
+def test_bad_time_steps_and_boxes_through_the_api():
+    """Issue 16: Solver.step and advance_to refuse a NaN, zero or negative dt and a NaN t_end before any launch;
+    SolverConfig refuses boxes of the wrong length or order; UsdWriter.write_frame arrays of the wrong length."""
+    import math
+
+    from wsph import eos
+    from wsph.solver import Solver, SolverConfig
+    from wsph.state import ParticleState
+
+    cfg = SolverConfig(dim=1, eos=eos.ideal_gas(1.4))
+    x = np.zeros((10, 3))
+    x[:, 0] = np.arange(10) * 0.1
+    state = ParticleState.for_config(cfg, x, np.zeros_like(x), np.full(10, 0.1), np.ones(10),
+                                     internal_energy=np.ones(10), device="cpu")
+    solver = Solver(cfg, state)
+    before = state.x.numpy().copy()
+    for dt in (math.nan, 0.0, -1e-3, math.inf):
+        with pytest.raises(ValueError, match="dt must be a positive, finite time step"):
+            solver.step(dt)
+    with pytest.raises(ValueError, match="t_end must be a finite time"):
+        solver.advance_to(math.nan)
+    with pytest.raises(ValueError, match="dt must be None"):
+        solver.advance_to(1.0, dt=0.0)
+    assert np.array_equal(state.x.numpy(), before) and solver.steps == 0
+    solver.step(np.float32(1e-4))  # a NumPy scalar is a time step too
+    with pytest.raises(ValueError, match="box_lo must have 2 numbers"):
+        SolverConfig(dim=2, eos=eos.ideal_gas(1.4), box_lo=(0.0,), box_hi=(1.0, 1.0))
+    with pytest.raises(ValueError, match=r"box_lo must be below box_hi on every axis.*\(axis 1\)"):
+        SolverConfig(dim=2, eos=eos.ideal_gas(1.4), box_lo=(0.0, 1.0), box_hi=(1.0, 0.5))
+
+
+def test_usd_writer_refuses_arrays_of_the_wrong_length(tmp_path):
+    from wsph.usd import UsdWriter
+
+    w = UsdWriter(tmp_path / "w.usda", fps=10, masses=np.ones(4), fields=["density"])
+    good = dict(positions=np.zeros((4, 3)), velocities=np.zeros((4, 3)), widths=np.ones(4),
+                fields={"density": np.ones(4)})
+    for name, bad in (("velocities", np.zeros((3, 3))), ("widths", np.ones(5)), ("fields", {"density": np.ones(3)})):
+        with pytest.raises(ValueError, match="must have shape"):
+            w.write_frame(0.1, **{**good, name: bad})
+    w.write_frame(0.1, **good)
+    w.close()

@@ -11,6 +11,7 @@ step is read with :meth:`Solver.stable_dt`.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -270,6 +271,15 @@ class SolverConfig:
                                  f"[{self.inlet_x - self.buffer_length:g}, {self.outlet_x + self.buffer_length:g}] m")
         if self.walls and self.eos.density is None:
             raise ValueError("walls need a barotropic EOS (tait, linear or isothermal)")
+        for name in ("box_lo", "box_hi"):
+            box = getattr(self, name)
+            if box is not None and (len(box) != self.dim or any(math.isnan(float(b)) for b in box)):
+                raise ValueError(f"{name} must have {self.dim} numbers (math.inf for an open side), got {box!r}")
+        if self.box_lo is not None and self.box_hi is not None:
+            low = [a for a in range(self.dim) if not self.box_lo[a] < self.box_hi[a]]
+            if low:
+                raise ValueError(f"box_lo must be below box_hi on every axis, got {self.box_lo} and {self.box_hi} "
+                                 f"(axis {low[0]})")
         if self.gravity is not None and len(self.gravity) != self.dim:
             raise ValueError(f"gravity must have {self.dim} components, got {len(self.gravity)}")
         if self.periodic is not None and len(self.periodic) != self.dim:
@@ -579,6 +589,8 @@ class Solver:
         step decides whether the list is still valid. A kinematic body with a Python ``trajectory`` is set from
         the host before the step (not capture-safe: drive it from a Warp kernel instead).
         """
+        if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a positive, finite time step [s], got {dt!r}")
         s, k, p, dev = self.state, self.kernels, self.params, self.device
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0
@@ -640,6 +652,10 @@ class Solver:
         is checked (:meth:`check`), and a time step that collapses below 1e-6 of the first one raises
         :class:`SimulationDiverged`.
         """
+        if not (isinstance(t_end, numbers.Real) and math.isfinite(t_end)):
+            raise ValueError(f"t_end must be a finite time [s], got {t_end!r}")
+        if dt is not None and not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be None (adaptive) or a positive, finite time step [s], got {dt!r}")
         while self.time < t_end * (1.0 - 1e-12):
             step = dt if dt is not None else self.stable_dt()
             if self._dt0 is None:

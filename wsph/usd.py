@@ -101,6 +101,14 @@ class _PointsPrim:
         n = len(ids) if varying else self.n
         if pts.shape != (n, 3):
             raise ValueError(f"positions must have shape ({n}, 3), got {pts.shape}")
+        for name, values, shape in (("velocities", velocities, (n, 3)), ("widths", widths, (n,))):
+            if _host(values).shape != shape:
+                raise ValueError(f"{name} must have shape {shape}, got {_host(values).shape}")
+        for name, values in fields.items():
+            if _host(values).shape != (n,):
+                raise ValueError(f"field {name!r} must have shape ({n},), got {_host(values).shape}")
+        if varying and (_host(ids).shape != (n,) or _host(masses).shape != (n,)):
+            raise ValueError(f"ids and masses must have shape ({n},), got {_host(ids).shape}, {_host(masses).shape}")
         p = self.prim
         p.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts), code)
         p.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(_host(velocities)), code)
