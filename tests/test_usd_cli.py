@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from pxr import Usd, UsdGeom, UsdValidation
+from pxr import Sdf, Usd, UsdGeom, UsdValidation
 
 from wsph import cli
 from wsph.usd import UsdWriter
@@ -219,3 +219,24 @@ def test_no_cuda_driver_warning_on_the_cpu(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert CUDA_DRIVER_WARNING not in proc.stderr and "wrote" in proc.stdout
+
+
+def test_single_file_output_holds_every_frame_without_clips(tmp_path):
+    """Issue 16: `--single-file` ends with one flattened layer (here a `.usd`, past the 50-frame chunk size), every
+    frame's samples in it, no value clips and no chunk folder, for readers that ignore clips."""
+    from wsph.simulation import FRAMES_PER_CHUNK
+
+    out = tmp_path / "tube.usd"
+    frames = FRAMES_PER_CHUNK + 11
+    assert cli.main(["run", "shock-tube", "--particles", "100", "--t-end", "0.061", "--fps", str(frames / 0.061),
+                     "--single-file", "--out", str(out)]) == 0
+    assert not (tmp_path / "tube.frames").exists()
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    fluid = layer.GetPrimAtPath("/World/fluid")
+    assert not fluid.HasInfo("clips")
+    codes = layer.ListTimeSamplesForPath("/World/fluid.points")
+    assert len(codes) == frames + 1  # t = 0 and every frame, in the root layer itself
+    stage = Usd.Stage.Open(str(out))
+    assert not validation_errors(stage)
+    points = UsdGeom.Points(stage.GetPrimAtPath("/World/fluid")).GetPointsAttr()
+    assert len(points.Get(codes[-1])) == 100 and not np.allclose(points.Get(codes[-1]), points.Get(codes[0]))

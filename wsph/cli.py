@@ -169,7 +169,8 @@ def _cmd_run(args) -> int:
 
     try:
         result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device,
-                           interrupt_between_steps=True, measures=measures)
+                           interrupt_between_steps=True, measures=measures,
+                           single_file=getattr(args, "single_file", False))
     except SimulationDiverged as exc:
         print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
         return 1
@@ -253,6 +254,9 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("scene", nargs="?", default=scenes.DEFAULT, help=f"scene name (default {scenes.DEFAULT})")
     p.add_argument("--fps", type=float, default=50.0, help="frames per second of simulation time (default 50)")
     p.add_argument("--out", help="output .usdc/.usda/.usd (default SCENE.usdc)")
+    p.add_argument("--single-file", action="store_true",
+                   help="end with one flattened file holding every frame (no chunk folder; for readers that "
+                        "ignore value clips)")
     p.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     p.add_argument("--device", default="cpu", help="Warp device (default cpu)")
     _add_scene_options(p, scene_name)

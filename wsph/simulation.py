@@ -127,7 +127,7 @@ def bodies_csv_path(out: str) -> str:
 
 def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progress: bool | None = None,
               extra_metadata=None, interrupt_between_steps: bool = False, measures=(),
-              probes_every_step: bool = False) -> RunResult:
+              probes_every_step: bool = False, single_file: bool = False) -> RunResult:
     """Run ``scene`` to its ``t_end``, writing frames every 1/fps [s] of simulation time to ``out``.
 
     ``progress``: show a tqdm bar (default: when stderr is a terminal). ``interrupt_between_steps``: hold a
@@ -138,6 +138,9 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     takes them (scenes with a ``probe_domain()``, the liquid ones); sampled at every frame (and after every step
     with ``probes_every_step``), in ``result.probes``, and with ``out`` written to ``DIR/STEM.probes.csv`` and
     to the stage's ``/World/probes``. A probe outside the tank is refused before anything is written.
+
+    ``single_file``: at the end (or on an error), rewrite ``out`` as one flattened layer holding every frame, for
+    USD readers that ignore value clips (:meth:`wsph.usd.UsdWriter.flatten`).
 
     A scene with rigid bodies (``state.bodies``) logs their pose, velocity, force and torque at every frame, in
     ``result.bodies`` and with ``out`` in ``DIR/STEM.bodies.csv`` and the stage's ``/World/bodies``.
@@ -235,6 +238,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         finally:  # the frames so far are saved on an error or an interrupt too
             if writer is not None:
                 writer.close()
+                if single_file:
+                    writer.flatten()
             if probes is not None and out is not None:
                 probes.write_csv(probes_csv_path(out))
             if bodies is not None and out is not None:

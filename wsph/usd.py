@@ -317,3 +317,18 @@ class UsdWriter:
             self.save()
             self._chunk = None
             self.stage = None
+
+    def flatten(self) -> None:
+        """After :meth:`close`: rewrite the file as one layer holding every frame (the chunks' value clips
+        resolved into time samples, for readers that ignore clips) and remove the chunk folder. The whole run is
+        then in memory once, while it is written."""
+        import shutil
+
+        if self.stage is not None:
+            raise RuntimeError("flatten() needs a closed writer: call close() first")
+        base, ext = os.path.splitext(self.path)
+        scratch = f"{base}.flattening{ext}"
+        Usd.Stage.Open(self.path).Export(scratch)
+        os.replace(scratch, self.path)
+        if self.frames_per_chunk is not None and os.path.isdir(self.chunk_dir):
+            shutil.rmtree(self.chunk_dir)
