@@ -45,6 +45,11 @@ def main(argv=None):
         fronts[strength] = float(state.numpy("x")[:, 0].max())
         print(f"wind {strength:5.1f} m/s^2: surge front at x = {fronts[strength]:.3f} m after {solver.steps} steps")
     assert np.isfinite(list(fronts.values())).all()
+    gain, drift = fronts[args.wind] - fronts[0.0], 0.5 * args.wind * args.t_end**2
+    if args.wind > 0.0:  # the wind drags the surface water along, and the front with it
+        print(f"the wind moved the front {gain:.3f} m further ({gain / drift:.0%} of a free particle's drift "
+              f"{drift:.3f} m)")
+        assert gain > 0.05 * drift, f"the wind moved the front by {gain:.4f} m only"
     return 0
 
 

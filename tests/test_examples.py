@@ -12,7 +12,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 @pytest.mark.parametrize(
     "script,args",
     [
-        ("external_force.py", ["--particles", "400", "--t-end", "0.1", "--device", "cpu"]),
+        ("external_force.py", ["--particles", "400", "--t-end", "0.2", "--device", "cpu"]),
         ("user_kernel_funcs.py", ["--n", "30", "--device", "cpu"]),
         ("kinematic_paddle.py", ["--spacing", "0.05", "--t-end", "0.1", "--device", "cpu"]),
         ("spring_mounted_body.py", ["--spacing", "0.04", "--t-end", "0.1", "--device", "cpu"]),
