@@ -241,3 +241,31 @@ def test_poiseuille_no_slip_walls_and_laminar_viscosity():
     walls exert no friction, so the same flow is a plug that keeps accelerating (error > 100%)."""
     assert poiseuille(no_slip=True) < 0.02
     assert poiseuille(no_slip=False) > 1.0
+
+
+def test_no_list_path_matches_the_list_path_over_many_steps():
+    """Issue 16: the grid-query path (neighbour_skin = 0, what CUDA runs) and the Verlet-list path give the same
+    dam break over 300 fixed steps (to t = 0.091 s, the lists re-recorded 8 times) to round-off: measured positions
+    equal, velocities within 7.8e-8 of the largest speed. (A Taylor-Green run parts after 100 steps at that level: its round-off grows
+    by e every 20 steps there, so it cannot show this.)"""
+    import dataclasses
+
+    from wsph.scenes import DamBreak
+
+    runs = []
+    for skin in (None, 0.0):
+        cfg, state = DamBreak(particles=400).build("cpu")
+        if skin is not None:
+            cfg = dataclasses.replace(cfg, neighbour_skin=skin)
+        solver = Solver(cfg, state)
+        dt = 0.9 * solver.stable_dt() if not runs else runs[0][3]
+        recorded = 0
+        for _ in range(300):
+            solver.step(dt)
+            recorded += solver.list_mode == 1  # RECORD
+        order = np.argsort(state.ids.numpy())
+        runs.append((state.x.numpy()[order], state.v.numpy()[order], solver.key.neighbour_list, dt, recorded))
+    (x_list, v_list, listed, _, recorded), (x_grid, v_grid, gridded, _, _) = runs
+    assert listed and not gridded and recorded >= 3
+    assert np.abs(x_list - x_grid).max() < 1e-5
+    assert np.abs(v_list - v_grid).max() < 1e-4 * np.abs(v_list).max()
