@@ -247,8 +247,11 @@ class Cylinder(Channel):
     Attributes:
         diameter: the cylinder's diameter D [m], > 0.
         center: its centre x,y [m].
-        outlet_pressure: the outlet's pressure [Pa] (keeps the wake's pressure positive), >= 0 (default: rho0
-            u_max^2).
+        outlet_pressure: the outlet's pressure [Pa], >= 0 (default: rho0 u_max^2): a background that keeps the
+            wake's pressure positive, since without one the fluid opens voids (the tensile instability: 1.7% of the
+            particles lost in 6 s at 0, D = 10 spacings); it biases the drag, the symmetric pressure gradient's
+            error on a constant pressure not cancelling around the body (measured C_D 5.46, 6.14, 6.30 at 0,
+            rho0 u_max^2 and twice that).
     """
 
     channel: Floats = (2.2, 0.41)
