@@ -85,3 +85,34 @@ def test_bad_arguments(rng):
         interpolate.density(grid, x, m, 2 * h, "cubic_spline")
     with pytest.raises(ValueError, match="form must be"):
         interpolate.gradient(grid, x, m, m, m, h, "cubic_spline", form="nope")
+
+
+# worst over the kernels on the set-up below, measured: density, linear interpolant, linear gradient (relative),
+# quadratic gradient (absolute, [1/m]); the bounds are 1.3x these (issue 16)
+VARYING_MEASURED = {1: (0.0043, 0.0002, 0.0166, 0.0241), 2: (0.0072, 0.0024, 0.0128, 0.0146),
+                    3: (0.0157, 0.0131, 0.0124, 0.0495)}
+
+
+@pytest.mark.parametrize("name", kernels.names())
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_interpolation_on_a_density_that_varies_in_space(name, dim, rng, device):
+    """Issue 16: masses and densities far from 1 and varying in space, rho = 1000 (1 + 0.3 sin 2 pi x) on the
+    lattice (m = rho dx^d): the summation recovers rho, the interpolant a linear field, the difference-form gradient
+    the exact gradients of a linear and a quadratic field, each within 1.3x the worst error measured over the
+    kernels (VARYING_MEASURED)."""
+    pts, x, grid, _, h, interior = setup(name, dim, 0.0, rng, device)
+    dx = 1.0 / SIZES[dim]
+    rho_true = 1000.0 * (1.0 + 0.3 * np.sin(2.0 * np.pi * pts[:, 0]))
+    m = wp.array((rho_true * dx**dim).astype(np.float32), device=device)
+    rho = interpolate.density(grid, x, m, h, name)
+    bound = 1.3 * np.array(VARYING_MEASURED[dim])
+    assert np.max(np.abs(rho.numpy()[interior] / rho_true[interior] - 1.0)) < bound[0]
+    slope = np.arange(1.0, dim + 1)
+    f = (2.0 + pts @ slope).astype(np.float32)
+    a = interpolate.interpolate(grid, x, m, rho, wp.array(f, device=device), h, name).numpy()
+    assert np.max(np.abs(a[interior] - f[interior]) / f[interior]) < bound[1]
+    g = interpolate.gradient(grid, x, m, rho, wp.array(f, device=device), h, name, form="difference").numpy()
+    assert np.max(np.linalg.norm(g[interior, :dim] - slope, axis=1)) / np.linalg.norm(slope) < bound[2]
+    q = (pts[:, 0] ** 2).astype(np.float32)  # exact gradient (2 x, 0, 0)
+    gq = interpolate.gradient(grid, x, m, rho, wp.array(q, device=device), h, name, form="difference").numpy()
+    assert np.max(np.abs(gq[interior, 0] - 2.0 * pts[interior, 0])) < bound[3]

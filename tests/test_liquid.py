@@ -246,8 +246,8 @@ def test_poiseuille_no_slip_walls_and_laminar_viscosity():
 def test_no_list_path_matches_the_list_path_over_many_steps():
     """Issue 16: the grid-query path (neighbour_skin = 0, what CUDA runs) and the Verlet-list path give the same
     dam break over 300 fixed steps (to t = 0.091 s, the lists re-recorded 8 times) to round-off: measured positions
-    equal, velocities within 7.8e-8 of the largest speed. (A Taylor-Green run parts after 100 steps at that level: its round-off grows
-    by e every 20 steps there, so it cannot show this.)"""
+    equal, velocities within 7.8e-8 of the largest speed. (A Taylor-Green run parts after 100 steps at that level:
+    its round-off grows by e every 20 steps there, so it cannot show this.)"""
     import dataclasses
 
     from wsph.scenes import DamBreak
