@@ -95,7 +95,10 @@ def test_hydrostatic_tank():
     """Early, 1.5 s after the damping ends: measured 0.48% mean / 1.9% max pressure error (relative to
     rho0 g H) and 0.94% of sqrt(gH) max speed; the issue's 1% / 1% hold from t = 5 s (the 20 s test)."""
     scene, solver = run_tank(particles=2000)
+    solver.advance_to(0.5 * scene.settle_time)
+    assert solver.params.damping == pytest.approx(solver.config.settle_rate) and solver.config.settle_rate > 0.0
     solver.advance_to(2.5)
+    assert solver.params.damping == 0.0 and solver.time >= scene.settle_time + 1.5  # the figures: after it
     check_still(scene, solver, 0.01, 0.025, 0.015)
 
 
@@ -107,6 +110,7 @@ def test_hydrostatic_tank_20_seconds():
     scene, solver = run_tank(particles=2000)
     for t in (5.0, 10.0, 15.0, 20.0):
         solver.advance_to(t)
+        assert solver.params.damping == 0.0 and t > scene.settle_time  # issue 16: taken after the settling
         check_still(scene, solver, 0.01, 0.015 if t < 15.0 else 0.01, 0.01)
 
 
