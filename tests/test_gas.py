@@ -120,26 +120,28 @@ def test_sod_1000_particles_meets_targets():
 
 
 @pytest.mark.parametrize(
-    "left,right,t_end",  # Toro (2009), table 4.1, and two streams
+    "left,right,t_end,l1_measured",  # Toro (2009), table 4.1, and two streams; L1(rho) / rho_scale measured
     [
-        ("1,0.75,1", "0.125,0,0.1", 0.1),  # test 1: sonic rarefaction
-        ("1,-2,0.4", "1,2,0.4", 0.1),  # test 2: near-vacuum double rarefaction
-        ("1,0,1000", "1,0,0.01", 0.012),  # test 3: pressure ratio 1e5
-        ("5.99924,19.5975,460.894", "5.99242,-6.19633,46.095", 0.035),  # test 4: two shocks colliding
-        ("1,-19.59745,1000", "1,-19.59745,0.01", 0.012),  # test 5: test 3 in a moving frame
-        ("1,2,0.1", "1,-2,0.1", 0.1),  # colliding streams
+        ("1,0.75,1", "0.125,0,0.1", 0.1, 0.00705),  # test 1: sonic rarefaction
+        ("1,-2,0.4", "1,2,0.4", 0.1, 0.00899),  # test 2: near-vacuum double rarefaction
+        ("1,0,1000", "1,0,0.01", 0.012, 0.00592),  # test 3: pressure ratio 1e5
+        ("5.99924,19.5975,460.894", "5.99242,-6.19633,46.095", 0.035, 0.00314),  # test 4: two shocks colliding
+        ("1,-19.59745,1000", "1,-19.59745,0.01", 0.012, 0.00579),  # test 5: test 3 in a moving frame
+        ("1,2,0.1", "1,-2,0.1", 0.1, 0.00313),  # colliding streams
     ],
 )
-def test_other_riemann_problems_positive_and_close(left, right, t_end):
+def test_other_riemann_problems_positive_and_close(left, right, t_end, l1_measured):
+    """400 particles: no internal energy went below 0 (no clamp event: the positivity is the scheme's, not the
+    clamp's), and L1(rho) within 1.5x its measured value (issue 16; it was 5% of the largest density, 5-16x)."""
     scene, solver, e0 = run_tube(left=parse_state(left, "--left"), right=parse_state(right, "--right"),
                                  particles=400, t_end=t_end)
+    assert solver.clamp_events == 0
     assert solver.state.numpy("p").min() >= 0.0 and solver.state.numpy("u").min() >= 0.0
     assert np.all(np.isfinite(solver.state.numpy("x")))
     score = scene.score(solver.state, solver.time)
     sol = solve(scene.left, scene.right, scene.gamma)
     rho_scale = max(scene.left.rho, scene.right.rho, sol.rho_star_left, sol.rho_star_right)
-    # a coarse (400 particle) run is still within a few per cent of the exact solution on average
-    assert score["l1_density"] < 0.05 * rho_scale, score
+    assert score["l1_density"] < 1.5 * l1_measured * rho_scale, score
     # the scored interval is filled: gas flowing in through an end was set up beyond it, so the mass in
     # [-0.4, 0.4] is the exact solution's (a hole left by gas that moved away would show here)
     x = solver.state.numpy("x")[:, 0]
@@ -248,3 +250,15 @@ def test_sedov_3d_32_cubed():
     scene, solver, e0 = run_sedov(dim=3, particles=32**3, t_end=0.05)
     score = scene.score(solver.state, solver.time)
     assert abs(score["shock_radius_error"]) < 0.03, score
+
+
+def test_clamp_events_are_counted():
+    """The kicks count every internal energy they hold at 0: two cold streams receding at 20 (sound speed 0.04, a
+    Mach-500 vacuum opening) drive the energy equation below 0 where they part, and the count reaches the run's
+    summary."""
+    from wsph.simulation import run_scene
+
+    scene = ShockTube(left=parse_state("1,-20,0.001", "--left"), right=parse_state("1,20,0.001", "--right"),
+                      particles=200, t_end=0.01)
+    result = run_scene(scene, "shock-tube")
+    assert result.clamp_events > 0 and f"energy clamps {result.clamp_events}" in result.summary()

@@ -31,7 +31,8 @@ FRAMES_PER_CHUNK = 50  # frames per USD chunk layer: bounds the writer's memory 
 class RunResult:
     """What a run did: steps, wall time [s], particles, final time [s], score, frames written, and the probes
     (:class:`wsph.probes.Probes` with their recorded rows) and the CSV they went to, where the run had any, and
-    the bodies' log (:class:`wsph.bodies.BodyLog`, a row per frame) and its CSV, where it had bodies."""
+    the bodies' log (:class:`wsph.bodies.BodyLog`, a row per frame) and its CSV, where it had bodies; with an energy
+    equation the energy clamp events (:attr:`wsph.solver.Solver.clamp_events`), else None."""
 
     steps: int
     wall_time: float
@@ -43,11 +44,14 @@ class RunResult:
     probes_csv: str | None = None
     bodies: BodyLog | None = None
     bodies_csv: str | None = None
+    clamp_events: int | None = None
 
     def summary(self) -> str:
         rate = self.particles * self.steps / max(self.wall_time, 1e-12)
         parts = [f"{self.steps} steps", f"{self.wall_time:.2f} s wall", f"{self.particles} particles",
                  f"{rate:.3g} particle-steps/s"]
+        if self.clamp_events is not None:
+            parts.append(f"energy clamps {self.clamp_events}")
         parts += [f"{k} {v:.4g}" for k, v in self.score.items()]
         return ", ".join(parts)
 
@@ -251,4 +255,5 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     return RunResult(solver.steps, wall, state.n_active, solver.time, score,
                      writer.frames if writer is not None else 0, probes,
                      probes_csv_path(out) if probes is not None and out is not None else None, bodies,
-                     bodies_csv_path(out) if bodies is not None and out is not None else None)
+                     bodies_csv_path(out) if bodies is not None and out is not None else None,
+                     solver.clamp_events if solver.key.energy else None)

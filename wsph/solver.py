@@ -486,6 +486,7 @@ class Solver:
         g = list(c.gravity or [0.0] * c.dim) + [0.0] * (3 - c.dim)
         p.gravity = wp.vec3(*g)
         p.eos = c.eos.params()
+        p.clamps = wp.zeros(1, dtype=wp.int32, device=self.device)
         return p
 
     def evaluate(self) -> None:
@@ -623,6 +624,12 @@ class Solver:
                                     "free slots")
         if created:
             self._list_valid = False
+
+    @property
+    def clamp_events(self) -> int:
+        """How many times an internal energy went below 0 and was set to 0 in the kicks since the start (0 without
+        an energy equation): the energy the clamps added is not the scheme's (one host read)."""
+        return int(self.params.clamps.numpy()[0])
 
     def stable_dt(self) -> float:
         """The largest stable time step [s] (Courant and force criteria) at the current state."""
