@@ -110,12 +110,13 @@ def run_tube(**kwargs):
 
 
 def test_sod_1000_particles_meets_targets():
-    """Issue targets: L1(rho) <= 0.003 and L1(u) <= 0.01 over [-0.4, 0.4] at t = 0.2; energy to 1e-3."""
+    """Issue targets: L1(rho) <= 0.003 and L1(u) <= 0.01 over [-0.4, 0.4] at t = 0.2; energy to 1e-3. Measured
+    0.00288, 0.00746 and -2.5e-6: the energy bound is 1e-5 (issue 16: it was the target, 400x the figure)."""
     scene, solver, e0 = run_tube(particles=1000)
     score = scene.score(solver.state, solver.time)
     assert score["l1_density"] <= 0.003, score
     assert score["l1_velocity"] <= 0.01, score
-    assert abs(solver.total_energy() - e0) / e0 < 1e-3
+    assert abs(solver.total_energy() - e0) / e0 < 1e-5
     assert solver.state.numpy("p").min() > 0.0
 
 
