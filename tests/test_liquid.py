@@ -56,13 +56,14 @@ def test_dam_break_2d_coarse():
 
 @pytest.mark.slow
 def test_dam_break_2d_validation():
-    """50 across: within 5% of every PySPH point, converged to 2% at T = 2 (vs 100 across), ahead of experiment."""
+    """50 across: within 1% of every PySPH point (measured 0.3%; issue 16: the bound was the 5% target), converged
+    to 2% at T = 2 (vs 100 across), ahead of experiment."""
     t_end = 2.5 / math.sqrt(2 * 9.81)
     scene50, solver50, volume0 = run_dam(particles=5000, t_end=t_end)
     check_tank(scene50, solver50, volume0)
     curve = scene50.front_curve()
     for T, Z in PYSPH_FRONT:
-        assert abs(np.interp(T, curve[:, 0], curve[:, 1]) / Z - 1.0) < 0.05, (T, Z)
+        assert abs(np.interp(T, curve[:, 0], curve[:, 1]) / Z - 1.0) < 0.01, (T, Z)
     # a converged inviscid front runs ahead of Martin & Moyce's (the real gate and floor slow the water)
     exp = np.concatenate(list(martin_moyce().values()))
     exp = exp[exp[:, 0] <= 2.5]
