@@ -76,3 +76,29 @@ def test_ctrl_c_is_held_until_the_step_ends():
     with _interrupt_between_steps(False) as between_steps:
         between_steps()  # off: a no-op, and SIGINT handling untouched
         assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_divergence_message_says_the_cause_found():
+    """Issue 16: a blow-up the time step did not cause (a velocity made NaN by the user's code, courant 0.4) is
+    reported with the cause and what the particle holds, and no word about the Courant factor; a fixed step above
+    the stable one names it."""
+    import numpy as np
+    import pytest
+
+    from wsph.scenes import DamBreak
+    from wsph.solver import SimulationDiverged, Solver
+
+    cfg, state = DamBreak(particles=200).build("cpu")
+    solver = Solver(cfg, state)
+    v = state.v.numpy()
+    v[7] = np.nan
+    state.v.assign(v)
+    with pytest.raises(SimulationDiverged) as caught:
+        solver.check()
+    message = str(caught.value)
+    assert "first bad particle 7: a position, velocity or acceleration is not finite" in message
+    assert "v = [nan nan] m/s" in message and "Courant" not in message
+    cfg, state = DamBreak(particles=200).build("cpu")
+    solver = Solver(cfg, state)
+    with pytest.raises(SimulationDiverged, match=r"the fixed time step .* exceeds the stable .* \(Courant"):
+        solver.advance_to(0.5, dt=50.0 * solver.stable_dt())

@@ -644,13 +644,27 @@ class Solver:
                   device=self.device)
         code, index = (int(v) for v in self._health.numpy())
         if code:
-            cause = HEALTH_CAUSES[code]
-            stable = self.stable_dt()
-            if dt is not None and math.isfinite(stable) and dt > stable:
-                cause += f"; the fixed time step {dt:.3g} s exceeds the stable {stable:.3g} s (Courant condition)"
-            else:
-                cause += "; likely the time step is too large for the Courant condition (lower courant)"
-            raise SimulationDiverged(self.steps, self.time, index, cause)
+            raise SimulationDiverged(self.steps, self.time, index,
+                                     f"{HEALTH_CAUSES[code]} ({self._found(index)}){self._step_cause(dt)}")
+
+    def _found(self, i: int) -> str:
+        """What particle ``i`` holds (on an error only: host reads)."""
+        s = self.state
+        rho = (s.rho_pred if self.key.continuity else s.rho).numpy()[i]
+        x, v = s.x.numpy()[i][: self.config.dim], s.v.numpy()[i][: self.config.dim]
+        return (f"x = {np.array2string(x, precision=4)} m, v = {np.array2string(v, precision=4)} m/s, "
+                f"rho = {rho:.4g}, p = {s.p.numpy()[i]:.4g}")
+
+    def _step_cause(self, dt: float | None) -> str:
+        """The time step's part in a divergence, where it has one: a fixed step above the stable one, or a Courant
+        factor above 1, past leapfrog's stability (the dam break's sweep: stable to 0.8, diverged from 1.2)."""
+        stable = self.stable_dt()
+        if dt is not None and math.isfinite(stable) and dt > stable:
+            return f"; the fixed time step {dt:.3g} s exceeds the stable {stable:.3g} s (Courant condition)"
+        if dt is None and self.config.courant > 1.0:
+            return (f"; the Courant factor {self.config.courant:g} is above 1, past leapfrog's stability "
+                    "(lower courant)")
+        return ""
 
     def advance_to(self, t_end: float, dt: float | None = None, callback=None, check_every: int = 10) -> None:
         """Step until ``time == t_end``: adaptive steps (or fixed ``dt``), the last one cut to land on t_end.
@@ -671,9 +685,9 @@ class Solver:
                 self.check(dt)
                 worst = int(np.argmin(self.state.dt_p.numpy()[: self.state.n_active]))  # the particle that limits
                 raise SimulationDiverged(self.steps, self.time, worst,
-                                         f"the time step collapsed to {step:.3g} s (from {self._dt0:.3g} s); "
-                                         "likely the time step is too large for the Courant condition "
-                                         "(lower courant)")
+                                         f"the time step collapsed to {step:.3g} s (from {self._dt0:.3g} s) at "
+                                         f"this particle ({self._found(worst)}), its acceleration or sound speed "
+                                         f"blowing up{self._step_cause(dt)}")
             self.step(min(step, t_end - self.time))
             if self.config.sort_every and self.steps % self.config.sort_every == 0:
                 self.sort()
