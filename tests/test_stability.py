@@ -33,12 +33,21 @@ def test_shocks_need_viscosity_and_contacts_conductivity():
 
 
 def test_courant_sweep_finds_the_limit_and_reports_it():
+    """The sweep brackets the limit, two bisections locate it where README says (stable at 1.2, diverged at 1.4), the
+    runs below it agree (front, volume) and a diverged run names the Courant factor as its cause (issue 16)."""
     rows = stability.courant_sweep()
     assert not rows[0]["diverged"] and not rows[1]["diverged"]
     assert rows[-1]["diverged"]
-    assert "simulation diverged at step" in rows[-1]["message"] and "Courant" in rows[-1]["message"]
+    message = rows[-1]["message"]
+    assert "simulation diverged at step" in message and "Courant factor 3.2 is above 1" in message
     first_bad = next(r["courant"] for r in rows if r["diverged"])
     assert all(r["diverged"] for r in rows if r["courant"] >= first_bad)
+    last_good = max(r["courant"] for r in rows if not r["diverged"])
+    stable, unstable = stability.courant_limit(last_good, first_bad, bisections=2)
+    assert (stable, unstable) == pytest.approx((1.2, 1.4))
+    below = [r for r in rows if not r["diverged"]]
+    assert abs(below[1]["front"] / below[0]["front"] - 1.0) < 0.02  # the stable runs tell the same story
+    assert all(abs(r["volume_change"]) < 0.01 for r in below)
 
 
 @pytest.mark.slow

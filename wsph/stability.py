@@ -34,7 +34,8 @@ from .scenes.tank import lattice, pad3
 from .solver import SimulationDiverged, Solver, SolverConfig
 from .state import ParticleState
 
-__all__ = ["pairing", "tensile", "shock_viscosity", "courant_sweep", "gresho_noise", "kelvin_helmholtz"]
+__all__ = ["pairing", "tensile", "shock_viscosity", "courant_sweep", "courant_limit", "gresho_noise",
+           "kelvin_helmholtz"]
 
 
 def _nearest_neighbour_distances(x: np.ndarray, box: float) -> np.ndarray:
@@ -105,21 +106,41 @@ def shock_viscosity(viscosity: str = "artificial", switch: str = "morris_monagha
     }
 
 
+def _dam_break_at(factor: float, particles: int, t_end: float) -> dict:
+    """A small dam break at Courant factor ``factor``: whether and how it diverged; its front [m] and volume change
+    where it did not."""
+    scene = DamBreak(particles=particles, t_end=t_end, courant=factor)
+    cfg, state = scene.build("cpu")
+    solver = Solver(cfg, state)
+    volume0 = float(np.sum(state.numpy("m") / state.numpy("rho")))
+    row = {"courant": factor, "diverged": False, "message": "", "steps": 0}
+    try:
+        solver.advance_to(t_end)
+        row["front"] = float(state.numpy("x")[:, 0].max())
+        row["volume_change"] = float(np.sum(state.numpy("m") / state.numpy("rho"))) / volume0 - 1.0
+    except SimulationDiverged as exc:
+        row.update(diverged=True, message=str(exc))
+    row["steps"] = solver.steps
+    return row
+
+
 def courant_sweep(factors=(0.4, 0.8, 1.6, 3.2), particles: int = 500, t_end: float = 0.3) -> list[dict]:
-    """Run a small dam break at each Courant factor; record whether and how it diverged."""
-    rows = []
-    for factor in factors:
-        scene = DamBreak(particles=particles, t_end=t_end, courant=factor)
-        cfg, state = scene.build("cpu")
-        solver = Solver(cfg, state)
-        row = {"courant": factor, "diverged": False, "message": "", "steps": 0}
-        try:
-            solver.advance_to(t_end)
-        except SimulationDiverged as exc:
-            row.update(diverged=True, message=str(exc))
-        row["steps"] = solver.steps
-        rows.append(row)
-    return rows
+    """Run a small dam break at each Courant factor; record whether and how it diverged (and, where it did not,
+    its front [m] and relative volume change)."""
+    return [_dam_break_at(factor, particles, t_end) for factor in factors]
+
+
+def courant_limit(stable: float, unstable: float, bisections: int = 3, particles: int = 500,
+                  t_end: float = 0.3) -> tuple[float, float]:
+    """The Courant factor's stability limit of the small dam break, bracketed by bisection from a stable and a
+    diverging factor: ``(last stable, first diverging)``, ``bisections`` halvings apart."""
+    for _ in range(bisections):
+        middle = 0.5 * (stable + unstable)
+        if _dam_break_at(middle, particles, t_end)["diverged"]:
+            unstable = middle
+        else:
+            stable = middle
+    return stable, unstable
 
 
 def gresho_noise(switch: str, balsara: bool, particles: int = 2500, t_end: float = 1.0) -> dict:
