@@ -25,6 +25,9 @@ CASES = (
     ("dam-break", {"dim": 3, "particles": 62500}),
     ("taylor-green", {"particles": 2500}),
     ("gresho", {"particles": 2500}),
+    ("floating-body", {"particles": 800}),  # a dynamic rigid body: the body kernels
+    ("wave-tank", {"particles": 1000}),  # a kinematic body driven from the host, an absorbing zone
+    ("channel", {"particles": 2000}),  # open boundaries: particles created and removed
 )
 
 

@@ -55,8 +55,16 @@ def test_compare_revisions_against_this_revision():
         assert out["bit_identical"] is True
 
 
-def test_gpu_check_without_a_gpu():
+def test_gpu_check():
+    """Without a GPU the check says so; with one, every scene agrees between the devices (issue 16: this test
+    could not fail on a machine with a GPU)."""
     import warp as wp
 
+    out = run("gpu_check.py", "--steps", "2")
     if wp.get_cuda_device_count() == 0:
-        assert "no CUDA device" in run("gpu_check.py", "--steps", "2")
+        assert "no CUDA device" in out
+    else:
+        sys.path.insert(0, str(BENCH))
+        from gpu_check import CASES
+
+        assert "DIFFERENT" not in out and out.count(" ok") == len(CASES), out

@@ -110,11 +110,12 @@ def assert_archimedes(score):
     assert score["heave_amplitude_last"] < 0.2 * score["heave_amplitude_first"], score
 
 
-def test_archimedes_2d_quick():
-    """The 2:1 box 8 spacings high (384 particles): measured draft -1.5%, force +0.14%, tilt 4e-5 rad."""
+def test_archimedes_2d_quick(device):
+    """The 2:1 box 8 spacings high (384 particles): measured draft -1.5%, force +0.14%, tilt 4e-5 rad; on every
+    device."""
     from wsph.simulation import run_scene
 
-    assert_archimedes(run_scene(FloatingBody(particles=384, **ARCHIMEDES), "floating-body").score)
+    assert_archimedes(run_scene(FloatingBody(particles=384, **ARCHIMEDES), "floating-body", device=device).score)
 
 
 @pytest.mark.slow

@@ -100,19 +100,19 @@ def test_threads_give_bit_identical_results(rng):
             assert np.array_equal(a, b)
 
 
-def run_tube(**kwargs):
+def run_tube(device="cpu", **kwargs):
     scene = ShockTube(**kwargs)
-    cfg, state = scene.build("cpu")
+    cfg, state = scene.build(device)
     solver = Solver(cfg, state)
     e0 = solver.total_energy()
     solver.advance_to(scene.t_end)
     return scene, solver, e0
 
 
-def test_sod_1000_particles_meets_targets():
+def test_sod_1000_particles_meets_targets(device):
     """Issue targets: L1(rho) <= 0.003 and L1(u) <= 0.01 over [-0.4, 0.4] at t = 0.2; energy to 1e-3. Measured
     0.00288, 0.00746 and -2.5e-6: the energy bound is 1e-5 (issue 16: it was the target, 400x the figure)."""
-    scene, solver, e0 = run_tube(particles=1000)
+    scene, solver, e0 = run_tube(device, particles=1000)  # on every device there is (conftest's fixture)
     score = scene.score(solver.state, solver.time)
     assert score["l1_density"] <= 0.003, score
     assert score["l1_velocity"] <= 0.01, score

@@ -29,9 +29,9 @@ def test_continuity_needs_fixed_h_and_walls_need_barotropic_eos():
         SolverConfig(dim=2, eos=eos.ideal_gas(1.4), walls=True)
 
 
-def run_dam(**kwargs):
+def run_dam(device="cpu", **kwargs):
     scene = DamBreak(**kwargs)
-    cfg, state = scene.build("cpu")
+    cfg, state = scene.build(device)
     solver = Solver(cfg, state)
     volume0 = np.sum(state.numpy("m") / state.numpy("rho"))
     solver.advance_to(scene.t_end, callback=lambda s: scene.monitor(s.state, s.time))
@@ -46,9 +46,9 @@ def check_tank(scene, solver, volume0):
     assert abs(volume / volume0 - 1.0) < 0.01
 
 
-def test_dam_break_2d_coarse():
-    """25 particles across L to T = 1.8: the front within 5% of PySPH's (measured: 3%)."""
-    scene, solver, volume0 = run_dam(particles=1250, t_end=1.8 / math.sqrt(2 * 9.81))
+def test_dam_break_2d_coarse(device):
+    """25 particles across L to T = 1.8: the front within 5% of PySPH's (measured: 3%); on every device."""
+    scene, solver, volume0 = run_dam(device, particles=1250, t_end=1.8 / math.sqrt(2 * 9.81))
     check_tank(scene, solver, volume0)
     score = scene.score(solver.state, solver.time)
     assert abs(score["front_error_vs_pysph"]) < 0.05, score

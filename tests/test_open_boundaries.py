@@ -16,12 +16,12 @@ from wsph.simulation import run_scene
 from wsph.solver import Solver, SolverConfig
 
 
-def test_open_channel_keeps_the_poiseuille_profile_and_balances_its_mass():
+def test_open_channel_keeps_the_poiseuille_profile_and_balances_its_mass(device):
     """Plane Poiseuille flow (U = 0.2 m/s, nu = 1e-3, 20 rows) through a 1 m channel with open ends, from its steady
     state, for 2 s (the fluid passes through 3 times at the centre): measured velocity error 0.45% of u_max,
     outflow over inflow 1.005 over the last second; every particle counted (mass inside = start + in - out)."""
     scene = Channel(t_end=2.0)
-    score = run_scene(scene, "channel").score
+    score = run_scene(scene, "channel", device=device).score
     assert score["profile_error"] < 0.01, score
     assert score["cross_flow"] < 0.005, score
     assert abs(score["outflow_over_inflow"] - 1.0) < 0.01, score
