@@ -274,3 +274,52 @@ def test_no_list_path_matches_the_list_path_over_many_steps():
     assert listed and not gridded and recorded >= 3
     assert np.abs(x_list - x_grid).max() < 1e-5
     assert np.abs(v_list - v_grid).max() < 1e-4 * np.abs(v_list).max()
+
+
+def taylor_green_3d(per_side: int, re: float = 10.0, t_end: float = 0.1):
+    """The Taylor-Green vortex extruded in z in the periodic unit cube, carried by a uniform drift across every face
+    (Galilean invariance: the exact solution is the 2D decaying vortex translated). Returns (kinetic energy of the
+    fluctuation over the exact decay - 1, L1 velocity error / U, mean velocity - drift, particles that crossed
+    z = 1)."""
+    import dataclasses
+
+    from wsph.scenes import TaylorGreen
+    from wsph.scenes.tank import lattice
+    from wsph.state import ParticleState
+
+    tg = TaylorGreen(re=re)
+    cfg = dataclasses.replace(tg.config(), dim=3, box_lo=(0.0,) * 3, box_hi=(1.0,) * 3, periodic=(True,) * 3)
+    pts = lattice([0.0] * 3, [1.0] * 3, 1.0 / per_side)
+    drift = np.array([0.3, 0.2, 0.5])
+    v = np.zeros_like(pts)
+    v[:, :2] = tg.velocity(pts, 0.0)
+    v += drift
+    p = -0.25 * (np.cos(4 * np.pi * pts[:, 0]) + np.cos(4 * np.pi * pts[:, 1]))
+    m = np.full(len(pts), 1.0 / len(pts))
+    state = ParticleState.for_config(cfg, pts, v, m, 1.0 + p / cfg.eos.c0**2,
+                                     smoothing_lengths=np.full(len(pts), cfg.h_factor / per_side), device="cpu")
+    solver = Solver(cfg, state)
+    solver.advance_to(t_end)
+    order = np.argsort(state.ids.numpy())
+    x, vel = state.x.numpy()[order].astype(np.float64), state.v.numpy()[order].astype(np.float64)
+    ke = 0.5 * np.sum(m[:, None] * (vel - drift) ** 2) / (0.25 * np.sum(m))
+    exact = np.zeros_like(x)
+    exact[:, :2] = tg.velocity((x - drift * solver.time) % 1.0, solver.time)
+    exact += drift
+    crossed = int(np.sum((pts[:, 2] > 1.0 - drift[2] * solver.time) & (x[:, 2] < 0.5)))
+    return (ke / math.exp(2.0 * tg.decay_rate * solver.time) - 1.0, float(np.mean(np.abs(vel - exact))),
+            vel.mean(axis=0) - drift, crossed)
+
+
+def test_taylor_green_3d_across_every_periodic_face():
+    """Issue 16: particles crossing the faces of a 3D periodic box. The extruded vortex carried across every face
+    at (0.3, 0.2, 0.5) U, Re = 10, to t = 0.1: momentum kept exactly, the layer within W t of z = 1 wrapped to
+    z ~ 0, the fluctuation's kinetic energy against the exact decay +10.3% at 12 per side and +5.9% at 16
+    (measured: first order), L1 velocity 0.0075 and 0.0054 of U."""
+    errors = {}
+    for n in (12, 16):
+        ke_error, l1, momentum, crossed = taylor_green_3d(n)
+        assert np.all(np.abs(momentum) < 1e-6) and crossed == n * n
+        errors[n] = (ke_error, l1)
+    assert 0.0 < errors[16][0] < 0.7 * errors[12][0] and errors[12][0] < 0.13
+    assert errors[16][1] < errors[12][1] < 0.01
