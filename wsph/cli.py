@@ -298,7 +298,8 @@ def _add_scene_options(p, scene_name):
         repeat = {"action": "append"} if _repeatable(f) else {}
         flag = _flag(f)
         group.add_argument(flag, dest=f.name, type=_converter(str(f.type), flag), metavar=scenes.option_metavar(f, cls),
-                           help=scenes.option_help(cls, f) + ("; repeatable" if repeat else ""), **repeat)
+                           help=(scenes.option_help(cls, f) + ("; repeatable" if repeat else "")).replace("%", "%%"),
+                           **repeat)  # argparse formats help with %
     if hasattr(cls, "probe_domain"):
         group.add_argument("--probe", dest="measures", action="append", type=lambda t: ("probe", t),
                            metavar=PROBE_FORM, help=PROBE_HELP)
