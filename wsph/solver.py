@@ -657,7 +657,7 @@ class Solver:
 
     def _step_cause(self, dt: float | None) -> str:
         """The time step's part in a divergence, where it has one: a fixed step above the stable one, or a Courant
-        factor above 1, past leapfrog's stability (the dam break's sweep: stable to 0.8, diverged from 1.2)."""
+        factor above 1, past leapfrog's stability (the dam break's sweep: stable at 1.2, diverged at 1.4)."""
         stable = self.stable_dt()
         if dt is not None and math.isfinite(stable) and dt > stable:
             return f"; the fixed time step {dt:.3g} s exceeds the stable {stable:.3g} s (Courant condition)"
@@ -683,7 +683,10 @@ class Solver:
                 self._dt0 = step
             if not (math.isfinite(step) and step > 1e-6 * self._dt0):
                 self.check(dt)
-                worst = int(np.argmin(self.state.dt_p.numpy()[: self.state.n_active]))  # the particle that limits
+                dt_p = self.state.dt_p.numpy()[: self.state.n_active]
+                if self.open is not None:  # not a free slot
+                    dt_p = np.where(self.state.kind.numpy()[: self.state.n_active] == DEAD, np.inf, dt_p)
+                worst = int(np.argmin(dt_p))  # the particle that limits
                 raise SimulationDiverged(self.steps, self.time, worst,
                                          f"the time step collapsed to {step:.3g} s (from {self._dt0:.3g} s) at "
                                          f"this particle ({self._found(worst)}), its acceleration or sound speed "
