@@ -25,3 +25,13 @@ def device(request):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261212)
+
+
+@pytest.fixture(autouse=True)
+def automatic_threads():
+    """Each test starts and ends with the default thread choice (a test or a CLI call may force a count)."""
+    from wsph import parallel
+
+    parallel.set_num_threads(None)
+    yield
+    parallel.set_num_threads(None)

@@ -1,5 +1,7 @@
 """Bad input to the Python API is refused at once with a message naming the argument; runs are deterministic."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -111,22 +113,34 @@ def test_scenes_reject(make, message):
 
 
 def test_threads_argument():
-    with pytest.raises(ValueError, match="threads must be an integer >= 1"):
-        parallel.set_num_threads(0)
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(ValueError, match=r"threads must be an integer >= 1 or None \(automatic\)"):
+            parallel.set_num_threads(bad)
+
+
+def test_thread_choice_follows_the_work_unless_forced():
+    cores = os.cpu_count() or 1
+    per = parallel.WORK_PER_THREAD
+    assert parallel.get_num_threads() is None  # the default: automatic
+    assert parallel.threads_for(1000, 5.0) == 1  # a 1D tube's pass: not worth a second thread
+    assert parallel.threads_for(per - 1) == 1 and parallel.threads_for(-(-2 * per // 40), 40.0) == min(2, cores)
+    assert parallel.threads_for(10**9) == cores  # never more than the machine's cores
+    parallel.set_num_threads(3)
+    assert parallel.get_num_threads() == 3
+    assert parallel.threads_for(1000, 5.0) == 3 and parallel.threads_for(2) == 2  # forced, at most one a particle
 
 
 def test_runs_are_bit_identical():
-    """The same inputs give bit-identical outputs, run after run and with 1 or 2 threads."""
+    """The same inputs give bit-identical outputs, run after run and with 1, 2 or the automatic threads."""
     outputs = []
-    for threads in (2, 2, 1):
+    for threads in (2, 2, 1, None):
         parallel.set_num_threads(threads)
         scene = DamBreak(particles=600, t_end=0.05)
         cfg, state = scene.build("cpu")
         solver = Solver(cfg, state)
         solver.advance_to(scene.t_end)
         outputs.append((solver.steps, state.numpy("x", False).tobytes(), state.numpy("rho", False).tobytes()))
-    parallel.set_num_threads(2)
-    assert outputs[0] == outputs[1] == outputs[2]
+    assert outputs[0] == outputs[1] == outputs[2] == outputs[3]
 
 
 def test_solver_sees_a_state_edited_after_it_was_built():

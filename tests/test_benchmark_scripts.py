@@ -35,9 +35,11 @@ def test_physics_cost():
 
 
 def test_threads():
-    out = json.loads(run("threads.py", "--particles", "3000", "--threads", "2", "--rounds", "1", "--steps", "2",
-                         "--json").strip().splitlines()[-1])
-    assert set(out["ms_per_step"]) == {"1", "2"} and out["speedup"] > 0
+    out = json.loads(run("threads.py", "--scene", "shock-tube", "--scene", "dam-break", "--particles", "800",
+                         "--threads", "2", "--rounds", "1", "--steps", "2", "--json").strip().splitlines()[-1])
+    assert set(out["scenes"]) == {"shock-tube", "dam-break"}
+    for row in out["scenes"].values():
+        assert set(row["ms_per_step"]) == {"1", "2", "auto"} and row["speedup"] > 0 and row["auto_over_best"] > 0
 
 
 def test_neighbour_list():

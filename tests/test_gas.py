@@ -88,13 +88,12 @@ def test_momentum_and_energy_conserved(dim, rng):
 
 def test_threads_give_bit_identical_results(rng):
     results = []
-    for threads in (1, 2, 3):
+    for threads in (1, 2, 3, None):  # None: each launch chooses
         parallel.set_num_threads(threads)
         solver = random_gas_cloud(2, 6000, np.random.default_rng(7))
         for _ in range(3):
             solver.step(solver.stable_dt())
         results.append((solver.state.numpy("x"), solver.state.numpy("u"), solver.state.numpy("rho")))
-    parallel.set_num_threads(max(1, __import__("os").cpu_count() or 1))
     for other in results[1:]:
         for a, b in zip(results[0], other, strict=True):
             assert np.array_equal(a, b)

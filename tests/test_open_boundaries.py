@@ -72,15 +72,15 @@ def test_an_inflow_without_a_free_slot_stops_the_run_and_says_so():
 
 def test_open_boundaries_are_bit_identical_for_any_thread_count():
     results = []
-    for threads in (1, 2):
+    for threads in (1, 2, None):
         parallel.set_num_threads(threads)
         cfg, state = short_channel()
         solver = Solver(cfg, state)
         solver.advance_to(0.15)
         results.append((state.x.numpy(), state.ids.numpy(), state.kind.numpy()))
-    parallel.set_num_threads(2)
-    for a, b in zip(*results, strict=True):
-        assert np.array_equal(a, b)
+    for other in results[1:]:
+        for a, b in zip(results[0], other, strict=True):
+            assert np.array_equal(a, b)
 
 
 def test_usd_of_a_changing_particle_count(tmp_path):

@@ -1,11 +1,12 @@
 """Benchmarks: time a scene's steps and report throughput (``wsph bench``).
 
-Times are medians over the timed steps, measured after warm-up steps (which
-also compile).  ``pair_interactions_per_s = particles x neighbours x passes /
-time per step``, where ``neighbours`` is the mean number of particles inside
-a fluid particle's kernel support (self included) and ``passes`` the number of
-neighbour loops per step over the fluid (the wall pass, which loops over the
-fluid neighbours of each wall particle, counts as the ratio of its pairs to the fluid pass's).
+Times are medians over the timed steps, measured after warm-up steps (which also compile).
+``launches_per_step`` and ``host_reads_per_step`` count, per timed step and its stable time step, the Warp
+launches (a launch split over threads counts once) and the device-to-host reads.
+``pair_interactions_per_s = particles x neighbours x passes / time per step``, where ``neighbours`` is the mean
+number of particles inside a fluid particle's kernel support (self included) and ``passes`` the number of
+neighbour loops per step over the fluid (the wall pass, which loops over the fluid neighbours of each wall
+particle, counts as the ratio of its pairs to the fluid pass's).
 """
 
 from __future__ import annotations
@@ -62,7 +63,9 @@ def benchmark(scene, steps: int = 20, warmup: int = 3, device=None, name: str | 
     cfg, state = scene.build(device)
     solver = Solver(cfg, state)
     step_times(solver, warmup)
+    launches, reads = parallel.launch_count(), solver.host_reads
     times = step_times(solver, steps)
+    launches, reads = (parallel.launch_count() - launches) / steps, (solver.host_reads - reads) / steps
     solver.check()
     neighbours, passes = pair_statistics(solver)
     ms = statistics.median(times) * 1e3
@@ -76,7 +79,9 @@ def benchmark(scene, steps: int = 20, warmup: int = 3, device=None, name: str | 
         "ms_per_step": round(ms, 3),
         "particle_steps_per_s": round(state.n_active / (ms * 1e-3), 1),
         "pair_interactions_per_s": round(state.n_active * neighbours * passes / (ms * 1e-3), 1),
-        "threads": parallel.get_num_threads(),
+        "threads": parallel.get_num_threads() or "auto",
+        "launches_per_step": round(launches, 2),
+        "host_reads_per_step": round(reads, 2),
         "peak_memory_mb": round(peak_memory_mb(), 1),
         "device": str(solver.device),
         "parameters": {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.init},

@@ -257,7 +257,8 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--single-file", action="store_true",
                    help="end with one flattened file holding every frame (no chunk folder; for readers that "
                         "ignore value clips)")
-    p.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    p.add_argument("--threads", type=int, help="CPU threads for every launch (default: each launch on as many "
+                   "cores as its work repays)")
     p.add_argument("--device", default="cpu", help="Warp device (default cpu)")
     _add_scene_options(p, scene_name)
     p.set_defaults(func=_cmd_run)
@@ -265,7 +266,8 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
                        description="Benchmark a scene; `wsph bench --scene SCENE --help` lists its options.")
     p.add_argument("--scene", default=scenes.DEFAULT, help=f"scene name (default {scenes.DEFAULT})")
     p.add_argument("--steps", type=int, default=20, help="timed steps after 3 warm-up steps (default 20)")
-    p.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    p.add_argument("--threads", type=int, help="CPU threads for every launch (default: each launch on as many "
+                   "cores as its work repays)")
     p.add_argument("--device", default="cpu", help="Warp device (default cpu)")
     p.add_argument("--json", action="store_true", help="print one JSON line")
     _add_scene_options(p, scene_name)

@@ -44,6 +44,9 @@ class Gather:
     per: Periodicity
 
 
+VISITS = 50.0  # neighbour visits of a point, for the thread count: a 2D or 3D support's, the spacing unknown here
+
+
 @lru_cache(maxsize=None)
 def _gather_kernels(kernel_name: str, dim: int, periodic: bool) -> dict:
     kernel = _kernels.get(kernel_name)
@@ -153,7 +156,8 @@ def interpolate(grid, positions, masses, densities, values, h, kernel=_kernels.D
     arrays = {"masses": masses, "densities": densities, "values": values}
     kernels, g, n = _setup(grid, positions, h, kernel, arrays)
     out = out if out is not None else wp.empty(n, dtype=float, device=positions.device)
-    parallel.launch(kernels["interpolate"], n, [g, positions, masses, densities, values, out], positions.device)
+    parallel.launch(kernels["interpolate"], n, [g, positions, masses, densities, values, out], positions.device,
+                    work=VISITS)
     return out
 
 
@@ -171,6 +175,6 @@ def gradient(grid, positions, masses, densities, values, h, kernel=_kernels.DEFA
     kernels, g, n = _setup(grid, positions, h, kernel, arrays)
     out = out if out is not None else wp.empty(n, dtype=wp.vec3, device=positions.device)
     inputs = [g, positions, masses, densities, values, out]
-    parallel.launch(kernels[f"{form}_gradient"], n, inputs, positions.device)
+    parallel.launch(kernels[f"{form}_gradient"], n, inputs, positions.device, work=VISITS)
     return out
 

@@ -37,9 +37,15 @@ import numpy as np
 import warp as wp
 
 __all__ = ["Periodicity", "minimum_image", "wrap_into_box", "separation", "NeighbourGrid", "pad_positions",
-           "count_neighbours"]
+           "count_neighbours", "expected_neighbours"]
 
 MAX_CELLS = 1 << 20  # cap on the number of hash cells of a grid
+# Hash cells per particle of capacity: every build clears all the cells, so a grid far larger than its points
+# costs more than its sort (a 1D tube of 1000 particles on 2^20 cells: 393 us a build, 68 us on 64 to 1024 cells,
+# this machine); cells beyond the count wrap onto others, which adds candidates the distance test rejects but
+# keeps the order of the accepted ones (points in a bucket stay in index order).
+CELLS_PER_PARTICLE = 8
+MIN_CELLS = 4096
 
 
 @wp.struct
@@ -147,12 +153,13 @@ class NeighbourGrid:
         self.cell_width = cell
         dims = [1, 1, 1]
         open_axes = [a for a in range(dim) if not periodic[a]]
-        budget = MAX_CELLS // max(1, math.prod(counts))
+        cells = min(MAX_CELLS, max(MIN_CELLS, CELLS_PER_PARTICLE * int(capacity)))
+        budget = max(1, cells // max(1, math.prod(counts)))
         per_open = int(budget ** (1.0 / len(open_axes))) if open_axes else 1
         for a in range(dim):
             if periodic[a]:
                 dims[a] = counts[axes.index(a)]
-            elif length[a] > 0.0:
+            elif 0.0 < length[a] < math.inf:
                 dims[a] = max(1, min(per_open, int(math.ceil(length[a] / cell)) + 2))
             else:
                 dims[a] = max(1, per_open)
@@ -190,6 +197,12 @@ class NeighbourGrid:
         visits one group only; plain queries still visit every point.
         """
         self.grid.build(positions, self.cell_width, groups=groups)
+
+
+def expected_neighbours(dim: int, radius: float) -> float:
+    """Points of a unit lattice within ``radius`` lattice spacings of one of them, about: the volume of the
+    ``dim``-ball (2 r, pi r^2, 4/3 pi r^3)."""
+    return (2.0 * radius, math.pi * radius**2, 4.0 / 3.0 * math.pi * radius**3)[dim - 1]
 
 
 def pad_positions(points) -> np.ndarray:

@@ -32,7 +32,7 @@ from ._solver_kernels import (
     open_kernels,
 )
 from .eos import EquationOfState
-from .neighbours import NeighbourGrid
+from .neighbours import NeighbourGrid, expected_neighbours
 from .open_boundaries import DEAD, CapacityExhausted, OpenFlow
 from .state import ParticleState
 from .terms import OPTIONS, resolve
@@ -317,6 +317,7 @@ class Solver:
     def __init__(self, config: SolverConfig, state: ParticleState, device=None):
         self.config = config
         self.state = state
+        self.host_reads = 0  # device-to-host copies made by the stepping (what a step waits for on a GPU)
         self.device = wp.get_device(device) if device is not None else state.device
         if self.device != state.device:
             raise ValueError(f"state is on {state.device}, solver asked for {self.device}")
@@ -328,10 +329,11 @@ class Solver:
             raise ValueError("bodies need one smoothing length for every particle (the walls' reactions are summed "
                              f"at the fluid's h), got h in [{h0.min():g}, {h0.max():g}] m")
         cell = float(np.median(h0)) * config.support
+        boxed = config.box_lo is not None and config.box_hi is not None  # a box sizes the grid to its cells
         self.grid = NeighbourGrid(
             state.n, cell, config.dim,
-            box_lo=config.box_lo if config.is_periodic else None,
-            box_hi=config.box_hi if config.is_periodic else None,
+            box_lo=config.box_lo if boxed else None,
+            box_hi=config.box_hi if boxed else None,
             periodic=config.periodic if config.is_periodic else None,
             device=self.device,
         )
@@ -341,6 +343,9 @@ class Solver:
         key = key.with_flags(neighbour_list=key.neighbour_list and self.device.is_cpu
                              and reach <= self.grid.max_query_radius)
         self.key = key
+        # a fluid particle's neighbour visits, for the thread count of each pass: the d-ball of the support on a
+        # lattice of spacing h / h_factor; a wall particle sees about half as many fluid ones
+        self._visits = expected_neighbours(config.dim, config.support * config.h_factor)
         self.kernels = dict(build(key))
         self.open = None
         if key.open_boundaries:
@@ -403,8 +408,7 @@ class Solver:
         self.steps = 0
         self._predict_from_state()
         # every particle's pressure and sound speed, ghosts included (they keep them)
-        parallel.launch(self.kernels["equation_of_state"], state.n, [self.params, state.arrays], self.device,
-                        light=True)
+        parallel.launch(self.kernels["equation_of_state"], state.n, [self.params, state.arrays], self.device)
         self._rates()
         self.stable_dt()  # loads the reduction and health kernels now, not inside a timed loop
         self.check()
@@ -509,8 +513,9 @@ class Solver:
         if self.key.continuity:
             wp.copy(s.rho_pred, s.rho)
 
-    def _rates(self) -> None:
-        """Neighbour grid, density and EOS, wall state, forces, at the positions and the predicted fields."""
+    def _rates(self, eos: bool = True) -> None:
+        """Neighbour grid, density and EOS, wall state, forces, at the positions and the predicted fields; in a
+        step (``eos=False``) the continuity equation's EOS has run in the kick-drift pass."""
         s, k, p, dev, lists = self.state, self.kernels, self.params, self.device, self.lists
         if self.key.neighbour_list:
             self.list_mode = LISTED if self._list_valid and self._list_moved() <= self._list_slack else RECORD
@@ -519,50 +524,58 @@ class Solver:
             # boundaries' buffers query it)
         n = s.n_active
         mode = MODE_NAMES[self.list_mode]
-        if not self.key.continuity:
-            parallel.launch(k["density"], n, [p, s.arrays], dev)
-        parallel.launch(k["equation_of_state"], n, [p, s.arrays], dev, light=True)
+        if not self.key.continuity:  # the density pass ends with the EOS
+            parallel.launch(k["density"], n, [p, s.arrays], dev, work=self._visits)
+        elif eos:
+            parallel.launch(k["equation_of_state"], n, [p, s.arrays], dev)
         if self.open is not None:  # the buffers' state, before the walls extrapolate theirs from all the liquid
-            parallel.launch(k["open_state"], n, [p, self._t_rates, s.arrays], dev)
+            parallel.launch(k["open_state"], n, [p, self._t_rates, s.arrays], dev)  # the buffers' few
         if self.key.walls:
-            parallel.launch(k["wall_state" + mode], s.n_fixed, [p, s.arrays, lists], dev, start=n)
-        parallel.launch(k["force" + mode], n, [p, s.arrays, lists], dev)
+            parallel.launch(k["wall_state" + mode], s.n_fixed, [p, s.arrays, lists], dev, start=n,
+                            work=0.5 * self._visits)
+        parallel.launch(k["force" + mode], n, [p, s.arrays, lists], dev, work=self._visits)
         if self.list_mode == RECORD:
             self._list_recorded()
         if self.key.bodies:  # after the recording: with lists, the wall rows are those of this step
             b = self.bodies
             body_force = k["body_force" + MODE_NAMES[LISTED if self.key.neighbour_list else GRID]]
-            parallel.launch(body_force, s.n_fixed, [p, s.arrays, lists], dev, start=n)
-            wp.launch(k["body_sum"], b.count, inputs=[p, s.n, s.arrays, b.arrays], device=dev)
+            parallel.launch(body_force, s.n_fixed, [p, s.arrays, lists], dev, start=n)  # the bodies' few
+            parallel.launch_plain(k["body_sum"], b.count, [p, s.n, s.arrays, b.arrays], dev)
 
     def _list_moved(self) -> float:
         """Largest displacement [m] of a fluid particle (or a moving body's wall particle) since the neighbour
         lists were recorded."""
         s = self.state
-        wp.launch(self.kernels["list_status"], 1,
-                  inputs=[self._n_ref, self.params, s.arrays, self._x_ref, self.lists, self._list_out],
-                  device=self.device)
-        return float(self._list_out.numpy()[0])
+        inputs = [self._n_ref, self.params, s.arrays, self._x_ref, self.lists, self._list_out]
+        parallel.launch_plain(self.kernels["list_status"], 1, inputs, self.device)
+        status = self._read(self._list_out)
+        self._list_most = int(status[1])
+        return float(status[0])
+
+    def _read(self, array: wp.array) -> np.ndarray:
+        """``array.numpy()``, counted in :attr:`host_reads`."""
+        self.host_reads += 1
+        return array.numpy()
 
     def _list_recorded(self) -> None:
         """After a recording pass: keep the reference positions, or grow a list that overflowed."""
         s, p, lists = self.state, self.params, self.lists
         wp.copy(self._x_ref, s.x, count=self._n_ref)
         self._list_moved()
-        most = int(self._list_out.numpy()[1])
+        most = self._list_most
         self._list_valid = most <= p.list_cap
         if not self._list_valid:  # this step's forces came from the grid and are right; record again next step
             p.list_cap = most + most // 8 + 4
             lists.nbr = wp.zeros(s.n_active * p.list_cap, dtype=int, device=self.device)
         if self.key.walls:  # the wall pass counted each wall's fluid: list them in compressed rows
-            count = lists.wall_count.numpy()
+            count = self._read(lists.wall_count)
             start = np.concatenate([[0], np.cumsum(count[:-1])]).astype(np.int32)
             total = int(count.sum())
             if total > lists.wall_nbr.shape[0]:
                 lists.wall_nbr = wp.zeros(total + total // 8 + 16, dtype=int, device=self.device)
             lists.wall_start.assign(start)
             parallel.launch(self.kernels["wall_record"], s.n_fixed, [p, s.arrays, lists], self.device,
-                            start=s.n_active)
+                            start=s.n_active, work=0.5 * self._visits)
 
     def sort(self) -> None:
         """Reorder the particles by grid cell (actives first, then fixed ones), for memory locality.
@@ -573,8 +586,8 @@ class Solver:
         """
         s = self.state
         self.grid.build(s.x, self._groups)
-        wp.launch(_cell_order_kernel, s.n, inputs=[self.grid.id, self._cell_order], device=self.device)
-        order = self._cell_order.numpy()
+        parallel.launch_plain(_cell_order_kernel, s.n, [self.grid.id, self._cell_order], self.device)
+        order = self._read(self._cell_order)
         order = np.concatenate([order[order < s.n_active], order[order >= s.n_active]]).astype(np.int32)
         s.permute(wp.array(order, dtype=wp.int32, device=self.device))
         if self.open is not None:
@@ -595,19 +608,19 @@ class Solver:
         s, k, p, dev = self.state, self.kernels, self.params, self.device
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0
-        parallel.launch(k["kick_drift"], s.n, [p, dt, s.arrays], dev, light=True)
+        parallel.launch(k["kick_drift"], s.n, [p, dt, s.arrays], dev)
         if self.open is not None:
             self._transfer()
         self._t_rates = self.time + dt
         if self.key.bodies and self.bodies.moving:
             b = self.bodies
             b.follow_trajectories(self.time + dt)
-            wp.launch(k["body_drift"], b.count, inputs=[p, dt, b.arrays], device=dev)
-            parallel.launch(k["place_walls"], s.n_fixed, [p, s.arrays, b.arrays], dev, start=s.n_active, light=True)
-        self._rates()
-        parallel.launch(k["kick"], s.n_active, [p, dt, s.arrays], dev, light=True)
+            parallel.launch_plain(k["body_drift"], b.count, [p, dt, b.arrays], dev)
+            parallel.launch(k["place_walls"], s.n_fixed, [p, s.arrays, b.arrays], dev, start=s.n_active)
+        self._rates(eos=False)
+        parallel.launch(k["kick"], s.n_active, [p, dt, s.arrays], dev)
         if self.key.bodies and self.bodies.moving:
-            wp.launch(k["body_kick"], self.bodies.count, inputs=[dt, self.bodies.arrays], device=dev)
+            parallel.launch_plain(k["body_kick"], self.bodies.count, [dt, self.bodies.arrays], dev)
         self.time += dt
         self.steps += 1
 
@@ -615,9 +628,9 @@ class Solver:
         """Particles across the open boundaries (one thread); new ones invalidate the neighbour lists. One small
         host read per step."""
         o, s = self.open, self.state
-        wp.launch(self.kernels["open_transfer"], 1, inputs=[self.params, s.arrays, s.ids, o.free, o.count, o.flow],
-                  device=self.device)
-        free, _, created, exhausted = (int(v) for v in o.count.numpy())
+        parallel.launch_plain(self.kernels["open_transfer"], 1, [self.params, s.arrays, s.ids, o.free, o.count, o.flow],
+                              self.device)
+        free, _, created, exhausted = (int(v) for v in self._read(o.count))
         if exhausted:
             raise CapacityExhausted(f"open boundaries: no free slot for an inflow particle at t = {self.time:.6g} s "
                                     f"(capacity {o.capacity} active slots, all live): build the state with more "
@@ -633,16 +646,16 @@ class Solver:
 
     def stable_dt(self) -> float:
         """The largest stable time step [s] (Courant and force criteria) at the current state."""
-        wp.launch(self.kernels["min_dt"], 1, inputs=[self.state.n_active, self.state.arrays, self._dt_out],
-                  device=self.device)
-        return float(self._dt_out.numpy()[0])
+        parallel.launch_plain(self.kernels["min_dt"], 1, [self.state.n_active, self.state.arrays, self._dt_out],
+                              self.device)
+        return float(self._read(self._dt_out)[0])
 
     def check(self, dt: float | None = None) -> None:
         """Raise :class:`SimulationDiverged` if any particle is unhealthy (see the ``health`` kernel)."""
         s = self.state
-        wp.launch(self.kernels["health"], 1, inputs=[s.n_active, *self._domain, s.arrays, self._health],
-                  device=self.device)
-        code, index = (int(v) for v in self._health.numpy())
+        parallel.launch_plain(self.kernels["health"], 1, [s.n_active, *self._domain, s.arrays, self._health],
+                              self.device)
+        code, index = (int(v) for v in self._read(self._health))
         if code:
             raise SimulationDiverged(self.steps, self.time, index,
                                      f"{HEALTH_CAUSES[code]} ({self._found(index)}){self._step_cause(dt)}")

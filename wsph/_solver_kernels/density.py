@@ -20,7 +20,9 @@ MAX_H_ITERATIONS = 30
 
 
 def create_density(spec: Spec):
-    key = spec.key
+    """Density summation (with adaptive h, the grad-h iteration), the velocity divergence and curl the switch and
+    limiter need, and the equation of state at the new density, in one pass."""
+    key, pressure, sound_speed = spec.key, spec.pressure, spec.sound_speed
     W, DWDR, sep, DIM = spec.w, spec.dwdr, spec.sep, spec.dim
     need_div = key.switch or key.balsara
 
@@ -79,6 +81,12 @@ def create_density(spec: Spec):
         state.h[i] = hi
         state.rho[i] = rho_s
         state.omega[i] = om
+        ui = float(0.0)
+        if wp.static(key.energy):
+            ui = state.u_pred[i]
+        pi = pressure(rho_s, ui, params.eos)
+        state.p[i] = pi
+        state.c[i] = sound_speed(rho_s, ui, pi, params.eos)
         if wp.static(need_div):
             scale = -1.0 / (om * rho_s)
             state.div_v[i] = scale * sum_div

@@ -29,7 +29,9 @@ def clamped_energy(u: float, clamps: wp.array(dtype=wp.int32)) -> float:
 
 
 def create_kick_drift(spec: Spec):
-    key = spec.key
+    """With the continuity equation, the equation of state at the predicted density follows here (the force pass
+    reads it), in the same pass; density summation has it in the density pass."""
+    key, pressure, sound_speed = spec.key, spec.pressure, spec.sound_speed
 
     def kick_drift(offset: int, params: SphParams, dt: float, state: ParticleArrays):
         i = wp.tid() + offset
@@ -52,6 +54,14 @@ def create_kick_drift(spec: Spec):
                 ri = state.rho[i] + 0.5 * dt * state.drho[i]
                 state.rho[i] = ri
                 state.rho_pred[i] = ri + 0.5 * dt * state.drho[i]
+        if wp.static(key.continuity):
+            if i < params.n_active:  # fluid and the buffers (which the open boundaries then set), not the walls
+                ui = float(0.0)
+                if wp.static(key.energy):
+                    ui = state.u_pred[i]
+                pi = pressure(state.rho_pred[i], ui, params.eos)
+                state.p[i] = pi
+                state.c[i] = sound_speed(state.rho_pred[i], ui, pi, params.eos)
         xi = state.x[i] + dt * vi
         if wp.static(key.shifting):
             if evolves:
