@@ -262,3 +262,10 @@ def test_clamp_events_are_counted():
                       particles=200, t_end=0.01)
     result = run_scene(scene, "shock-tube")
     assert result.clamp_events > 0 and f"energy clamps {result.clamp_events}" in result.summary()
+    counts = []
+    for threads in (1, 2):  # each particle counts its own clamps: no counter shared by the threads
+        parallel.set_num_threads(threads)
+        solver = Solver(*scene.build("cpu"))
+        solver.advance_to(scene.t_end)
+        counts.append(solver.clamp_events)
+    assert counts == [result.clamp_events] * 2

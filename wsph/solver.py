@@ -490,7 +490,7 @@ class Solver:
         g = list(c.gravity or [0.0] * c.dim) + [0.0] * (3 - c.dim)
         p.gravity = wp.vec3(*g)
         p.eos = c.eos.params()
-        p.clamps = wp.zeros(1, dtype=wp.int32, device=self.device)
+        p.clamps = wp.zeros(self.state.n if self.key.energy else 1, dtype=wp.int32, device=self.device)
         return p
 
     def evaluate(self) -> None:
@@ -642,7 +642,7 @@ class Solver:
     def clamp_events(self) -> int:
         """How many times an internal energy went below 0 and was set to 0 in the kicks since the start (0 without
         an energy equation): the energy the clamps added is not the scheme's (one host read)."""
-        return int(self.params.clamps.numpy()[0])
+        return int(self.params.clamps.numpy().sum())
 
     def stable_dt(self) -> float:
         """The largest stable time step [s] (Courant and force criteria) at the current state."""

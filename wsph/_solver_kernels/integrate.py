@@ -19,11 +19,12 @@ __all__ = ["create_kick_drift", "create_kick"]
 
 
 @wp.func
-def clamped_energy(u: float, clamps: wp.array(dtype=wp.int32)) -> float:
-    """An internal energy [J/kg] held at 0 from below; each clamp counted in ``clamps[0]`` (an integer sum, the
-    same for any thread count), so that a run reports the energy it was given (issue 16)."""
+def clamped_energy(u: float, clamps: wp.array(dtype=wp.int32), i: int) -> float:
+    """An internal energy [J/kg] held at 0 from below; each clamp counted in particle i's slot of ``clamps`` (the
+    host sums them: one writer a slot, since Warp's CPU atomics are plain adds and the host threads would race
+    on one counter), so that a run reports the energy it was given (issue 16)."""
     if u < 0.0:
-        wp.atomic_add(clamps, 0, 1)
+        clamps[i] = clamps[i] + 1
         return 0.0
     return u
 
@@ -47,9 +48,9 @@ def create_kick_drift(spec: Spec):
             state.v[i] = vi
             state.v_pred[i] = vi + (0.5 * dt) * state.a[i]
             if wp.static(key.energy):
-                ui = clamped_energy(state.u[i] + 0.5 * dt * state.du[i], params.clamps)
+                ui = clamped_energy(state.u[i] + 0.5 * dt * state.du[i], params.clamps, i)
                 state.u[i] = ui
-                state.u_pred[i] = clamped_energy(ui + 0.5 * dt * state.du[i], params.clamps)
+                state.u_pred[i] = clamped_energy(ui + 0.5 * dt * state.du[i], params.clamps, i)
             if wp.static(key.continuity):
                 ri = state.rho[i] + 0.5 * dt * state.drho[i]
                 state.rho[i] = ri
@@ -88,7 +89,7 @@ def create_kick(spec: Spec):
             vi = absorbing_damping(vi, state.x[i][0], params.absorb_start, params.absorb_end, params.absorb_rate, dt)
         state.v[i] = vi
         if wp.static(key.energy):
-            state.u[i] = clamped_energy(state.u[i] + 0.5 * dt * state.du[i], params.clamps)
+            state.u[i] = clamped_energy(state.u[i] + 0.5 * dt * state.du[i], params.clamps, i)
         if wp.static(key.continuity):
             state.rho[i] = state.rho[i] + 0.5 * dt * state.drho[i]
         if wp.static(key.switch):

@@ -107,7 +107,7 @@ class SphParams:
     force_factor: float
     gravity: wp.vec3
     eos: _eos.EosParams
-    clamps: wp.array(dtype=wp.int32)  # (1,): energy clamp events, an internal energy that went below 0 set to 0
+    clamps: wp.array(dtype=wp.int32)  # per particle slot: energy clamp events, an internal energy set from < 0 to 0
 
 
 @wp.struct
