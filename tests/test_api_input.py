@@ -7,6 +7,7 @@ import pytest
 
 from wsph import eos, parallel
 from wsph.scenes import DamBreak, Sedov, ShockTube, get
+from wsph.scenes import names as scene_names
 from wsph.solver import Solver, SolverConfig
 from wsph.state import ParticleState
 
@@ -213,3 +214,25 @@ def test_usd_writer_refuses_arrays_of_the_wrong_length(tmp_path):
             w.write_frame(0.1, **{**good, name: bad})
     w.write_frame(0.1, **good)
     w.close()
+
+
+@pytest.mark.parametrize("name", scene_names())
+def test_every_scene_refuses_bad_solver_options_before_any_particle(name):
+    """Each built-in scene checks the solver settings it takes (kernel, courant, h_factor, alpha, delta) when it
+    is made, naming the setting and its range (issue 16: four scenes took them unchecked, and an infinite h_factor
+    overflowed in two)."""
+    from wsph import scenes
+
+    cls = get(name)
+    options = {f.name for f in scenes.fields(cls)}
+    bad = {"kernel": ("bogus", "kernel must be one of"), "courant": (0.0, r"courant must be in \(0.0, 10.0\]"),
+           "h_factor": (float("inf"), r"h_factor must be in \(0.0, 20.0\]"),
+           "alpha": (float("nan"), r"alpha must be in \[0.0, 10.0\]"),
+           "delta": (-0.1, r"delta must be in \[0.0, 1.0\]")}
+    tried = 0
+    for option, (value, message) in bad.items():
+        if option in options:
+            with pytest.raises(ValueError, match=message):
+                cls(**{option: value})
+            tried += 1
+    assert tried >= 2  # every scene takes at least the kernel and the Courant factor

@@ -51,10 +51,20 @@ def test_courant_sweep_finds_the_limit_and_reports_it():
 
 
 @pytest.mark.slow
-def test_gresho_switch_keeps_the_vortex():
-    standard = stability.gresho_noise("none", False)
-    improved = stability.gresho_noise("morris_monaghan", True)
-    assert improved["l1_v_phi"] < 0.8 * standard["l1_v_phi"]  # measured 0.103 vs 0.153
+def test_gresho_vortex_error_bounded_and_converging():
+    """The Gresho-Chan vortex at t = 1 against the exact steady v_phi: an absolute L1 bound, convergence with
+    resolution, and the switch with the Balsara limiter below constant alpha at each resolution. Measured
+    (2026-12-16): L1(v_phi) 0.1233 / 0.0955 / 0.0832 at 40^2 / 60^2 / 80^2 with the switch (order 0.63, then 0.48),
+    0.175 / 0.144 / 0.130 with constant alpha = 1 (issue 16)."""
+    l1 = {}
+    for n in (40, 60):
+        for name, switch, balsara in (("standard", "none", False), ("improved", "morris_monaghan", True)):
+            l1[name, n] = stability.gresho_noise(switch, balsara, particles=n * n)["l1_v_phi"]
+    assert l1["improved", 60] < 0.105, l1  # absolute: 10% above the measured 0.0955 (v_phi peaks at 1)
+    assert l1["improved", 60] < 0.85 * l1["improved", 40], l1  # converges: measured x0.775 (order 0.63)
+    assert l1["standard", 60] < l1["standard", 40], l1
+    for n in (40, 60):
+        assert l1["improved", n] < 0.8 * l1["standard", n], l1  # measured 0.70, 0.66
 
 
 @pytest.mark.slow

@@ -59,13 +59,27 @@ DENSITIES = ("summation", "continuity")
 SWITCHES = ("none", "morris_monaghan")
 
 
-def _check_range(name, value, lo, hi=math.inf, lo_open=False):
+def check_range(name, value, lo, hi=math.inf, lo_open=False):
+    """``value`` as a float, or ``ValueError`` naming ``name`` and the range ``[lo, hi]`` (``(lo, hi]``)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a number in {'(' if lo_open else '['}{lo}, {hi}], got {value!r}")
     value = float(value)
     ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
     if not ok:
         bracket = "(" if lo_open else "["
         raise ValueError(f"{name} must be in {bracket}{lo}, {hi}], got {value!r}")
     return value
+
+
+# the ranges of the settings that scenes take as their own options too (wsph.scenes.validate checks those early)
+RANGES = {"h_factor": (0.0, 20.0, True), "alpha": (0.0, 10.0, False), "courant": (0.0, 10.0, True),
+          "delta": (0.0, 1.0, False)}
+
+
+def check_setting(name: str, value) -> float:
+    """A setting of :data:`RANGES` in its range (``ValueError`` naming it and the range otherwise)."""
+    lo, hi, lo_open = RANGES[name]
+    return check_range(name, value, lo, hi, lo_open=lo_open)
 
 
 @dataclass(frozen=True)
@@ -200,31 +214,31 @@ class SolverConfig:
         kernel = _kernels.get(self.kernel)
         if self.h_factor is None:
             object.__setattr__(self, "h_factor", kernel.default_h_factor)
-        _check_range("h_factor", self.h_factor, 0.0, 20.0, lo_open=True)
+        check_setting("h_factor", self.h_factor)
         if self.viscosity not in VISCOSITIES:
             raise ValueError(f"viscosity must be one of {VISCOSITIES}, got {self.viscosity!r}")
         if self.switch not in SWITCHES:
             raise ValueError(f"switch must be one of {SWITCHES}, got {self.switch!r}")
-        _check_range("alpha", self.alpha, 0.0, 10.0)
-        _check_range("beta", self.beta, 0.0, 20.0)
+        check_setting("alpha", self.alpha)
+        check_range("beta", self.beta, 0.0, 20.0)
         if self.switch != "none":
-            _check_range("alpha_min", self.alpha_min, 0.0, self.alpha)
-        _check_range("conductivity", self.conductivity, 0.0, 10.0)
-        _check_range("courant", self.courant, 0.0, 10.0, lo_open=True)
-        _check_range("force_factor", self.force_factor, 0.0, 10.0, lo_open=True)
-        _check_range("search_factor", self.search_factor, 1.0, 4.0)
-        _check_range("h_tolerance", self.h_tolerance, 0.0, 0.1, lo_open=True)
+            check_range("alpha_min", self.alpha_min, 0.0, self.alpha)
+        check_range("conductivity", self.conductivity, 0.0, 10.0)
+        check_setting("courant", self.courant)
+        check_range("force_factor", self.force_factor, 0.0, 10.0, lo_open=True)
+        check_range("search_factor", self.search_factor, 1.0, 4.0)
+        check_range("h_tolerance", self.h_tolerance, 0.0, 0.1, lo_open=True)
         if self.density not in DENSITIES:
             raise ValueError(f"density must be one of {DENSITIES}, got {self.density!r}")
         if self.density == "continuity" and self.adaptive_h:
             raise ValueError("density='continuity' needs adaptive_h=False (h is fixed)")
-        _check_range("delta", self.delta, 0.0, 1.0)
-        _check_range("nu", self.nu, 0.0)
-        _check_range("settle_time", self.settle_time, 0.0)
-        _check_range("settle_rate", self.settle_rate, 0.0)
-        _check_range("background_pressure", self.background_pressure, 0.0)
-        _check_range("shift_coefficient", self.shift_coefficient, 0.0, 100.0)
-        _check_range("shift_speed", self.shift_speed, 0.0)
+        check_setting("delta", self.delta)
+        check_range("nu", self.nu, 0.0)
+        check_range("settle_time", self.settle_time, 0.0)
+        check_range("settle_rate", self.settle_rate, 0.0)
+        check_range("background_pressure", self.background_pressure, 0.0)
+        check_range("shift_coefficient", self.shift_coefficient, 0.0, 100.0)
+        check_range("shift_speed", self.shift_speed, 0.0)
         if self.pressure_gradient not in ("symmetric", "difference"):
             raise ValueError(f"pressure_gradient must be 'symmetric' or 'difference', got {self.pressure_gradient!r}")
         if self.pressure_normalised and self.adaptive_h:
@@ -238,13 +252,13 @@ class SolverConfig:
             raise ValueError("background_pressure needs a barotropic EOS (it would do work on the gas)")
         if isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int) or self.sort_every < 0:
             raise ValueError(f"sort_every must be an integer >= 0, got {self.sort_every!r}")
-        _check_range("neighbour_skin", self.neighbour_skin, 0.0, 1.0)
+        check_range("neighbour_skin", self.neighbour_skin, 0.0, 1.0)
         if self.bodies and not self.walls:
             raise ValueError("bodies=True needs walls=True (a body's particles are walls)")
         if self.bodies and (self.adaptive_h or self.switch != "none" or self.balsara):
             raise ValueError("bodies=True needs adaptive_h=False, switch='none' and balsara=False (the liquid's "
                              "terms: the reaction on the walls is summed with the fluid's fixed h and constant alpha)")
-        _check_range("absorb_rate", self.absorb_rate, 0.0)
+        check_range("absorb_rate", self.absorb_rate, 0.0)
         if self.absorb_rate > 0.0 and not (math.isfinite(self.absorb_start) and math.isfinite(self.absorb_end)
                                            and self.absorb_start != self.absorb_end):
             raise ValueError(f"absorb_start and absorb_end must be finite and differ, got {self.absorb_start!r}, "
@@ -254,11 +268,11 @@ class SolverConfig:
                              f"{self.inlet_x!r}, {self.outlet_x!r}")
         if self.inlet_x is not None:
             for name in ("inlet_x", "outlet_x"):
-                _check_range(name, getattr(self, name), -math.inf)
+                check_range(name, getattr(self, name), -math.inf)
             if not self.outlet_x > self.inlet_x:
                 raise ValueError(f"outlet_x must exceed inlet_x, got {self.inlet_x}, {self.outlet_x}")
-            _check_range("buffer_length", self.buffer_length, 0.0, lo_open=True)
-            _check_range("outlet_pressure", self.outlet_pressure, -math.inf)
+            check_range("buffer_length", self.buffer_length, 0.0, lo_open=True)
+            check_range("outlet_pressure", self.outlet_pressure, -math.inf)
             if not isinstance(self.inflow, wp.Function):
                 raise TypeError("inflow must be a Warp function (x: wp.vec3, t: float) -> wp.vec3, e.g. "
                                 f"wsph.open_boundaries.parabolic(...), got {type(self.inflow).__name__}")

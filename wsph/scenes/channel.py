@@ -22,7 +22,7 @@ from ..open_boundaries import DEAD, FLUID, INLET, OUTLET, parabolic, uniform
 from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import layers_for, pad3
-from .validate import Floats, check_count, check_positive
+from .validate import Floats, check_count, check_positive, check_solver_options
 
 __all__ = ["open_channel", "Channel", "Cylinder", "INFLOWS"]
 
@@ -167,6 +167,7 @@ class Channel:
 
     def __post_init__(self):
         check_count("particles", self.particles, 200)
+        check_solver_options(self)
         check_positive(self, "t_end", "u_mean", "nu", "rho0", "c0_factor")
         if len(self.channel) != 2 or not all(math.isfinite(v) and v > 0 for v in self.channel):
             raise ValueError(f"channel must be two positive lengths L,H [m], got {self.channel!r}")

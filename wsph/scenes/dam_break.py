@@ -23,7 +23,7 @@ from ..solver import SolverConfig
 from ..state import ParticleState
 from .liquid import LiquidOptions
 from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
-from .validate import Boxes, Floats, check_count, check_positive
+from .validate import Boxes, Floats, check_count, check_positive, check_solver_options
 
 __all__ = ["DamBreak", "martin_moyce", "PYSPH_FRONT"]
 
@@ -74,6 +74,7 @@ class DamBreak(LiquidOptions):
         if self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3 for the dam-break scene, got {self.dim!r}")
         check_count("particles", self.particles, 50)
+        check_solver_options(self)
         check_positive(self, "t_end", "width", "depth", "rho0", "g", "c0_factor")
         for name in ("column", "tank"):
             size = getattr(self, name)

@@ -25,7 +25,7 @@ from ..bodies import Body, angle_of
 from ..geometry import Box, Cylinder, Sphere, lattice_points, smallest_extent
 from .liquid import LiquidOptions, liquid
 from .tank import pad3
-from .validate import Floats, check_count, check_positive
+from .validate import Floats, check_count, check_positive, check_solver_options
 
 __all__ = ["FloatingBody", "SHAPES"]
 
@@ -71,6 +71,7 @@ class FloatingBody(LiquidOptions):
         if self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3 for the floating-body scene, got {self.dim!r}")
         check_count("particles", self.particles, 200)
+        check_solver_options(self)
         check_positive(self, "t_end", "water_depth", "body_density", "rho0", "g", "c0_factor")
         if self.body_shape not in SHAPES:
             raise ValueError(f"body_shape must be one of {', '.join(SHAPES)}, got {self.body_shape!r}")

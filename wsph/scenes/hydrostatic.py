@@ -24,7 +24,7 @@ from ..solver import SolverConfig
 from ..state import ParticleState
 from .liquid import LiquidOptions
 from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
-from .validate import check_count, check_positive
+from .validate import check_count, check_positive, check_solver_options
 
 __all__ = ["Hydrostatic"]
 
@@ -48,6 +48,7 @@ class Hydrostatic(LiquidOptions):
 
     def __post_init__(self):
         check_count("particles", self.particles, 50)
+        check_solver_options(self)
         check_positive(self, "t_end", "depth", "rho0", "g", "c0_factor")
         self.config()
 

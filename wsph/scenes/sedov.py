@@ -29,7 +29,7 @@ from .. import kernels as _kernels
 from ..sedov import solve
 from ..solver import SolverConfig
 from ..state import ParticleState
-from .validate import check_count, check_positive
+from .validate import check_count, check_positive, check_solver_options
 
 __all__ = ["Sedov", "lattice", "rings"]
 
@@ -102,6 +102,7 @@ class Sedov:
         if self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3 for the sedov scene, got {self.dim!r}")
         check_count("particles", self.particles, 64)
+        check_solver_options(self)
         check_positive(self, "energy", "t_end", "mu")
         if self.layout not in (None, "rings", "lattice") or (self.layout == "rings" and self.dim != 2):
             raise ValueError(f"layout must be 'rings' (2D) or 'lattice', got {self.layout!r} in {self.dim}D")

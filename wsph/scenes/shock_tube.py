@@ -21,7 +21,7 @@ from .. import eos as _eos
 from ..riemann import State, solve
 from ..solver import SolverConfig
 from ..state import ParticleState
-from .validate import check_count, check_positive
+from .validate import check_count, check_positive, check_solver_options
 
 __all__ = ["ShockTube", "parse_state", "SOD_LEFT", "SOD_RIGHT"]
 
@@ -82,6 +82,7 @@ class ShockTube:
     def __post_init__(self):
         solve(self.left, self.right, self.gamma)  # validates the states and gamma
         check_count("particles", self.particles, 20)
+        check_solver_options(self)
         check_positive(self, "t_end", "mu")
         self.config()  # validates the solver choices
         needed = sum(extent * state.rho / self.particle_mass

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["check_count", "check_positive", "Floats", "Boxes", "parse_floats", "parse_box"]
+from .. import kernels as _kernels
+from ..solver import RANGES, check_setting
+
+__all__ = ["check_count", "check_positive", "check_solver_options", "Floats", "Boxes", "parse_floats", "parse_box"]
 
 # annotations of scene fields that the command line parses: ``Floats`` from "a,b[,c]", ``Boxes`` from repeated
 # "x0,y0[,z0]:x1,y1[,z1]" options (a tuple of (lo, hi) corner pairs)
@@ -48,3 +51,15 @@ def check_positive(scene, *names: str) -> None:
             continue
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
             raise ValueError(f"{name} must be positive and finite, got {value!r}")
+
+
+def check_solver_options(scene) -> None:
+    """The solver settings a scene takes as options (``kernel``, and ``courant``, ``h_factor``, ``alpha``,
+    ``delta`` where it has them) in :class:`~wsph.solver.SolverConfig`'s ranges, before the scene sizes anything
+    from them."""
+    if hasattr(scene, "kernel"):
+        _kernels.get(scene.kernel)
+    for name in RANGES:
+        value = getattr(scene, name, None)
+        if value is not None:
+            check_setting(name, value)

@@ -26,7 +26,7 @@ from ..geometry import Box
 from ..probes import Probes
 from .liquid import LiquidOptions, liquid
 from .tank import layers_for
-from .validate import check_count, check_positive
+from .validate import check_count, check_positive, check_solver_options
 
 __all__ = ["WaveTank", "wavenumber", "piston_height_ratio"]
 
@@ -106,6 +106,7 @@ class WaveTank(LiquidOptions):
 
     def __post_init__(self):
         check_count("particles", self.particles, 500)
+        check_solver_options(self)
         check_positive(self, "t_end", "water_depth", "tank_length", "stroke", "period", "absorb_length", "rho0", "g",
                        "c0_factor")
         if self.stroke >= self.water_depth:
