@@ -76,6 +76,87 @@ def test_dam_break_2d_validation():
     assert abs(z100 / z50 - 1.0) < 0.02, (z50, z100)
 
 
+def mechanical_energy(solver, g=9.81) -> float:
+    """Kinetic plus potential energy of the fluid [J] (float64)."""
+    s = solver.state
+    m = s.numpy("m").astype(np.float64)
+    x, v = s.numpy("x").astype(np.float64), s.numpy("v").astype(np.float64)
+    return float(np.sum(0.5 * m * np.sum(v * v, axis=1)) + np.sum(m * g * x[:, 1]))
+
+
+def run_dam_recorded(**kwargs):
+    """A dam break with its front, and every 20 steps (T, mechanical energy, highest fluid y near the far wall)."""
+    scene = DamBreak(**kwargs)
+    cfg, state = scene.build("cpu")
+    solver = Solver(cfg, state)
+    volume0 = np.sum(state.numpy("m") / state.numpy("rho"))
+    energy0, far = mechanical_energy(solver), scene.tank_size[0] - 0.25 * scene.length_scale
+    rows = []
+
+    def record(s):
+        scene.monitor(s.state, s.time)
+        if s.steps % 20 == 0:
+            x = s.state.numpy("x")
+            rows.append((s.time * scene.time_scale, mechanical_energy(s), float(x[x[:, 0] > far, 1].max(initial=0.0))))
+
+    solver.advance_to(scene.t_end, callback=record)
+    return scene, solver, volume0, energy0, np.array(rows)
+
+
+def impact_time(scene) -> float:
+    """T at which the front first reaches the far wall (within 5% of L)."""
+    curve = scene.front_curve()
+    hit = curve[curve[:, 1] >= scene.tank_size[0] / scene.length_scale - 0.05]
+    return float(hit[0, 0]) if len(hit) else math.inf
+
+
+def check_contained(scene, solver, volume0):
+    """Nobody through a wall (particles may press a fraction of a spacing into the wall layers), volume to 1%."""
+    x, dx = solver.state.numpy("x"), scene.spacing
+    for axis, size in enumerate(scene.tank_size):
+        assert x[:, axis].min() > -0.5 * dx and x[:, axis].max() < size + 0.5 * dx, axis
+    volume = np.sum(solver.state.numpy("m") / solver.state.numpy("rho"))
+    assert abs(volume / volume0 - 1.0) < 0.01
+
+
+# the time PySPH's front reaches Z = 4 (the far wall), extrapolated from its last two points
+PYSPH_IMPACT = PYSPH_FRONT[-1][0] + (4.0 - PYSPH_FRONT[-1][1]) * (PYSPH_FRONT[-1][0] - PYSPH_FRONT[-2][0]) / (
+    PYSPH_FRONT[-1][1] - PYSPH_FRONT[-2][1])
+
+
+@pytest.mark.slow
+def test_dam_break_2d_through_impact_run_up_and_lid():
+    """The default 2D dam break's whole run (t = 1.5 s, T = 6.6) at 25 across: the surge hits the far wall, runs up
+    it to the lid and falls back. Contained, the volume within 1%, the mechanical energy never above its start
+    (leapfrog and the Tait liquid store little: measured +0.14% at most) and lost in the impact (measured 0.82 of
+    it left at the end), the impact when PySPH's front would arrive (measured T 2.98 against 3.07 extrapolated), the
+    run-up reaching the lid (measured: the lid's height, T 5.6). Issue 16; 16 s."""
+    scene, solver, volume0, energy0, rows = run_dam_recorded(particles=1250, t_end=1.5)
+    check_contained(scene, solver, volume0)
+    assert rows[:, 1].max() < 1.005 * energy0
+    assert rows[-1, 1] < 0.9 * energy0
+    assert abs(impact_time(scene) / PYSPH_IMPACT - 1.0) < 0.05, impact_time(scene)
+    assert rows[:, 2].max() > 0.97 * scene.tank_size[1]  # the run-up reaches the lid
+
+
+@pytest.mark.slow
+def test_dam_break_3d_past_the_impact_follows_the_2d_front():
+    """A coarse 3D dam break (17 across, 9826 particles, the column as wide as the tank) to T = 4, past the impact
+    on the far wall: contained, the volume within 1%, the energy never above its start, and its front the 2D
+    front at the same spacing (the flow is plane): measured +0.5% to +2.1% at T = 1, 1.5, 2, 2.5, the impact
+    -0.7% (T 2.99 against 3.01). Issue 16; about 100 s."""
+    t_end = 4.0 / math.sqrt(2 * 9.81)
+    scene3, solver3, volume0, energy0, rows = run_dam_recorded(dim=3, particles=10000, t_end=t_end)
+    check_contained(scene3, solver3, volume0)
+    assert rows[:, 1].max() < 1.005 * energy0
+    scene2, _, _, _, _ = run_dam_recorded(particles=578, t_end=t_end)
+    assert scene2.spacing == pytest.approx(scene3.spacing)
+    c2, c3 = scene2.front_curve(), scene3.front_curve()
+    for T in (1.0, 1.5, 2.0, 2.5):
+        assert abs(np.interp(T, c3[:, 0], c3[:, 1]) / np.interp(T, c2[:, 0], c2[:, 1]) - 1.0) < 0.03, T
+    assert abs(impact_time(scene3) / impact_time(scene2) - 1.0) < 0.02
+
+
 def run_tank(**kwargs):
     scene = Hydrostatic(**kwargs)
     cfg, state = scene.build("cpu")

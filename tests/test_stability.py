@@ -67,16 +67,37 @@ def test_gresho_vortex_error_bounded_and_converging():
         assert l1["improved", n] < 0.8 * l1["standard", n], l1  # measured 0.70, 0.66
 
 
+def linear_phase_rate(amplitude, t_lo=0.25, t_hi=1.0) -> float:
+    """Least-squares slope of ln M over t_lo <= t <= t_hi [1/s]."""
+    import numpy as np
+
+    sel = (amplitude[:, 0] >= t_lo) & (amplitude[:, 0] <= t_hi)
+    return float(np.polyfit(amplitude[sel, 0], np.log(amplitude[sel, 1]), 1)[0])
+
+
 @pytest.mark.slow
-def test_kelvin_helmholtz_standard_sph_suppresses_the_mode():
-    """Agertz et al. (2007): standard SPH damps the shear mode. Measured, one wavelength, 5780 particles,
-    t = 1.5: the amplitude falls to 0.55x its seed with constant alpha and no conductivity and grows 4.2x (at
-    1.47/s over the second half) with the switch, Balsara and conductivity."""
-    standard = stability.kelvin_helmholtz("standard")
-    improved = stability.kelvin_helmholtz("improved")
-    assert standard["growth"] < 1.0
-    assert improved["growth"] > 2.5
-    assert improved["growth_rate"] > 0.5  # still growing over the second half of the run [1/s]
+def test_kelvin_helmholtz_growth_against_linear_theory_at_two_resolutions():
+    """Agertz et al. (2007): standard SPH (constant alpha, no conductivity) damps the shear mode; the switch with
+    the Balsara limiter and conductivity lets it grow. The criterion holds at both resolutions, not one: at 5780
+    and 11,560 particles the standard mode grows 0.58x and 1.63x (so "it decays" would depend on the resolution),
+    the improved one 3.2x and 8.7x, at least 3x the standard's at each (measured 5.5x, 5.4x). Its growth rate in
+    the linear phase (0.25 <= t <= 1) stays below the incompressible vortex sheet's sigma = 5.92 /s (Chandrasekhar
+    1961; an upper bound for this compressible interface smoothed over a kernel support) and rises with resolution
+    towards it: measured 1.17 /s (sigma / 5.1) and 2.14 /s (sigma / 2.8), x1.83 for twice the particles; asserted
+    within sigma / 6 and sigma / 3.5, and x1.5 (issue 16). 140 s."""
+    from wsph.scenes.kelvin_helmholtz import KelvinHelmholtz
+
+    rows = {}
+    for n in (6000, 12000):
+        for settings in ("standard", "improved"):
+            rows[settings, n] = stability.kelvin_helmholtz(settings, particles=n)
+    sigma = KelvinHelmholtz.linear_rate()
+    rates = {n: linear_phase_rate(rows["improved", n]["amplitude"]) for n in (6000, 12000)}
+    for n, factor in ((6000, 6.0), (12000, 3.5)):
+        assert rows["improved", n]["growth"] > 3.0 * rows["standard", n]["growth"], n
+        assert rows["improved", n]["growth"] > 2.5, n
+        assert sigma / factor < rates[n] < sigma, (n, rates[n])
+    assert rates[12000] > 1.5 * rates[6000]
 
 
 @pytest.mark.parametrize("wavelengths", [1, 2])

@@ -104,6 +104,12 @@ class KelvinHelmholtz:
         check_positive(self, "t_end", "seed", "sample_every", "mu")
         self.config()
 
+    @staticmethod
+    def linear_rate() -> float:
+        """The seeded mode's growth rate [1/s] for a vortex sheet between incompressible layers,
+        ``sigma = k dU sqrt(rho1 rho2) / (rho1 + rho2)`` (Chandrasekhar 1961, sec. 101): 5.92 /s."""
+        return WAVENUMBER * 2.0 * SHEAR_SPEED * math.sqrt(RHO_LIGHT * RHO_DENSE) / (RHO_LIGHT + RHO_DENSE)
+
     @property
     def per_side(self) -> int:
         """Light-layer lattice points per unit length: a multiple of 4, so that each light layer (1/4 tall) holds
