@@ -1,7 +1,11 @@
-"""Scaling: time per particle-step of the 3D dam break from 10k to 1M fluid particles.
+"""Scaling: time per particle-step of the 3D dam break from 10k to 1M fluid particles, and its memory.
 
 Each size runs ``wsph bench --json`` in its own process (so each peak memory is its own), and the
-results go to ``assets/scaling.csv`` and ``assets/scaling.png``.
+results go to ``assets/scaling.csv`` and ``assets/scaling.png``. Memory is split into the process's base
+(Python, Warp, its compiled kernels, USD: the peak of a run of the smallest 3D dam break, 64 fluid particles)
+and the memory per particle: the slope of a least-squares line of peak memory against all particles (fluid and
+wall) over the sizes from 100k fluid particles, where the arrays dominate; both printed and in
+``assets/scaling_memory.json``.
 
 Usage:  python benchmarks/scaling.py [--sizes 10000,25000,...] [--steps 5] [--out-dir assets]
 """
@@ -14,6 +18,8 @@ import json
 import os
 import subprocess
 import sys
+
+import numpy as np
 
 DEFAULT_SIZES = (10_000, 25_000, 50_000, 100_000, 200_000, 400_000, 1_000_000)
 
@@ -47,6 +53,17 @@ def main(argv=None) -> int:
                "threads": r["threads"]}
         rows.append(row)
         print(json.dumps(row), flush=True)
+    base = bench(64, 2, args.threads)
+    large = [r for r in rows if r["particles"] >= 100_000] or rows
+    total = [r["particles"] + r["wall_particles"] for r in large]
+    slope, _ = np.polyfit(total, [r["peak_memory_mb"] * 2**20 for r in large], 1) if len(large) > 1 else (0.0, 0.0)
+    memory = {"base_mb": base["peak_memory_mb"], "bytes_per_particle": round(float(slope), 1),
+              "bytes_per_fluid_particle": {r["particles"]: round((r["peak_memory_mb"] - base["peak_memory_mb"])
+                                                                 * 2**20 / r["particles"], 1) for r in rows},
+              "fit_sizes": [r["particles"] for r in large]}
+    print(json.dumps(memory), flush=True)
+    with open(os.path.join(args.out_dir, "scaling_memory.json"), "w") as f:
+        json.dump(memory, f, indent=1)
     with open(os.path.join(args.out_dir, "scaling.csv"), "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()

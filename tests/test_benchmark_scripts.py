@@ -25,6 +25,26 @@ def test_compare_warp_example():
 def test_scaling(tmp_path):
     run("scaling.py", "--sizes", "2000,4000", "--steps", "1", "--out-dir", str(tmp_path))
     assert (tmp_path / "scaling.png").exists() and (tmp_path / "scaling.csv").read_text().count("\n") == 3
+    memory = json.loads((tmp_path / "scaling_memory.json").read_text())
+    assert 50 < memory["base_mb"] < 2000 and len(memory["fit_sizes"]) == 2  # (a slope of two tiny sizes is noise)
+    assert sorted(memory["bytes_per_fluid_particle"]) == sorted(str(n) for n in memory["fit_sizes"])
+
+
+def test_splishsplash_side_by_side_harness():
+    """The wsph half of the SPlisHSPlasH comparison runs here (the peer needs pysplishsplash, an optional extra); the
+    GL libraries it preloads are found where the system has them."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        import splishsplash
+    finally:
+        sys.path.remove(str(BENCH))
+    row = splishsplash.run_wsph(600, 2, 1)
+    assert row["scene"] == "dam-break" and row["particles"] > 400 and row["neighbours"] > 40
+    preload = [name.rsplit("/", 1)[-1] for name in splishsplash.gl_preload().split(":") if name]
+    assert all(name in splishsplash.GL for name in preload)
+    proc = subprocess.run([sys.executable, str(BENCH / "splishsplash.py"), "--runs", "0"], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2 and "--runs, --steps and --threads must be >= 1" in proc.stderr
 
 
 def test_physics_cost():
