@@ -1,8 +1,16 @@
-"""The speed-accuracy chart command (quick grid) writes its CSV and charts."""
+"""The speed-accuracy chart command (quick grid) writes its CSV, charts and "what to run" lines; the shipped CSV
+backs README's statements."""
 
 import csv
+import re
+from pathlib import Path
+
+import numpy as np
 
 from wsph import charts, cli
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENES = {"shock-tube", "gresho", "taylor-green", "hydrostatic", "dam-break"}
 
 
 def test_chart_speed_accuracy_quick(tmp_path, capsys):
@@ -10,9 +18,11 @@ def test_chart_speed_accuracy_quick(tmp_path, capsys):
     with open(tmp_path / "speed_accuracy.csv") as f:
         rows = list(csv.DictReader(f))
     assert rows and set(charts.COLUMNS) <= set(rows[0])
-    assert {r["scene"] for r in rows} == {"shock-tube", "gresho", "dam-break"}
-    for scene in ("shock-tube", "gresho", "dam-break"):
+    assert {r["scene"] for r in rows} == SCENES
+    for scene in SCENES:
         assert (tmp_path / f"speed_accuracy_{scene}.png").stat().st_size > 1000
+    lines = (tmp_path / "what_to_run.md").read_text().splitlines()
+    assert lines == charts.what_to_run(charts.read_rows(str(tmp_path / "speed_accuracy.csv"))) and len(lines) == 5
     tube = [r for r in rows if r["scene"] == "shock-tube"]
     small, large = sorted(tube, key=lambda r: int(r["particles"]))[::len(tube) - 1]
     assert float(large["error"]) < float(small["error"])  # more particles, smaller error
@@ -27,3 +37,38 @@ def test_pareto_front():
 def test_chart_rejects_missing_folder(tmp_path, capsys):
     assert cli.main(["chart", "stability", "--out-dir", str(tmp_path / "nope")]) == 2
     assert "--out-dir" in capsys.readouterr().err
+
+
+def readme_block() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"<!-- what-to-run -->\n(.*?)<!-- /what-to-run -->", text, re.S)
+    assert block, "README.md has no what-to-run block"
+    return [line for line in block.group(1).splitlines() if line.strip()]
+
+
+def test_readme_what_to_run_lines_are_the_shipped_csvs():
+    """README's "what should I run?" lines are generated from assets/speed_accuracy.csv (issue 18): the same lines
+    come from the CSV it ships, and assets/what_to_run.md holds them too."""
+    rows = charts.read_rows(str(ROOT / "assets" / "speed_accuracy.csv"))
+    expected = charts.what_to_run(rows)
+    assert readme_block() == expected
+    assert (ROOT / "assets" / "what_to_run.md").read_text().splitlines() == expected
+
+
+def test_shipped_dam_break_chart_measures_discretisation_error():
+    """Against the converged front of the same model the dam break's error falls with resolution for every kernel
+    (against the experiment it grew: the model's bias); the reference is a front, rising in T."""
+    ref = charts.reference_front()
+    assert np.all(np.diff(ref[:, 0]) > 0) and np.all(np.diff(ref[:, 1]) > 0) and ref[-1, 0] == 2.0
+    rows = [r for r in charts.read_rows(str(ROOT / "assets" / "speed_accuracy.csv")) if r["scene"] == "dam-break"]
+    for kernel in {r["kernel"] for r in rows}:
+        errors = [r["error"] for r in sorted((r for r in rows if r["kernel"] == kernel), key=lambda r: r["particles"])]
+        assert len(errors) >= 3 and all(b < a for a, b in zip(errors, errors[1:], strict=False)), (kernel, errors)
+
+
+def test_peer_points_are_pysphs_rows_for_the_same_problem():
+    sod = charts.peer_points("shock-tube")
+    assert {p["scheme"] for p in sod} >= {"tsph", "mpm", "crk"} and all(p["particles"] == 1000 for p in sod)
+    assert [p["error"] for p in sod if p["scheme"] == "tsph"] == [0.00218]
+    assert len(charts.peer_points("taylor-green")) == 4 and len(charts.peer_points("hydrostatic")) == 1
+    assert charts.peer_points("dam-break") == []  # PySPH's front was scored against another experiment

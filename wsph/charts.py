@@ -1,23 +1,34 @@
 """Charts: speed against accuracy, and the stability cases (``wsph chart``).
 
-``speed_accuracy`` runs a grid of configurations -- kernels x resolutions
-(doubling) x smoothing-length factors -- on the scenes with references: the Sod
-shock tube (L1 density error against the exact solution), the Gresho-Chan
-vortex (L1 azimuthal-velocity error against its steady state) and the 2D dam
-break (mean |relative surge-front error| against Martin & Moyce 1952 for
-T <= 2).  It writes ``speed_accuracy.csv`` with one row per run
-(``scene,kernel,h_factor,particles,neighbours,wall_time_s,error``) and, per scene,
-``speed_accuracy_<scene>.png``: error against wall time (log-log), one line per
-kernel, the Pareto front marked.  Wall time is the stepping time of a run,
-compilation excluded (it happens when the solver is built).
+``speed_accuracy`` runs a grid of configurations -- kernels x resolutions (doubling) x smoothing-length factors --
+on every scene with a reference, each scored against it:
+
+- ``shock-tube``: Sod at t = 0.2, L1 density error on [-0.4, 0.4] against the exact solution;
+- ``gresho``: the Gresho-Chan vortex at t = 0.5, L1 v_phi error against its steady state;
+- ``taylor-green``: Re = 100 at t = 1, |kinetic energy / the exact decay's - 1|;
+- ``hydrostatic``: still water at t = 2 s, |dp/dy / (-rho0 g) - 1| through 0.15 H < y < 0.85 H;
+- ``dam-break``: the 2D front to T = 2, mean |Z / Z_ref - 1| against a converged front of the same model (Wendland
+  C4 at 70 particles across, :data:`REFERENCE_FRONT`, made by :func:`dam_break_reference`), so that the chart shows
+  discretisation error; the converged front's own distance to Martin & Moyce's experiment (the model's bias, the
+  same for every kernel) is drawn as a separate, labelled line.
+
+It writes ``speed_accuracy.csv`` with one row per run (``scene,kernel,h_factor,particles,neighbours,wall_time_s,
+error``), per scene ``speed_accuracy_<scene>.png`` (error against wall time, log-log: a colour per kernel, a line
+style per smoothing-length factor, the Pareto front dotted, PySPH's measured points where it ran the same problem,
+the machine and date), and ``what_to_run.md``: per scene the cheapest run that reached the stated error
+(:data:`TARGETS`), read from the rows. Wall time is the stepping time of a run, compilation excluded (it happens
+when the solver is built).
 """
 
 from __future__ import annotations
 
 import csv
+import datetime
 import math
 import os
+import platform
 import time
+from importlib import resources
 
 import numpy as np
 
@@ -27,29 +38,111 @@ from .scenes import get as get_scene
 from .scenes.dam_break import martin_moyce
 from .solver import Solver
 
-__all__ = ["speed_accuracy", "stability_figures", "run_one", "pareto", "convergence_orders", "COLUMNS"]
+__all__ = ["speed_accuracy", "stability_figures", "run_one", "pareto", "convergence_orders", "what_to_run",
+           "dam_break_reference", "reference_front", "peer_points", "COLUMNS", "TARGETS"]
 
 COLUMNS = ("scene", "kernel", "h_factor", "particles", "neighbours", "wall_time_s", "error")
+DAM_T_END = 2.0 / math.sqrt(2 * 9.81)  # T = 2
 
 FULL = {
     "shock-tube": {"particles": [250, 500, 1000, 2000], "h_scale": [1.0, 1.25], "kwargs": {}},
     "gresho": {"particles": [625, 1225, 2500, 4900], "h_scale": [1.0, 1.25], "kwargs": {"t_end": 0.5}},
-    "dam-break": {"particles": [450, 1250, 2450], "h_scale": [1.0], "kwargs": {"t_end": 2.0 / math.sqrt(2 * 9.81)}},
+    "taylor-green": {"particles": [625, 1225, 2500, 4900], "h_scale": [1.0], "kwargs": {}},
+    "hydrostatic": {"particles": [512, 2048, 8192], "h_scale": [1.0], "kwargs": {}},
+    "dam-break": {"particles": [450, 1250, 2450], "h_scale": [1.0], "kwargs": {"t_end": DAM_T_END}},
 }
 QUICK = {
     "shock-tube": {"particles": [200, 400], "h_scale": [1.0], "kwargs": {"t_end": 0.1}},
     "gresho": {"particles": [400, 900], "h_scale": [1.0], "kwargs": {"t_end": 0.1}},
+    "taylor-green": {"particles": [400, 900], "h_scale": [1.0], "kwargs": {"t_end": 0.1}},
+    "hydrostatic": {"particles": [200, 450], "h_scale": [1.0], "kwargs": {"t_end": 0.3, "settle_time": 0.2}},
     "dam-break": {"particles": [200, 450], "h_scale": [1.0], "kwargs": {"t_end": 1.0 / math.sqrt(2 * 9.81)}},
 }
 QUICK_KERNELS = ("cubic_spline", "wendland_c4")
 
+LABELS = {"shock-tube": "Sod shock tube, t = 0.2: L1 density error",
+          "gresho": "Gresho-Chan vortex, t = 0.5: L1 v_phi error",
+          "taylor-green": "Taylor-Green, Re = 100, t = 1: |kinetic energy error|",
+          "hydrostatic": "hydrostatic tank, t = 2 s: |dp/dy error|",
+          "dam-break": "2D dam break, T <= 2: mean |front error| vs the converged front"}
+SHORT = {"shock-tube": "Sod", "gresho": "Gresho", "taylor-green": "Taylor-Green", "hydrostatic": "hydrostatic tank",
+         "dam-break": "dam break front"}
+# the error each scene's "what to run" line asks for
+TARGETS = {"shock-tube": 0.003, "gresho": 0.05, "taylor-green": 0.003, "hydrostatic": 0.005, "dam-break": 0.02}
+# PySPH's rows (wsph/data/pysph_measured.csv) that measure what a scene's chart measures
+PEERS = {"shock-tube": ("sod_t0.2", "L1_rho_on_-0.4_0.4"),
+         "taylor-green": ("taylor_green_re100_t1", "kinetic_energy_rel_error"),
+         "hydrostatic": ("hydrostatic_tank_t2", "dp_dy_rel_error_fit_0.15H_0.85H")}
+REFERENCE_FRONT = "dam_break_reference_front.csv"
 
-def _experiment_error(scene) -> float:
-    """Mean |Z/Z_exp - 1| over the Martin & Moyce points with T up to the run's end (and <= 2)."""
+
+def _data_rows(name: str) -> list[list[str]]:
+    text = resources.files("wsph.data").joinpath(name).read_text()
+    return [line.split(",") for line in text.splitlines() if line and not line.startswith("#")]
+
+
+def reference_front() -> np.ndarray:
+    """The converged 2D dam-break front (T, Z) of :data:`REFERENCE_FRONT`."""
+    return np.array([[float(a), float(b)] for a, b in _data_rows(REFERENCE_FRONT)[1:]])
+
+
+def peer_points(scene: str) -> list[dict]:
+    """PySPH's measured runs of the problem ``scene`` charts (scheme, particles, threads, wall time, error)."""
+    if scene not in PEERS:
+        return []
+    problem, metric = PEERS[scene]
+    rows = _data_rows("pysph_measured.csv")
+    head = rows[0]
+    out = []
+    for r in rows[1:]:
+        d = dict(zip(head, r, strict=False))
+        if d["problem"] == problem and d["metric"] == metric:
+            out.append({"scheme": d["scheme"], "particles": int(d["particles"]), "threads": int(d["threads"]),
+                        "wall_time_s": float(d["wall_time_s"]), "error": abs(float(d["value"]))})
+    return out
+
+
+def dam_break_reference(path: str, particles: int = 9800, kernel: str = "wendland_c4") -> np.ndarray:
+    """Run the converged front the dam-break chart scores against (default 70 particles across, four times the
+    chart's finest particle count) to T = 2 and write it to ``path`` as ``T,Z`` every 0.05 in T."""
+    scene = get_scene("dam-break")(kernel=kernel, particles=particles, t_end=DAM_T_END)
+    cfg, state = scene.build("cpu")
+    Solver(cfg, state).advance_to(scene.t_end, callback=lambda s: scene.monitor(s.state, s.time))
     curve = scene.front_curve()
+    T = np.round(np.arange(0.1, 2.0 + 1e-9, 0.05), 4)
+    Z = np.interp(T, curve[:, 0], curve[:, 1])
+    across = scene.length_scale / scene.spacing
+    with open(path, "w") as f:
+        f.write(f"# 2D dam break front of wsph's default model, {kernel} at {across:.0f} particles across "
+                f"({state.n_active} particles), {datetime.date.today()}\n")
+        f.write(f"# made by: wsph chart dam-break-reference --particles {particles} "
+                "(wsph.charts.dam_break_reference)\n")
+        f.write("T,Z\n")
+        for t, z in zip(T, Z, strict=True):
+            f.write(f"{t:.2f},{z:.5f}\n")
+    return np.stack([T, Z], axis=1)
+
+
+def _front_error(curve: np.ndarray, reference: np.ndarray) -> float:
+    """Mean |Z / Z_ref - 1| over the reference's points up to the run's end (and T >= 0.5)."""
+    ref = reference[(reference[:, 0] >= 0.5) & (reference[:, 0] <= curve[-1, 0] + 1e-9)]
+    return float(np.mean(np.abs(np.interp(ref[:, 0], curve[:, 0], curve[:, 1]) / ref[:, 1] - 1.0)))
+
+
+def experiment_distance(curve: np.ndarray) -> float:
+    """Mean |Z / Z_exp - 1| over the Martin & Moyce points with T <= min(2, the curve's end)."""
     exp = np.concatenate(list(martin_moyce().values()))
     exp = exp[exp[:, 0] <= min(curve[-1, 0], 2.0)]
     return float(np.mean(np.abs(np.interp(exp[:, 0], curve[:, 0], curve[:, 1]) / exp[:, 1] - 1.0)))
+
+
+def _error(scene_name: str, scene, state, t: float) -> float:
+    if scene_name == "dam-break":
+        return _front_error(scene.front_curve(), reference_front())
+    score = scene.score(state, t)
+    key = {"shock-tube": "l1_density", "gresho": "l1_v_phi", "taylor-green": "kinetic_energy_error",
+           "hydrostatic": "dp_dy_error"}[scene_name]
+    return abs(score[key])
 
 
 def run_one(scene_name: str, kernel: str, h_factor: float, particles: int, **kwargs) -> dict:
@@ -63,13 +156,9 @@ def run_one(scene_name: str, kernel: str, h_factor: float, particles: int, **kwa
     solver.advance_to(scene.t_end, callback=callback)
     wall = time.perf_counter() - start
     neighbours, _ = pair_statistics(solver)
-    if scene_name == "dam-break":
-        error = _experiment_error(scene)
-    else:
-        score = scene.score(state, solver.time)
-        error = score["l1_density"] if scene_name == "shock-tube" else score["l1_v_phi"]
     return {"scene": scene_name, "kernel": kernel, "h_factor": round(h_factor, 4), "particles": state.n_active,
-            "neighbours": round(neighbours, 2), "wall_time_s": round(wall, 4), "error": error}
+            "neighbours": round(neighbours, 2), "wall_time_s": round(wall, 4),
+            "error": _error(scene_name, scene, state, solver.time)}
 
 
 def pareto(rows: list[dict]) -> list[dict]:
@@ -83,9 +172,11 @@ def pareto(rows: list[dict]) -> list[dict]:
     return sorted(front, key=lambda r: r["wall_time_s"])
 
 
+DIMS = {"shock-tube": 1, "gresho": 2, "taylor-green": 2, "hydrostatic": 2, "dam-break": 2}
+
+
 def convergence_orders(rows: list[dict]) -> dict:
     """Least-squares order p of error ~ N^(-p/d) per (scene, kernel, h_factor), d the scene's dimension."""
-    dims = {"shock-tube": 1, "gresho": 2, "dam-break": 2}
     groups: dict = {}
     for r in rows:
         groups.setdefault((r["scene"], r["kernel"], r["h_factor"]), []).append(r)
@@ -94,13 +185,40 @@ def convergence_orders(rows: list[dict]) -> dict:
         if len(group) >= 2:
             n = np.array([g["particles"] for g in group], dtype=float)
             e = np.array([g["error"] for g in group], dtype=float)
-            slope = np.polyfit(np.log(n ** (1.0 / dims[key[0]])), np.log(e), 1)[0]
+            slope = np.polyfit(np.log(n ** (1.0 / DIMS[key[0]])), np.log(e), 1)[0]
             out[key] = float(-slope)
     return out
 
 
+def what_to_run(rows: list[dict]) -> list[str]:
+    """Per scene, the cheapest run of ``rows`` that reached the scene's :data:`TARGETS` error (Markdown lines)."""
+    lines = []
+    for scene, target in TARGETS.items():
+        sel = [r for r in rows if r["scene"] == scene]
+        if not sel:
+            continue
+        good = sorted((r for r in sel if r["error"] <= target), key=lambda r: r["wall_time_s"])
+        if good:
+            r = good[0]
+            lines.append(f"- {SHORT[scene]} to {target:g}: {r['particles']} particles of {r['kernel']} at h = "
+                         f"{r['h_factor']:g} dx, {r['wall_time_s']:.3g} s (error {r['error']:.3g})")
+        else:
+            best = min(sel, key=lambda r: r["error"])
+            lines.append(f"- {SHORT[scene]} to {target:g}: not reached in the grid (best {best['error']:.3g}: "
+                         f"{best['particles']} particles of {best['kernel']}, {best['wall_time_s']:.3g} s)")
+    return lines
+
+
+def read_rows(path: str) -> list[dict]:
+    """The rows of a ``speed_accuracy.csv``, typed."""
+    with open(path, newline="") as f:
+        return [{"scene": r["scene"], "kernel": r["kernel"], "h_factor": float(r["h_factor"]),
+                 "particles": int(r["particles"]), "neighbours": float(r["neighbours"]),
+                 "wall_time_s": float(r["wall_time_s"]), "error": float(r["error"])} for r in csv.DictReader(f)]
+
+
 def speed_accuracy(out_dir="assets", quick=False, progress=None) -> list[dict]:
-    """Run the grid, write the CSV and the charts into ``out_dir``; return the rows."""
+    """Run the grid, write the CSV, the charts and ``what_to_run.md`` into ``out_dir``; return the rows."""
     if not os.path.isdir(out_dir):
         raise ValueError(f"--out-dir {out_dir!r} is not a folder")
     grid = QUICK if quick else FULL
@@ -116,37 +234,66 @@ def speed_accuracy(out_dir="assets", quick=False, progress=None) -> list[dict]:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
-    _draw_speed_accuracy(rows, out_dir)
+    with open(os.path.join(out_dir, "what_to_run.md"), "w") as f:
+        f.write("\n".join(what_to_run(rows)) + "\n")
+    _draw_speed_accuracy(rows, out_dir, peers=not quick)
     return rows
 
 
-def _draw_speed_accuracy(rows, out_dir):
+def _machine() -> str:
+    import warp as wp
+
+    return (f"{os.cpu_count()} cores ({platform.machine()}), Warp {wp.config.version} on the CPU, "
+            f"{datetime.date.today()}")
+
+
+def _draw_speed_accuracy(rows, out_dir, peers=True):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import LogLocator, NullFormatter
 
-    labels = {"shock-tube": "Sod shock tube: L1 density error", "gresho": "Gresho-Chan vortex: L1 v_phi error",
-              "dam-break": "dam break: mean |front error| vs Martin & Moyce"}
+    colours = dict(zip(_kernels.names(), plt.get_cmap("tab10").colors, strict=False))
+    styles = ["-", "--", ":", "-."]
+    machine = _machine()
     for scene in sorted({r["scene"] for r in rows}):
         sel = [r for r in rows if r["scene"] == scene]
-        fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
-        for (kernel, hf) in sorted({(r["kernel"], r["h_factor"]) for r in sel}):
-            line = sorted([r for r in sel if r["kernel"] == kernel and r["h_factor"] == hf],
-                          key=lambda r: r["particles"])
-            ax.plot([r["wall_time_s"] for r in line], [r["error"] for r in line], "o-", ms=4, lw=1,
-                    label=f"{kernel} (h = {hf:g} dx)")
+        fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=120)
+        for kernel in [k for k in _kernels.names() if any(r["kernel"] == k for r in sel)]:
+            factors = sorted({r["h_factor"] for r in sel if r["kernel"] == kernel})
+            for j, hf in enumerate(factors):
+                line = sorted([r for r in sel if r["kernel"] == kernel and r["h_factor"] == hf],
+                              key=lambda r: r["particles"])
+                ax.plot([r["wall_time_s"] for r in line], [r["error"] for r in line], styles[j % len(styles)],
+                        marker="o", ms=4, lw=1.2, color=colours[kernel], label=f"{kernel} (h = {hf:g} dx)")
         front = pareto(sel)
-        ax.plot([r["wall_time_s"] for r in front], [r["error"] for r in front], "k--", lw=1.5, alpha=0.6,
-                label="Pareto front")
+        ax.plot([r["wall_time_s"] for r in front], [r["error"] for r in front], color="k", ls=(0, (1, 2)), lw=2,
+                alpha=0.7, label="Pareto front")
+        for p in peer_points(scene) if peers else []:
+            ax.plot(p["wall_time_s"], p["error"], "X", ms=7, color="0.35", mec="k", mew=0.5)
+            ax.annotate(f"PySPH {p['scheme']}", (p["wall_time_s"], p["error"]), fontsize=6, xytext=(4, 2),
+                        textcoords="offset points")
+        if peers and peer_points(scene):
+            ax.plot([], [], "X", color="0.35", label="PySPH 1.0b2, measured here (its threads)")
+        if scene == "dam-break":
+            bias = experiment_distance(reference_front())
+            ax.axhline(bias, color="tab:red", lw=1, ls="-.")
+            ax.annotate(f"converged front vs Martin & Moyce (1952): {bias:.3f} (the model's bias, not charted "
+                        "error)", (0.02, bias), xycoords=("axes fraction", "data"), fontsize=6, color="tab:red",
+                        xytext=(0, 3), textcoords="offset points")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("wall time of the run [s] (2 cores)")
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+            axis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel("wall time of the run [s] (wsph: 2 cores, automatic threads)")
         ax.set_ylabel("error")
-        ax.set_title(labels.get(scene, scene))
-        ax.legend(fontsize=7, frameon=False)
-        ax.grid(True, which="both", alpha=0.2)
-        fig.tight_layout()
+        ax.set_title(LABELS.get(scene, scene), fontsize=10)
+        ax.legend(fontsize=6, frameon=False, ncol=2)
+        ax.grid(True, which="major", alpha=0.25)
+        fig.text(0.99, 0.005, machine, ha="right", va="bottom", fontsize=6, color="0.4")
+        fig.tight_layout(rect=(0, 0.02, 1, 1))
         fig.savefig(os.path.join(out_dir, f"speed_accuracy_{scene}.png"))
         plt.close(fig)
 

@@ -219,6 +219,13 @@ def _cmd_chart(args) -> int:
         for name in charts.stability_figures(args.out_dir):
             print(f"wrote {os.path.join(args.out_dir, name)}")
         return 0
+    if args.which == "dam-break-reference":
+        if args.particles is not None and args.particles < 50:
+            raise UsageError(f"--particles must be >= 50, got {args.particles}")
+        path = os.path.join(args.out_dir, charts.REFERENCE_FRONT)
+        charts.dam_break_reference(path, **({"particles": args.particles} if args.particles else {}))
+        print(f"wrote {path} (wsph/data/{charts.REFERENCE_FRONT} is the one the charts read)")
+        return 0
     from tqdm import tqdm
 
     bar = tqdm(total=None, unit="run", disable=not sys.stderr.isatty())
@@ -273,8 +280,9 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     _add_scene_options(p, scene_name)
     p.set_defaults(func=_cmd_bench)
     p = sub.add_parser("chart", help="chart speed against accuracy, or draw the stability cases")
-    p.add_argument("which", choices=["speed-accuracy", "stability"])
+    p.add_argument("which", choices=["speed-accuracy", "stability", "dam-break-reference"])
     p.add_argument("--quick", action="store_true", help="a small grid (a few minutes)")
+    p.add_argument("--particles", type=int, help="dam-break-reference: the converged run's particles (default 9800)")
     p.add_argument("--out-dir", default="assets", help="output folder (default assets)")
     p.set_defaults(func=_cmd_chart)
     p = sub.add_parser("view", help="draw a frame (PNG) or every frame (GIF/MP4) of a wsph USD file")
@@ -359,8 +367,8 @@ def main(argv=None) -> int:
         import warp as wp
 
         wp.config.log_level = wp.LOG_WARNING  # the command line is an application: its choice, not the library's
-    if hasattr(args, "device"):
-        _init_warp(args.device)
+    if getattr(args, "func", None) is not None:  # every command runs on the CPU unless it takes a --device
+        _init_warp(getattr(args, "device", "cpu"))
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0

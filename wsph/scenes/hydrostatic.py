@@ -99,7 +99,8 @@ class Hydrostatic(LiquidOptions):
         return cfg, state
 
     def score(self, state, t) -> dict:
-        """Interior pressure error relative to rho0 g H, and the largest speed over sqrt(g H)."""
+        """Interior pressure error relative to rho0 g H, the error of the pressure gradient (a least-squares line
+        through 0.15 H < y < 0.85 H against -rho0 g), and the largest speed over sqrt(g H)."""
         x = state.numpy("x")
         p = state.numpy("p").astype(np.float64)
         cfg = self.config()
@@ -109,8 +110,11 @@ class Hydrostatic(LiquidOptions):
         exact = self.rho0 * self.g * (H - x[inner, 1])
         scale = self.rho0 * self.g * H
         speed = np.linalg.norm(state.numpy("v"), axis=1).max()
+        band = inner & (x[:, 1] > 0.15 * H) & (x[:, 1] < 0.85 * H)  # the band PySPH's figure fits
+        slope = np.polyfit(x[band, 1].astype(np.float64), p[band], 1)[0]
         return {
             "pressure_error_max": float(np.max(np.abs(p[inner] - exact)) / scale),
             "pressure_error_mean": float(np.mean(np.abs(p[inner] - exact)) / scale),
+            "dp_dy_error": float(abs(slope / (-self.rho0 * self.g) - 1.0)),
             "max_speed_fraction": float(speed / math.sqrt(self.g * H)),
         }
