@@ -6,11 +6,12 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from wsph import charts, cli
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENES = {"shock-tube", "gresho", "taylor-green", "hydrostatic", "dam-break"}
+SCENES = {"shock-tube", "gresho", "taylor-green", "hydrostatic", "dam-break", "sedov"}
 
 
 def test_chart_speed_accuracy_quick(tmp_path, capsys):
@@ -22,7 +23,7 @@ def test_chart_speed_accuracy_quick(tmp_path, capsys):
     for scene in SCENES:
         assert (tmp_path / f"speed_accuracy_{scene}.png").stat().st_size > 1000
     lines = (tmp_path / "what_to_run.md").read_text().splitlines()
-    assert lines == charts.what_to_run(charts.read_rows(str(tmp_path / "speed_accuracy.csv"))) and len(lines) == 5
+    assert lines == charts.what_to_run(charts.read_rows(str(tmp_path / "speed_accuracy.csv"))) and len(lines) == 6
     tube = [r for r in rows if r["scene"] == "shock-tube"]
     small, large = sorted(tube, key=lambda r: int(r["particles"]))[::len(tube) - 1]
     assert float(large["error"]) < float(small["error"])  # more particles, smaller error
@@ -71,4 +72,6 @@ def test_peer_points_are_pysphs_rows_for_the_same_problem():
     assert {p["scheme"] for p in sod} >= {"tsph", "mpm", "crk"} and all(p["particles"] == 1000 for p in sod)
     assert [p["error"] for p in sod if p["scheme"] == "tsph"] == [0.00218]
     assert len(charts.peer_points("taylor-green")) == 4 and len(charts.peer_points("hydrostatic")) == 1
+    sedov = {p["scheme"]: p["error"] for p in charts.peer_points("sedov")}
+    assert sedov == pytest.approx({"mpm": 0.26, "tsph": 0.14, "magma2": 0.31, "psph": 0.33})  # 1 - peak fraction
     assert charts.peer_points("dam-break") == []  # PySPH's front was scored against another experiment

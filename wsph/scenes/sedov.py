@@ -147,7 +147,8 @@ class Sedov:
         return cfg, state
 
     def score(self, state, t) -> dict:
-        """Shock radius and peak density against the exact values.
+        """Shock radius and peak density against the exact values (the peak also in 60 rings on [0, 1.5 R], as
+        PySPH's measured figures bin it).
 
         The radius is the peak of the particle density averaged in rings (shells) a quarter of the particle
         spacing wide, located to a fraction of a bin by the vertex of the parabola through the largest bin
@@ -175,7 +176,11 @@ class Sedov:
             if curvature < 0.0:
                 radius += 0.5 * (y0 - y2) / curvature * width
         exact = ref.shock_radius(self.energy, t)
+        coarse = np.histogram(r, bins=60, range=(0.0, 1.5 * exact), weights=rho)[0] / np.maximum(
+            np.histogram(r, bins=60, range=(0.0, 1.5 * exact))[0], 1)
         return {
             "shock_radius_error": float(radius / exact - 1.0),
             "peak_density_fraction": float(binned[k] / ref.peak_density_ratio),
+            # PySPH's figure's binning (pysph_measured.csv): 60 rings on [0, 1.5 R]
+            "peak_density_fraction_60_bins": float(coarse.max() / ref.peak_density_ratio),
         }
