@@ -103,7 +103,7 @@ def main(argv=None) -> int:
         "pair_interactions_per_s": rows["wsph_dam_break_3d"]["pair_interactions_per_s"]
         / rows["warp_example"]["pair_interactions_per_s"],
     }
-    result = {"threads": parallel.get_num_threads(), "rounds": args.rounds, "steps": args.steps, **rows,
+    result = {"threads": parallel.get_num_threads() or "auto", "rounds": args.rounds, "steps": args.steps, **rows,
               "ratio_wsph_over_warp": ratios}
     if args.json:
         print(json.dumps(result))
