@@ -11,7 +11,7 @@ import pytest
 from wsph import charts, cli
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENES = {"shock-tube", "gresho", "taylor-green", "hydrostatic", "dam-break", "sedov"}
+SCENES = {"shock-tube", "gresho", "taylor-green", "hydrostatic", "dam-break", "sedov", "channel"}
 
 
 def test_chart_speed_accuracy_quick(tmp_path, capsys):
@@ -23,7 +23,7 @@ def test_chart_speed_accuracy_quick(tmp_path, capsys):
     for scene in SCENES:
         assert (tmp_path / f"speed_accuracy_{scene}.png").stat().st_size > 1000
     lines = (tmp_path / "what_to_run.md").read_text().splitlines()
-    assert lines == charts.what_to_run(charts.read_rows(str(tmp_path / "speed_accuracy.csv"))) and len(lines) == 6
+    assert lines == charts.what_to_run(charts.read_rows(str(tmp_path / "speed_accuracy.csv"))) and len(lines) == 7
     tube = [r for r in rows if r["scene"] == "shock-tube"]
     small, large = sorted(tube, key=lambda r: int(r["particles"]))[::len(tube) - 1]
     assert float(large["error"]) < float(small["error"])  # more particles, smaller error

@@ -9,6 +9,8 @@ on every scene with a reference, each scored against it:
 - ``hydrostatic``: still water at t = 2 s, |dp/dy / (-rho0 g) - 1| through 0.15 H < y < 0.85 H;
 - ``sedov``: the 2D blast at t = 0.1, 1 - its peak density over the exact (60 rings on [0, 1.5 R], as PySPH's
   figures bin it);
+- ``channel``: plane Poiseuille flow between open ends at t = 2 s, the fluid's largest |u - u_exact| over the
+  largest speed;
 - ``dam-break``: the 2D front to T = 2, mean |Z / Z_ref - 1| against a converged front of the same model (Wendland
   C4 at 70 particles across, :data:`REFERENCE_FRONT`, made by :func:`dam_break_reference`), so that the chart shows
   discretisation error; the converged front's own distance to Martin & Moyce's experiment (the model's bias, the
@@ -53,6 +55,7 @@ FULL = {
     "hydrostatic": {"particles": [512, 2048, 8192], "h_scale": [1.0], "kwargs": {}},
     "dam-break": {"particles": [450, 1250, 2450], "h_scale": [1.0], "kwargs": {"t_end": DAM_T_END}},
     "sedov": {"particles": [2704, 5476, 10816], "h_scale": [1.0], "kwargs": {}},
+    "channel": {"particles": [1000, 2000, 4000], "h_scale": [1.0], "kwargs": {}},
 }
 QUICK = {
     "shock-tube": {"particles": [200, 400], "h_scale": [1.0], "kwargs": {"t_end": 0.1}},
@@ -61,6 +64,7 @@ QUICK = {
     "hydrostatic": {"particles": [200, 450], "h_scale": [1.0], "kwargs": {"t_end": 0.3, "settle_time": 0.2}},
     "dam-break": {"particles": [200, 450], "h_scale": [1.0], "kwargs": {"t_end": 1.0 / math.sqrt(2 * 9.81)}},
     "sedov": {"particles": [400, 900], "h_scale": [1.0], "kwargs": {"t_end": 0.02}},
+    "channel": {"particles": [300, 600], "h_scale": [1.0], "kwargs": {"t_end": 0.3}},
 }
 QUICK_KERNELS = ("cubic_spline", "wendland_c4")
 
@@ -69,12 +73,13 @@ LABELS = {"shock-tube": "Sod shock tube, t = 0.2: L1 density error",
           "taylor-green": "Taylor-Green, Re = 100, t = 1: |kinetic energy error|",
           "hydrostatic": "hydrostatic tank, t = 2 s: |dp/dy error|",
           "dam-break": "2D dam break, T <= 2: mean |front error| vs the converged front",
-          "sedov": "2D Sedov blast, t = 0.1: 1 - peak density / exact (60 rings on [0, 1.5 R])"}
+          "sedov": "2D Sedov blast, t = 0.1: 1 - peak density / exact (60 rings on [0, 1.5 R])",
+          "channel": "open channel (Poiseuille), t = 2 s: max |u - u_exact| / u_max"}
 SHORT = {"shock-tube": "Sod", "gresho": "Gresho", "taylor-green": "Taylor-Green", "hydrostatic": "hydrostatic tank",
-         "dam-break": "dam break front", "sedov": "Sedov peak density"}
+         "dam-break": "dam break front", "sedov": "Sedov peak density", "channel": "open channel profile"}
 # the error each scene's "what to run" line asks for
 TARGETS = {"shock-tube": 0.003, "gresho": 0.05, "taylor-green": 0.003, "hydrostatic": 0.005, "dam-break": 0.02,
-           "sedov": 0.3}
+           "sedov": 0.3, "channel": 0.005}
 # PySPH's rows (wsph/data/pysph_measured.csv) that measure what a scene's chart measures
 PEERS = {"shock-tube": ("sod_t0.2", "L1_rho_on_-0.4_0.4"),
          "taylor-green": ("taylor_green_re100_t1", "kinetic_energy_rel_error"),
@@ -151,6 +156,8 @@ def _error(scene_name: str, scene, state, t: float) -> float:
     score = scene.score(state, t)
     if scene_name == "sedov":
         return 1.0 - score["peak_density_fraction_60_bins"]
+    if scene_name == "channel":
+        return score["profile_error"]
     key = {"shock-tube": "l1_density", "gresho": "l1_v_phi", "taylor-green": "kinetic_energy_error",
            "hydrostatic": "dp_dy_error"}[scene_name]
     return abs(score[key])
@@ -183,7 +190,7 @@ def pareto(rows: list[dict]) -> list[dict]:
     return sorted(front, key=lambda r: r["wall_time_s"])
 
 
-DIMS = {"shock-tube": 1, "gresho": 2, "taylor-green": 2, "hydrostatic": 2, "dam-break": 2, "sedov": 2}
+DIMS = {"shock-tube": 1, "gresho": 2, "taylor-green": 2, "hydrostatic": 2, "dam-break": 2, "sedov": 2, "channel": 2}
 
 
 def convergence_orders(rows: list[dict]) -> dict:
