@@ -270,7 +270,7 @@ def _draw_speed_accuracy(rows, out_dir, peers=True):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import LogLocator, NullFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     colours = dict(zip(_kernels.names(), plt.get_cmap("tab10").colors, strict=False))
     styles = ["-", "--", ":", "-."]
@@ -303,7 +303,8 @@ def _draw_speed_accuracy(rows, out_dir, peers=True):
         ax.set_xscale("log")
         ax.set_yscale("log")
         for axis in (ax.xaxis, ax.yaxis):
-            axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+            axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))  # 1, 2, 5 a decade, each labelled
+            axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
             axis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("wall time of the run [s] (wsph: 2 cores, automatic threads)")
         ax.set_ylabel("error")
