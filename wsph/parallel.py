@@ -22,7 +22,8 @@ __all__ = ["set_num_threads", "get_num_threads", "threads_for", "launch", "launc
 # A launch is split only where each thread gets at least this much work, counted in neighbour visits (a pair
 # kernel's particles times their neighbours, a per-particle kernel's particles): handing a launch to a second
 # thread costs about 100 us on this project's 2-core machine (the worker's wake-up and its share of the GIL for
-# Warp's launch), the time of some 10^4 visits (benchmarks/threads.py measures it).
+# Warp's launch; a 1000-particle tube's force pass: 170 us on one thread, 241 us in two halves of 100 us), the
+# time of some 10^4 visits. benchmarks/threads.py measures the choice against 1 and 2 threads on every scene.
 WORK_PER_THREAD = 16384
 
 _lock = threading.Lock()
