@@ -54,14 +54,15 @@ def main(argv=None) -> int:
     ms = {name: 1e3 * statistics.median(t) for name, t in times.items()}
     out = {"fluid_particles": solvers["list"].state.n_active, "t": solvers["list"].time, "ms_per_step": ms,
            "speedup": ms["grid"] / ms["list"], "recorded_fraction": recorded / max(1, stepped),
-           "list_slots_per_particle": solvers["list"].params.list_cap}
+           "list_entries_per_particle": round(float(solvers["list"].lists.nbr_count.numpy().mean()), 1)}
     if args.json:
         print(json.dumps(out))
     else:
         print(f"3D dam break, {out['fluid_particles']} fluid particles, t = {out['t']:.3f} s")
         print(f"  grid query every step  {ms['grid']:8.1f} ms/step")
         print(f"  neighbour list         {ms['list']:8.1f} ms/step  (re-recorded on "
-              f"{100 * out['recorded_fraction']:.0f}% of steps, {out['list_slots_per_particle']} slots per particle)")
+              f"{100 * out['recorded_fraction']:.0f}% of steps, "
+              f"{out['list_entries_per_particle']} entries per particle)")
         print(f"  speed-up x{out['speedup']:.2f}")
     return 0
 

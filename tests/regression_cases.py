@@ -2,8 +2,15 @@
 
 ``tests/data/regression.npz`` holds the positions, velocities and densities these runs gave on commit
 95e49ae, the last one before the solver was rebuilt from kernel factories and a table of optional terms
-(issue 12); ``test_regression.py`` checks that today's code gives the same numbers. The ``*-grid`` cases run
-fixed-h scenes with ``neighbour_skin = 0``: the grid-query kernels the CUDA path uses, on the CPU.
+(issue 12); ``test_regression.py`` checks that today's code gives the same numbers. They run with
+``half_list=False``, the full neighbour lists of that commit. The ``*-grid`` cases run fixed-h scenes with
+``neighbour_skin = 0``: the grid-query kernels the CUDA path uses, on the CPU. The ``*-half`` cases run with the
+half neighbour lists (issue 17: each pair once, the sums added in another order, so not bit for bit the full
+lists' numbers; ``tests/test_half_lists.py`` compares the two), recorded on the commit that introduced them.
+``taylor-green`` and ``taylor-green-symmetric`` were recorded again then: the lists became compressed rows, which
+never overflow, so the first recorded list serves from the first step on (the fixed-width rows overflowed at
+their first recording and were recorded again at step 1, when a few particles had changed cells, and so the
+order of their sums); with that second recording the new code gives the old numbers bit for bit (checked).
 
 ``python tests/regression_cases.py`` records the cases the file lacks (run it on the commit whose numbers
 are the reference: ``PYTHONPATH=<a checkout of it> python tests/regression_cases.py``); ``--all`` records every
@@ -84,6 +91,12 @@ GRID_CASES = {"dam-break-grid": "dam-break", "hydrostatic-grid": "hydrostatic", 
               "poiseuille-no-slip-grid": "poiseuille-no-slip"}
 
 
+# name -> the case it runs with half neighbour lists
+HALF_CASES = {"dam-break-half": "dam-break", "dam-break-3d-half": "dam-break-3d", "hydrostatic-half": "hydrostatic",
+              "taylor-green-symmetric-half": "taylor-green-symmetric", "poiseuille-no-slip-half": "poiseuille-no-slip",
+              "tensile-gas-half": "tensile-gas"}
+
+
 def config_cases() -> dict:
     """name -> (SolverConfig, ParticleState.for_config keyword arguments) for configurations no scene uses."""
     return {"poiseuille-no-slip": _poiseuille(True), "poiseuille-free-slip": _poiseuille(False),
@@ -97,15 +110,20 @@ def build_case(name: str, device="cpu"):
     if name in GRID_CASES:
         cfg, state = build_case(GRID_CASES[name], device)
         return dataclasses.replace(cfg, neighbour_skin=0.0), state
+    if name in HALF_CASES:
+        cfg, state = build_case(HALF_CASES[name], device)
+        return dataclasses.replace(cfg, half_list=True), state
     scenes = scene_cases()
     if name in scenes:
-        return scenes[name].build(device=device)
-    cfg, kwargs = config_cases()[name]
-    return cfg, ParticleState.for_config(cfg, device=device, **kwargs)
+        cfg, state = scenes[name].build(device=device)
+    else:
+        cfg, kwargs = config_cases()[name]
+        state = ParticleState.for_config(cfg, device=device, **kwargs)
+    return dataclasses.replace(cfg, half_list=False), state
 
 
 def case_names() -> list[str]:
-    return list(scene_cases()) + list(config_cases()) + list(GRID_CASES)
+    return list(scene_cases()) + list(config_cases()) + list(GRID_CASES) + list(HALF_CASES)
 
 
 def run_case(name: str, device="cpu") -> dict:

@@ -65,7 +65,7 @@ def test_threads():
 def test_neighbour_list():
     out = json.loads(run("neighbour_list.py", "--particles", "3000", "--rounds", "1", "--steps", "3",
                          "--json").strip().splitlines()[-1])
-    assert out["speedup"] > 0 and 0.0 < out["recorded_fraction"] <= 1.0 and out["list_slots_per_particle"] > 40
+    assert out["speedup"] > 0 and 0.0 <= out["recorded_fraction"] <= 1.0 and out["list_entries_per_particle"] > 20
 
 
 def test_compare_revisions_against_this_revision():

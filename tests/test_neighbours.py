@@ -161,7 +161,9 @@ def test_verlet_list_matches_the_grid_and_is_rerecorded(scene_name, steps):
             compared += 1
     assert compared >= 3
     assert 3 <= modes.count(1) <= steps // 2, modes.count(1)  # re-recorded as the particles moved, reused in between
-    assert solver.lists.nbr_count.numpy().max() <= solver.params.list_cap  # the list grew to hold every pair
+    lists = solver.lists  # compressed rows: each particle's row inside the rows' array, one after another
+    count, start = lists.nbr_count.numpy(), lists.nbr_start.numpy()
+    assert np.array_equal(start[1:], start[:-1] + count[:-1]) and start[-1] + count[-1] <= lists.nbr.shape[0]
 
 
 def test_max_query_radius_bounds_periodic_queries():

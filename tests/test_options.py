@@ -59,7 +59,7 @@ def test_key_refuses_a_flag_without_what_it_requires(flag):
             KernelKey(2, "wendland_c4", "tait", key.flags - {r})
     for x in o.excludes:
         with pytest.raises(ValueError, match=f"{flag} .* cannot be on with {x}"):
-            KernelKey(2, "wendland_c4", "tait", key.flags | {x})
+            KernelKey(2, "wendland_c4", "tait", key.flags | {x, *option(x).requires})
 
 
 def test_key_names_every_flag_in_its_suffix_and_refuses_unknown_ones():

@@ -39,6 +39,8 @@ from .terms import OPTIONS, resolve
 
 __all__ = ["SolverConfig", "Solver", "SimulationDiverged"]
 
+HALF_CHUNKS = 8  # half neighbour lists: the fewest chunks of a force pass (a chunk at most n_active / 8 particles)
+
 
 @wp.kernel(enable_backward=False)
 def _cell_order_kernel(grid: wp.uint64, order: wp.array(dtype=wp.int32)):
@@ -116,6 +118,12 @@ class SolverConfig:
             pairs within ``(1 + skin) H``, recorded by a grid pass and re-recorded once a particle has moved
             ``skin H / 2`` (or after a sort); 0 queries the grid every step. Lists cost
             ``4 x (pairs within (1 + skin) H)`` bytes per fluid particle.
+        half_list: with neighbour lists, record and evaluate each pair once and add its reaction to the other
+            particle (Newton's third law, as molecular dynamics codes do), where every pair term is symmetric
+            (not with ``laminar_normalised`` or ``pressure_normalised``), and the fluid has one h: half the pair
+            work and half the list (the full lists otherwise).
+            Results do not depend on the thread count; they differ from ``half_list=False`` by round-off (the
+            sums are added in another order).
         search_factor: with adaptive h, pairs with ``r < s min(H_a, H_b)`` interact (s >= 1).
         h_tolerance: relative convergence tolerance of the h iteration.
         density: ``"summation"`` or ``"continuity"`` (the seed's drho/dt = -rho div v; fixed h only).
@@ -196,6 +204,7 @@ class SolverConfig:
     pressure_normalised: bool = False
     sort_every: int = 25
     neighbour_skin: float = 0.1
+    half_list: bool = True
     bodies: bool = False
     absorb_start: float = 0.0
     absorb_end: float = 0.0
@@ -253,6 +262,8 @@ class SolverConfig:
         if isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int) or self.sort_every < 0:
             raise ValueError(f"sort_every must be an integer >= 0, got {self.sort_every!r}")
         check_range("neighbour_skin", self.neighbour_skin, 0.0, 1.0)
+        if not isinstance(self.half_list, bool):
+            raise ValueError(f"half_list must be True or False, got {self.half_list!r}")
         if self.bodies and not self.walls:
             raise ValueError("bodies=True needs walls=True (a body's particles are walls)")
         if self.bodies and (self.adaptive_h or self.switch != "none" or self.balsara):
@@ -354,9 +365,14 @@ class Solver:
         # Verlet lists where they pay: the CPU (a host check per step decides when to re-record) and fixed h,
         # in a periodic box only if the recording query, out to (1 + skin) H, stays under half the box
         reach = (1.0 + config.neighbour_skin) * config.support * float(h0.max())
-        key = key.with_flags(neighbour_list=key.neighbour_list and self.device.is_cpu
-                             and reach <= self.grid.max_query_radius)
+        listed = key.neighbour_list and self.device.is_cpu and reach <= self.grid.max_query_radius
+        # half lists: a pair's terms seen from either side are one another's only where both have one h
+        fluid_h = h0[: state.n_active]
+        uniform_h = float(fluid_h.min()) == float(fluid_h.max())
+        key = key.with_flags(neighbour_list=listed, half_list=key.half_list and listed and uniform_h)
         self.key = key
+        if key.half_list and state.v_sig.shape[0] != state.n:  # the half-list force pass's scratch
+            state.v_sig = wp.zeros(state.n, dtype=float, device=self.device)
         # a fluid particle's neighbour visits, for the thread count of each pass: the d-ball of the support on a
         # lattice of spacing h / h_factor; a wall particle sees about half as many fluid ones
         self._visits = expected_neighbours(config.dim, config.support * config.h_factor)
@@ -407,8 +423,15 @@ class Solver:
         n_list = state.n_active if key.neighbour_list else 0
         n_wall_list = state.n_fixed if key.neighbour_list and key.walls else 0
         self.lists = NeighbourLists()
-        self.lists.nbr = wp.zeros(0, dtype=int, device=self.device)  # list_cap slots per fluid particle
+        self.lists.nbr_start = wp.zeros(n_list, dtype=int, device=self.device)
         self.lists.nbr_count = wp.zeros(n_list, dtype=int, device=self.device)
+        self.lists.nbr = wp.zeros(0, dtype=int, device=self.device)
+        self.lists.gap = wp.zeros(n_list if key.half_list else 0, dtype=int, device=self.device)
+        # half lists: at least HALF_CHUNKS chunks, so each phase has some for every thread; the first recording
+        # takes the largest chunk, each later one the largest gap the previous one saw (and an eighth more)
+        self.lists.max_chunk = max(1, -(-state.n_active // HALF_CHUNKS))
+        self.lists.chunk = self.lists.max_chunk
+        self._next_chunk = self.lists.max_chunk
         self.lists.wall_start = wp.zeros(n_wall_list, dtype=int, device=self.device)
         self.lists.wall_count = wp.zeros(n_wall_list, dtype=int, device=self.device)
         self.lists.wall_nbr = wp.zeros(0, dtype=int, device=self.device)
@@ -497,7 +520,6 @@ class Solver:
             p.inlet_x, p.outlet_x, p.buffer, p.p_outlet = c.inlet_x, c.outlet_x, c.buffer_length, c.outlet_pressure
         p.p_background = c.background_pressure
         p.shift = c.shift_coefficient * c.shift_speed
-        p.list_cap = 0
         p.list_reach = 1.0 + c.neighbour_skin
         p.courant = c.courant
         p.force_factor = c.force_factor
@@ -533,6 +555,8 @@ class Solver:
         s, k, p, dev, lists = self.state, self.kernels, self.params, self.device, self.lists
         if self.key.neighbour_list:
             self.list_mode = LISTED if self._list_valid and self._list_moved() <= self._list_slack else RECORD
+            if self.list_mode == RECORD:
+                self.lists.chunk = self._next_chunk  # the near pairs' largest gap, for this list's lifetime
         if not (self.list_mode == LISTED and self.key.continuity) or self.open is not None:
             self.grid.build(s.x, self._groups)  # a step that loops over the lists queries no grid (the open
             # boundaries' buffers query it)
@@ -547,7 +571,14 @@ class Solver:
         if self.key.walls:
             parallel.launch(k["wall_state" + mode], s.n_fixed, [p, s.arrays, lists], dev, start=n,
                             work=0.5 * self._visits)
-        parallel.launch(k["force" + mode], n, [p, s.arrays, lists], dev, work=self._visits)
+        if self.list_mode == LISTED and self.key.half_list:  # the even chunks, then the odd ones
+            chunks = -(-n // lists.chunk)
+            even, work = (chunks + 1) // 2, 0.5 * lists.chunk * self._visits
+            parallel.launch(k["force_listed"], even, [p, s.arrays, lists], dev, work=work)
+            parallel.launch(k["force_listed"], chunks - even, [p, s.arrays, lists], dev, start=even, work=work)
+            parallel.launch(k["force_finish"], n, [p, s.arrays], dev)
+        else:
+            parallel.launch(k["force" + mode], n, [p, s.arrays, lists], dev, work=self._visits)
         if self.list_mode == RECORD:
             self._list_recorded()
         if self.key.bodies:  # after the recording: with lists, the wall rows are those of this step
@@ -563,7 +594,7 @@ class Solver:
         inputs = [self._n_ref, self.params, s.arrays, self._x_ref, self.lists, self._list_out]
         parallel.launch_plain(self.kernels["list_status"], 1, inputs, self.device)
         status = self._read(self._list_out)
-        self._list_most = int(status[1])
+        self._list_gap = int(status[1])
         return float(status[0])
 
     def _read(self, array: wp.array) -> np.ndarray:
@@ -572,24 +603,29 @@ class Solver:
         return array.numpy()
 
     def _list_recorded(self) -> None:
-        """After a recording pass: keep the reference positions, or grow a list that overflowed."""
+        """After a recording pass: keep the reference positions, and write the rows the pass counted."""
         s, p, lists = self.state, self.params, self.lists
         wp.copy(self._x_ref, s.x, count=self._n_ref)
         self._list_moved()
-        most = self._list_most
-        self._list_valid = most <= p.list_cap
-        if not self._list_valid:  # this step's forces came from the grid and are right; record again next step
-            p.list_cap = most + most // 8 + 4
-            lists.nbr = wp.zeros(s.n_active * p.list_cap, dtype=int, device=self.device)
-        if self.key.walls:  # the wall pass counted each wall's fluid: list them in compressed rows
-            count = self._read(lists.wall_count)
-            start = np.concatenate([[0], np.cumsum(count[:-1])]).astype(np.int32)
-            total = int(count.sum())
-            if total > lists.wall_nbr.shape[0]:
-                lists.wall_nbr = wp.zeros(total + total // 8 + 16, dtype=int, device=self.device)
-            lists.wall_start.assign(start)
+        lists.nbr = self._rows(lists.nbr_count, lists.nbr_start, lists.nbr)
+        parallel.launch(self.kernels["list_record"], s.n_active, [p, s.arrays, lists], self.device,
+                        work=self._visits)
+        if self.key.walls:  # the wall pass counted each wall's fluid
+            lists.wall_nbr = self._rows(lists.wall_count, lists.wall_start, lists.wall_nbr)
             parallel.launch(self.kernels["wall_record"], s.n_fixed, [p, s.arrays, lists], self.device,
                             start=s.n_active, work=0.5 * self._visits)
+        if self.key.half_list:  # the next recording's chunk, from the largest gap of this one's pairs
+            self._next_chunk = min(lists.max_chunk, max(1, self._list_gap + self._list_gap // 8))
+        self._list_valid = True
+
+    def _rows(self, count: wp.array, start: wp.array, rows: wp.array) -> wp.array:
+        """Row starts from the counts (compressed rows), and the rows' array, grown if it is too short."""
+        counts = self._read(count)
+        start.assign(np.concatenate([[0], np.cumsum(counts[:-1])]).astype(np.int32))
+        total = int(counts.sum())
+        if total > rows.shape[0]:
+            return wp.zeros(total + total // 8 + 16, dtype=int, device=self.device)
+        return rows
 
     def sort(self) -> None:
         """Reorder the particles by grid cell (actives first, then fixed ones), for memory locality.

@@ -21,7 +21,8 @@ CORE = ("x", "v", "a", "v_pred", "m", "rho", "h", "omega", "p", "c", "dt_p", "id
 # allocated by name (length n) where a term needs them (wsph.terms.OPTIONS), else length 0: name -> dtype
 OPTIONAL = {"u": float, "u_pred": float, "du": float, "alpha": float, "div_v": float, "curl_v": float,
             "drho": float, "rho_pred": float, "v_wall": wp.vec3, "grad_c": wp.vec3, "body": wp.int32,
-            "x_body": wp.vec3, "f_wall": wp.vec3, "force_scale": wp.vec2, "kind": wp.int32}
+            "x_body": wp.vec3, "f_wall": wp.vec3, "force_scale": wp.vec2, "kind": wp.int32,
+            "v_sig": float}
 PER_PARTICLE = CORE + tuple(OPTIONAL)
 ENERGY_ARRAYS = ("u", "u_pred", "du")
 
@@ -56,6 +57,7 @@ class ParticleArrays:
     f_wall: wp.array(dtype=wp.vec3)
     force_scale: wp.array(dtype=wp.vec2)
     kind: wp.array(dtype=wp.int32)
+    v_sig: wp.array(dtype=float)
 
 
 @wp.kernel(enable_backward=False)
@@ -99,6 +101,8 @@ class ParticleState:
             scaled by (the moment corrections; 1 without), so the walls' reactions match, else (0,).
         kind: with open boundaries (:mod:`wsph.open_boundaries`), what each active particle is: fluid, inflow or
             outflow buffer, or a free slot (``FLUID``, ``INLET``, ``OUTLET``, ``DEAD``), else (0,).
+        v_sig: with half neighbour lists, the largest signal velocity of each fluid particle's pairs [m/s] (the
+            force pass gathers it from both sides of a pair; the solver allocates it), else (0,).
         dt_p: per-particle stable time step [s], (n,).
         ids: stable particle ids, (n,), int32.
         arrays: all of the above as one :class:`ParticleArrays` struct (what the solver's kernels take).

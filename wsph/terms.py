@@ -98,6 +98,9 @@ OPTIONS: tuple[Option, ...] = (
            arrays=("kind",), excludes=("adaptive_h", "energy", "periodic")),
     Option("neighbour_list", "list", "Verlet neighbour lists", "neighbour_skin > 0 (fixed h, CPU)",
            lambda c: c.neighbour_skin > 0.0, excludes=("adaptive_h",)),
+    Option("half_list", "half", "half neighbour lists (each pair once)",
+           "half_list=True with neighbour lists, no moment normalisation", lambda c: c.half_list,
+           requires=("neighbour_list",), excludes=("laminar_normalised", "pressure_normalised")),
 )
 
 _BY_FLAG = {o.flag: o for o in OPTIONS}

@@ -16,12 +16,13 @@ from functools import lru_cache
 
 from .bodies import create_body_drift, create_body_force, create_body_kick, create_body_sum, create_place_walls
 from .density import MAX_H_ITERATIONS, create_density, create_equation_of_state
-from .force import create_force
+from .force import create_force, create_force_finish
 from .integrate import create_kick, create_kick_drift
 from .key import FLAGS, GRID, LISTED, MODE_NAMES, RECORD, KernelKey, NeighbourLists, Spec, SphParams
+from .lists import create_list_record
 from .open import create_open_state, create_open_transfer
 from .reductions import HEALTH_CAUSES, create_health, create_list_status, create_min_dt
-from .walls import create_wall_record, create_wall_state
+from .walls import create_wall_state
 
 __all__ = ["build", "KernelKey", "SphParams", "NeighbourLists", "FLAGS", "HEALTH_CAUSES", "MAX_H_ITERATIONS", "GRID",
            "RECORD", "LISTED", "MODE_NAMES", "open_kernels"]
@@ -31,7 +32,8 @@ __all__ = ["build", "KernelKey", "SphParams", "NeighbourLists", "FLAGS", "HEALTH
 def build(key: KernelKey) -> dict:
     """The kernels ``key`` needs, by name: kick_drift, equation_of_state, kick, min_dt, health, density
     (summation), and force and (walls) wall_state per neighbour mode: ``force`` for ``GRID``; with neighbour
-    lists ``force_record`` and ``force_listed`` (:data:`MODE_NAMES`), list_status and wall_record; with bodies
+    lists ``force_record`` and ``force_listed`` (:data:`MODE_NAMES`), list_status, list_record and wall_record
+    (and force_finish with half lists); with bodies
     body_drift, place_walls, body_force (``body_force_listed`` with lists), body_sum and body_kick."""
     spec = Spec.of(key)
     kernels = {"kick_drift": create_kick_drift(spec), "equation_of_state": create_equation_of_state(spec),
@@ -44,8 +46,11 @@ def build(key: KernelKey) -> dict:
             kernels["wall_state" + MODE_NAMES[mode]] = create_wall_state(spec, mode)
     if key.neighbour_list:
         kernels["list_status"] = create_list_status(spec)
+        kernels["list_record"] = create_list_record(spec, walls=False)
         if key.walls:
-            kernels["wall_record"] = create_wall_record(spec)
+            kernels["wall_record"] = create_list_record(spec, walls=True)
+    if key.half_list:
+        kernels["force_finish"] = create_force_finish(spec)
     if key.bodies:
         kernels.update(body_drift=create_body_drift(spec), place_walls=create_place_walls(spec),
                        body_sum=create_body_sum(spec), body_kick=create_body_kick(spec))

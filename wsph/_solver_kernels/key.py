@@ -101,7 +101,6 @@ class SphParams:
     grave_step: float
     p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
     shift: float  # particle shifting: A U_ref [m/s] in dr = -A (H/2) U_ref dt grad C (Lind et al. 2012)
-    list_cap: int  # list slots per particle
     list_reach: float  # recorded pairs: r <= list_reach H_a (1 + skin)
     courant: float
     force_factor: float
@@ -112,18 +111,35 @@ class SphParams:
 
 @wp.struct
 class NeighbourLists:
-    """Verlet lists of the fixed-h CPU passes (Verlet 1967; Allen & Tildesley, ch. 5.3).
+    """Verlet lists of the fixed-h CPU passes (Verlet 1967; Allen & Tildesley, ch. 5.3), in compressed rows.
+
+    With half lists (``key.half_list``) each pair of fluid particles ``i < j`` whose index gap ``j - i`` is at
+    most ``chunk`` is recorded once, in row i ("near": evaluated once, its reaction added to j); a pair further
+    apart in index order (across a periodic seam, or particles not sorted) is recorded in both rows and each
+    side evaluates its own half; a fluid particle's wall neighbours are in its row. Without half lists a row
+    holds every particle within reach, itself included.
 
     Attributes:
-        nbr: fluid particle i's neighbours in ``nbr[i list_cap : i list_cap + nbr_count[i]]``.
-        nbr_count: (n_active,) recorded count (past ``list_cap`` when the list overflowed).
+        nbr_start, nbr_count: (n_active,) fluid particle i's neighbours are
+            ``nbr[nbr_start[i] : nbr_start[i] + nbr_count[i]]``, in the grid query's order.
+        nbr: the rows.
+        gap: (n_active,) with half lists, the largest index gap ``j - i <= max_chunk`` of i's recorded pairs
+            (what sizes the next recording's chunk).
+        chunk: with half lists, the index gap of a near pair at most, and the particles per chunk of the force
+            pass (chunks ``2k`` run first, then chunks ``2k + 1``: no two chunks of a phase write one particle).
+        max_chunk: the largest chunk allowed (a fixed fraction of the particles, so the phases have chunks to
+            share between threads).
         wall_start, wall_count: (n_fixed,) wall particle w's fluid neighbours in compressed rows
             ``wall_nbr[wall_start[w] : wall_start[w] + wall_count[w]]``.
         wall_nbr: the rows.
     """
 
-    nbr: wp.array(dtype=int)
+    nbr_start: wp.array(dtype=int)
     nbr_count: wp.array(dtype=int)
+    nbr: wp.array(dtype=int)
+    gap: wp.array(dtype=int)
+    chunk: int
+    max_chunk: int
     wall_start: wp.array(dtype=int)
     wall_count: wp.array(dtype=int)
     wall_nbr: wp.array(dtype=int)

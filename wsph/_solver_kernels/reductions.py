@@ -81,18 +81,19 @@ def create_list_status(spec: Spec):
     def list_status(n: int, params: SphParams, state: ParticleArrays, x_ref: wp.array(dtype=wp.vec3),
                     lists: NeighbourLists, out: wp.array(dtype=float)):
         # out = (largest displacement since the list was recorded [m] of particles 0..n-1 (the fluid, and the
-        # walls where bodies move), largest recorded count)
+        # walls where bodies move), with half lists the largest index gap of a recorded pair up to max_chunk)
         moved = float(0.0)
-        most = int(0)
+        gap = int(0)
         for k in range(n):
             if wp.static(key.open_boundaries):  # a slot freed since is parked far away; a new particle resets
                 if k < params.n_active:       # the lists (the solver's transfer)
                     if state.kind[k] == DEAD:
                         continue
             moved = wp.max(moved, wp.length(sep(state.x[k] - x_ref[k], params.per)))
-        for k in range(params.n_active):
-            most = wp.max(most, lists.nbr_count[k])
+        if wp.static(key.half_list):
+            for k in range(params.n_active):
+                gap = wp.max(gap, lists.gap[k])
         out[0] = moved
-        out[1] = float(most)
+        out[1] = float(gap)
 
     return spec.kernel(list_status, "list_status")

@@ -3,8 +3,8 @@ around them (Adami, Hu & Adams 2012, JCP 231, 7057), and, with Verlet lists, the
 
 One thread per wall particle ``w = offset + tid`` (``offset >= n_active``) gathers the fluid particles (grid
 group 0) within its support. With a neighbour list, mode ``RECORD`` counts the fluid within ``(1 + skin) H`` while
-it gathers and ``wall_record`` then lists them in compressed rows; mode ``LISTED`` loops over those rows (no grid
-query); each mode is a kernel of its own.
+it gathers and ``wall_record`` (:mod:`.lists`) then lists them in compressed rows; mode ``LISTED`` loops over
+those rows (no grid query); each mode is a kernel of its own.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from ..state import ParticleArrays
 from ..terms import adami_wall_pressure, adami_wall_velocity
 from .key import GRID, LISTED, MODE_NAMES, RECORD, NeighbourLists, Spec, SphParams
 
-__all__ = ["create_wall_state", "create_wall_record"]
+__all__ = ["create_wall_state"]
 
 
 def create_wall_state(spec: Spec, mode: int = GRID):
@@ -44,7 +44,7 @@ def create_wall_state(spec: Spec, mode: int = GRID):
         listed = int(0)
         base = int(0)
         if wp.static(mode == RECORD):
-            reach = params.list_reach * radius
+            reach = params.list_reach * radius  # as list_record computes it
         if wp.static(mode == LISTED):
             listed = lists.wall_count[i - params.n_active]
             base = lists.wall_start[i - params.n_active]
@@ -88,30 +88,3 @@ def create_wall_state(spec: Spec, mode: int = GRID):
             state.v_wall[i] = vw
 
     return spec.kernel(wall_state, "wall_state" + MODE_NAMES[mode])
-
-
-def create_wall_record(spec: Spec):
-    """After a counting wall pass: list wall particle w's fluid within ``(1 + skin) H`` from ``wall_start[w]``
-    on (compressed rows: a wall particle with no fluid near takes no room)."""
-    sep = spec.sep
-
-    def wall_record(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
-        i = wp.tid() + offset
-        w = i - params.n_active
-        if lists.wall_count[w] == 0:
-            return
-        x = state.x
-        xi = x[i]
-        reach = params.list_reach * params.support * state.h[i]
-        base = lists.wall_start[w]
-        slot = int(0)
-        query = wp.hash_grid_query(params.grid, xi, reach, 0)
-        j = int(0)
-        while wp.hash_grid_query_next(query, j):
-            if j < params.n_active:
-                dx = sep(xi - x[j], params.per)
-                if wp.dot(dx, dx) <= reach * reach:
-                    lists.wall_nbr[base + slot] = j
-                    slot += 1
-
-    return spec.kernel(wall_record, "wall_record")
