@@ -11,7 +11,8 @@ import pytest
 from wsph import charts, cli
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENES = {"shock-tube", "gresho", "taylor-green", "hydrostatic", "dam-break", "sedov", "channel"}
+SCENES = {"shock-tube", "gresho", "taylor-green", "hydrostatic", "dam-break", "sedov", "channel", "cylinder",
+          "floating-body", "kelvin-helmholtz"}
 
 
 def test_chart_speed_accuracy_quick(tmp_path, capsys):
@@ -23,11 +24,30 @@ def test_chart_speed_accuracy_quick(tmp_path, capsys):
     for scene in SCENES:
         assert (tmp_path / f"speed_accuracy_{scene}.png").stat().st_size > 1000
     lines = (tmp_path / "what_to_run.md").read_text().splitlines()
-    assert lines == charts.what_to_run(charts.read_rows(str(tmp_path / "speed_accuracy.csv"))) and len(lines) == 7
+    assert lines == charts.what_to_run(charts.read_rows(str(tmp_path / "speed_accuracy.csv")))
+    assert len(lines) == len(SCENES)
     tube = [r for r in rows if r["scene"] == "shock-tube"]
     small, large = sorted(tube, key=lambda r: int(r["particles"]))[::len(tube) - 1]
     assert float(large["error"]) < float(small["error"])  # more particles, smaller error
     assert "order" in capsys.readouterr().out
+
+
+def test_chart_one_scene_replaces_its_rows_only(tmp_path, capsys):
+    """``--scene`` runs that scene's rows and keeps the other scenes' rows of the CSV already there."""
+    other = {"scene": "gresho", "kernel": "cubic_spline", "h_factor": 1.2, "particles": 400, "neighbours": 20.0,
+             "wall_time_s": 1.5, "error": 0.2}
+    stale = dict(other, scene="cylinder", error=99.0)
+    with open(tmp_path / "speed_accuracy.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=charts.COLUMNS)
+        writer.writeheader()
+        writer.writerows([other, stale])
+    assert cli.main(["chart", "speed-accuracy", "--quick", "--scene", "cylinder", "--out-dir", str(tmp_path)]) == 0
+    rows = charts.read_rows(str(tmp_path / "speed_accuracy.csv"))
+    assert [r for r in rows if r["scene"] == "gresho"] == [other]
+    cylinder = [r for r in rows if r["scene"] == "cylinder"]
+    assert len(cylinder) == len(charts.QUICK_KERNELS) and all(r["error"] < 99.0 for r in cylinder)
+    assert cli.main(["chart", "speed-accuracy", "--scene", "warp-drive", "--out-dir", str(tmp_path)]) == 2
+    assert "--scene 'warp-drive'" in capsys.readouterr().err
 
 
 def test_pareto_front():

@@ -11,6 +11,12 @@ on every scene with a reference, each scored against it:
   figures bin it);
 - ``channel``: plane Poiseuille flow between open ends at t = 2 s, the fluid's largest |u - u_exact| over the
   largest speed;
+- ``cylinder``: Schäfer & Turek's 2D-1 (Re = 20) to t = 4 s, |C_D / 5.58 - 1| (the drag averaged over the last
+  quarter);
+- ``floating-body``: a box floating at half the water's density, t = 4 s, |draft / Archimedes' - 1| (the last
+  third);
+- ``kelvin-helmholtz``: the seeded mode's growth rate over 0.25 <= t <= 1, |rate / sigma - 1| against the linear
+  theory of a vortex sheet (Chandrasekhar 1961);
 - ``dam-break``: the 2D front to T = 2, mean |Z / Z_ref - 1| against a converged front of the same model (Wendland
   C4 at 70 particles across, :data:`REFERENCE_FRONT`, made by :func:`dam_break_reference`), so that the chart shows
   discretisation error; the converged front's own distance to Martin & Moyce's experiment (the model's bias, the
@@ -39,6 +45,7 @@ import numpy as np
 from . import kernels as _kernels
 from .bench import pair_statistics
 from .scenes import get as get_scene
+from .scenes.channel import SCHAEFER_TUREK_2D1
 from .scenes.dam_break import martin_moyce
 from .solver import Solver
 
@@ -48,6 +55,7 @@ __all__ = ["speed_accuracy", "stability_figures", "run_one", "pareto", "converge
 COLUMNS = ("scene", "kernel", "h_factor", "particles", "neighbours", "wall_time_s", "error")
 DAM_T_END = 2.0 / math.sqrt(2 * 9.81)  # T = 2
 
+LIQUID = ("cubic_spline", "wendland_c2", "wendland_c4")  # the kernels the liquid scenes are run with
 FULL = {
     "shock-tube": {"particles": [250, 500, 1000, 2000], "h_scale": [1.0, 1.25], "kwargs": {}},
     "gresho": {"particles": [625, 1225, 2500, 4900], "h_scale": [1.0, 1.25], "kwargs": {"t_end": 0.5}},
@@ -56,6 +64,11 @@ FULL = {
     "dam-break": {"particles": [450, 1250, 2450], "h_scale": [1.0], "kwargs": {"t_end": DAM_T_END}},
     "sedov": {"particles": [2704, 5476, 10816], "h_scale": [1.0], "kwargs": {}},
     "channel": {"particles": [1000, 2000, 4000], "h_scale": [1.0], "kwargs": {}},
+    # minutes a run at the finest: the liquid kernels only
+    "cylinder": {"particles": [2250, 4500, 9000], "h_scale": [1.0], "kwargs": {"t_end": 4.0}, "kernels": LIQUID},
+    "floating-body": {"particles": [800, 1600, 3200], "h_scale": [1.0], "kwargs": {}, "kernels": LIQUID},
+    "kelvin-helmholtz": {"particles": [2890, 5780, 11560], "h_scale": [1.0], "kwargs": {"t_end": 1.0},
+                         "kernels": ("cubic_spline", "quintic_spline", "wendland_c4")},
 }
 QUICK = {
     "shock-tube": {"particles": [200, 400], "h_scale": [1.0], "kwargs": {"t_end": 0.1}},
@@ -65,6 +78,9 @@ QUICK = {
     "dam-break": {"particles": [200, 450], "h_scale": [1.0], "kwargs": {"t_end": 1.0 / math.sqrt(2 * 9.81)}},
     "sedov": {"particles": [400, 900], "h_scale": [1.0], "kwargs": {"t_end": 0.02}},
     "channel": {"particles": [300, 600], "h_scale": [1.0], "kwargs": {"t_end": 0.3}},
+    "cylinder": {"particles": [2250], "h_scale": [1.0], "kwargs": {"t_end": 0.12}},
+    "floating-body": {"particles": [400], "h_scale": [1.0], "kwargs": {"t_end": 0.2}},
+    "kelvin-helmholtz": {"particles": [600], "h_scale": [1.0], "kwargs": {"t_end": 0.5}},
 }
 QUICK_KERNELS = ("cubic_spline", "wendland_c4")
 
@@ -74,12 +90,17 @@ LABELS = {"shock-tube": "Sod shock tube, t = 0.2: L1 density error",
           "hydrostatic": "hydrostatic tank, t = 2 s: |dp/dy error|",
           "dam-break": "2D dam break, T <= 2: mean |front error| vs the converged front",
           "sedov": "2D Sedov blast, t = 0.1: 1 - peak density / exact (60 rings on [0, 1.5 R])",
-          "channel": "open channel (Poiseuille), t = 2 s: max |u - u_exact| / u_max"}
+          "channel": "open channel (Poiseuille), t = 2 s: max |u - u_exact| / u_max",
+          "cylinder": "cylinder, Schäfer & Turek 2D-1 (Re = 20), t = 4 s: |C_D / 5.58 - 1|",
+          "floating-body": "floating box (half the water's density), t = 4 s: |draft / Archimedes' - 1|",
+          "kelvin-helmholtz": "Kelvin-Helmholtz, 0.25 <= t <= 1: |growth rate / linear theory - 1|"}
 SHORT = {"shock-tube": "Sod", "gresho": "Gresho", "taylor-green": "Taylor-Green", "hydrostatic": "hydrostatic tank",
-         "dam-break": "dam break front", "sedov": "Sedov peak density", "channel": "open channel profile"}
+         "dam-break": "dam break front", "sedov": "Sedov peak density", "channel": "open channel profile",
+         "cylinder": "cylinder drag", "floating-body": "floating body draft",
+         "kelvin-helmholtz": "Kelvin-Helmholtz rate"}
 # the error each scene's "what to run" line asks for
 TARGETS = {"shock-tube": 0.003, "gresho": 0.05, "taylor-green": 0.003, "hydrostatic": 0.005, "dam-break": 0.02,
-           "sedov": 0.3, "channel": 0.005}
+           "sedov": 0.3, "channel": 0.005, "cylinder": 0.03, "floating-body": 0.02, "kelvin-helmholtz": 0.5}
 # PySPH's rows (wsph/data/pysph_measured.csv) that measure what a scene's chart measures
 PEERS = {"shock-tube": ("sod_t0.2", "L1_rho_on_-0.4_0.4"),
          "taylor-green": ("taylor_green_re100_t1", "kinetic_energy_rel_error"),
@@ -158,6 +179,12 @@ def _error(scene_name: str, scene, state, t: float) -> float:
         return 1.0 - score["peak_density_fraction_60_bins"]
     if scene_name == "channel":
         return score["profile_error"]
+    if scene_name == "cylinder":
+        return abs(score["cd"] / SCHAEFER_TUREK_2D1["cd"] - 1.0)
+    if scene_name == "floating-body":
+        return abs(score["draft_error"])
+    if scene_name == "kelvin-helmholtz":
+        return abs(scene.growth_rate(0.25, min(1.0, t)) / scene.linear_rate() - 1.0)
     key = {"shock-tube": "l1_density", "gresho": "l1_v_phi", "taylor-green": "kinetic_energy_error",
            "hydrostatic": "dp_dy_error"}[scene_name]
     return abs(score[key])
@@ -174,9 +201,12 @@ def run_one(scene_name: str, kernel: str, h_factor: float, particles: int, **kwa
     solver.advance_to(scene.t_end, callback=callback)
     wall = time.perf_counter() - start
     neighbours, _ = pair_statistics(solver)
+    error = _error(scene_name, scene, state, solver.time)
+    if not math.isfinite(error):
+        raise ValueError(f"{scene_name} ({kernel}, {particles} particles, to t = {solver.time:g} s) gave no error: "
+                         "the run is too short for its measure")
     return {"scene": scene_name, "kernel": kernel, "h_factor": round(h_factor, 4), "particles": state.n_active,
-            "neighbours": round(neighbours, 2), "wall_time_s": round(wall, 4),
-            "error": _error(scene_name, scene, state, solver.time)}
+            "neighbours": round(neighbours, 2), "wall_time_s": round(wall, 4), "error": error}
 
 
 def pareto(rows: list[dict]) -> list[dict]:
@@ -190,7 +220,8 @@ def pareto(rows: list[dict]) -> list[dict]:
     return sorted(front, key=lambda r: r["wall_time_s"])
 
 
-DIMS = {"shock-tube": 1, "gresho": 2, "taylor-green": 2, "hydrostatic": 2, "dam-break": 2, "sedov": 2, "channel": 2}
+DIMS = {"shock-tube": 1, "gresho": 2, "taylor-green": 2, "hydrostatic": 2, "dam-break": 2, "sedov": 2, "channel": 2,
+        "cylinder": 2, "floating-body": 2, "kelvin-helmholtz": 2}
 
 
 def convergence_orders(rows: list[dict]) -> dict:
@@ -235,20 +266,30 @@ def read_rows(path: str) -> list[dict]:
                  "wall_time_s": float(r["wall_time_s"]), "error": float(r["error"])} for r in csv.DictReader(f)]
 
 
-def speed_accuracy(out_dir="assets", quick=False, progress=None) -> list[dict]:
-    """Run the grid, write the CSV, the charts and ``what_to_run.md`` into ``out_dir``; return the rows."""
+def speed_accuracy(out_dir="assets", quick=False, progress=None, scenes=None) -> list[dict]:
+    """Run the grid, write the CSV, the charts and ``what_to_run.md`` into ``out_dir``; return the rows.
+
+    ``scenes`` (names of the grid's scenes) runs those only and puts their rows in place of theirs in the
+    ``speed_accuracy.csv`` already in ``out_dir`` (the other scenes' rows kept), then draws every chart again.
+    """
     if not os.path.isdir(out_dir):
         raise ValueError(f"--out-dir {out_dir!r} is not a folder")
     grid = QUICK if quick else FULL
-    names = QUICK_KERNELS if quick else tuple(_kernels.names())
+    unknown = sorted(set(scenes or ()) - set(grid))
+    if unknown:
+        raise ValueError(f"--scene {unknown[0]!r} is not on the charts; they are {', '.join(grid)}")
+    csv_path = os.path.join(out_dir, "speed_accuracy.csv")
+    kept = [r for r in read_rows(csv_path) if r["scene"] not in scenes] if scenes and os.path.exists(csv_path) else []
     jobs = [(scene, k, _kernels.get(k).default_h_factor * s, n, spec["kwargs"])
-            for scene, spec in grid.items() for k in names for s in spec["h_scale"] for n in spec["particles"]]
-    rows = []
+            for scene, spec in grid.items() if not scenes or scene in scenes
+            for k in (QUICK_KERNELS if quick else spec.get("kernels", tuple(_kernels.names())))
+            for s in spec["h_scale"] for n in spec["particles"]]
+    rows = list(kept)
     for k, (scene, kernel, hf, n, kwargs) in enumerate(jobs):
         rows.append(run_one(scene, kernel, hf, n, **kwargs))
         if progress:
             progress(k + 1, len(jobs), rows[-1])
-    with open(os.path.join(out_dir, "speed_accuracy.csv"), "w", newline="") as f:
+    with open(csv_path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)

@@ -235,7 +235,11 @@ def _cmd_chart(args) -> int:
         bar.update(1)
         bar.set_postfix_str(f"{row['scene']} {row['kernel']} N={row['particles']}")
 
-    rows = charts.speed_accuracy(args.out_dir, quick=args.quick, progress=progress)
+    grid = charts.QUICK if args.quick else charts.FULL
+    unknown = sorted(set(args.scene or ()) - set(grid))
+    if unknown:
+        raise UsageError(f"--scene {unknown[0]!r} is not on the charts; they are {', '.join(grid)}")
+    rows = charts.speed_accuracy(args.out_dir, quick=args.quick, progress=progress, scenes=args.scene)
     bar.close()
     print(f"wrote {os.path.join(args.out_dir, 'speed_accuracy.csv')} ({len(rows)} runs) and its charts")
     for (scene, kernel, hf), order in sorted(charts.convergence_orders(rows).items()):
@@ -283,6 +287,8 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("which", choices=["speed-accuracy", "stability", "dam-break-reference"])
     p.add_argument("--quick", action="store_true", help="a small grid (a few minutes)")
     p.add_argument("--particles", type=int, help="dam-break-reference: the converged run's particles (default 9800)")
+    p.add_argument("--scene", action="append", help="speed-accuracy: run this scene's rows only (repeatable), in "
+                   "place of its rows in OUT_DIR's speed_accuracy.csv; every chart is drawn again")
     p.add_argument("--out-dir", default="assets", help="output folder (default assets)")
     p.set_defaults(func=_cmd_chart)
     p = sub.add_parser("view", help="draw a frame (PNG) or every frame (GIF/MP4) of a wsph USD file")

@@ -24,7 +24,11 @@ from ..state import ParticleState
 from .tank import layers_for, pad3
 from .validate import Floats, check_count, check_positive, check_solver_options
 
-__all__ = ["open_channel", "Channel", "Cylinder", "INFLOWS"]
+__all__ = ["open_channel", "Channel", "Cylinder", "INFLOWS", "SCHAEFER_TUREK_2D1"]
+
+# Schäfer & Turek (1996), benchmark 2D-1 (Re = 20, steady): their reference intervals are
+# C_D 5.57-5.59 and C_L 0.0104-0.0110; their mid-points
+SCHAEFER_TUREK_2D1 = {"cd": 5.58, "cl": 0.0106}
 
 INFLOWS = ("parabolic", "uniform")
 SPARE = 0.25  # free slots reserved, a fraction of the live particles
