@@ -11,7 +11,7 @@ from test_usd_scene import validation_errors
 from wsph import cli, parallel
 from wsph.open_boundaries import DEAD, FLUID, INLET, OUTLET, CapacityExhausted, parabolic
 from wsph.scenes import Channel, Cylinder
-from wsph.scenes.channel import open_channel
+from wsph.scenes.channel import SCHAEFER_TUREK_2D1, open_channel
 from wsph.simulation import run_scene
 from wsph.solver import Solver, SolverConfig
 
@@ -151,6 +151,26 @@ def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
     assert result.bodies_csv and "cylinder.fx" in result.bodies.columns()
     assert 2.0 < score["cd"] < 12.0, score  # on its way to the steady 5.58: drag, not noise, of the right sign
     assert score["mass_in"] > 0.0 and score["mass_out"] > 0.0
+
+
+def _cylinder_drag(particles: int, **kwargs) -> float:
+    scene = Cylinder(particles=particles, t_end=4.0, **kwargs)
+    cfg, state = scene.build("cpu")
+    solver = Solver(cfg, state)
+    solver.advance_to(scene.t_end, callback=lambda s: scene.monitor(s.state, s.time))
+    return scene.score(state, solver.time)["cd"]
+
+
+@pytest.mark.slow
+def test_cylinder_drag_converges_to_schafer_turek():
+    """Schäfer & Turek 2D-1 (Re = 20): the steady C_D (mean over 3-4 s) within 3% of 5.58 at 10 spacings across
+    the cylinder (11,482 particles; measured 5.64, +1.0%), the error falling from 7 spacings (5826; measured
+    +7.2%). The force is measured from the outlet's pressure level (``force_reference_pressure``): with the exact
+    reaction the level's share of the SPH sum over the disordered particles round the body gave +6.3% at 10
+    spacings and +7% at 20, not falling. 40 s."""
+    coarse, fine = (_cylinder_drag(n) / SCHAEFER_TUREK_2D1["cd"] - 1.0 for n in (4500, 9000))
+    assert abs(fine) < 0.03, fine
+    assert abs(fine) < abs(coarse), (coarse, fine)
 
 
 def test_strouhal_number_from_a_shedding_lift_and_none_from_noise():

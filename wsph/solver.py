@@ -116,8 +116,8 @@ class SolverConfig:
         sort_every: reorder the particle arrays by grid cell every this many steps (locality; 0 = never).
         neighbour_skin: with fixed h on the CPU, the force pass loops over a Verlet neighbour list of the
             pairs within ``(1 + skin) H``, recorded by a grid pass and re-recorded once a particle has moved
-            ``skin H / 2`` (or after a sort); 0 queries the grid every step. Lists cost
-            ``4 x (pairs within (1 + skin) H)`` bytes per fluid particle.
+            ``skin H / 2`` (or after a sort); 0 queries the grid every step. Lists cost 4 bytes per recorded
+            pair within ``(1 + skin) H`` (each pair once with half lists) and 8 per fluid particle.
         half_list: with neighbour lists, record and evaluate each pair once and add its reaction to the other
             particle (Newton's third law, as molecular dynamics codes do), where every pair term is symmetric
             (not with ``laminar_normalised`` or ``pressure_normalised``), and the fluid has one h: half the pair
@@ -155,6 +155,13 @@ class SolverConfig:
         settle_rate: damping rate of the settling phase [1/s].
         bodies: the walls include rigid bodies (:mod:`wsph.bodies`; the state's ``bodies``) that move, are
             moved, or report the fluid's force on them; needs walls and fixed h.
+        force_reference_pressure: with bodies, the pressure [Pa] their fluid forces are measured from (a gauge
+            pressure): a closed body's force does not change with a constant added to the pressure, but its SPH
+            sum over the wall particles does, by the disorder of the fluid particles around it, so in a flow held
+            at a high pressure level (an outlet pressure, a background) the level's share of the sum is an error
+            of the readout. The fluid's momentum equation is unchanged; 0 (default) makes the body's force the
+            exact reaction of the walls' forces on the fluid (momentum conserved to round-off with dynamic
+            bodies). Only for bodies wholly immersed in fluid at that level.
         absorb_start, absorb_end: an absorbing zone along x [m] (a wave tank's far end): velocities are damped
             at ``absorb_rate s^2`` [1/s], s rising from 0 at absorb_start to 1 at absorb_end (Altomare et al.
             2017); absorb_end may be below absorb_start (a zone at the low end).
@@ -206,6 +213,7 @@ class SolverConfig:
     neighbour_skin: float = 0.1
     half_list: bool = True
     bodies: bool = False
+    force_reference_pressure: float = 0.0
     absorb_start: float = 0.0
     absorb_end: float = 0.0
     absorb_rate: float = 0.0
@@ -270,6 +278,7 @@ class SolverConfig:
             raise ValueError("bodies=True needs adaptive_h=False, switch='none' and balsara=False (the liquid's "
                              "terms: the reaction on the walls is summed with the fluid's fixed h and constant alpha)")
         check_range("absorb_rate", self.absorb_rate, 0.0)
+        check_range("force_reference_pressure", self.force_reference_pressure, -math.inf)
         if self.absorb_rate > 0.0 and not (math.isfinite(self.absorb_start) and math.isfinite(self.absorb_end)
                                            and self.absorb_start != self.absorb_end):
             raise ValueError(f"absorb_start and absorb_end must be finite and differ, got {self.absorb_start!r}, "
@@ -519,6 +528,7 @@ class Solver:
         if c.inlet_x is not None:
             p.inlet_x, p.outlet_x, p.buffer, p.p_outlet = c.inlet_x, c.outlet_x, c.buffer_length, c.outlet_pressure
         p.p_background = c.background_pressure
+        p.p_force_ref = c.force_reference_pressure
         p.shift = c.shift_coefficient * c.shift_speed
         p.list_reach = 1.0 + c.neighbour_skin
         p.courant = c.courant

@@ -89,8 +89,9 @@ def create_place_walls(spec: Spec):
 def create_body_force(spec: Spec, mode: int = GRID):
     """The fluid's force on each wall particle of a body: ``f_w = -sum_a m_a s_a (dv_a/dt)_w``, the pair terms
     of the force pass (pressure, artificial and laminar viscosity) of fluid particle a with wall w, scaled by a's
-    ``force_scale``. Mode ``GRID`` queries the grid (fluid group), ``LISTED`` loops over the wall's list rows
-    (recorded out to ``(1 + skin) H``, so the pairs beyond H are skipped)."""
+    ``force_scale``, with the pressures measured from ``p_force_ref`` (0: the exact reaction). Mode ``GRID``
+    queries the grid (fluid group), ``LISTED`` loops over the wall's list rows (recorded out to ``(1 + skin) H``,
+    so the pairs beyond H are skipped)."""
     key, DWDR_INV, sep = spec.key, spec.dwdr_inv, spec.sep
 
     def body_force(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
@@ -108,7 +109,8 @@ def create_body_force(spec: Spec, mode: int = GRID):
         rhow = rho[i]
         inv_rhow = 1.0 / rhow
         inv_rho2_w = inv_rhow * inv_rhow
-        pw = (p[i] + params.p_background) * inv_rho2_w
+        gauge = params.p_background - params.p_force_ref  # what the pressure is measured from
+        pw = (p[i] + gauge) * inv_rho2_w
         f = wp.vec3(0.0, 0.0, 0.0)
         listed, base = int(0), int(0)
         if wp.static(mode == LISTED):
@@ -136,7 +138,7 @@ def create_body_force(spec: Spec, mode: int = GRID):
                     rhoa = rho[j]
                     inv_rhoa = 1.0 / rhoa
                     inv_rho2_a = inv_rhoa * inv_rhoa
-                    pair = wp.vec2((p[j] + params.p_background) * inv_rho2_a, pw)
+                    pair = wp.vec2((p[j] + gauge) * inv_rho2_a, pw)
                     if wp.static(key.pressure_difference):
                         pair = wp.vec2(0.0, (p[i] - p[j]) * (inv_rhoa * inv_rhow))
                     vis_v = v_pred[j] - v_pred[i]

@@ -100,6 +100,7 @@ class SphParams:
     grave: wp.vec3  # where free slots are parked [m], grave_step apart (no two within a support)
     grave_step: float
     p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
+    p_force_ref: float  # the pressure [Pa] the bodies' forces are measured against (gauge)
     shift: float  # particle shifting: A U_ref [m/s] in dr = -A (H/2) U_ref dt grad C (Lind et al. 2012)
     list_reach: float  # recorded pairs: r <= list_reach H_a (1 + skin)
     courant: float

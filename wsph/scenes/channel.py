@@ -97,6 +97,8 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
         viscosity="none", nu=nu, walls=True, no_slip=True, courant=courant, box_lo=(-buffer, -buffer),
         box_hi=(length + buffer, height + buffer), inlet_x=0.0, outlet_x=length, buffer_length=buffer,
         inflow=profile, outlet_pressure=outlet_pressure, bodies=bool(bodies),
+        # the bodies are wholly immersed: their forces measured from the pressure level the outlet holds
+        force_reference_pressure=outlet_pressure if bodies else 0.0,
     )
     state = ParticleState.for_config(cfg, pad3(positions), velocity, rho0 * dx * dx * np.ones(len(positions)),
                                      density, n_fixed=len(walls), smoothing_lengths=np.full(len(positions), hf * dx),
@@ -254,9 +256,11 @@ class Cylinder(Channel):
         center: its centre x,y [m].
         outlet_pressure: the outlet's pressure [Pa], >= 0 (default: rho0 u_max^2): a background that keeps the
             wake's pressure positive, since without one the fluid opens voids (the tensile instability: 1.7% of the
-            particles lost in 6 s at 0, D = 10 spacings); it biases the drag, the symmetric pressure gradient's
-            error on a constant pressure not cancelling around the body (measured C_D 5.46, 6.14, 6.30 at 0,
-            rho0 u_max^2 and twice that).
+            particles lost in 6 s at 0, D = 10 spacings). The cylinder's force is measured from it
+            (``SolverConfig.force_reference_pressure``): the symmetric pressure gradient's sum of a constant
+            pressure does not cancel round the body's disordered neighbours, which with the exact reaction made
+            the drag depend on the level (C_D 5.46, 6.14, 6.30 at 0, rho0 u_max^2 and twice that, D = 10
+            spacings, over 2-4 s); measured from it, 5.34, 5.64, 5.44 (over 3-4 s; the run at 0 has voids).
     """
 
     channel: Floats = (2.2, 0.41)
