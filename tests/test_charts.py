@@ -12,7 +12,7 @@ from wsph import charts, cli
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = {"shock-tube", "gresho", "taylor-green", "hydrostatic", "dam-break", "sedov", "channel", "cylinder",
-          "floating-body", "kelvin-helmholtz"}
+          "floating-body", "kelvin-helmholtz", "wave-tank", "dam-break-3d"}
 
 
 def test_chart_speed_accuracy_quick(tmp_path, capsys):

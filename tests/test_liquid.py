@@ -143,13 +143,14 @@ def test_dam_break_2d_through_impact_run_up_and_lid():
 def test_dam_break_3d_past_the_impact_follows_the_2d_front():
     """A coarse 3D dam break (17 across, 9826 particles, the column as wide as the tank) to T = 4, past the impact
     on the far wall: contained, the volume within 1%, the energy never above its start, and its front the 2D
-    front at the same spacing (the flow is plane): measured +0.5% to +2.1% at T = 1, 1.5, 2, 2.5, the impact
-    -0.7% (T 2.99 against 3.01). Issue 16; about 100 s."""
+    front at the same spacing and kernel (the flow is plane; both the 3D default, Wendland C2): measured with
+    Wendland C4, +0.5% to +2.1% at T = 1, 1.5, 2, 2.5, the impact -0.7% (T 2.99 against 3.01). Issue 16; about
+    70 s."""
     t_end = 4.0 / math.sqrt(2 * 9.81)
     scene3, solver3, volume0, energy0, rows = run_dam_recorded(dim=3, particles=10000, t_end=t_end)
     check_contained(scene3, solver3, volume0)
     assert rows[:, 1].max() < 1.005 * energy0
-    scene2, _, _, _, _ = run_dam_recorded(particles=578, t_end=t_end)
+    scene2, _, _, _, _ = run_dam_recorded(particles=578, t_end=t_end, kernel=scene3.kernel)  # the same model
     assert scene2.spacing == pytest.approx(scene3.spacing)
     c2, c3 = scene2.front_curve(), scene3.front_curve()
     for T in (1.0, 1.5, 2.0, 2.5):

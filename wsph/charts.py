@@ -15,8 +15,12 @@ on every scene with a reference, each scored against it:
   quarter);
 - ``floating-body``: a box floating at half the water's density, t = 4 s, |draft / Archimedes' - 1| (the last
   third);
+- ``wave-tank``: a piston wavemaker's waves at the first gauge, the last four periods of 10 s, |height / linear
+  wavemaker theory's - 1| (Dean & Dalrymple 1991);
 - ``kelvin-helmholtz``: the seeded mode's growth rate over 0.25 <= t <= 1, |rate / sigma - 1| against the linear
   theory of a vortex sheet (Chandrasekhar 1961);
+- ``dam-break-3d``: the 3D dam break (the 2D column between free-slip side walls) to T = 2, scored as the 2D
+  one, against the converged 2D front: which of the three liquid kernels the 3D default needs;
 - ``dam-break``: the 2D front to T = 2, mean |Z / Z_ref - 1| against a converged front of the same model (Wendland
   C4 at 70 particles across, :data:`REFERENCE_FRONT`, made by :func:`dam_break_reference`), so that the chart shows
   discretisation error; the converged front's own distance to Martin & Moyce's experiment (the model's bias, the
@@ -69,6 +73,10 @@ FULL = {
     "floating-body": {"particles": [800, 1600, 3200], "h_scale": [1.0], "kwargs": {}, "kernels": LIQUID},
     "kelvin-helmholtz": {"particles": [2890, 5780, 11560], "h_scale": [1.0], "kwargs": {"t_end": 1.0},
                          "kernels": ("cubic_spline", "quintic_spline", "wendland_c4")},
+    "wave-tank": {"particles": [1500, 3000, 6000], "h_scale": [1.0], "kwargs": {},
+                  "kernels": ("cubic_spline", "wendland_c4")},
+    "dam-break-3d": {"particles": [4000, 9826, 31250], "h_scale": [1.0], "kwargs": {"t_end": DAM_T_END},
+                     "kernels": LIQUID},
 }
 QUICK = {
     "shock-tube": {"particles": [200, 400], "h_scale": [1.0], "kwargs": {"t_end": 0.1}},
@@ -81,7 +89,11 @@ QUICK = {
     "cylinder": {"particles": [2250], "h_scale": [1.0], "kwargs": {"t_end": 0.12}},
     "floating-body": {"particles": [400], "h_scale": [1.0], "kwargs": {"t_end": 0.2}},
     "kelvin-helmholtz": {"particles": [600], "h_scale": [1.0], "kwargs": {"t_end": 0.5}},
+    "wave-tank": {"particles": [600], "h_scale": [1.0], "kwargs": {"t_end": 3.0}},
+    "dam-break-3d": {"particles": [500], "h_scale": [1.0], "kwargs": {"t_end": 1.0 / math.sqrt(2 * 9.81)}},
 }
+# chart name -> (the scene it runs, the options that make it that chart's)
+VARIANTS = {"dam-break-3d": ("dam-break", {"dim": 3})}
 QUICK_KERNELS = ("cubic_spline", "wendland_c4")
 
 LABELS = {"shock-tube": "Sod shock tube, t = 0.2: L1 density error",
@@ -93,14 +105,17 @@ LABELS = {"shock-tube": "Sod shock tube, t = 0.2: L1 density error",
           "channel": "open channel (Poiseuille), t = 2 s: max |u - u_exact| / u_max",
           "cylinder": "cylinder, Schäfer & Turek 2D-1 (Re = 20), t = 4 s: |C_D / 5.58 - 1|",
           "floating-body": "floating box (half the water's density), t = 4 s: |draft / Archimedes' - 1|",
-          "kelvin-helmholtz": "Kelvin-Helmholtz, 0.25 <= t <= 1: |growth rate / linear theory - 1|"}
+          "kelvin-helmholtz": "Kelvin-Helmholtz, 0.25 <= t <= 1: |growth rate / linear theory - 1|",
+          "wave-tank": "wave tank, first gauge, last 4 periods of 10 s: |wave height / linear theory - 1|",
+          "dam-break-3d": "3D dam break, T <= 2: mean |front error| vs the converged 2D front"}
 SHORT = {"shock-tube": "Sod", "gresho": "Gresho", "taylor-green": "Taylor-Green", "hydrostatic": "hydrostatic tank",
          "dam-break": "dam break front", "sedov": "Sedov peak density", "channel": "open channel profile",
          "cylinder": "cylinder drag", "floating-body": "floating body draft",
-         "kelvin-helmholtz": "Kelvin-Helmholtz rate"}
+         "kelvin-helmholtz": "Kelvin-Helmholtz rate", "wave-tank": "wave height", "dam-break-3d": "3D dam break front"}
 # the error each scene's "what to run" line asks for
 TARGETS = {"shock-tube": 0.003, "gresho": 0.05, "taylor-green": 0.003, "hydrostatic": 0.005, "dam-break": 0.02,
-           "sedov": 0.3, "channel": 0.005, "cylinder": 0.03, "floating-body": 0.02, "kelvin-helmholtz": 0.5}
+           "sedov": 0.3, "channel": 0.005, "cylinder": 0.03, "floating-body": 0.02, "kelvin-helmholtz": 0.5,
+           "wave-tank": 0.1, "dam-break-3d": 0.03}
 # PySPH's rows (wsph/data/pysph_measured.csv) that measure what a scene's chart measures
 PEERS = {"shock-tube": ("sod_t0.2", "L1_rho_on_-0.4_0.4"),
          "taylor-green": ("taylor_green_re100_t1", "kinetic_energy_rel_error"),
@@ -172,7 +187,7 @@ def experiment_distance(curve: np.ndarray) -> float:
 
 
 def _error(scene_name: str, scene, state, t: float) -> float:
-    if scene_name == "dam-break":
+    if scene_name in ("dam-break", "dam-break-3d"):
         return _front_error(scene.front_curve(), reference_front())
     score = scene.score(state, t)
     if scene_name == "sedov":
@@ -183,6 +198,8 @@ def _error(scene_name: str, scene, state, t: float) -> float:
         return abs(score["cd"] / SCHAEFER_TUREK_2D1["cd"] - 1.0)
     if scene_name == "floating-body":
         return abs(score["draft_error"])
+    if scene_name == "wave-tank":
+        return abs(score.get("g1_height_ratio", math.nan) - 1.0)
     if scene_name == "kelvin-helmholtz":
         return abs(scene.growth_rate(0.25, min(1.0, t)) / scene.linear_rate() - 1.0)
     key = {"shock-tube": "l1_density", "gresho": "l1_v_phi", "taylor-green": "kinetic_energy_error",
@@ -192,7 +209,8 @@ def _error(scene_name: str, scene, state, t: float) -> float:
 
 def run_one(scene_name: str, kernel: str, h_factor: float, particles: int, **kwargs) -> dict:
     """One run of the grid: its wall time and error."""
-    scene = get_scene(scene_name)(kernel=kernel, h_factor=h_factor, particles=particles, **kwargs)
+    base, options = VARIANTS.get(scene_name, (scene_name, {}))
+    scene = get_scene(base)(kernel=kernel, h_factor=h_factor, particles=particles, **options, **kwargs)
     cfg, state = scene.build("cpu")
     solver = Solver(cfg, state)  # compiles
     monitor = getattr(scene, "monitor", None)
@@ -221,7 +239,7 @@ def pareto(rows: list[dict]) -> list[dict]:
 
 
 DIMS = {"shock-tube": 1, "gresho": 2, "taylor-green": 2, "hydrostatic": 2, "dam-break": 2, "sedov": 2, "channel": 2,
-        "cylinder": 2, "floating-body": 2, "kelvin-helmholtz": 2}
+        "cylinder": 2, "floating-body": 2, "kelvin-helmholtz": 2, "wave-tank": 2, "dam-break-3d": 3}
 
 
 def convergence_orders(rows: list[dict]) -> dict:
@@ -335,7 +353,7 @@ def _draw_speed_accuracy(rows, out_dir, peers=True):
                         textcoords="offset points")
         if peers and peer_points(scene):
             ax.plot([], [], "X", color="0.35", label="PySPH 1.0b2, measured here (its threads)")
-        if scene == "dam-break":
+        if scene in ("dam-break", "dam-break-3d"):
             bias = experiment_distance(reference_front())
             ax.axhline(bias, color="tab:red", lw=1, ls="-.")
             ax.annotate(f"converged front vs Martin & Moyce (1952): {bias:.3f} (the model's bias, not charted "

@@ -27,6 +27,8 @@ from .validate import Boxes, Floats, check_count, check_positive, check_solver_o
 
 __all__ = ["DamBreak", "martin_moyce", "PYSPH_FRONT"]
 
+DEFAULT_KERNEL = {2: "wendland_c4", 3: "wendland_c2"}  # DamBreak.kernel's default per dimension
+
 # PySPH WCSPH at 50 particles across L, run by the issue's author: (T, Z)
 PYSPH_FRONT = ((0.769, 1.323), (1.153, 1.662), (1.537, 2.064), (1.935, 2.535), (2.323, 3.038))
 
@@ -47,6 +49,9 @@ class DamBreak(LiquidOptions):
 
     Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`):
         dim: dimension [-], 2 or 3.
+        kernel: smoothing kernel [-], a name of ``wsph kernels`` (default: wendland_c4 in 2D, wendland_c2 in 3D,
+            where its front converges as Wendland C4's and the cubic spline's at every resolution charted, 4394 to
+            31,250 particles, for the least time: the speed-accuracy chart's dam-break-3d).
         particles: approximate number of fluid particles [-], >= 50 (sets the spacing).
         t_end: end time [s], > 0.
         width: column width L [m], > 0 (used where column is not given).
@@ -61,6 +66,7 @@ class DamBreak(LiquidOptions):
     """
 
     dim: int = 2
+    kernel: str | None = None
     particles: int = 3200
     t_end: float = 1.5
     width: float = 1.0
@@ -73,6 +79,8 @@ class DamBreak(LiquidOptions):
     def __post_init__(self):
         if self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3 for the dam-break scene, got {self.dim!r}")
+        if self.kernel is None:
+            object.__setattr__(self, "kernel", DEFAULT_KERNEL[self.dim])
         check_count("particles", self.particles, 50)
         check_solver_options(self)
         check_positive(self, "t_end", "width", "depth", "rho0", "g", "c0_factor")
