@@ -288,3 +288,16 @@ def test_constrained_body_moves_only_along_its_free_dofs():
 def test_initial_velocity_on_a_locked_dof_refused():
     with pytest.raises(ValueError, match="locked degree of freedom 'x'"):
         Body("b", geometry.Box((0.0, 0.0), (1.0, 1.0)), "dynamic", density=1.0, dofs=("y",), velocity=(1.0, 0.0))
+
+
+def test_force_reference_pressure_is_refused_without_bodies_or_with_a_dynamic_one():
+    """A gauge for the bodies' forces only: refused without bodies, and with a dynamic body, whose motion must
+    follow the walls' exact reaction (momentum conserved)."""
+    import dataclasses
+
+    base = SolverConfig(dim=2, eos=eos.tait(1000.0, 20.0), adaptive_h=False, walls=True)
+    with pytest.raises(ValueError, match="force_reference_pressure measures the bodies' forces: it needs bodies"):
+        dataclasses.replace(base, force_reference_pressure=100.0)
+    cfg, state = FloatingBody(particles=384).build("cpu")
+    with pytest.raises(ValueError, match="force_reference_pressure must be 0 with a dynamic body"):
+        Solver(dataclasses.replace(cfg, force_reference_pressure=100.0), state)

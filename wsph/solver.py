@@ -39,7 +39,9 @@ from .terms import OPTIONS, resolve
 
 __all__ = ["SolverConfig", "Solver", "SimulationDiverged"]
 
-HALF_CHUNKS = 8  # half neighbour lists: the fewest chunks of a force pass (a chunk at most n_active / 8 particles)
+# half neighbour lists: a force pass has a multiple of HALF_CHUNKS chunks (at least that many), so that each phase
+# holds a multiple of HALF_CHUNKS / 2 equal chunks to share between threads
+HALF_CHUNKS = 8
 
 
 @wp.kernel(enable_backward=False)
@@ -117,7 +119,8 @@ class SolverConfig:
         neighbour_skin: with fixed h on the CPU, the force pass loops over a Verlet neighbour list of the
             pairs within ``(1 + skin) H``, recorded by a grid pass and re-recorded once a particle has moved
             ``skin H / 2`` (or after a sort); 0 queries the grid every step. Lists cost 4 bytes per recorded
-            pair within ``(1 + skin) H`` (each pair once with half lists) and 8 per fluid particle.
+            pair within ``(1 + skin) H`` (each pair once with half lists) and 8 per fluid particle (12 with half
+            lists, and 4 per particle for the signal velocity's scratch).
         half_list: with neighbour lists, record and evaluate each pair once and add its reaction to the other
             particle (Newton's third law, as molecular dynamics codes do), where every pair term is symmetric
             (not with ``laminar_normalised`` or ``pressure_normalised``), and the fluid has one h: half the pair
@@ -161,7 +164,8 @@ class SolverConfig:
             at a high pressure level (an outlet pressure, a background) the level's share of the sum is an error
             of the readout. The fluid's momentum equation is unchanged; 0 (default) makes the body's force the
             exact reaction of the walls' forces on the fluid (momentum conserved to round-off with dynamic
-            bodies). Only for bodies wholly immersed in fluid at that level.
+            bodies). Only for fixed and kinematic bodies wholly immersed in fluid at that level (refused with
+            a dynamic body, or without bodies).
         absorb_start, absorb_end: an absorbing zone along x [m] (a wave tank's far end): velocities are damped
             at ``absorb_rate s^2`` [1/s], s rising from 0 at absorb_start to 1 at absorb_end (Altomare et al.
             2017); absorb_end may be below absorb_start (a zone at the low end).
@@ -279,6 +283,9 @@ class SolverConfig:
                              "terms: the reaction on the walls is summed with the fluid's fixed h and constant alpha)")
         check_range("absorb_rate", self.absorb_rate, 0.0)
         check_range("force_reference_pressure", self.force_reference_pressure, -math.inf)
+        if self.force_reference_pressure != 0.0 and not self.bodies:
+            raise ValueError("force_reference_pressure measures the bodies' forces: it needs bodies=True, got "
+                             f"{self.force_reference_pressure!r} without bodies")
         if self.absorb_rate > 0.0 and not (math.isfinite(self.absorb_start) and math.isfinite(self.absorb_end)
                                            and self.absorb_start != self.absorb_end):
             raise ValueError(f"absorb_start and absorb_end must be finite and differ, got {self.absorb_start!r}, "
@@ -359,6 +366,11 @@ class Solver:
         self._check_state(key, state)
         h0 = state.h.numpy()
         self.bodies = state.bodies
+        if config.force_reference_pressure != 0.0 and state.bodies is not None:
+            dynamic = [b.name for b in state.bodies.bodies if b.motion == "dynamic"]
+            if dynamic:  # its motion would follow the gauge force, not the walls' exact reaction
+                raise ValueError(f"force_reference_pressure must be 0 with a dynamic body ({dynamic[0]!r}): it "
+                                 "measures fixed and kinematic bodies' forces only")
         if key.bodies and float(h0.min()) != float(h0.max()):
             raise ValueError("bodies need one smoothing length for every particle (the walls' reactions are summed "
                              f"at the fluid's h), got h in [{h0.min():g}, {h0.max():g}] m")
@@ -436,8 +448,8 @@ class Solver:
         self.lists.nbr_count = wp.zeros(n_list, dtype=int, device=self.device)
         self.lists.nbr = wp.zeros(0, dtype=int, device=self.device)
         self.lists.gap = wp.zeros(n_list if key.half_list else 0, dtype=int, device=self.device)
-        # half lists: at least HALF_CHUNKS chunks, so each phase has some for every thread; the first recording
-        # takes the largest chunk, each later one the largest gap the previous one saw (and an eighth more)
+        # half lists: the first recording takes the largest chunk, each later one the smallest that holds the largest
+        # gap the previous one saw (and an eighth more) in a multiple of HALF_CHUNKS chunks (_chunk_for)
         self.lists.max_chunk = max(1, -(-state.n_active // HALF_CHUNKS))
         self.lists.chunk = self.lists.max_chunk
         self._next_chunk = self.lists.max_chunk
@@ -625,8 +637,16 @@ class Solver:
             parallel.launch(self.kernels["wall_record"], s.n_fixed, [p, s.arrays, lists], self.device,
                             start=s.n_active, work=0.5 * self._visits)
         if self.key.half_list:  # the next recording's chunk, from the largest gap of this one's pairs
-            self._next_chunk = min(lists.max_chunk, max(1, self._list_gap + self._list_gap // 8))
+            self._next_chunk = self._chunk_for(self._list_gap + self._list_gap // 8)
         self._list_valid = True
+
+    def _chunk_for(self, gap: int) -> int:
+        """The half lists' chunk for pairs up to ``gap`` apart in index order: ``ceil(n / c)`` with c the largest
+        multiple of HALF_CHUNKS whose chunks are still ``gap`` long (c = HALF_CHUNKS, the largest chunk, at least),
+        so both phases hold nearly equal chunks in a number that 2 and 4 threads divide."""
+        n = self.state.n_active
+        chunks = HALF_CHUNKS * max(1, n // (HALF_CHUNKS * max(1, gap)))
+        return max(1, -(-n // chunks))
 
     def _rows(self, count: wp.array, start: wp.array, rows: wp.array) -> wp.array:
         """Row starts from the counts (compressed rows), and the rows' array, grown if it is too short."""

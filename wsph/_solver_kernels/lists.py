@@ -56,5 +56,7 @@ def create_list_record(spec: Spec, walls: bool):
                 if wp.dot(dx, dx) <= reach * reach and slot < count:
                     rows[base + slot] = j
                     slot += 1
+        for k in range(slot, count):  # never a stale index: i itself, which every pass skips (r = 0, not fluid)
+            rows[base + k] = i
 
     return spec.kernel(list_record, "wall_record" if walls else "list_record")
