@@ -102,3 +102,49 @@ def test_divergence_message_says_the_cause_found():
     solver = Solver(cfg, state)
     with pytest.raises(SimulationDiverged, match=r"the fixed time step .* exceeds the stable .* \(Courant"):
         solver.advance_to(0.5, dt=50.0 * solver.stable_dt())
+
+
+@pytest.mark.parametrize("threads", [1, 2, None])
+def test_block_reductions_match_numpy_for_any_thread_count(threads):
+    """The stable time step, the lists' status and the health check reduce in fixed blocks: the minimum, the
+    maximum and the first bad particle (the lowest index, here in an earlier block than a second bad one) are
+    numpy's over all the particles, whatever the thread count."""
+    import numpy as np
+
+    from wsph import parallel
+    from wsph.scenes import DamBreak
+    from wsph.solver import SimulationDiverged, Solver
+
+    cfg, state = DamBreak(particles=3000).build("cpu")
+    solver = Solver(cfg, state)
+    parallel.set_num_threads(threads)
+    try:
+        for _ in range(3):
+            solver.step(solver.stable_dt())
+        n = state.n_active
+        assert solver.stable_dt() == float(state.dt_p.numpy()[:n].min())
+        moved = np.linalg.norm(state.x.numpy()[:n] - solver._x_ref.numpy()[:n], axis=1).max()
+        assert solver._list_moved() == pytest.approx(float(moved), rel=1e-6) and moved > 0.0
+        assert solver._list_gap == int(solver.lists.gap.numpy()[:n].max())
+        gap = solver.lists.gap
+        saved = [a.numpy().copy() for a in (state.dt_p, solver._x_ref, gap)]  # numpy() is a view on the CPU
+        for k in (0, n // 2, n - 1):  # the first, a middle and the last particle are each read
+            dt_p, x_ref, gaps = (a.copy() for a in saved)
+            dt_p[k] = 1e-9
+            x_ref[k, 1] += 0.5
+            gaps[k] = 100000
+            for array, values in zip((state.dt_p, solver._x_ref, gap), (dt_p, x_ref, gaps), strict=True):
+                array.assign(values)
+            assert solver.stable_dt() == pytest.approx(1e-9)
+            assert solver._list_moved() == pytest.approx(0.5, rel=1e-3) and solver._list_gap == 100000
+        for array, values in zip((state.dt_p, solver._x_ref, gap), saved, strict=True):
+            array.assign(values)
+        v0 = state.v.numpy().copy()
+        for bad, first in (([n - 1], n - 1), ([n - 5, n // 3 + 1], n // 3 + 1)):
+            v = v0.copy()
+            v[bad] = np.nan
+            state.v.assign(v)
+            with pytest.raises(SimulationDiverged, match=f"first bad particle {first}:"):
+                solver.check()
+    finally:
+        parallel.set_num_threads(None)

@@ -25,6 +25,7 @@ from ._solver_kernels import (
     LISTED,
     MODE_NAMES,
     RECORD,
+    REDUCE_BLOCKS,
     KernelKey,
     NeighbourLists,
     SphParams,
@@ -42,6 +43,11 @@ __all__ = ["SolverConfig", "Solver", "SimulationDiverged"]
 # half neighbour lists: a force pass has a multiple of HALF_CHUNKS chunks (at least that many), so that each phase
 # holds a multiple of HALF_CHUNKS / 2 equal chunks to share between threads
 HALF_CHUNKS = 8
+
+# a reduction's particle counted in neighbour visits (parallel.threads_for): it reads a value or two, where a pair
+# of the force pass costs ~26 ns on this project's machine (the 3D dam break at 60k: min_dt 1.7 ns a particle,
+# list_status 10 ns), so the reductions split only from about 130k particles
+REDUCE_VISITS = 0.25
 
 
 @wp.kernel(enable_backward=False)
@@ -414,8 +420,8 @@ class Solver:
         if self.open is not None:
             self.params.grave = wp.vec3(*self._grave)
             self.params.grave_step = self._grave_step
-        self._dt_out = wp.zeros(1, dtype=float, device=self.device)
-        self._health = wp.zeros(2, dtype=int, device=self.device)
+        self._dt_out = wp.zeros(REDUCE_BLOCKS, dtype=float, device=self.device)
+        self._health = wp.zeros((REDUCE_BLOCKS, 2), dtype=int, device=self.device)
         lo = [-math.inf] * 3
         hi = [math.inf] * 3
         if config.box_lo is not None and config.box_hi is not None:
@@ -438,7 +444,7 @@ class Solver:
         self._dt0 = None
         self.list_mode = GRID  # where the last pass found its neighbours: GRID, RECORD or LISTED
         self._list_valid = False
-        self._list_out = wp.zeros(2, dtype=float, device=self.device)
+        self._list_out = wp.zeros((REDUCE_BLOCKS, 2), dtype=float, device=self.device)
         # the lists' reference positions: the fluid's, and the walls' where bodies move them
         self._n_ref = state.n if key.bodies and self.bodies.moving else state.n_active
         n_list = state.n_active if key.neighbour_list else 0
@@ -614,10 +620,14 @@ class Solver:
         lists were recorded."""
         s = self.state
         inputs = [self._n_ref, self.params, s.arrays, self._x_ref, self.lists, self._list_out]
-        parallel.launch_plain(self.kernels["list_status"], 1, inputs, self.device)
-        status = self._read(self._list_out)
-        self._list_gap = int(status[1])
-        return float(status[0])
+        status = self._reduce(self.kernels["list_status"], self._n_ref, inputs, self._list_out)
+        self._list_gap = int(status[:, 1].max())
+        return float(status[:, 0].max())
+
+    def _reduce(self, kernel, n: int, inputs: list, out: wp.array) -> np.ndarray:
+        """Launch a reduction kernel's blocks over ``n`` particles (the threads it repays) and read its rows."""
+        parallel.launch(kernel, REDUCE_BLOCKS, inputs, self.device, work=REDUCE_VISITS * n / REDUCE_BLOCKS)
+        return self._read(out)
 
     def _read(self, array: wp.array) -> np.ndarray:
         """``array.numpy()``, counted in :attr:`host_reads`."""
@@ -726,17 +736,17 @@ class Solver:
 
     def stable_dt(self) -> float:
         """The largest stable time step [s] (Courant and force criteria) at the current state."""
-        parallel.launch_plain(self.kernels["min_dt"], 1, [self.state.n_active, self.state.arrays, self._dt_out],
-                              self.device)
-        return float(self._read(self._dt_out)[0])
+        n = self.state.n_active
+        return float(self._reduce(self.kernels["min_dt"], n, [n, self.state.arrays, self._dt_out], self._dt_out).min())
 
     def check(self, dt: float | None = None) -> None:
         """Raise :class:`SimulationDiverged` if any particle is unhealthy (see the ``health`` kernel)."""
         s = self.state
-        parallel.launch_plain(self.kernels["health"], 1, [s.n_active, *self._domain, s.arrays, self._health],
-                              self.device)
-        code, index = (int(v) for v in self._read(self._health))
-        if code:
+        found = self._reduce(self.kernels["health"], s.n_active, [s.n_active, *self._domain, s.arrays, self._health],
+                             self._health)
+        bad = np.flatnonzero(found[:, 0])
+        if bad.size:  # the first bad block's first bad particle
+            code, index = (int(v) for v in found[bad[0]])
             raise SimulationDiverged(self.steps, self.time, index,
                                      f"{HEALTH_CAUSES[code]} ({self._found(index)}){self._step_cause(dt)}")
 

@@ -21,11 +21,11 @@ from .integrate import create_kick, create_kick_drift
 from .key import FLAGS, GRID, LISTED, MODE_NAMES, RECORD, KernelKey, NeighbourLists, Spec, SphParams
 from .lists import create_list_record
 from .open import create_open_state, create_open_transfer
-from .reductions import HEALTH_CAUSES, create_health, create_list_status, create_min_dt
+from .reductions import HEALTH_CAUSES, REDUCE_BLOCKS, create_health, create_list_status, create_min_dt
 from .walls import create_wall_state
 
-__all__ = ["build", "KernelKey", "SphParams", "NeighbourLists", "FLAGS", "HEALTH_CAUSES", "MAX_H_ITERATIONS", "GRID",
-           "RECORD", "LISTED", "MODE_NAMES", "open_kernels"]
+__all__ = ["build", "KernelKey", "SphParams", "NeighbourLists", "FLAGS", "HEALTH_CAUSES", "REDUCE_BLOCKS",
+           "MAX_H_ITERATIONS", "GRID", "RECORD", "LISTED", "MODE_NAMES", "open_kernels"]
 
 
 @lru_cache(maxsize=None)
