@@ -9,11 +9,13 @@ The active particles of a state with open boundaries carry a ``kind`` (``state.k
   its mirror image across the plane (zeroth-order Shepard interpolation; Tafuni, Domínguez, Vacondio &
   Crespo 2018, CMAME 342, 604). When it crosses the plane it becomes fluid, and a new buffer particle, a copy
   of it, starts ``L`` behind it with a new id;
-* ``OUTLET``: a particle past the outlet plane ``x = outlet_x``, in ``[outlet_x, outlet_x + L)``: it keeps the
-  velocity it crossed with (each particle its own, so a steady profile leaves as it came) and holds the outlet
-  pressure (``outlet_pressure``, which sets the pressure level: a pressure outlet); past ``outlet_x + L`` it
-  leaves the state: its slot is freed (``DEAD``). A held pressure reflects sound waves (inverted); the
-  characteristic, non-reflecting outlet of Negi, Ramachandran & Haftu (2020) is not built;
+* ``OUTLET``: a particle past the outlet plane ``x = outlet_x``, in ``[outlet_x, outlet_x + L)``: it drifts at
+  the velocity it crossed with (each particle its own, so a steady profile leaves as it came); past
+  ``outlet_x + L`` it leaves the state: its slot is freed (``DEAD``). With the default characteristic outlet
+  (``SolverConfig.outlet``) its pressure and velocity perturbation are the outgoing characteristic's alone
+  (Lastiwka, Basa & Quinlan 2009; Negi, Ramachandran & Haftu 2020; :mod:`wsph._solver_kernels.open`): sound
+  waves leave (about 8% of a pressure pulse comes back) and the steady pressure relaxes to ``outlet_pressure``.
+  A pressure outlet (``outlet="pressure"``) holds ``outlet_pressure``, and reflects sound waves, inverted;
 * ``DEAD``: a free slot, parked far outside the domain, isolated (no neighbours), frozen, skipped by the time
   step and health checks and by the outputs; a new inflow particle takes it.
 
@@ -74,6 +76,9 @@ class OpenFlow:
             no slot (1).
         flow: (2,) float64: the mass that has crossed the inlet plane into the fluid and the outlet plane out of
             it [kg] (2D: per unit depth [kg/m]) since the start.
+        outlet: (3,) float64, the characteristic outlet's: the outlet section's velocity perturbation [m/s] at the
+            last transfer (the weighted mean x-velocity less the inflow's of the fluid within a buffer length of
+            the plane, less that mean's exponential average), the average [m/s], 1 once set.
         capacity: the number of active slots (live particles plus free ones).
     """
 
@@ -85,6 +90,7 @@ class OpenFlow:
         self.free = wp.zeros(self.capacity, dtype=wp.int32, device=d)
         self.count = wp.zeros(4, dtype=wp.int32, device=d)
         self.flow = wp.zeros(2, dtype=wp.float64, device=d)
+        self.outlet = wp.zeros(3, dtype=wp.float64, device=d)
         self.recount(next_id=int(state.ids.numpy().max()) + 1)
 
     def recount(self, next_id: int | None = None) -> None:

@@ -49,6 +49,10 @@ HALF_CHUNKS = 8
 # list_status 10 ns), so the reductions split only from about 130k particles
 REDUCE_VISITS = 0.25
 
+# the characteristic outlet's mean flow: the outlet section's velocity averaged over this many sound crossings of
+# the open length (its perturbation from that average is the plane acoustic wave's; slower changes are the flow's)
+OUTLET_CROSSINGS = 10.0
+
 
 @wp.kernel(enable_backward=False)
 def _cell_order_kernel(grid: wp.uint64, order: wp.array(dtype=wp.int32)):
@@ -67,6 +71,7 @@ class SimulationDiverged(RuntimeError):
 VISCOSITIES = ("none", "artificial")
 DENSITIES = ("summation", "continuity")
 SWITCHES = ("none", "morris_monaghan")
+OUTLETS = ("characteristic", "pressure")
 
 
 def check_range(name, value, lo, hi=math.inf, lo_open=False):
@@ -181,7 +186,12 @@ class SolverConfig:
             active particles carry a ``kind`` (fluid, buffer or free slot). Fixed h, a barotropic EOS, no
             periodic axis.
         buffer_length: the buffers' length along x [m], at least the kernel's support radius.
-        outlet_pressure: the pressure the outlet buffer holds [Pa] (it sets the pressure level).
+        outlet_pressure: the outlet's reference pressure [Pa] (it sets the pressure level).
+        outlet: ``"characteristic"`` (the default): a non-reflecting outlet, whose buffer takes the fluid's
+            extrapolated velocity and the pressure of the outgoing characteristic alone (Lastiwka et al. 2009;
+            :mod:`wsph._solver_kernels.open`), so that sound waves leave and the steady pressure relaxes to
+            ``outlet_pressure``; ``"pressure"``: the buffer holds ``outlet_pressure`` and the velocity each particle
+            crossed with (a pressure outlet, which reflects sound waves, inverted).
         inflow: the inflow velocity, a Warp function ``(x: wp.vec3, t: float) -> wp.vec3`` [m/s]
             (:func:`wsph.open_boundaries.parabolic`, :func:`~wsph.open_boundaries.uniform` or the user's own).
     """
@@ -231,6 +241,7 @@ class SolverConfig:
     outlet_x: float | None = None
     buffer_length: float = 0.0
     outlet_pressure: float = 0.0
+    outlet: str = "characteristic"
     inflow: object = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -296,6 +307,8 @@ class SolverConfig:
                                            and self.absorb_start != self.absorb_end):
             raise ValueError(f"absorb_start and absorb_end must be finite and differ, got {self.absorb_start!r}, "
                              f"{self.absorb_end!r}")
+        if self.outlet not in OUTLETS:
+            raise ValueError(f"outlet must be one of {', '.join(OUTLETS)}, got {self.outlet!r}")
         if (self.inlet_x is None) != (self.outlet_x is None):
             raise ValueError("inlet_x and outlet_x go together (open boundaries at both ends), got "
                              f"{self.inlet_x!r}, {self.outlet_x!r}")
@@ -545,6 +558,7 @@ class Solver:
         p.absorb_rate = c.absorb_rate
         if c.inlet_x is not None:
             p.inlet_x, p.outlet_x, p.buffer, p.p_outlet = c.inlet_x, c.outlet_x, c.buffer_length, c.outlet_pressure
+            p.outlet_relax = OUTLET_CROSSINGS * (c.outlet_x - c.inlet_x) / c.eos.c0
         p.p_background = c.background_pressure
         p.p_force_ref = c.force_reference_pressure
         p.shift = c.shift_coefficient * c.shift_speed
@@ -595,7 +609,7 @@ class Solver:
         elif eos:
             parallel.launch(k["equation_of_state"], n, [p, s.arrays], dev)
         if self.open is not None:  # the buffers' state, before the walls extrapolate theirs from all the liquid
-            parallel.launch(k["open_state"], n, [p, self._t_rates, s.arrays], dev)  # the buffers' few
+            parallel.launch(k["open_state"], n, [p, self._t_rates, s.arrays, self.open.outlet], dev)
         if self.key.walls:
             parallel.launch(k["wall_state" + mode], s.n_fixed, [p, s.arrays, lists], dev, start=n,
                             work=0.5 * self._visits)
@@ -700,7 +714,7 @@ class Solver:
             p.damping = 0.0
         parallel.launch(k["kick_drift"], s.n, [p, dt, s.arrays], dev)
         if self.open is not None:
-            self._transfer()
+            self._transfer(self.time + dt, dt)
         self._t_rates = self.time + dt
         if self.key.bodies and self.bodies.moving:
             b = self.bodies
@@ -714,12 +728,12 @@ class Solver:
         self.time += dt
         self.steps += 1
 
-    def _transfer(self) -> None:
-        """Particles across the open boundaries (one thread); new ones invalidate the neighbour lists. One small
-        host read per step."""
+    def _transfer(self, t: float, dt: float) -> None:
+        """Particles across the open boundaries in a step of ``dt`` [s] to ``t`` (one thread); new ones invalidate
+        the neighbour lists. One small host read per step."""
         o, s = self.open, self.state
-        parallel.launch_plain(self.kernels["open_transfer"], 1, [self.params, s.arrays, s.ids, o.free, o.count, o.flow],
-                              self.device)
+        inputs = [self.params, t, dt, s.arrays, s.ids, o.free, o.count, o.flow, o.outlet]
+        parallel.launch_plain(self.kernels["open_transfer"], 1, inputs, self.device)
         free, _, created, exhausted = (int(v) for v in self._read(o.count))
         if exhausted:
             raise CapacityExhausted(f"open boundaries: no free slot for an inflow particle at t = {self.time:.6g} s "

@@ -61,7 +61,7 @@ def build(key: KernelKey) -> dict:
 
 @lru_cache(maxsize=None)
 def open_kernels(key: KernelKey, inflow) -> dict:
-    """The open boundaries' kernels (:mod:`wsph.open_boundaries`): open_state, specialised on the inflow's Warp
-    function as well as the key, and open_transfer."""
+    """The open boundaries' kernels (:mod:`wsph.open_boundaries`): open_state and open_transfer, specialised on the
+    inflow's Warp function as well as the key."""
     spec = Spec.of(key)
-    return {"open_state": create_open_state(spec, inflow), "open_transfer": create_open_transfer(spec)}
+    return {"open_state": create_open_state(spec, inflow), "open_transfer": create_open_transfer(spec, inflow)}

@@ -97,6 +97,7 @@ class SphParams:
     outlet_x: float
     buffer: float
     p_outlet: float  # the outlet buffer's pressure [Pa]
+    outlet_relax: float  # the characteristic outlet's mean-flow time scale [s]
     grave: wp.vec3  # where free slots are parked [m], grave_step apart (no two within a support)
     grave_step: float
     p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)

@@ -1,11 +1,27 @@
 """Open boundaries (:mod:`wsph.open_boundaries`): the buffers' state extrapolated from the fluid, and the
 particles that cross the inlet and outlet planes.
 
-``open_state``: one thread per active particle; an inlet particle (``INLET``) gathers the fluid (``FLUID``)
-around its mirror image across the inlet plane (a grid query), takes the extrapolated pressure and the inflow
-velocity ``u(x, t)`` of the configuration (a Warp function the kernel is specialised on); an outlet particle
-(``OUTLET``) keeps the velocity it crossed with and takes the outlet pressure. ``open_transfer``: one thread,
-in index order, so the new particles' slots and ids do not depend on the thread count.
+``open_state``: one thread per active particle; a buffer particle gathers the fluid's (``FLUID``) pressure around
+its mirror image across its plane (a grid query, zeroth-order Shepard interpolation). An inlet particle
+(``INLET``) takes that pressure and the inflow velocity ``u(x, t)`` of the configuration (a Warp function the
+kernel is specialised on). An outlet particle (``OUTLET``) holds the outlet pressure (a pressure outlet), or with
+the characteristic outlet the pressure and velocity of the outgoing characteristic alone (below).
+``open_transfer``: one thread, in index order, so the new particles' slots and ids do not depend on the thread
+count; it also measures the outlet section's velocity perturbation that the characteristic outlet reads.
+
+The characteristic (non-reflecting) outlet, after Lastiwka, Basa & Quinlan (2009, IJNMF 61, 709) and Negi,
+Ramachandran & Haftu (2020, CMAME 367, 113119): of the linearised Euler equations' characteristic variables about
+the reference state (``p_ref`` the outlet pressure, ``u_ref`` the mean flow), ``J2 = rho c (u - u_ref) + (p -
+p_ref)`` runs out through the outlet at ``u + c`` and ``J3 = -rho c (u - u_ref) + (p - p_ref)`` would run in at
+``u - c``. The outlet takes J2 from the fluid and sets J3 = 0 (no incoming wave): its pressure is ``p_ref + J2 /
+2`` and its x-velocity perturbation ``J2 / (2 rho c)``, so an outgoing plane wave (``p' = rho c u'``) passes with
+its own pressure and velocity, and a steady state relaxes to ``p_ref``. J2's pressure is the fluid's at each
+buffer particle's mirror point; its velocity perturbation the outlet section's (the fluid within a buffer length
+of the plane, volume-weighted by ``4 s (1 - s)`` across it, its x-velocity less the inflow's at the same y, z)
+less that perturbation's exponential average over ``SphParams.outlet_relax`` (the mean flow, whatever the
+outflow's profile): the plane acoustic wave's. A buffer particle drifts at the velocity it crossed with, less the
+section's perturbation then. Measured on a pressure pulse (``tests/test_open_boundaries.py``): about 8% reflected
+(in phase), against about 30-45% (inverted) from a pressure outlet.
 """
 
 from __future__ import annotations
@@ -19,75 +35,104 @@ from .key import Spec, SphParams
 
 __all__ = ["create_open_state", "create_open_transfer"]
 
+@wp.func
+def section_perturbation(outlet: wp.array(dtype=wp.float64)) -> float:
+    """The outlet section's velocity perturbation [m/s] at the last transfer (0 before the first): its mean
+    x-velocity less the inflow's, less that difference's slow average: the plane acoustic wave's velocity."""
+    return float(outlet[0])
+
 
 def create_open_state(spec: Spec, inflow):
     key = spec.key
     W, sound_speed, density_of = spec.w, spec.sound_speed, spec.density_of
 
-    def open_state(offset: int, params: SphParams, t: float, state: ParticleArrays):
-        i = wp.tid() + offset
-        kind = state.kind[i]
-        if kind == OUTLET:
-            state.v_pred[i] = state.v[i]
-            state.p[i] = params.p_outlet
-            ro = density_of(params.p_outlet, params.eos)
-            state.rho[i] = ro
-            if wp.static(key.continuity):
-                state.rho_pred[i] = ro
-            state.c[i] = sound_speed(ro, 0.0, params.p_outlet, params.eos)
-            return
-        if kind != INLET:
-            return
-        x = state.x
-        p = state.p
-        m = state.m
-        rho = state.rho
-        if wp.static(key.continuity):
-            rho = state.rho_pred
-        xm = mirror_across(x[i], params.inlet_x)
-        hi = state.h[i]
+    @wp.func
+    def mirror_pressure(params: SphParams, state: ParticleArrays, rho: wp.array(dtype=float),
+                        xm: wp.vec3, hi: float) -> wp.vec2:
+        """``(sum W m / rho, Shepard-interpolated pressure [Pa])`` of the fluid around the mirror point ``xm`` of a
+        buffer particle (weight 0: no fluid there). A first-order extrapolation (the kernel-corrected value and
+        gradient, Liu & Liu 2006) was tried at the outlet: no less reflection (a pulse's 8%), a noisier
+        channel (velocity error 0.93% against 0.45%)."""
         radius = params.support * hi
-        sum_w = float(0.0)
-        sum_p = float(0.0)
+        s = wp.vec2()
         query = wp.hash_grid_query(params.grid, xm, radius, 0)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
             if j < params.n_active:
                 if state.kind[j] == FLUID:
-                    d = xm - x[j]
+                    d = xm - state.x[j]
                     r2 = wp.dot(d, d)
                     if r2 <= radius * radius:
-                        wv = W(wp.sqrt(r2), hi) * m[j] / rho[j]
-                        sum_w += wv
-                        sum_p += wv * p[j]
-        pi = p[i]
-        if sum_w > 0.0:
-            pi = sum_p / sum_w
-        vi = inflow(x[i], t)
-        ri = density_of(pi, params.eos)
-        state.v[i] = vi
-        state.v_pred[i] = vi
-        state.p[i] = pi
-        rho[i] = ri
+                        wv = W(wp.sqrt(r2), hi) * state.m[j] / rho[j]
+                        s += wp.vec2(wv, wv * state.p[j])
+        if s[0] > 0.0:
+            return wp.vec2(s[0], s[1] / s[0])
+        return s
+
+    def open_state(offset: int, params: SphParams, t: float, state: ParticleArrays,
+                   outlet: wp.array(dtype=wp.float64)):
+        # outlet = the characteristic outlet's section perturbation (open_transfer's)
+        i = wp.tid() + offset
+        kind = state.kind[i]
+        if kind != OUTLET and kind != INLET:
+            return
+        x = state.x
+        rho = state.rho
         if wp.static(key.continuity):
-            state.rho[i] = ri
+            rho = state.rho_pred
+        vi = state.v[i]  # an outlet particle's: its velocity when it crossed, less the section's perturbation
+        pi = params.p_outlet
+        if kind == OUTLET:
+            if wp.static(key.outlet_characteristic):
+                s = mirror_pressure(params, state, rho, mirror_across(x[i], params.outlet_x), state.h[i])
+                if s[0] > 0.0:
+                    ro = density_of(params.p_outlet, params.eos)
+                    impedance = ro * sound_speed(ro, 0.0, params.p_outlet, params.eos)
+                    j2 = impedance * section_perturbation(outlet) + s[1] - params.p_outlet
+                    pi = params.p_outlet + 0.5 * j2
+                    vi = vi + wp.vec3(0.5 * j2 / impedance, 0.0, 0.0)
+        else:
+            s = mirror_pressure(params, state, rho, mirror_across(x[i], params.inlet_x), state.h[i])
+            pi = state.p[i]
+            if s[0] > 0.0:
+                pi = s[1]
+            vi = inflow(x[i], t)
+            state.v[i] = vi
+        ri = density_of(pi, params.eos)
+        state.v_pred[i] = vi  # what the pair passes see; an outlet particle drifts at its own velocity
+        state.p[i] = pi
+        state.rho[i] = ri
+        if wp.static(key.continuity):
+            state.rho_pred[i] = ri
         state.c[i] = sound_speed(ri, 0.0, pi, params.eos)
 
     fn_name = f"open_state_{inflow.key}" if hasattr(inflow, "key") else "open_state"
     return spec.kernel(open_state, fn_name)
 
 
-def create_open_transfer(spec: Spec):
+def create_open_transfer(spec: Spec, inflow):
     key = spec.key
 
-    def open_transfer(params: SphParams, state: ParticleArrays, ids: wp.array(dtype=wp.int32),
+    def open_transfer(params: SphParams, t: float, dt: float, state: ParticleArrays, ids: wp.array(dtype=wp.int32),
                       free: wp.array(dtype=wp.int32), count: wp.array(dtype=wp.int32),
-                      flow: wp.array(dtype=wp.float64)):
-        # count = (free slots, next id, particles created, 1 if an inflow found no slot); flow = (mass in, out)
+                      flow: wp.array(dtype=wp.float64), outlet: wp.array(dtype=wp.float64)):
+        # count = (free slots, next id, particles created, 1 if an inflow found no slot); flow = (mass in, out);
+        # outlet = (the outlet section's velocity perturbation, its mean velocity's slow average, 1 once set)
         created = int(0)
+        crossing = section_perturbation(outlet)
+        volume = wp.float64(0.0)
+        flux = wp.float64(0.0)
         for i in range(params.n_active):
             kind = state.kind[i]
             xi = state.x[i]
+            if wp.static(key.outlet_characteristic):  # the section: the fluid within a buffer of the plane,
+                if kind == FLUID and xi[0] >= params.outlet_x - params.buffer and xi[0] < params.outlet_x:
+                    # weighted 4 s (1 - s) across it (a particle enters and leaves it smoothly), its velocity
+                    # less the inflow's at the same y, z (a particle's own profile is no perturbation)
+                    f = (xi[0] - params.outlet_x + params.buffer) / params.buffer
+                    vol = 4.0 * f * (1.0 - f) * state.m[i] / state.rho[i]
+                    volume += wp.float64(vol)
+                    flux += wp.float64(vol * (state.v[i][0] - inflow(xi, t)[0]))
             if kind == INLET and xi[0] >= params.inlet_x:
                 state.kind[i] = FLUID
                 flow[0] = flow[0] + wp.float64(state.m[i])
@@ -119,6 +164,8 @@ def create_open_transfer(spec: Spec):
                     created += 1
             elif kind == FLUID and xi[0] >= params.outlet_x:
                 state.kind[i] = OUTLET
+                if wp.static(key.outlet_characteristic):  # keeps its velocity less the wave's (the last step's)
+                    state.v[i] = state.v[i] - wp.vec3(crossing, 0.0, 0.0)
                 flow[1] = flow[1] + wp.float64(state.m[i])
             elif kind == OUTLET and xi[0] < params.outlet_x:  # flowed back into the domain
                 state.kind[i] = FLUID
@@ -133,5 +180,16 @@ def create_open_transfer(spec: Spec):
                 free[count[0]] = i
                 count[0] = count[0] + 1
         count[2] = created
+        if wp.static(key.outlet_characteristic):
+            if volume > wp.float64(0.0):
+                mean = flux / volume
+                slow = mean
+                if outlet[2] > wp.float64(0.0):  # an exponential average over params.outlet_relax seconds
+                    slow = outlet[1] + wp.min(wp.float64(dt / params.outlet_relax), wp.float64(1.0)) * (mean -
+                                                                                                       outlet[1])
+                outlet[0] = mean - slow
+                outlet[1] = slow
+                outlet[2] = wp.float64(1.0)
 
-    return spec.kernel(open_transfer, "open_transfer")
+    fn_name = f"open_transfer_{inflow.key}" if hasattr(inflow, "key") else "open_transfer"
+    return spec.kernel(open_transfer, fn_name)

@@ -19,7 +19,7 @@ from .. import kernels as _kernels
 from ..bodies import Bodies, Body
 from ..geometry import Sphere, lattice_points, wall_points
 from ..open_boundaries import DEAD, FLUID, INLET, OUTLET, parabolic, uniform
-from ..solver import SolverConfig
+from ..solver import OUTLETS, SolverConfig
 from ..state import ParticleState
 from .tank import layers_for, pad3
 from .validate import Floats, check_count, check_positive, check_solver_options
@@ -37,7 +37,7 @@ SPARE = 0.25  # free slots reserved, a fraction of the live particles
 def open_channel(length: float, height: float, spacing: float, u_mean: float, nu: float, rho0: float = 1.0,
                  inflow: str = "parabolic", kernel: str = "wendland_c4", h_factor: float | None = None,
                  c0_factor: float = 10.0, delta: float = 0.1, courant: float = 0.4, outlet_pressure: float = 0.0,
-                 bodies=(), spare: int | None = None, device=None):
+                 bodies=(), spare: int | None = None, outlet: str = "characteristic", device=None):
     """``(SolverConfig, ParticleState)`` of the open channel ``[0, length] x [0, height]`` [m].
 
     Args:
@@ -56,6 +56,8 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
             clear of the walls and the buffers by a support.
         spare: free slots for particles the inflow creates ahead of those the outflow removes (default a quarter
             of the live particles, at least 64).
+        outlet: the outlet's treatment, ``"characteristic"`` (non-reflecting) or ``"pressure"``
+            (:class:`wsph.solver.SolverConfig`).
         device: Warp device.
     """
     dx = float(spacing)
@@ -96,7 +98,7 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
         dim=2, eos=eos, kernel=kernel, h_factor=hf, adaptive_h=False, density="continuity", delta=delta,
         viscosity="none", nu=nu, walls=True, no_slip=True, courant=courant, box_lo=(-buffer, -buffer),
         box_hi=(length + buffer, height + buffer), inlet_x=0.0, outlet_x=length, buffer_length=buffer,
-        inflow=profile, outlet_pressure=outlet_pressure, bodies=bool(bodies),
+        inflow=profile, outlet_pressure=outlet_pressure, outlet=outlet, bodies=bool(bodies),
         # the bodies are wholly immersed: their forces measured from the pressure level the outlet holds
         force_reference_pressure=outlet_pressure if bodies else 0.0,
     )
@@ -155,6 +157,7 @@ class Channel:
         c0_factor: sound speed over the largest inflow speed [-], > 0.
         delta: delta-SPH density diffusion coefficient [-], in [0, 1].
         courant: Courant factor [-], in (0, 10].
+        outlet: the outlet [-], characteristic (non-reflecting) or pressure (holds the level; reflects sound).
     """
 
     channel: Floats = (1.0, 0.2)
@@ -169,6 +172,7 @@ class Channel:
     c0_factor: float = 10.0
     delta: float = 0.1
     courant: float = 0.4
+    outlet: str = "characteristic"
     history: list = field(default_factory=list, init=False, compare=False, repr=False)
 
     def __post_init__(self):
@@ -179,6 +183,8 @@ class Channel:
             raise ValueError(f"channel must be two positive lengths L,H [m], got {self.channel!r}")
         if self.inflow not in INFLOWS:
             raise ValueError(f"inflow must be one of {', '.join(INFLOWS)}, got {self.inflow!r}")
+        if self.outlet not in OUTLETS:
+            raise ValueError(f"outlet must be one of {', '.join(OUTLETS)}, got {self.outlet!r}")
         _kernels.get(self.kernel)
         _, radius, layers = _reach(self.kernel, self.h_factor, self.spacing)
         _check_length(self.channel[0], layers * self.spacing)
@@ -201,7 +207,8 @@ class Channel:
         length, height = self.channel
         self.history.clear()
         return open_channel(length, height, self.spacing, self.u_mean, self.nu, self.rho0, self.inflow, self.kernel,
-                            self.h_factor, self.c0_factor, self.delta, self.courant, device=device)
+                            self.h_factor, self.c0_factor, self.delta, self.courant, outlet=self.outlet,
+                            device=device)
 
     def monitor(self, state, t: float) -> None:
         """Every 0.01 s: (t, mass in, mass out, mean pressure of the fluid in the middle fifth of the channel)."""
@@ -289,7 +296,7 @@ class Cylinder(Channel):
         p_out = self.rho0 * u_max**2 if self.outlet_pressure is None else self.outlet_pressure
         return open_channel(length, height, self.spacing, self.u_mean, self.nu, self.rho0, self.inflow, self.kernel,
                             self.h_factor, self.c0_factor, self.delta, self.courant, outlet_pressure=p_out,
-                            bodies=self._bodies(), device=device)
+                            bodies=self._bodies(), outlet=self.outlet, device=device)
 
     def monitor(self, state, t: float) -> None:
         """Every 0.01 s: the channel's record and the fluid's force on the cylinder."""
