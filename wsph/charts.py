@@ -11,8 +11,8 @@ on every scene with a reference, each scored against it:
   figures bin it);
 - ``channel``: plane Poiseuille flow between open ends at t = 2 s, the fluid's largest |u - u_exact| over the
   largest speed;
-- ``cylinder``: Schäfer & Turek's 2D-1 (Re = 20) to t = 4 s, |C_D / 5.58 - 1| (the drag averaged over the last
-  quarter);
+- ``cylinder``: Schäfer & Turek's 2D-1 (Re = 20) to t = 8 s, |C_D / 5.58 - 1| (the drag averaged over the last
+  half);
 - ``floating-body``: a box floating at half the water's density, t = 4 s, |draft / Archimedes' - 1| (the last
   third);
 - ``wave-tank``: a piston wavemaker's waves at the first gauge, the last four periods of 10 s, |height / linear
@@ -69,7 +69,7 @@ FULL = {
     "sedov": {"particles": [2704, 5476, 10816], "h_scale": [1.0], "kwargs": {}},
     "channel": {"particles": [1000, 2000, 4000], "h_scale": [1.0], "kwargs": {}},
     # minutes a run at the finest: the liquid kernels only
-    "cylinder": {"particles": [2250, 4500, 9000], "h_scale": [1.0], "kwargs": {"t_end": 4.0}, "kernels": LIQUID},
+    "cylinder": {"particles": [2250, 4500, 9000], "h_scale": [1.0], "kwargs": {"t_end": 8.0}, "kernels": LIQUID},
     "floating-body": {"particles": [800, 1600, 3200], "h_scale": [1.0], "kwargs": {}, "kernels": LIQUID},
     "kelvin-helmholtz": {"particles": [2890, 5780, 11560], "h_scale": [1.0], "kwargs": {"t_end": 1.0},
                          "kernels": ("cubic_spline", "quintic_spline", "wendland_c4")},
@@ -103,7 +103,7 @@ LABELS = {"shock-tube": "Sod shock tube, t = 0.2: L1 density error",
           "dam-break": "2D dam break, T <= 2: mean |front error| vs the converged front",
           "sedov": "2D Sedov blast, t = 0.1: 1 - peak density / exact (60 rings on [0, 1.5 R])",
           "channel": "open channel (Poiseuille), t = 2 s: max |u - u_exact| / u_max",
-          "cylinder": "cylinder, Schäfer & Turek 2D-1 (Re = 20), t = 4 s: |C_D / 5.58 - 1|",
+          "cylinder": "cylinder, Schäfer & Turek 2D-1 (Re = 20), t = 8 s: |C_D / 5.58 - 1| (4-8 s)",
           "floating-body": "floating box (half the water's density), t = 4 s: |draft / Archimedes' - 1|",
           "kelvin-helmholtz": "Kelvin-Helmholtz, 0.25 <= t <= 1: |growth rate / linear theory - 1|",
           "wave-tank": "wave tank, first gauge, last 4 periods of 10 s: |wave height / linear theory - 1|",

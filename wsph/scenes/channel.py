@@ -267,7 +267,8 @@ class Cylinder(Channel):
             (``SolverConfig.force_reference_pressure``): the symmetric pressure gradient's sum of a constant
             pressure does not cancel round the body's disordered neighbours, which with the exact reaction made
             the drag depend on the level (C_D 5.46, 6.14, 6.30 at 0, rho0 u_max^2 and twice that, D = 10
-            spacings, over 2-4 s); measured from it, 5.34, 5.64, 5.44 (over 3-4 s; the run at 0 has voids).
+            spacings, over 2-4 s); measured from it, 5.34, 5.64, 5.44 (over 3-4 s, a pressure outlet; the run at
+            0 has voids).
     """
 
     channel: Floats = (2.2, 0.41)
@@ -307,12 +308,13 @@ class Cylinder(Channel):
             self.history[-1] = (*self.history[-1], float(f[0]), float(f[1]))
 
     def score(self, state, t) -> dict:
-        """Drag and lift coefficients over the last quarter (mean, min, max), the Strouhal number where the lift
-        oscillates, the mass in and out."""
+        """Drag and lift coefficients over the last half (mean, min, max), the Strouhal number where the lift
+        oscillates, the mass in and out. The drag is steady from about 1 s, and swings by about +-10% within a
+        second: a one-second mean moves by about 2% from run to run, the last half of 8 s by about 1%."""
         if len(self.history) < 10:
             return {}
         h = np.array(self.history)
-        late = h[h[:, 0] >= 0.75 * h[-1, 0]]
+        late = h[h[:, 0] >= 0.5 * h[-1, 0]]
         scale = 2.0 / (self.rho0 * self.u_mean**2 * self.diameter)
         cd, cl = scale * late[:, 4], scale * late[:, 5]
         out = {"cd": float(cd.mean()), "cd_min": float(cd.min()), "cd_max": float(cd.max()),
