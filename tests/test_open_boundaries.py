@@ -140,6 +140,10 @@ def test_bad_open_configurations_are_refused():
         SolverConfig(**base, inlet_x=0.0, outlet_x=1.0, buffer_length=0.2, inflow=parabolic(1.0, 0.0, 1.0))
     with pytest.raises(ValueError, match="channel: the length must be at least two buffer lengths"):
         Channel(channel=(0.02, 0.2), particles=200)
+    with pytest.raises(ValueError, match="outlet must be one of characteristic, pressure, got 'free'"):
+        SolverConfig(**base, outlet="free")
+    with pytest.raises(ValueError, match="outlet must be one of characteristic, pressure, got 'open'"):
+        Channel(outlet="open")
 
 
 def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
@@ -156,7 +160,7 @@ def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
 
 def _cylinder_drag(particles: int, t_end: float = 6.0, since: float = 3.0) -> float:
     """The cylinder's mean C_D from ``since`` to ``t_end`` [s] (its drag swings by about +-10% within a second, so
-    a one-second mean moves by about 2% from run to run)."""
+    a one-second mean moves by about 2% from one second to the next)."""
     scene = Cylinder(particles=particles, t_end=t_end)
     cfg, state = scene.build("cpu")
     solver = Solver(cfg, state)
@@ -225,7 +229,7 @@ def _pulse_response(outlet: str, amplitude: float, t_end: float = 0.7) -> tuple[
 def test_characteristic_outlet_lets_a_sound_pulse_leave():
     """Issue 15: a sound pulse (5 q high) runs down the channel past x = 1 m (at 0.2 s), meets the outlet at 1.5 m
     and what it reflects passes x = 1 m again at 0.53 s. The difference from the same run without the pulse (the
-    flow's own pressure and noise) over the incident peak: the characteristic outlet reflects +8.5% (measured),
+    flow's own pressure and noise) over the incident peak: the characteristic outlet reflects +8.6% (measured),
     the pressure outlet -29% (inverted)."""
     q, amplitude = 0.5 * 0.2**2, 5.0
     reflection = {}

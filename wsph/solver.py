@@ -187,8 +187,8 @@ class SolverConfig:
             periodic axis.
         buffer_length: the buffers' length along x [m], at least the kernel's support radius.
         outlet_pressure: the outlet's reference pressure [Pa] (it sets the pressure level).
-        outlet: ``"characteristic"`` (the default): a non-reflecting outlet, whose buffer takes the fluid's
-            extrapolated velocity and the pressure of the outgoing characteristic alone (Lastiwka et al. 2009;
+        outlet: ``"characteristic"`` (the default): a non-reflecting outlet, whose buffer takes the pressure and
+            velocity perturbation of the outgoing characteristic alone (Lastiwka et al. 2009;
             :mod:`wsph._solver_kernels.open`), so that sound waves leave and the steady pressure relaxes to
             ``outlet_pressure``; ``"pressure"``: the buffer holds ``outlet_pressure`` and the velocity each particle
             crossed with (a pressure outlet, which reflects sound waves, inverted).

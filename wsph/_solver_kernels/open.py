@@ -20,8 +20,8 @@ buffer particle's mirror point; its velocity perturbation the outlet section's (
 of the plane, volume-weighted by ``4 s (1 - s)`` across it, its x-velocity less the inflow's at the same y, z)
 less that perturbation's exponential average over ``SphParams.outlet_relax`` (the mean flow, whatever the
 outflow's profile): the plane acoustic wave's. A buffer particle drifts at the velocity it crossed with, less the
-section's perturbation then. Measured on a pressure pulse (``tests/test_open_boundaries.py``): about 8% reflected
-(in phase), against about 30-45% (inverted) from a pressure outlet.
+section's perturbation then (at least half its velocity). Measured on a sound pulse (``tests/test_open_boundaries.py``):
++8.6% reflected (in phase), against -29% (inverted) from a pressure outlet.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from ..terms import mirror_across, parked_position
 from .key import Spec, SphParams
 
 __all__ = ["create_open_state", "create_open_transfer"]
+
 
 @wp.func
 def section_perturbation(outlet: wp.array(dtype=wp.float64)) -> float:
@@ -164,8 +165,9 @@ def create_open_transfer(spec: Spec, inflow):
                     created += 1
             elif kind == FLUID and xi[0] >= params.outlet_x:
                 state.kind[i] = OUTLET
-                if wp.static(key.outlet_characteristic):  # keeps its velocity less the wave's (the last step's)
-                    state.v[i] = state.v[i] - wp.vec3(crossing, 0.0, 0.0)
+                if wp.static(key.outlet_characteristic):  # keeps its velocity less the wave's (the last step's),
+                    vx = state.v[i][0]                    # at least half of it: a slow particle by a wall still
+                    state.v[i] = wp.vec3(wp.max(vx - crossing, 0.5 * vx), state.v[i][1], state.v[i][2])  # leaves
                 flow[1] = flow[1] + wp.float64(state.m[i])
             elif kind == OUTLET and xi[0] < params.outlet_x:  # flowed back into the domain
                 state.kind[i] = FLUID

@@ -31,8 +31,9 @@ HEALTH_CAUSES = {
 
 @wp.func
 def block_start(b: int, n: int) -> int:
-    """The first particle of reduction block ``b`` of particles 0..n-1 (block b ends where b + 1 starts)."""
-    return (b * n) // REDUCE_BLOCKS
+    """The first particle of reduction block ``b`` of particles 0..n-1 (block b ends where b + 1 starts): the
+    first ``n mod B`` blocks one particle longer (``b n / B`` without its overflow past 2^31 / B particles)."""
+    return b * (n // REDUCE_BLOCKS) + wp.min(b, n % REDUCE_BLOCKS)
 
 
 def create_min_dt(spec: Spec):

@@ -310,7 +310,8 @@ class Cylinder(Channel):
     def score(self, state, t) -> dict:
         """Drag and lift coefficients over the last half (mean, min, max), the Strouhal number where the lift
         oscillates, the mass in and out. The drag is steady from about 1 s, and swings by about +-10% within a
-        second: a one-second mean moves by about 2% from run to run, the last half of 8 s by about 1%."""
+        second: a one-second mean moves by about 2% from one second to the next (and between runs whose time steps
+        differ, as a CLI run's, cut at the frames, and a script's), the last half of 8 s by about 1%."""
         if len(self.history) < 10:
             return {}
         h = np.array(self.history)
