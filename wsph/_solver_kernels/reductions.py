@@ -1,7 +1,7 @@
 """Reductions the host reads: the stable time step, the health check, the neighbour lists' status.
 
-Each runs in :data:`REDUCE_BLOCKS` blocks of consecutive particles (block b: particles ``b n / B`` to
-``(b + 1) n / B - 1``, in index order), one thread a block writing its own row of the output; the host reduces
+Each runs in :data:`REDUCE_BLOCKS` blocks of consecutive particles (:func:`block_start`: B blocks of ``n / B``
+particles, the first ``n mod B`` one longer, in index order), one thread a block writing its own row; the host reduces
 the rows (a minimum, a maximum, the first bad block). The blocks are fixed, so the results do not depend on the
 thread count, and the CPU launch splits the blocks over its threads.
 """
