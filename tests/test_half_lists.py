@@ -13,11 +13,11 @@ import warp as wp
 from regression_cases import build_case
 
 from wsph import eos, parallel
-from wsph.scenes import Channel, DamBreak, FloatingBody, ShockTube
+from wsph.scenes import Channel, Cylinder, DamBreak, FloatingBody, ShockTube
 from wsph.solver import Solver, SolverConfig
 from wsph.state import ParticleState
 
-RATES = ("a", "drho", "du", "grad_c", "dt_p")
+RATES = ("a", "drho", "du", "grad_c", "grad_rho", "dt_p")
 
 
 def _rates(cfg, state, half: bool):
@@ -47,6 +47,8 @@ def _scene(name):
         return dataclasses.replace(cfg, pressure_normalised=False), state
     if name == "channel":
         return Channel(particles=1200).build("cpu")
+    if name == "cylinder-renormalised":  # delta-SPH's gradient pass, round a body
+        return Cylinder(channel=(1.0, 0.41), particles=2000, delta_gradient="renormalised").build("cpu")
     return build_case(name)
 
 
@@ -66,7 +68,7 @@ def _gas():
 
 
 CASES = ["dam-break", "dam-break-3d", "hydrostatic", "poiseuille-no-slip", "tensile-gas", "taylor-green-symmetric",
-         "gas-fixed-h", "floating-body", "channel"]
+         "gas-fixed-h", "floating-body", "channel", "cylinder-renormalised"]
 
 
 def _built(name, shuffle: bool):

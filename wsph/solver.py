@@ -72,6 +72,7 @@ VISCOSITIES = ("none", "artificial")
 DENSITIES = ("summation", "continuity")
 SWITCHES = ("none", "morris_monaghan")
 OUTLETS = ("characteristic", "pressure")
+DELTA_GRADIENTS = ("hydrostatic", "renormalised")
 
 
 def check_range(name, value, lo, hi=math.inf, lo_open=False):
@@ -142,6 +143,12 @@ class SolverConfig:
         h_tolerance: relative convergence tolerance of the h iteration.
         density: ``"summation"`` or ``"continuity"`` (the seed's drho/dt = -rho div v; fixed h only).
         delta: delta-SPH density diffusion coefficient (continuity only; 0 = off; 0.1 is usual).
+        delta_gradient: what delta-SPH's term leaves alone, the part of each pair's density difference that a
+            smooth density gradient explains: ``"hydrostatic"`` (default) — a still liquid's (Fourtakas et al.
+            2019), so the term diffuses every other gradient, a flow's pressure gradient among them, at a rate of
+            order ``delta c0 H`` that does not fall with the resolution; ``"renormalised"`` — each particle's own
+            renormalised density gradient (Antuono et al. 2010), solved in an extra pair pass, so the term is zero
+            for any linear density field on any particle arrangement and falls as H^2 on a smooth one.
         nu: kinematic viscosity [m^2/s] of the laminar (Morris 1997) term; 0 = off.
         laminar_normalised: divide particle a's laminar term by its discrete kernel moment
             ``M_a = -(1/d) sum_b V_b r_ab dW/dr`` (1 in the continuum): the Morris operator is then exact for a
@@ -218,6 +225,7 @@ class SolverConfig:
     h_tolerance: float = 1e-4
     density: str = "summation"
     delta: float = 0.0
+    delta_gradient: str = "hydrostatic"
     nu: float = 0.0
     walls: bool = False
     no_slip: bool = False
@@ -271,6 +279,8 @@ class SolverConfig:
         if self.density == "continuity" and self.adaptive_h:
             raise ValueError("density='continuity' needs adaptive_h=False (h is fixed)")
         check_setting("delta", self.delta)
+        if self.delta_gradient not in DELTA_GRADIENTS:
+            raise ValueError(f"delta_gradient must be one of {', '.join(DELTA_GRADIENTS)}, got {self.delta_gradient!r}")
         check_range("nu", self.nu, 0.0)
         check_range("settle_time", self.settle_time, 0.0)
         check_range("settle_rate", self.settle_rate, 0.0)
@@ -613,14 +623,12 @@ class Solver:
         if self.key.walls:
             parallel.launch(k["wall_state" + mode], s.n_fixed, [p, s.arrays, lists], dev, start=n,
                             work=0.5 * self._visits)
-        if self.list_mode == LISTED and self.key.half_list:  # the even chunks, then the odd ones
-            chunks = -(-n // lists.chunk)
-            even, work = (chunks + 1) // 2, 0.5 * lists.chunk * self._visits
-            parallel.launch(k["force_listed"], even, [p, s.arrays, lists], dev, work=work)
-            parallel.launch(k["force_listed"], chunks - even, [p, s.arrays, lists], dev, start=even, work=work)
+        if self.key.diffusion_renormalised:  # the grid where the force pass records the lists
+            self._pair_pass("density_gradient" + MODE_NAMES[LISTED if self.list_mode == LISTED else GRID])
+            parallel.launch(k["density_gradient_finish"], n, [p, s.arrays], dev)
+        self._pair_pass("force" + mode)
+        if self.list_mode == LISTED and self.key.half_list:
             parallel.launch(k["force_finish"], n, [p, s.arrays], dev)
-        else:
-            parallel.launch(k["force" + mode], n, [p, s.arrays, lists], dev, work=self._visits)
         if self.list_mode == RECORD:
             self._list_recorded()
         if self.key.bodies:  # after the recording: with lists, the wall rows are those of this step
@@ -628,6 +636,19 @@ class Solver:
             body_force = k["body_force" + MODE_NAMES[LISTED if self.key.neighbour_list else GRID]]
             parallel.launch(body_force, s.n_fixed, [p, s.arrays, lists], dev, start=n)  # the bodies' few
             parallel.launch_plain(k["body_sum"], b.count, [p, s.n, s.arrays, b.arrays], dev)
+
+    def _pair_pass(self, name: str) -> None:
+        """Launch the pair pass ``name`` over the active particles: a thread per particle, or with half lists the
+        even chunks, then the odd ones (no two threads of a phase write one particle)."""
+        n, lists, kernel, inputs = self.state.n_active, self.lists, self.kernels[name], [self.params,
+                                                                                          self.state.arrays, self.lists]
+        if self.list_mode == LISTED and self.key.half_list:
+            chunks = -(-n // lists.chunk)
+            even, work = (chunks + 1) // 2, 0.5 * lists.chunk * self._visits
+            parallel.launch(kernel, even, inputs, self.device, work=work)
+            parallel.launch(kernel, chunks - even, inputs, self.device, start=even, work=work)
+        else:
+            parallel.launch(kernel, n, inputs, self.device, work=self._visits)
 
     def _list_moved(self) -> float:
         """Largest displacement [m] of a fluid particle (or a moving body's wall particle) since the neighbour

@@ -22,7 +22,7 @@ CORE = ("x", "v", "a", "v_pred", "m", "rho", "h", "omega", "p", "c", "dt_p", "id
 OPTIONAL = {"u": float, "u_pred": float, "du": float, "alpha": float, "div_v": float, "curl_v": float,
             "drho": float, "rho_pred": float, "v_wall": wp.vec3, "grad_c": wp.vec3, "body": wp.int32,
             "x_body": wp.vec3, "f_wall": wp.vec3, "force_scale": wp.vec2, "kind": wp.int32,
-            "v_sig": float}
+            "v_sig": float, "grad_rho": wp.vec3, "renorm": wp.mat33}
 PER_PARTICLE = CORE + tuple(OPTIONAL)
 ENERGY_ARRAYS = ("u", "u_pred", "du")
 
@@ -58,6 +58,8 @@ class ParticleArrays:
     force_scale: wp.array(dtype=wp.vec2)
     kind: wp.array(dtype=wp.int32)
     v_sig: wp.array(dtype=float)
+    grad_rho: wp.array(dtype=wp.vec3)
+    renorm: wp.array(dtype=wp.mat33)
 
 
 @wp.kernel(enable_backward=False)
@@ -103,6 +105,9 @@ class ParticleState:
             outflow buffer, or a free slot (``FLUID``, ``INLET``, ``OUTLET``, ``DEAD``), else (0,).
         v_sig: with half neighbour lists, the largest signal velocity of each fluid particle's pairs [m/s] (the
             force pass gathers it from both sides of a pair; the solver allocates it), else (0,).
+        grad_rho, renorm: with delta-SPH's renormalised gradients, each active particle's renormalised density
+            gradient [kg/m^(d+1)] and the renormalisation matrix it was solved with [-]
+            (:mod:`wsph._solver_kernels.density_gradient`), else (0,).
         dt_p: per-particle stable time step [s], (n,).
         ids: stable particle ids, (n,), int32.
         arrays: all of the above as one :class:`ParticleArrays` struct (what the solver's kernels take).

@@ -75,6 +75,9 @@ OPTIONS: tuple[Option, ...] = (
            lambda c: c.density == "continuity", arrays=("drho", "rho_pred"), excludes=("adaptive_h",)),
     Option("density_diffusion", "diffusion", "delta-SPH density diffusion (Molteni & Colagrossi 2009)",
            "delta > 0", lambda c: c.delta > 0.0, requires=("continuity",)),
+    Option("diffusion_renormalised", "renorm", "delta-SPH with renormalised density gradients (Antuono et al. 2010)",
+           "delta_gradient='renormalised'", lambda c: c.delta_gradient == "renormalised",
+           arrays=("grad_rho", "renorm"), requires=("density_diffusion",)),
     Option("laminar", "laminar", "laminar viscosity (Morris et al. 1997)", "nu > 0", lambda c: c.nu > 0.0),
     Option("laminar_normalised", "normalised", "moment-normalised laminar viscosity", "laminar_normalised=True",
            lambda c: c.laminar_normalised, requires=("laminar",)),
@@ -216,15 +219,75 @@ def delta_sph_coefficient(delta: float, ell: float, c0: float) -> float:
 
 @wp.func
 def delta_sph_diffusion(coefficient: float, m_b: float, inv_rho_b: float, rho_a: float, rho_b: float,
-                        rho_h_a: float, gravity: wp.vec3, r_ab: wp.vec3, f_ab: float, inv_r: float) -> float:
+                        linear_ab: float, f_ab: float, inv_r: float) -> float:
     """Delta-SPH density diffusion of one pair [kg/m^d/s] (Molteni & Colagrossi 2009, CPC 180, 861).
 
-    ``2 delta (H/2) c0 V_b (rho_a - rho_b - rho^H_ab) F_ab / r_ab``, with the hydrostatic part
-    ``rho^H_ab = rho^H_a - rho^H_b = rho0 g . r_ab / c_a^2`` removed (Fourtakas et al. 2019, C&F 190, 346);
-    ``rho_h_a = rho0 / c_a^2``, ``coefficient`` from :func:`delta_sph_coefficient`.
+    ``2 delta (H/2) c0 V_b (rho_a - rho_b - linear_ab) F_ab / r_ab``, with the part of the density difference
+    that a smooth density field's gradient explains removed: ``linear_ab`` from
+    :func:`hydrostatic_density_difference` (Fourtakas et al. 2019) or :func:`renormalised_density_difference`
+    (Antuono et al. 2010); ``coefficient`` from :func:`delta_sph_coefficient`.
     """
-    rho_h = rho_h_a * wp.dot(gravity, r_ab)  # dP = c^2 drho
-    return coefficient * (m_b * inv_rho_b) * (rho_a - rho_b - rho_h) * f_ab * inv_r
+    return coefficient * (m_b * inv_rho_b) * (rho_a - rho_b - linear_ab) * f_ab * inv_r
+
+
+@wp.func
+def hydrostatic_density_difference(rho_h_a: float, gravity: wp.vec3, r_ab: wp.vec3) -> float:
+    """``rho^H_a - rho^H_b = rho0 g . r_ab / c_a^2`` [kg/m^d], the hydrostatic part of a pair's density difference
+    (Fourtakas et al. 2019, C&F 190, 346; ``rho_h_a = rho0 / c_a^2``, since dP = c^2 drho): the term then leaves
+    a still liquid's hydrostatic density alone, but not the gradient of a flowing one."""
+    return rho_h_a * wp.dot(gravity, r_ab)  # dP = c^2 drho
+
+
+@wp.func
+def renormalised_density_difference(grad_a: wp.vec3, grad_b: wp.vec3, r_ab: wp.vec3) -> float:
+    """``(<grad rho>^L_a + <grad rho>^L_b) . r_ab / 2`` [kg/m^d], a pair's density difference as the particles'
+    renormalised gradients (:func:`renormalised_gradient`) give it (Antuono, Colagrossi, Marrone & Molteni 2010,
+    CPC 181, 532, eq. 13): delta-SPH is then zero for any linear density field, on any particle arrangement, where
+    with the hydrostatic part alone it diffuses every other gradient (a flow's pressure gradient) at a rate
+    ``~ delta c0 H`` that does not fall with the resolution."""
+    return 0.5 * wp.dot(grad_a + grad_b, r_ab)
+
+
+@wp.func
+def renormalisation_pair(m_b: float, inv_rho_b: float, f_ab: float, inv_r: float, r_ab: wp.vec3) -> wp.mat33:
+    """Pair term of the renormalisation matrix ``B_a = sum_b V_b (x_b - x_a) (x) grad_a W_ab`` [-] (the identity
+    in the continuum, with a full support): ``-V_b F_ab / r_ab r_ab (x) r_ab``."""
+    return wp.outer(r_ab, r_ab) * (-(m_b * inv_rho_b) * f_ab * inv_r)
+
+
+@wp.func
+def density_gradient_pair(m_b: float, inv_rho_b: float, rho_a: float, rho_b: float, f_ab: float, inv_r: float,
+                          r_ab: wp.vec3) -> wp.vec3:
+    """Pair term of the density gradient's difference form ``sum_b V_b (rho_b - rho_a) grad_a W_ab`` [kg/m^(d+1)]
+    (the seed's ``rho grad A = grad(rho A) - A grad rho`` applied to rho, with the interpolant's V_b)."""
+    return r_ab * ((m_b * inv_rho_b) * (rho_b - rho_a) * f_ab * inv_r)
+
+
+# the renormalisation matrix's determinant below which it is not inverted (the fallback gradient is taken), as a
+# d-th power: a half support (a particle at a flat free surface) has det B = 0.5^d, a quarter support (a corner in
+# 2D) 0.25^2; a splashed particle with a few neighbours less
+RENORMALISATION_MIN = 0.25
+
+
+@wp.func
+def renormalised_gradient(b: wp.mat33, raw: wp.vec3, dim: int, fallback: wp.vec3) -> wp.vec3:
+    """``B_a^-1 raw`` (Randles & Libersky 1996, CMAME 139, 375): the gradient, exact for a linear field on any
+    arrangement and a truncated support, from its difference form ``raw`` and the renormalisation matrix ``b``
+    (:func:`renormalisation_pair`), on the first ``dim`` axes; ``fallback`` where ``det B`` is under
+    ``RENORMALISATION_MIN^dim`` (too few neighbours to solve)."""
+    m = b
+    floor = RENORMALISATION_MIN
+    if dim < 3:
+        m[2, 2] = 1.0
+    else:
+        floor = floor * RENORMALISATION_MIN
+    if dim < 2:
+        m[1, 1] = 1.0
+    else:
+        floor = floor * RENORMALISATION_MIN
+    if wp.determinant(m) < floor:
+        return fallback
+    return wp.inverse(m) * raw
 
 
 @wp.func

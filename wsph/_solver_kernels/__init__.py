@@ -16,6 +16,7 @@ from functools import lru_cache
 
 from .bodies import create_body_drift, create_body_force, create_body_kick, create_body_sum, create_place_walls
 from .density import MAX_H_ITERATIONS, create_density, create_equation_of_state
+from .density_gradient import create_density_gradient, create_density_gradient_finish
 from .force import create_force, create_force_finish
 from .integrate import create_kick, create_kick_drift
 from .key import FLAGS, GRID, LISTED, MODE_NAMES, RECORD, KernelKey, NeighbourLists, Spec, SphParams
@@ -33,7 +34,8 @@ def build(key: KernelKey) -> dict:
     """The kernels ``key`` needs, by name: kick_drift, equation_of_state, kick, min_dt, health, density
     (summation), and force and (walls) wall_state per neighbour mode: ``force`` for ``GRID``; with neighbour
     lists ``force_record`` and ``force_listed`` (:data:`MODE_NAMES`), list_status, list_record and wall_record
-    (and force_finish with half lists); with bodies
+    (and force_finish with half lists); with renormalised delta-SPH density_gradient (and
+    density_gradient_listed with lists) and density_gradient_finish; with bodies
     body_drift, place_walls, body_force (``body_force_listed`` with lists), body_sum and body_kick."""
     spec = Spec.of(key)
     kernels = {"kick_drift": create_kick_drift(spec), "equation_of_state": create_equation_of_state(spec),
@@ -44,6 +46,10 @@ def build(key: KernelKey) -> dict:
         kernels["force" + MODE_NAMES[mode]] = create_force(spec, mode)
         if key.walls:
             kernels["wall_state" + MODE_NAMES[mode]] = create_wall_state(spec, mode)
+    if key.diffusion_renormalised:  # a grid query where the force pass records the lists
+        for mode in (GRID, LISTED) if key.neighbour_list else (GRID,):
+            kernels["density_gradient" + MODE_NAMES[mode]] = create_density_gradient(spec, mode)
+        kernels["density_gradient_finish"] = create_density_gradient_finish(spec)
     if key.neighbour_list:
         kernels["list_status"] = create_list_status(spec)
         kernels["list_record"] = create_list_record(spec, walls=False)

@@ -41,16 +41,18 @@ from ..terms import (
     force_dt,
     full_support_factor,
     full_support_normalised,
+    hydrostatic_density_difference,
     kernel_moment,
     moment_factor,
     moment_normalised,
     momentum_pair,
     morris_laminar,
     pair_signal_velocity,
+    renormalised_density_difference,
     viscous_dt,
     viscous_pressures,
 )
-from .key import GRID, LISTED, MODE_NAMES, RECORD, NeighbourLists, Spec, SphParams
+from .key import GRID, LISTED, MODE_NAMES, RECORD, NeighbourLists, Spec, SphParams, half_chunk
 
 __all__ = ["create_force", "create_force_finish"]
 
@@ -68,17 +70,14 @@ def create_force(spec: Spec, mode: int = GRID):
         x, v_pred, m, h, omega, p, c = state.x, state.v_pred, state.m, state.h, state.omega, state.p, state.c
         alpha, div_v, curl_v, u_pred, v_wall = state.alpha, state.div_v, state.curl_v, state.u_pred, state.v_wall
         acc, du, drho, grad_c, v_sig = state.a, state.du, state.drho, state.grad_c, state.v_sig
+        grad_rho = state.grad_rho
         nbr = lists.nbr
         first = wp.tid() + offset
         last = first + 1
-        if wp.static(half):  # thread t: chunk 2 t, or 2 (t - n_even) + 1 past the even ones
-            n_even = (params.n_active + 2 * lists.chunk - 1) // (2 * lists.chunk)
-            chunk = 2 * first
-            if first >= n_even:
-                chunk = 2 * (first - n_even) + 1
-            first = chunk * lists.chunk
-            last = wp.min(first + lists.chunk, params.n_active)
-            if chunk % 2 == 0:  # no other thread writes this chunk or the next before the odd phase
+        if wp.static(half):
+            chunk = half_chunk(first, params.n_active, lists.chunk)
+            first, last = chunk[1], chunk[2]
+            if chunk[0] % 2 == 0:  # no other thread writes this chunk or the next before the odd phase
                 for k in range(first, wp.min(first + 2 * lists.chunk, params.n_active)):
                     acc[k] = wp.vec3(0.0, 0.0, 0.0)
                     v_sig[k] = 0.0
@@ -97,6 +96,9 @@ def create_force(spec: Spec, mode: int = GRID):
             pa = (p[i] + params.p_background) * inv_orho2_i
             diffusion_i = delta_sph_coefficient(params.delta, ell, params.eos.c0)
             rho_h_i = params.eos.rho0 / (ci * ci)
+            grad_i = wp.vec3(0.0, 0.0, 0.0)
+            if wp.static(key.diffusion_renormalised):
+                grad_i = grad_rho[i]
             alpha_i = params.alpha
             if wp.static(key.switch):
                 alpha_i = alpha[i]
@@ -180,13 +182,20 @@ def create_force(spec: Spec, mode: int = GRID):
                             if near:
                                 drho_j = continuity_rate(mi, w, fj)
                             if wp.static(key.density_diffusion):
-                                if fluid_j:
-                                    drho_sum += delta_sph_diffusion(diffusion_i, mj, inv_rhoj, rhoi, rhoj, rho_h_i,
-                                                                    params.gravity, dx, fi, inv_r)
-                                if near:  # fixed h: the same coefficient; rho^H_b with c_b
-                                    drho_j += delta_sph_diffusion(diffusion_i, mi, inv_rhoi, rhoj, rhoi,
-                                                                  params.eos.rho0 / (cj * cj), params.gravity, -dx,
-                                                                  fj, inv_r)
+                                if fluid_j:  # a near pair is fluid
+                                    linear = float(0.0)  # the part of rho_a - rho_b a smooth gradient explains
+                                    if wp.static(key.diffusion_renormalised):
+                                        linear = renormalised_density_difference(grad_i, grad_rho[j], dx)
+                                    else:
+                                        linear = hydrostatic_density_difference(rho_h_i, params.gravity, dx)
+                                    drho_sum += delta_sph_diffusion(diffusion_i, mj, inv_rhoj, rhoi, rhoj, linear, fi,
+                                                                    inv_r)
+                                    if near:  # fixed h: the same coefficient; rho^H_b with c_b
+                                        if wp.static(not key.diffusion_renormalised):
+                                            linear = -hydrostatic_density_difference(params.eos.rho0 / (cj * cj),
+                                                                                     params.gravity, -dx)
+                                        drho_j += delta_sph_diffusion(diffusion_i, mi, inv_rhoi, rhoj, rhoi, -linear,
+                                                                      fj, inv_r)
                             if near:
                                 drho[j] = drho[j] + drho_j
                         # viscous velocity difference: walls count only with no-slip, with their mirrored velocity

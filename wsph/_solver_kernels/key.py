@@ -12,7 +12,8 @@ from .. import kernels as _kernels
 from ..neighbours import Periodicity, separation
 from ..terms import OPTIONS, check_consistent
 
-__all__ = ["KernelKey", "SphParams", "NeighbourLists", "Spec", "FLAGS", "GRID", "RECORD", "LISTED", "MODE_NAMES"]
+__all__ = ["KernelKey", "SphParams", "NeighbourLists", "Spec", "half_chunk", "FLAGS", "GRID", "RECORD", "LISTED",
+           "MODE_NAMES"]
 
 FLAGS = tuple(o.flag for o in OPTIONS)
 # where a pair pass finds its neighbours: a grid query, a grid query that records the Verlet list, the list.
@@ -145,6 +146,18 @@ class NeighbourLists:
     wall_start: wp.array(dtype=int)
     wall_count: wp.array(dtype=int)
     wall_nbr: wp.array(dtype=int)
+
+
+@wp.func
+def half_chunk(t: int, n_active: int, chunk: int) -> wp.vec3i:
+    """Thread ``t``'s chunk of a half-list pass (:class:`NeighbourLists`): ``(k, first, last)``, chunk k = 2 t, or
+    2 (t - n_even) + 1 past the even ones, and its particles ``first .. last - 1``."""
+    n_even = (n_active + 2 * chunk - 1) // (2 * chunk)
+    k = 2 * t
+    if t >= n_even:
+        k = 2 * (t - n_even) + 1
+    first = k * chunk
+    return wp.vec3i(k, first, wp.min(first + chunk, n_active))
 
 
 @dataclass(frozen=True)

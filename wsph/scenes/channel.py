@@ -19,7 +19,7 @@ from .. import kernels as _kernels
 from ..bodies import Bodies, Body
 from ..geometry import Sphere, lattice_points, wall_points
 from ..open_boundaries import DEAD, FLUID, INLET, OUTLET, parabolic, uniform
-from ..solver import OUTLETS, SolverConfig
+from ..solver import DELTA_GRADIENTS, OUTLETS, SolverConfig
 from ..state import ParticleState
 from .tank import layers_for, pad3
 from .validate import Floats, check_count, check_positive, check_solver_options
@@ -37,7 +37,8 @@ SPARE = 0.25  # free slots reserved, a fraction of the live particles
 def open_channel(length: float, height: float, spacing: float, u_mean: float, nu: float, rho0: float = 1.0,
                  inflow: str = "parabolic", kernel: str = "wendland_c4", h_factor: float | None = None,
                  c0_factor: float = 10.0, delta: float = 0.1, courant: float = 0.4, outlet_pressure: float = 0.0,
-                 bodies=(), spare: int | None = None, outlet: str = "characteristic", device=None):
+                 bodies=(), spare: int | None = None, outlet: str = "characteristic",
+                 delta_gradient: str = "hydrostatic", device=None):
     """``(SolverConfig, ParticleState)`` of the open channel ``[0, length] x [0, height]`` [m].
 
     Args:
@@ -57,6 +58,8 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
         spare: free slots for particles the inflow creates ahead of those the outflow removes (default a quarter
             of the live particles, at least 64).
         outlet: the outlet's treatment, ``"characteristic"`` (non-reflecting) or ``"pressure"``
+            (:class:`wsph.solver.SolverConfig`).
+        delta_gradient: the density gradient delta-SPH leaves alone, ``"hydrostatic"`` or ``"renormalised"``
             (:class:`wsph.solver.SolverConfig`).
         device: Warp device.
     """
@@ -96,9 +99,9 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
     density = np.concatenate([rho, np.full(spare, rho0), np.full(len(walls), rho0)])
     cfg = SolverConfig(
         dim=2, eos=eos, kernel=kernel, h_factor=hf, adaptive_h=False, density="continuity", delta=delta,
-        viscosity="none", nu=nu, walls=True, no_slip=True, courant=courant, box_lo=(-buffer, -buffer),
-        box_hi=(length + buffer, height + buffer), inlet_x=0.0, outlet_x=length, buffer_length=buffer,
-        inflow=profile, outlet_pressure=outlet_pressure, outlet=outlet, bodies=bool(bodies),
+        delta_gradient=delta_gradient, viscosity="none", nu=nu, walls=True, no_slip=True, courant=courant,
+        box_lo=(-buffer, -buffer), box_hi=(length + buffer, height + buffer), inlet_x=0.0, outlet_x=length,
+        buffer_length=buffer, inflow=profile, outlet_pressure=outlet_pressure, outlet=outlet, bodies=bool(bodies),
         # the bodies are wholly immersed: their forces measured from the pressure level the outlet holds
         force_reference_pressure=outlet_pressure if bodies else 0.0,
     )
@@ -158,6 +161,8 @@ class Channel:
         delta: delta-SPH density diffusion coefficient [-], in [0, 1].
         courant: Courant factor [-], in (0, 10].
         outlet: the outlet [-], characteristic (non-reflecting) or pressure (holds the level; reflects sound).
+        delta_gradient: what delta-SPH leaves alone [-], hydrostatic (a still liquid's density gradient) or
+            renormalised (each particle's own, an extra pair pass; Antuono et al. 2010).
     """
 
     channel: Floats = (1.0, 0.2)
@@ -173,6 +178,7 @@ class Channel:
     delta: float = 0.1
     courant: float = 0.4
     outlet: str = "characteristic"
+    delta_gradient: str = "hydrostatic"
     history: list = field(default_factory=list, init=False, compare=False, repr=False)
 
     def __post_init__(self):
@@ -185,6 +191,9 @@ class Channel:
             raise ValueError(f"inflow must be one of {', '.join(INFLOWS)}, got {self.inflow!r}")
         if self.outlet not in OUTLETS:
             raise ValueError(f"outlet must be one of {', '.join(OUTLETS)}, got {self.outlet!r}")
+        if self.delta_gradient not in DELTA_GRADIENTS:
+            raise ValueError(f"delta_gradient must be one of {', '.join(DELTA_GRADIENTS)}, got "
+                             f"{self.delta_gradient!r}")
         _kernels.get(self.kernel)
         _, radius, layers = _reach(self.kernel, self.h_factor, self.spacing)
         _check_length(self.channel[0], layers * self.spacing)
@@ -208,7 +217,7 @@ class Channel:
         self.history.clear()
         return open_channel(length, height, self.spacing, self.u_mean, self.nu, self.rho0, self.inflow, self.kernel,
                             self.h_factor, self.c0_factor, self.delta, self.courant, outlet=self.outlet,
-                            device=device)
+                            delta_gradient=self.delta_gradient, device=device)
 
     def monitor(self, state, t: float) -> None:
         """Every 0.01 s: (t, mass in, mass out, mean pressure of the fluid in the middle fifth of the channel)."""
@@ -297,7 +306,8 @@ class Cylinder(Channel):
         p_out = self.rho0 * u_max**2 if self.outlet_pressure is None else self.outlet_pressure
         return open_channel(length, height, self.spacing, self.u_mean, self.nu, self.rho0, self.inflow, self.kernel,
                             self.h_factor, self.c0_factor, self.delta, self.courant, outlet_pressure=p_out,
-                            bodies=self._bodies(), outlet=self.outlet, device=device)
+                            bodies=self._bodies(), outlet=self.outlet, delta_gradient=self.delta_gradient,
+                            device=device)
 
     def monitor(self, state, t: float) -> None:
         """Every 0.01 s: the channel's record and the fluid's force on the cylinder."""
