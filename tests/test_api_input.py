@@ -72,6 +72,12 @@ def test_solver_config_rejects(kwargs, message):
         SolverConfig(**base)
 
 
+def test_bodies_refuse_the_difference_form_whose_wall_terms_are_no_traction():
+    with pytest.raises(ValueError, match="bodies=True needs pressure_gradient='symmetric'"):
+        SolverConfig(dim=2, eos=eos.linear(1.0, 1.0), adaptive_h=False, density="continuity", walls=True, bodies=True,
+                     pressure_gradient="difference")
+
+
 def test_eos_rejects():
     with pytest.raises(ValueError, match="gamma must be > 1"):
         eos.ideal_gas(0.9)

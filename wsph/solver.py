@@ -175,7 +175,8 @@ class SolverConfig:
             phase that lets a set-up relax to equilibrium; 0 = none).
         settle_rate: damping rate of the settling phase [1/s].
         bodies: the walls include rigid bodies (:mod:`wsph.bodies`; the state's ``bodies``) that move, are
-            moved, or report the fluid's force on them; needs walls and fixed h.
+            moved, or report the fluid's force on them; needs walls, fixed h and the symmetric pressure
+            gradient.
         force_reference_pressure: with bodies, the pressure [Pa] their fluid forces are measured from (a gauge
             pressure): a closed body's force does not change with a constant added to the pressure, but its SPH
             sum over the wall particles does, by the disorder of the fluid particles around it, so in a flow held
@@ -305,6 +306,11 @@ class SolverConfig:
             raise ValueError(f"half_list must be True or False, got {self.half_list!r}")
         if self.bodies and not self.walls:
             raise ValueError("bodies=True needs walls=True (a body's particles are walls)")
+        if self.bodies and self.pressure_gradient == "difference":
+            raise ValueError("bodies=True needs pressure_gradient='symmetric': a body's force is the reaction of the "
+                             "symmetric pair forces on the fluid; the difference form's wall terms are the wall's "
+                             "share of the fluid's pressure gradient, not a traction (a cylinder's drag read 1.55 "
+                             "against 5.58)")
         if self.bodies and (self.adaptive_h or self.switch != "none" or self.balsara):
             raise ValueError("bodies=True needs adaptive_h=False, switch='none' and balsara=False (the liquid's "
                              "terms: the reaction on the walls is summed with the fluid's fixed h and constant alpha)")

@@ -138,9 +138,7 @@ def create_body_force(spec: Spec, mode: int = GRID):
                     rhoa = rho[j]
                     inv_rhoa = 1.0 / rhoa
                     inv_rho2_a = inv_rhoa * inv_rhoa
-                    pair = wp.vec2((p[j] + gauge) * inv_rho2_a, pw)
-                    if wp.static(key.pressure_difference):
-                        pair = wp.vec2(0.0, (p[i] - p[j]) * (inv_rhoa * inv_rhow))
+                    pair = wp.vec2((p[j] + gauge) * inv_rho2_a, pw)  # the symmetric form (bodies need it)
                     vis_v = v_pred[j] - v_pred[i]
                     viscous = False
                     if wp.static(key.no_slip):
