@@ -73,6 +73,10 @@ def test_lists_give_the_grid_gradient_and_diffusion_on_a_curved_field():
         for name in ("grad_rho", "drho"):
             a, b = grid.state.numpy(name), listed.state.numpy(name)
             assert np.abs(a - b).max() < 1e-4 * np.abs(a).max(), (half, name, np.abs(a - b).max())
+    for solver in (grid, listed):  # V_a V_b (rho_a - rho_b - linear_ab) F_ab / r_ab is antisymmetric in a, b
+        st = solver.state
+        volume_rate = (st.numpy("m") / st.numpy("rho_pred")).astype(np.float64) * st.numpy("drho")
+        assert abs(volume_rate.sum()) < 1e-6 * np.abs(volume_rate).sum(), volume_rate.sum()
 
 
 def test_hydrostatic_diffusion_of_a_linear_density_does_not_fall_with_the_resolution():
@@ -116,15 +120,15 @@ def test_both_leave_a_still_liquid_alone_and_the_renormalised_one_falls_faster_o
             assert still < 1e-3 * 0.1 * C0 * RHO0 * 9.81 / C0**2, (mode, dx, still)  # of delta c0 |grad rho|
             solver, pts = _block(dx, mode, density=_bump, jitter=0.0)
             rates[dx, mode] = float(np.abs(solver.state.numpy("drho")[inner]).max())
-    for mode, lo, hi in (("hydrostatic", 1.5, 2.6), ("renormalised", 4.0, 10.0)):
+    for mode, lo, hi in (("hydrostatic", 1.5, 2.6), ("renormalised", 5.5, 10.0)):
         ratio = rates[0.01, mode] / rates[0.005, mode]
         assert lo < ratio < hi, (mode, ratio, rates)
     assert rates[0.005, "renormalised"] < 0.2 * rates[0.005, "hydrostatic"], rates
 
 
 def test_a_particle_with_too_few_neighbours_takes_the_hydrostatic_gradient():
-    """Two particles alone (a splash): the renormalisation matrix is singular across their line, so the gradient
-    is the hydrostatic one, rho0 g / c^2, and the diffusion is then the hydrostatic form's."""
+    """Two particles alone (a splash): the renormalisation matrix is singular across their line (its smallest
+    eigenvalue 0), so the gradient is the hydrostatic one, rho0 g / c^2, and the diffusion the hydrostatic form's."""
     dx = 0.01
     pts, rho = np.array([[0.0, 0.0], [dx, 0.0]]), np.array([RHO0, RHO0 + 0.5])
     states = {}
@@ -139,6 +143,34 @@ def test_a_particle_with_too_few_neighbours_takes_the_hydrostatic_gradient():
     assert np.allclose(state.numpy("grad_rho")[:, :2], expected, rtol=1e-5, atol=0.0)
     assert np.abs(state.numpy("drho")).min() > 0.0
     assert np.allclose(state.numpy("drho"), states["hydrostatic"].numpy("drho"), rtol=1e-5)
+
+
+def test_renormalised_gradient_is_exact_in_3d_and_falls_back_only_at_corners():
+    """A jittered 3D block of linear density (grid queries): the gradient is the field's to round-off wherever the
+    renormalisation matrix is solved; the particles that take the fallback (the hydrostatic gradient: 0 here,
+    no gravity) sit within a support of three faces at once (the block's corners), and are few."""
+    dx = 0.02
+    pts = lattice([0.0, 0.0, 0.0], [0.24, 0.2, 0.16], dx)
+    pts = pts + np.random.default_rng(6).uniform(-0.2, 0.2, pts.shape) * dx
+    gradient = np.array([30.0, -20.0, 10.0])
+    cfg = SolverConfig(dim=3, eos=eos.linear(RHO0, C0), adaptive_h=False, density="continuity", delta=0.1,
+                       delta_gradient="renormalised", viscosity="none", neighbour_skin=0.0, sort_every=0)
+    state = ParticleState.for_config(cfg, pts, np.zeros_like(pts), RHO0 * dx**3 * np.ones(len(pts)),
+                                     RHO0 + pts @ gradient, smoothing_lengths=np.full(len(pts), cfg.h_factor * dx),
+                                     device="cpu")
+    Solver(cfg, state)
+    err = np.abs(state.numpy("grad_rho") - gradient).max(axis=1)
+    fallback = np.all(np.abs(state.numpy("grad_rho")) == 0.0, axis=1)
+    assert err[~fallback].max() < _round_off(dx), err[~fallback].max()
+    radius = cfg.support * cfg.h_factor * dx
+    near_faces = ((pts < radius) | (pts > np.array([0.24, 0.2, 0.16]) - radius)).sum(axis=1)
+    assert np.all(near_faces[fallback] == 3) and fallback.sum() <= 0.02 * len(pts), fallback.sum()
+
+
+def test_renormalised_delta_sph_refused_without_delta_sph():
+    for kwargs in ({"delta": 0.0, "density": "continuity"}, {"delta": 0.1, "density": "summation"}):
+        with pytest.raises(ValueError, match="delta_gradient='renormalised' is delta-SPH's: it needs delta > 0"):
+            SolverConfig(dim=2, eos=eos.linear(RHO0, C0), adaptive_h=False, delta_gradient="renormalised", **kwargs)
 
 
 def test_delta_gradient_refused_outside_its_names():

@@ -130,6 +130,29 @@ def test_half_lists_are_bit_identical_for_any_thread_count():
             assert np.array_equal(a, b)
 
 
+def test_renormalised_delta_sph_is_bit_identical_for_any_thread_count():
+    """The density-gradient pass runs in the force pass's chunks: 1, 2 and 3 threads give the same bits through
+    recordings and listed steps (an open channel: buffers, walls, the characteristic outlet)."""
+    results = []
+    try:
+        for threads in (1, 2, 3):
+            parallel.set_num_threads(threads)
+            cfg, state = Channel(particles=1200, delta_gradient="renormalised").build("cpu")
+            solver = Solver(cfg, state)
+            assert solver.key.half_list and solver.key.diffusion_renormalised
+            listed = 0
+            for _ in range(20):
+                solver.step(solver.stable_dt())
+                listed += solver.list_mode == 2
+            assert listed >= 10
+            results.append([state.numpy(name) for name in ("x", "v", "rho", "grad_rho", "drho")])
+    finally:
+        parallel.set_num_threads(None)
+    for other in results[1:]:
+        for a, b in zip(results[0], other, strict=True):
+            assert np.array_equal(a, b)
+
+
 def test_half_lists_conserve_momentum():
     """A periodic gas with no walls or gravity: each pair's forces on the two particles are opposite to the last
     bit, so sum m a is zero to the round-off of the sum (float32), < 1e-6 of sum |m a|."""

@@ -145,10 +145,13 @@ class SolverConfig:
         delta: delta-SPH density diffusion coefficient (continuity only; 0 = off; 0.1 is usual).
         delta_gradient: what delta-SPH's term leaves alone, the part of each pair's density difference that a
             smooth density gradient explains: ``"hydrostatic"`` (default) — a still liquid's (Fourtakas et al.
-            2019), so the term diffuses every other gradient, a flow's pressure gradient among them, at a rate of
-            order ``delta c0 H`` that does not fall with the resolution; ``"renormalised"`` — each particle's own
-            renormalised density gradient (Antuono et al. 2010), solved in an extra pair pass, so the term is zero
-            for any linear density field on any particle arrangement and falls as H^2 on a smooth one.
+            2019), so the term diffuses every other gradient, a flow's pressure gradient among them, where the
+            support is truncated (a body, a wall: the sum is over the fluid) at a rate of order
+            ``delta c0 |grad rho|`` that does not fall with the resolution; ``"renormalised"`` — each particle's own
+            renormalised density gradient (Antuono et al. 2010), solved in an extra pair pass (the hydrostatic one
+            where too few neighbours leave it ill-conditioned), so the term is zero for any linear density field on
+            any particle arrangement and falls about as H^3 on a smooth one on a lattice (O(H) with the hydrostatic
+            part). Needs ``delta > 0``.
         nu: kinematic viscosity [m^2/s] of the laminar (Morris 1997) term; 0 = off.
         laminar_normalised: divide particle a's laminar term by its discrete kernel moment
             ``M_a = -(1/d) sum_b V_b r_ab dW/dr`` (1 in the continuum): the Morris operator is then exact for a
@@ -282,6 +285,9 @@ class SolverConfig:
         check_setting("delta", self.delta)
         if self.delta_gradient not in DELTA_GRADIENTS:
             raise ValueError(f"delta_gradient must be one of {', '.join(DELTA_GRADIENTS)}, got {self.delta_gradient!r}")
+        if self.delta_gradient == "renormalised" and not (self.delta > 0.0 and self.density == "continuity"):
+            raise ValueError("delta_gradient='renormalised' is delta-SPH's: it needs delta > 0 and "
+                             f"density='continuity', got delta={self.delta!r}, density={self.density!r}")
         check_range("nu", self.nu, 0.0)
         check_range("settle_time", self.settle_time, 0.0)
         check_range("settle_rate", self.settle_rate, 0.0)

@@ -95,7 +95,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("shifting", "shifting", "particle shifting (Lind et al. 2012)", "shift_coefficient, shift_speed > 0",
            lambda c: c.shift_coefficient > 0.0 and c.shift_speed > 0.0, arrays=("grad_c",)),
     Option("pressure_difference", "pdiff", "difference-form pressure gradient", "pressure_gradient='difference'",
-           lambda c: c.pressure_gradient == "difference", excludes=("adaptive_h", "energy")),
+           lambda c: c.pressure_gradient == "difference", excludes=("adaptive_h", "energy", "bodies")),
     Option("open_boundaries", "open", "inflow and outflow buffers (Tafuni et al. 2018)",
            "inlet_x and outlet_x (open ends along x; fixed h, barotropic EOS)", lambda c: c.inlet_x is not None,
            arrays=("kind",), excludes=("adaptive_h", "energy", "periodic")),
@@ -242,9 +242,10 @@ def hydrostatic_density_difference(rho_h_a: float, gravity: wp.vec3, r_ab: wp.ve
 def renormalised_density_difference(grad_a: wp.vec3, grad_b: wp.vec3, r_ab: wp.vec3) -> float:
     """``(<grad rho>^L_a + <grad rho>^L_b) . r_ab / 2`` [kg/m^d], a pair's density difference as the particles'
     renormalised gradients (:func:`renormalised_gradient`) give it (Antuono, Colagrossi, Marrone & Molteni 2010,
-    CPC 181, 532, eq. 13): delta-SPH is then zero for any linear density field, on any particle arrangement, where
-    with the hydrostatic part alone it diffuses every other gradient (a flow's pressure gradient) at a rate
-    ``~ delta c0 H`` that does not fall with the resolution."""
+    CPC 181, 532, eq. 13): delta-SPH is then zero for any linear density field, on any particle arrangement where
+    the gradients are solved (not the fallback's), where with the hydrostatic part alone it diffuses every other
+    gradient (a flow's pressure gradient), at a truncated support at a rate ``~ delta c0 |grad rho|`` that does
+    not fall with the resolution."""
     return 0.5 * wp.dot(grad_a + grad_b, r_ab)
 
 
@@ -263,29 +264,27 @@ def density_gradient_pair(m_b: float, inv_rho_b: float, rho_a: float, rho_b: flo
     return r_ab * ((m_b * inv_rho_b) * (rho_b - rho_a) * f_ab * inv_r)
 
 
-# the renormalisation matrix's determinant below which it is not inverted (the fallback gradient is taken), as a
-# d-th power: a half support (a particle at a flat free surface) has det B = 0.5^d, a quarter support (a corner in
-# 2D) 0.25^2; a splashed particle with a few neighbours less
-RENORMALISATION_MIN = 0.25
+# the renormalisation matrix's smallest eigenvalue below which it is not inverted (the fallback gradient is taken):
+# 1 in the continuum, 0.5 for a half support (a flat free surface), 0.28 measured at a 2D lattice's corner (0.24
+# jittered by 0.2 dx); a splashed particle with a few neighbours, or in a line, has less
+RENORMALISATION_MIN = 0.1
 
 
 @wp.func
 def renormalised_gradient(b: wp.mat33, raw: wp.vec3, dim: int, fallback: wp.vec3) -> wp.vec3:
     """``B_a^-1 raw`` (Randles & Libersky 1996, CMAME 139, 375): the gradient, exact for a linear field on any
     arrangement and a truncated support, from its difference form ``raw`` and the renormalisation matrix ``b``
-    (:func:`renormalisation_pair`), on the first ``dim`` axes; ``fallback`` where ``det B`` is under
-    ``RENORMALISATION_MIN^dim`` (too few neighbours to solve)."""
+    (:func:`renormalisation_pair`, symmetric), on the first ``dim`` axes; ``fallback`` where the matrix's smallest
+    eigenvalue is under ``RENORMALISATION_MIN`` (too few neighbours, or all on a line: the solve is ill-conditioned)."""
     m = b
-    floor = RENORMALISATION_MIN
     if dim < 3:
         m[2, 2] = 1.0
-    else:
-        floor = floor * RENORMALISATION_MIN
     if dim < 2:
         m[1, 1] = 1.0
-    else:
-        floor = floor * RENORMALISATION_MIN
-    if wp.determinant(m) < floor:
+    q = wp.mat33(0.0)
+    d = wp.vec3(0.0)
+    q, d = wp.eig3(m)
+    if wp.min(d[0], wp.min(d[1], d[2])) < RENORMALISATION_MIN:
         return fallback
     return wp.inverse(m) * raw
 
