@@ -3,10 +3,12 @@
 "Model no more than a scene needs": the solver compiles kernels for exactly the configured physics, so a term
 that is off costs nothing. This script measures it on a 2D gas (100 x 100 lattice, Sedov set-up) with the energy
 equation on (ideal gas) and off (isothermal EOS), with adaptive h (the scene's choice) and with fixed h, and on
-the 2D dam break with and without laminar viscosity and particle shifting. Each group steps the same particles
-at one fixed time step.
+the 2D dam break with and without laminar viscosity and particle shifting, and on the cylinder (11,482 particles)
+with delta-SPH's hydrostatic and renormalised gradient, and shifting. Each group steps the same particles at one
+fixed time step.
 
-Usage:  python benchmarks/physics_cost.py [--rounds 5] [--steps 10] [--dam-particles 20000] [--json]
+Usage:  python benchmarks/physics_cost.py [--rounds 5] [--steps 10] [--dam-particles 20000]
+                                         [--cylinder-particles 9000] [--json]
 """
 
 from __future__ import annotations
@@ -24,12 +26,14 @@ def main(argv=None) -> int:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--dam-particles", type=int, default=20000, help="fluid particles of the 2D dam break")
+    parser.add_argument("--cylinder-particles", type=int, default=9000,
+                        help="the cylinder scene's particles (its default: 11,482 with the buffers)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     wp.config.log_level = wp.LOG_WARNING
     from wsph import eos
     from wsph.bench import step_times
-    from wsph.scenes import DamBreak, Sedov
+    from wsph.scenes import Cylinder, DamBreak, Sedov
     from wsph.solver import Solver
     from wsph.state import ParticleState
 
@@ -56,9 +60,17 @@ def main(argv=None) -> int:
             "+ particle shifting": dataclasses.replace(cfg_dam, shift_coefficient=2.0, shift_speed=6.0)},
     }
     sources = {"gas, adaptive h (the scene)": state_gas, "gas, fixed h": state_gas, "2D dam break": state_dam}
+    builds = {group: {name: (cfg, same_particles(cfg, sources[group])) for name, cfg in variants.items()}
+              for group, variants in groups.items()}
+    # the cylinder's open boundaries and body: each variant built by the scene, from the same lattice
+    cylinder = {"hydrostatic delta-SPH, no shifting (the scene)": {},
+                "renormalised delta-SPH": {"delta_gradient": "renormalised"},
+                "renormalised delta-SPH + shifting": {"delta_gradient": "renormalised", "shift": 2.0}}
+    builds["cylinder"] = {name: Cylinder(particles=args.cylinder_particles, **options).build("cpu")
+                          for name, options in cylinder.items()}
     solvers, dts = {}, {}
-    for group, variants in groups.items():
-        members = {(group, name): Solver(cfg, same_particles(cfg, sources[group])) for name, cfg in variants.items()}
+    for group, variants in builds.items():
+        members = {(group, name): Solver(cfg, state) for name, (cfg, state) in variants.items()}
         # one fixed step per group, so that every variant moves its particles as far per step and re-records
         # its neighbour lists as often: a term's cost is then the only difference
         dt = 0.2 * min(solver.stable_dt() for solver in members.values())
@@ -70,7 +82,7 @@ def main(argv=None) -> int:
             times[name] += step_times(solver, args.steps, dts[name])
     rows = {key: 1e3 * statistics.median(t) for key, t in times.items()}
     ratios = {}
-    for group, variants in groups.items():
+    for group, variants in builds.items():
         names = list(variants)
         for name in names[1:]:
             ratios[f"{group}: {name}, against {names[0]}"] = rows[(group, name)] / rows[(group, names[0])]

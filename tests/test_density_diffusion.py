@@ -9,11 +9,13 @@ renormalised gradients (Antuono et al. 2010) it leaves every linear field alone,
 
 import numpy as np
 import pytest
+import warp as wp
 
 from wsph import eos
 from wsph.scenes.tank import lattice, pad3
 from wsph.solver import Solver, SolverConfig
 from wsph.state import ParticleState
+from wsph.terms import smallest_eigenvalue
 
 RHO0, C0 = 1000.0, 20.0
 GRADIENT = np.array([30.0, -20.0])  # [kg/m^3/m]: 0.5% of rho0 across the block
@@ -177,3 +179,37 @@ def test_delta_gradient_refused_outside_its_names():
     with pytest.raises(ValueError, match="delta_gradient must be one of hydrostatic, renormalised, got 'antuono'"):
         SolverConfig(dim=2, eos=eos.linear(RHO0, C0), adaptive_h=False, density="continuity", delta=0.1,
                      delta_gradient="antuono")
+
+
+@wp.kernel
+def _smallest_eigenvalues(m: wp.array(dtype=wp.mat33), dim: int, out: wp.array(dtype=float)):
+    i = wp.tid()
+    out[i] = smallest_eigenvalue(m[i], dim)
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_smallest_eigenvalue_is_numpys(dim):
+    """The closed form the fallback tests, against numpy's symmetric solver on the first ``dim`` axes: sums of
+    ``r (x) r`` over a few to many random vectors (ill- to well-conditioned, as renormalisation matrices are) to
+    1e-5 of the largest eigenvalue; multiples of the identity exactly; where the smallest eigenvalue is a double
+    root (rank-one matrices in 3D, ``diag(3, 1, 1)``) the float32 cubic loses half its digits, to 1e-3 (against
+    the fallback's threshold of 0.1 of a continuum's 1)."""
+    rng = np.random.default_rng(dim)
+    mats = []
+    for count in (1, 2, 3, 5, 20, 200):
+        for _ in range(20):
+            r = rng.normal(size=(count, 3)) * rng.uniform(0.1, 2.0)
+            mats.append(r.T @ r / count)
+    mats += [np.outer([1.0, 2.0, 2.0], [1.0, 2.0, 2.0]), np.diag([3.0, 1.0, 1.0]), 2.5 * np.eye(3), np.eye(3)]
+    mats = np.array(mats, dtype=np.float32)
+    out = wp.zeros(len(mats), dtype=float, device="cpu")
+    wp.launch(_smallest_eigenvalues, len(mats), inputs=[wp.array(mats, dtype=wp.mat33, device="cpu"), dim, out],
+              device="cpu")
+    expected = np.linalg.eigvalsh(mats[:, :dim, :dim].astype(np.float64))
+    error = np.abs(out.numpy() - expected[:, 0]) / np.abs(expected).max(axis=1)
+    double_root = np.zeros(len(mats), dtype=bool)
+    if dim == 3:
+        double_root[:20] = double_root[-4:-2] = True
+    assert error[~double_root].max() < 1e-5, error[~double_root].max()
+    assert error[double_root].max(initial=0.0) < 1e-3, error[double_root].max()
+    assert np.all(out.numpy()[-2:] == expected[-2:, 0])

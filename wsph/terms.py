@@ -276,17 +276,40 @@ def renormalised_gradient(b: wp.mat33, raw: wp.vec3, dim: int, fallback: wp.vec3
     arrangement and a truncated support, from its difference form ``raw`` and the renormalisation matrix ``b``
     (:func:`renormalisation_pair`, symmetric), on the first ``dim`` axes; ``fallback`` where the matrix's smallest
     eigenvalue is under ``RENORMALISATION_MIN`` (too few neighbours, or all on a line: the solve is ill-conditioned)."""
+    if smallest_eigenvalue(b, dim) < RENORMALISATION_MIN:
+        return fallback
     m = b
     if dim < 3:
         m[2, 2] = 1.0
     if dim < 2:
         m[1, 1] = 1.0
-    q = wp.mat33(0.0)
-    d = wp.vec3(0.0)
-    q, d = wp.eig3(m)
-    if wp.min(d[0], wp.min(d[1], d[2])) < RENORMALISATION_MIN:
-        return fallback
     return wp.inverse(m) * raw
+
+
+@wp.func
+def smallest_eigenvalue(m: wp.mat33, dim: int) -> float:
+    """The smallest eigenvalue of the symmetric matrix ``m`` on its first ``dim`` axes, in closed form: the 2x2's
+    ``(a + c)/2 - sqrt(((a - c)/2)^2 + b^2)``, the 3x3's from the trigonometric solution of its characteristic
+    cubic (Smith 1961, Commun. ACM 4, 168). A fifth of the cost of ``wp.eig3``'s iterations, which made the
+    renormalised gradient pass cost twice the force pass."""
+    if dim == 1:
+        return m[0, 0]
+    a01 = 0.5 * (m[0, 1] + m[1, 0])
+    if dim == 2:
+        mean = 0.5 * (m[0, 0] + m[1, 1])
+        half_difference = 0.5 * (m[0, 0] - m[1, 1])
+        return mean - wp.sqrt(half_difference * half_difference + a01 * a01)
+    a02 = 0.5 * (m[0, 2] + m[2, 0])
+    a12 = 0.5 * (m[1, 2] + m[2, 1])
+    q = (m[0, 0] + m[1, 1] + m[2, 2]) / 3.0
+    d0, d1, d2 = m[0, 0] - q, m[1, 1] - q, m[2, 2] - q
+    p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)
+    if p2 <= 1.0e-12 * q * q:  # a multiple of the identity
+        return q
+    p = wp.sqrt(p2 / 6.0)
+    det = d0 * (d1 * d2 - a12 * a12) - a01 * (a01 * d2 - a12 * a02) + a02 * (a01 * a12 - d1 * a02)
+    r = wp.clamp(det / (2.0 * p * p * p), -1.0, 1.0)
+    return q + 2.0 * p * wp.cos(wp.acos(r) / 3.0 + 2.0 * wp.pi / 3.0)
 
 
 @wp.func
