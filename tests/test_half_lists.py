@@ -47,8 +47,8 @@ def _scene(name):
         return dataclasses.replace(cfg, pressure_normalised=False), state
     if name == "channel":
         return Channel(particles=1200).build("cpu")
-    if name == "cylinder-renormalised":  # delta-SPH's gradient pass, round a body
-        return Cylinder(channel=(1.0, 0.41), particles=2000, delta_gradient="renormalised").build("cpu")
+    if name == "cylinder-renormalised":  # delta-SPH's gradient pass and particle shifting, round a body
+        return Cylinder(channel=(1.0, 0.41), particles=2000, delta_gradient="renormalised", shift=2.0).build("cpu")
     return build_case(name)
 
 

@@ -119,6 +119,7 @@ def test_usd_of_a_changing_particle_count(tmp_path):
     (dict(nu=0.0), "nu must be positive"),
     (dict(u_mean=-0.1), "u_mean must be positive"),
     (dict(diameter=0.0), "diameter must be positive"),
+    (dict(shift=-2.0), r"shift must be in \[0.0, 100.0\], got -2.0"),
 ])
 def test_bad_cylinder_scenes_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -158,10 +159,10 @@ def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
     assert score["mass_in"] > 0.0 and score["mass_out"] > 0.0
 
 
-def _cylinder_drag(particles: int, t_end: float = 6.0, since: float = 3.0) -> float:
-    """The cylinder's mean C_D from ``since`` to ``t_end`` [s] (its drag swings by about +-10% within a second, so
-    a one-second mean moves by about 2% from one second to the next)."""
-    scene = Cylinder(particles=particles, t_end=t_end)
+def _cylinder_drag(particles: int, t_end: float = 6.0, since: float = 3.0, **options) -> float:
+    """The cylinder's mean C_D from ``since`` to ``t_end`` [s] (its drag swings by a few per cent within a second,
+    so a short mean moves from one window to the next)."""
+    scene = Cylinder(particles=particles, t_end=t_end, **options)
     cfg, state = scene.build("cpu")
     solver = Solver(cfg, state)
     solver.advance_to(scene.t_end, callback=lambda s: scene.monitor(s.state, s.time))
@@ -171,16 +172,20 @@ def _cylinder_drag(particles: int, t_end: float = 6.0, since: float = 3.0) -> fl
 
 
 @pytest.mark.slow
-def test_cylinder_drag_is_near_schafer_turek():
-    """Schäfer & Turek 2D-1 (Re = 20): the steady C_D (mean over 3-6 s, the characteristic outlet) within 6% of
-    5.58 at 7 and 10 spacings across the cylinder (5826 and 11,482 particles; measured -2.7% and +4.1%). Finer
-    runs stay near +4.5% (14 spacings +4.2% over 3-6 s, 20 spacings +5.0% over 3-4.5 s): the error does not fall
-    with resolution past 10 spacings, and the issue's 3% is not met. The force is measured from the outlet's
-    pressure level (``force_reference_pressure``): with the exact reaction the level's share of the SPH sum over
-    the disordered particles round the body gave +6.3% at 10 spacings and +7% at 20. About 75 s."""
-    for particles, bound in ((4500, 0.06), (9000, 0.06)):
-        error = _cylinder_drag(particles) / SCHAEFER_TUREK_2D1["cd"] - 1.0
+def test_cylinder_drag_converges_to_schafer_turek():
+    """Schäfer & Turek 2D-1 (Re = 20): the steady C_D (mean over 3-6 s) within 6% of 5.58 at D = 10 spacings
+    (H = 3 dx, 11,482 particles) and within 3% at 14 (H = 3.5 dx, 22,180), the error falling: renormalised
+    delta-SPH and particle shifting (A = 2; the characteristic outlet) with the neighbours growing with the
+    resolution, as SPH's convergence needs (Zhu, Hernquist & Li 2015). Measured +4.3% and +2.2%
+    (+0.9% at 20 spacings, H = 4.2 dx, 17 min; README's cylinder row, whose runs cut the steps at every 0.01 s:
+    +4.7% and +2.3%). About 6 min."""
+    errors = []
+    for particles, h_factor, bound in ((9000, 3.0, 0.06), (17450, 3.5, 0.03)):
+        error = _cylinder_drag(particles, h_factor=h_factor, delta_gradient="renormalised",
+                               shift=2.0) / SCHAEFER_TUREK_2D1["cd"] - 1.0
         assert abs(error) < bound, (particles, error)
+        errors.append(abs(error))
+    assert errors[1] < errors[0], errors
 
 
 def test_strouhal_number_from_a_shedding_lift_and_none_from_noise():

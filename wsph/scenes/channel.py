@@ -19,7 +19,7 @@ from .. import kernels as _kernels
 from ..bodies import Bodies, Body
 from ..geometry import Sphere, lattice_points, wall_points
 from ..open_boundaries import DEAD, FLUID, INLET, OUTLET, parabolic, uniform
-from ..solver import DELTA_GRADIENTS, OUTLETS, SolverConfig
+from ..solver import DELTA_GRADIENTS, OUTLETS, SolverConfig, check_range
 from ..state import ParticleState
 from .tank import layers_for, pad3
 from .validate import Floats, check_count, check_positive, check_solver_options
@@ -38,7 +38,7 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
                  inflow: str = "parabolic", kernel: str = "wendland_c4", h_factor: float | None = None,
                  c0_factor: float = 10.0, delta: float = 0.1, courant: float = 0.4, outlet_pressure: float = 0.0,
                  bodies=(), spare: int | None = None, outlet: str = "characteristic",
-                 delta_gradient: str = "hydrostatic", device=None):
+                 delta_gradient: str = "hydrostatic", shift: float = 0.0, device=None):
     """``(SolverConfig, ParticleState)`` of the open channel ``[0, length] x [0, height]`` [m].
 
     Args:
@@ -61,6 +61,8 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
             (:class:`wsph.solver.SolverConfig`).
         delta_gradient: the density gradient delta-SPH leaves alone, ``"hydrostatic"`` or ``"renormalised"``
             (:class:`wsph.solver.SolverConfig`).
+        shift: particle-shifting coefficient A (Lind et al. 2012), the fluid moved by ``-A (H/2) u_max dt grad C``
+            each step towards a uniform arrangement; 0 = off.
         device: Warp device.
     """
     dx = float(spacing)
@@ -104,6 +106,7 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
         buffer_length=buffer, inflow=profile, outlet_pressure=outlet_pressure, outlet=outlet, bodies=bool(bodies),
         # the bodies are wholly immersed: their forces measured from the pressure level the outlet holds
         force_reference_pressure=outlet_pressure if bodies else 0.0,
+        shift_coefficient=shift, shift_speed=u_max if shift > 0.0 else 0.0,
     )
     state = ParticleState.for_config(cfg, pad3(positions), velocity, rho0 * dx * dx * np.ones(len(positions)),
                                      density, n_fixed=len(walls), smoothing_lengths=np.full(len(positions), hf * dx),
@@ -163,6 +166,8 @@ class Channel:
         outlet: the outlet [-], characteristic (non-reflecting) or pressure (holds the level; reflects sound).
         delta_gradient: what delta-SPH leaves alone [-], hydrostatic (a still liquid's density gradient) or
             renormalised (each particle's own, an extra pair pass; Antuono et al. 2010).
+        shift: particle-shifting coefficient A in dr = -A (H/2) u_max dt grad C [-], in [0, 100] (0: off; Lind et
+            al. 2012): keeps the particles round a body regular.
     """
 
     channel: Floats = (1.0, 0.2)
@@ -179,12 +184,14 @@ class Channel:
     courant: float = 0.4
     outlet: str = "characteristic"
     delta_gradient: str = "hydrostatic"
+    shift: float = 0.0
     history: list = field(default_factory=list, init=False, compare=False, repr=False)
 
     def __post_init__(self):
         check_count("particles", self.particles, 200)
         check_solver_options(self)
         check_positive(self, "t_end", "u_mean", "nu", "rho0", "c0_factor")
+        check_range("shift", self.shift, 0.0, 100.0)
         if len(self.channel) != 2 or not all(math.isfinite(v) and v > 0 for v in self.channel):
             raise ValueError(f"channel must be two positive lengths L,H [m], got {self.channel!r}")
         if self.inflow not in INFLOWS:
@@ -217,7 +224,7 @@ class Channel:
         self.history.clear()
         return open_channel(length, height, self.spacing, self.u_mean, self.nu, self.rho0, self.inflow, self.kernel,
                             self.h_factor, self.c0_factor, self.delta, self.courant, outlet=self.outlet,
-                            delta_gradient=self.delta_gradient, device=device)
+                            delta_gradient=self.delta_gradient, shift=self.shift, device=device)
 
     def monitor(self, state, t: float) -> None:
         """Every 0.01 s: (t, mass in, mass out, mean pressure of the fluid in the middle fifth of the channel)."""
@@ -272,12 +279,23 @@ class Cylinder(Channel):
         center: its centre x,y [m].
         outlet_pressure: the outlet's pressure [Pa], >= 0 (default: rho0 u_max^2): a background that keeps the
             wake's pressure positive, since without one the fluid opens voids (the tensile instability: 1.7% of the
-            particles lost in 6 s at 0, D = 10 spacings). The cylinder's force is measured from it
-            (``SolverConfig.force_reference_pressure``): the symmetric pressure gradient's sum of a constant
+            particles lost in 6 s at 0, D = 10 spacings, without shifting). The cylinder's force is measured from
+            it (``SolverConfig.force_reference_pressure``): the symmetric pressure gradient's sum of a constant
             pressure does not cancel round the body's disordered neighbours, which with the exact reaction made
-            the drag depend on the level (C_D 5.46, 6.14, 6.30 at 0, rho0 u_max^2 and twice that, D = 10
-            spacings, over 2-4 s); measured from it, 5.34, 5.64, 5.44 (over 3-4 s, a pressure outlet; the run at
-            0 has voids).
+            the drag depend on the level (hydrostatic delta-SPH, no shifting: C_D 5.46, 6.14, 6.30 at 0,
+            rho0 u_max^2 and twice that, D = 10 spacings, over 2-4 s); measured from it, 5.34, 5.64, 5.44 (over
+            3-4 s, a pressure outlet; the run at 0 has voids). With renormalised delta-SPH and ``shift 2`` the
+            level moves the drag by less than 2.5%: 5.98, 5.94, 5.89, 5.84 at 0, 0.22, 0.5 and 1 rho0 u_max^2
+            (D = 10 spacings, over 3-6 s).
+        delta_gradient: what delta-SPH leaves alone [-], hydrostatic (default) or renormalised, as the channel's.
+            The hydrostatic form diffuses the flow's own density gradient where the body truncates the fluid's
+            support, at a rate that does not fall with the resolution, and lowers the drag; with the renormalised
+            form and ``shift`` the drag converges (README's cylinder row).
+        shift: particle-shifting coefficient A [-], in [0, 100] (default 0), as the channel's. With ``shift 2``
+            and the renormalised gradient the drag's error falls with the resolution (+4.7, +3.5, +2.2% at 10, 14,
+            20 spacings, H = 3 dx), but the fluid's particle count drifts down (-2% over 1-6 s at 10 spacings,
+            thinning along the wake: the continuity density does not see the spacing, and nothing restores it),
+            so it is not the default.
     """
 
     channel: Floats = (2.2, 0.41)
@@ -307,7 +325,7 @@ class Cylinder(Channel):
         return open_channel(length, height, self.spacing, self.u_mean, self.nu, self.rho0, self.inflow, self.kernel,
                             self.h_factor, self.c0_factor, self.delta, self.courant, outlet_pressure=p_out,
                             bodies=self._bodies(), outlet=self.outlet, delta_gradient=self.delta_gradient,
-                            device=device)
+                            shift=self.shift, device=device)
 
     def monitor(self, state, t: float) -> None:
         """Every 0.01 s: the channel's record and the fluid's force on the cylinder."""
