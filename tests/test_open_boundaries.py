@@ -126,6 +126,14 @@ def test_bad_cylinder_scenes_are_refused(kwargs, message):
         Cylinder(**kwargs)
 
 
+def test_shift_turns_on_particle_shifting_at_the_largest_inflow_speed():
+    """``--shift A``: the solver's shifting coefficient A and its reference speed u_max (1.5 U, parabolic); off by
+    default on both scenes."""
+    cfg = Cylinder(shift=2.0).config()
+    assert cfg.shift_coefficient == 2.0 and cfg.shift_speed == pytest.approx(1.5 * 0.2)
+    assert Cylinder().config().shift_coefficient == 0.0 and Channel().config().shift_coefficient == 0.0
+
+
 def test_bad_open_configurations_are_refused():
     from wsph import eos
 
