@@ -168,8 +168,8 @@ def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
 
 
 def _cylinder_drag(particles: int, t_end: float = 6.0, since: float = 3.0, **options) -> float:
-    """The cylinder's mean C_D from ``since`` to ``t_end`` [s] (its drag swings by a few per cent within a second,
-    so a short mean moves from one window to the next)."""
+    """The cylinder's mean C_D from ``since`` to ``t_end`` [s] (at 10 spacings its drag swings by +-20% to +-35%
+    within a second, so a short mean moves from one window to the next)."""
     scene = Cylinder(particles=particles, t_end=t_end, **options)
     cfg, state = scene.build("cpu")
     solver = Solver(cfg, state)

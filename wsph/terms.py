@@ -290,8 +290,9 @@ def renormalised_gradient(b: wp.mat33, raw: wp.vec3, dim: int, fallback: wp.vec3
 def smallest_eigenvalue(m: wp.mat33, dim: int) -> float:
     """The smallest eigenvalue of the symmetric matrix ``m`` on its first ``dim`` axes, in closed form: the 2x2's
     ``(a + c)/2 - sqrt(((a - c)/2)^2 + b^2)``, the 3x3's from the trigonometric solution of its characteristic
-    cubic (Smith 1961, Commun. ACM 4, 168). A fifth of the cost of ``wp.eig3``'s iterations, which made the
-    renormalised gradient pass cost twice the force pass."""
+    cubic (Smith 1961, Commun. ACM 4, 168). With ``wp.eig3``'s iterations in its place the cylinder's step with
+    renormalised delta-SPH cost x2.0 the hydrostatic form's, against x1.48-x1.63 with this
+    (``benchmarks/physics_cost.py``)."""
     if dim == 1:
         return m[0, 0]
     a01 = 0.5 * (m[0, 1] + m[1, 0])
