@@ -4,7 +4,8 @@
 that is off costs nothing. This script measures it on a 2D gas (100 x 100 lattice, Sedov set-up) with the energy
 equation on (ideal gas) and off (isothermal EOS), with adaptive h (the scene's choice) and with fixed h, and on
 the 2D dam break with and without laminar viscosity and particle shifting, and on the cylinder (11,482 particles)
-with delta-SPH's hydrostatic and renormalised gradient, and shifting. Each group steps the same particles at one
+with delta-SPH's hydrostatic and renormalised gradient, with and without shifting (which the scene's continuity
+equation sees). Each group steps the same particles at one
 fixed time step.
 
 Usage:  python benchmarks/physics_cost.py [--rounds 5] [--steps 10] [--dam-particles 20000]
@@ -63,9 +64,10 @@ def main(argv=None) -> int:
     builds = {group: {name: (cfg, same_particles(cfg, sources[group])) for name, cfg in variants.items()}
               for group, variants in groups.items()}
     # the cylinder's open boundaries and body: each variant built by the scene, from the same lattice
-    cylinder = {"hydrostatic delta-SPH, no shifting (the scene)": {},
-                "renormalised delta-SPH": {"delta_gradient": "renormalised"},
-                "renormalised delta-SPH + shifting": {"delta_gradient": "renormalised", "shift": 2.0}}
+    cylinder = {"hydrostatic delta-SPH, no shifting": {"shift": 0.0},
+                "+ shifting, in the continuity equation too (the scene)": {},
+                "renormalised delta-SPH, no shifting": {"delta_gradient": "renormalised", "shift": 0.0},
+                "renormalised delta-SPH + shifting": {"delta_gradient": "renormalised"}}
     builds["cylinder"] = {name: Cylinder(particles=args.cylinder_particles, **options).build("cpu")
                           for name, options in cylinder.items()}
     solvers, dts = {}, {}

@@ -50,8 +50,8 @@ def test_splishsplash_side_by_side_harness():
 def test_physics_cost():
     out = json.loads(run("physics_cost.py", "--rounds", "1", "--steps", "2", "--dam-particles", "2000",
                          "--cylinder-particles", "3000", "--json").strip().splitlines()[-1])
-    assert len(out["ms_per_step"]) == 10 and all(t > 0 for t in out["ms_per_step"].values())
-    assert len(out["ratios"]) == 6 and all(r > 0 for r in out["ratios"].values())
+    assert len(out["ms_per_step"]) == 11 and all(t > 0 for t in out["ms_per_step"].values())
+    assert len(out["ratios"]) == 7 and all(r > 0 for r in out["ratios"].values())
 
 
 def test_threads():

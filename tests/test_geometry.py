@@ -47,6 +47,30 @@ def test_mesh_signed_distance_matches_the_box_and_an_open_mesh_is_refused(rng):
     np.testing.assert_allclose(g.TriangleMesh.from_warp(wmesh).signed_distance(q), box.signed_distance(q), atol=2e-6)
 
 
+@pytest.mark.parametrize("spacings", [10.0, 12.0, 13.9, 20.0])
+def test_ring_walls_of_a_circle_are_symmetric_and_of_the_lattice_density(spacings):
+    """A circle's fitted wall (3 rings): the band's area to 1% at dx^2 a particle, no two particles closer than
+    0.85 dx, and the set symmetric about the line y = y_c through the centre wherever the centre lies (the lattice's
+    points inside the circle are not, off a lattice line)."""
+    circle = g.Sphere((0.2, 0.2), 0.05)
+    dx = 2 * circle.radius / spacings
+    pts = g.ring_points(circle, dx, 3)
+    band = math.pi * (circle.radius**2 - (circle.radius - 3 * dx) ** 2)
+    assert len(pts) * dx * dx == pytest.approx(band, rel=0.01)
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(pts))
+    assert d.min() > 0.85 * dx
+    r = pts - 0.2
+    mirrored = r * [1.0, -1.0]
+    assert np.linalg.norm(mirrored[:, None] - r[None], axis=-1).min(axis=1).max() < 1e-9
+    assert np.array_equal(g.obstacle_points(circle, dx, 3), pts)
+    lattice = g.obstacle_points(g.Box((0.15, 0.15), (0.25, 0.25)), dx, 3)  # not a circle: the lattice band
+    assert np.array_equal(lattice, g.wall_points(g.Box((0.15, 0.15), (0.25, 0.25)), "obstacle", dx, 3))
+    with pytest.raises(ValueError, match="ring_points needs a 2D Sphere"):
+        g.ring_points(g.Sphere((0.0, 0.0, 0.0), 1.0), dx, 3)
+    with pytest.raises(ValueError, match="the radius must exceed half the spacing"):
+        g.ring_points(g.Sphere((0.0, 0.0), 0.4 * dx), dx, 3)
+
+
 def test_box_container_walls_are_the_tank_scenes_layers():
     dx, layers = 0.05, 3
     walls = g.wall_points(g.Box((0, 0), (4, 3)), "container", dx, layers)

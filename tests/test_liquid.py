@@ -285,6 +285,46 @@ def test_difference_form_ignores_a_uniform_pressure_on_disordered_particles():
     assert forces["symmetric"] > 0.1 * p * n  # |grad W| ~ 1/dx: an O(P / (rho dx)) push
 
 
+def test_continuity_sees_the_shifting_velocity():
+    """A particle set at rest, shifted towards order: the continuity equation's drho/dt is the rate of change of
+    the summation density sum_b m_b W_ab along the velocity the particles drift at, v + v_shift, with
+    ``shift_continuity`` (so the density follows the particles' spacing, as it does without shifting); without
+    v_shift in it, drho/dt would be 0."""
+    import warp as wp
+
+    from wsph import interpolate
+    from wsph.neighbours import NeighbourGrid
+    from wsph.scenes.tank import lattice, pad3
+    from wsph.state import ParticleState
+
+    rng = np.random.default_rng(5)
+    n, dx = 16, 1.0 / 16
+    pts = pad3(lattice([0.0, 0.0], [1.0, 1.0], dx) + rng.uniform(-0.25, 0.25, (n * n, 2)) * dx)
+    cfg = SolverConfig(dim=2, eos=eos.linear(1.0, 10.0), adaptive_h=False, density="continuity", delta=0.0,
+                       viscosity="none", shift_coefficient=2.0, shift_speed=1.0, shift_continuity=True)
+    state = ParticleState.for_config(cfg, pts, np.zeros_like(pts), np.full(n * n, dx * dx), np.ones(n * n),
+                                     smoothing_lengths=np.full(n * n, cfg.h_factor * dx), device="cpu")
+    solver = Solver(cfg, state)
+    solver.step(1e-4)
+    x, h = state.numpy("x").astype(np.float64), float(state.numpy("h")[0])
+    drift = (state.numpy("v_pred") + state.numpy("v_shift")).astype(np.float64)
+    grid = NeighbourGrid(n * n, cfg.support * h, 2, device="cpu")
+    m = wp.full(n * n, dx * dx, dtype=float, device="cpu")
+
+    def summed(eps):
+        moved = wp.array((x + eps * drift).astype(np.float32), dtype=wp.vec3, device="cpu")
+        grid.build(moved)
+        return interpolate.density(grid, moved, m, h, cfg.kernel).numpy().astype(np.float64)
+
+    eps = 1e-3 * dx / np.abs(drift).max()
+    rate = (summed(eps) - summed(-eps)) / (2.0 * eps)
+    drho = state.numpy("drho")
+    shifted = np.abs(state.numpy("v_shift")).max()
+    assert shifted > 0.01 and np.abs(state.numpy("v_pred")).max() < 0.1 * shifted  # the drift is the shifting's
+    assert np.abs(drho).max() > 1.0  # |div v_shift| ~ v_shift / dx
+    assert np.max(np.abs(drho - rate)) < 0.01 * np.abs(rate).max(), np.max(np.abs(drho - rate))
+
+
 def test_laminar_term_on_the_taylor_green_field():
     """nu lap v = -8 pi^2 nu v. The Morris operator is weak on a lattice by its kernel moment (0.9906 for
     Wendland C4 at H = 3 dx) and the mode's smoothing: measured 0.987 at 50 x 50 and 0.990 at 100 x 100 (it does

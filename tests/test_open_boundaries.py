@@ -18,7 +18,7 @@ from wsph.solver import Solver, SolverConfig
 
 def test_open_channel_keeps_the_poiseuille_profile_and_balances_its_mass(device):
     """Plane Poiseuille flow (U = 0.2 m/s, nu = 1e-3, 20 rows) through a 1 m channel with open ends, from its steady
-    state, for 2 s (the fluid passes through 3 times at the centre): measured velocity error 0.45% of u_max,
+    state, for 2 s (the fluid passes through 3 times at the centre): measured velocity error 0.49% of u_max,
     outflow over inflow 1.000 over the last second (1.005 with a pressure outlet); every particle counted (mass
     inside = start + in - out)."""
     scene = Channel(t_end=2.0)
@@ -57,6 +57,8 @@ def test_ids_are_never_reused_and_slots_are_conserved():
         report = solver.open.report()
         assert report["live"] + report["free"] == capacity
         assert set(np.unique(kind)) <= {FLUID, INLET, OUTLET, DEAD}
+        outlet = state.v.numpy()[: state.n_active][kind == OUTLET]
+        assert len(outlet) > 0 and np.all(outlet[:, 1:] == 0.0)  # the outflow drifts along the channel, not into a wall
     assert len(gone) > 100 and len(seen - set(first.tolist())) > 100  # the fluid went through
 
 
@@ -127,11 +129,13 @@ def test_bad_cylinder_scenes_are_refused(kwargs, message):
 
 
 def test_shift_turns_on_particle_shifting_at_the_largest_inflow_speed():
-    """``--shift A``: the solver's shifting coefficient A and its reference speed u_max (1.5 U, parabolic); off by
-    default on both scenes."""
-    cfg = Cylinder(shift=2.0).config()
-    assert cfg.shift_coefficient == 2.0 and cfg.shift_speed == pytest.approx(1.5 * 0.2)
-    assert Cylinder().config().shift_coefficient == 0.0 and Channel().config().shift_coefficient == 0.0
+    """``--shift A``: the solver's shifting coefficient A and its reference speed u_max (1.5 U, parabolic), in the
+    continuity equation too; 2 on the cylinder by default, 0 (off) on the open channel."""
+    cfg = Cylinder(shift=5.0).config()
+    assert cfg.shift_coefficient == 5.0 and cfg.shift_speed == pytest.approx(1.5 * 0.2)
+    assert cfg.shift_continuity  # an open flow's continuity equation sees the shifting
+    assert Cylinder().config().shift_coefficient == 2.0 and Channel().config().shift_coefficient == 0.0
+    assert not Cylinder(shift=0.0).config().shift_continuity
 
 
 def test_bad_open_configurations_are_refused():
@@ -167,33 +171,37 @@ def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
     assert score["mass_in"] > 0.0 and score["mass_out"] > 0.0
 
 
-def _cylinder_drag(particles: int, t_end: float = 6.0, since: float = 3.0, **options) -> float:
-    """The cylinder's mean C_D from ``since`` to ``t_end`` [s] (at 10 spacings its drag swings by +-20% to +-35%
-    within a second, so a short mean moves from one window to the next)."""
+def _cylinder_run(particles: int, t_end: float = 6.0, since: float = 3.0, **options) -> tuple[float, float, list]:
+    """The cylinder's mean C_D and C_L from ``since`` to ``t_end`` [s] (at 10 spacings its drag swings by +-20% to
+    +-35% within a second, so a short mean moves from one window to the next) and its fluid particle count every
+    0.5 s from 1 s."""
     scene = Cylinder(particles=particles, t_end=t_end, **options)
     cfg, state = scene.build("cpu")
     solver = Solver(cfg, state)
-    solver.advance_to(scene.t_end, callback=lambda s: scene.monitor(s.state, s.time))
+    counts = []
+    for t in np.arange(0.5, t_end + 0.01, 0.5):
+        solver.advance_to(float(t), callback=lambda s: scene.monitor(s.state, s.time))
+        if t >= 1.0:
+            counts.append(int(np.sum(state.kind.numpy()[: state.n_active] == FLUID)))
     h = np.array(scene.history)
     late = h[h[:, 0] >= since]
-    return float(2.0 * late[:, 4].mean() / (scene.rho0 * scene.u_mean**2 * scene.diameter))
+    scale = 2.0 / (scene.rho0 * scene.u_mean**2 * scene.diameter)
+    return float(scale * late[:, 4].mean()), float(scale * late[:, 5].mean()), counts
 
 
 @pytest.mark.slow
-def test_cylinder_drag_converges_to_schafer_turek():
-    """Schäfer & Turek 2D-1 (Re = 20): the steady C_D (mean over 3-6 s) within 6% of 5.58 at D = 10 spacings
-    (H = 3 dx, 11,482 particles) and within 3% at 14 (H = 3.5 dx, 22,180), the error falling: renormalised
-    delta-SPH and particle shifting (A = 2; the characteristic outlet) with the neighbours growing with the
-    resolution, as SPH's convergence needs (Zhu, Hernquist & Li 2015). Measured +4.3% and +2.2%
-    (+0.9% at 20 spacings, H = 4.2 dx, 17 min; README's cylinder row, whose runs cut the steps at every 0.01 s:
-    +4.7% and +2.3%). About 6 min."""
-    errors = []
-    for particles, h_factor, bound in ((9000, 3.0, 0.06), (17450, 3.5, 0.03)):
-        error = _cylinder_drag(particles, h_factor=h_factor, delta_gradient="renormalised",
-                               shift=2.0) / SCHAEFER_TUREK_2D1["cd"] - 1.0
-        assert abs(error) < bound, (particles, error)
-        errors.append(abs(error))
-    assert errors[1] < errors[0], errors
+def test_cylinder_drag_is_schafer_turek_and_the_fluid_keeps_its_particles():
+    """Schäfer & Turek 2D-1 (Re = 20) with the scene's defaults (the cylinder's wall fitted rings, hydrostatic
+    delta-SPH, particle shifting A = 2 that the continuity equation sees, the characteristic outlet): the steady
+    C_D (mean over 3-6 s) within 3% of 5.58 at D = 10 and 14 spacings (H = 3 dx; 11,482 and 22,037 particles),
+    measured -1.3% and +0.4%; C_L of the right sign (+0.008 and +0.030 against 0.0106: the mean of a lift that
+    swings by about +-3, so only its sign is asserted); the fluid's particle count within 1% over 1-6 s (measured
+    0.5%; with the shifting left out of the continuity equation it fell by 2%, the wake thinning). About 5 min."""
+    for particles in (9000, 17450):
+        cd, cl, counts = _cylinder_run(particles)
+        assert abs(cd / SCHAEFER_TUREK_2D1["cd"] - 1.0) < 0.03, (particles, cd)
+        assert cl > 0.0, (particles, cl)
+        assert (max(counts) - min(counts)) / max(counts) < 0.01, (particles, counts)
 
 
 def test_strouhal_number_from_a_shedding_lift_and_none_from_noise():
@@ -242,7 +250,7 @@ def _pulse_response(outlet: str, amplitude: float, t_end: float = 0.7) -> tuple[
 def test_characteristic_outlet_lets_a_sound_pulse_leave():
     """Issue 15: a sound pulse (5 q high) runs down the channel past x = 1 m (at 0.2 s), meets the outlet at 1.5 m
     and what it reflects passes x = 1 m again at 0.53 s. The difference from the same run without the pulse (the
-    flow's own pressure and noise) over the incident peak: the characteristic outlet reflects +8.6% (measured),
+    flow's own pressure and noise) over the incident peak: the characteristic outlet reflects +8.7% (measured),
     the pressure outlet -29% (inverted)."""
     q, amplitude = 0.5 * 0.2**2, 5.0
     reflection = {}

@@ -28,7 +28,7 @@ import numpy as np
 import warp as wp
 
 __all__ = ["Shape", "Box", "Sphere", "Cylinder", "Capsule", "Polygon", "TriangleMesh", "Transformed", "box_mesh",
-           "lattice_points", "wall_points", "fill_points", "smallest_extent"]
+           "lattice_points", "wall_points", "ring_points", "obstacle_points", "fill_points", "smallest_extent"]
 
 
 class Shape:
@@ -365,6 +365,36 @@ def wall_points(shape: Shape, role: str, dx: float, layers: int, origin=None) ->
     d = shape.signed_distance(pts)
     band = (d >= 0.0) & (d < layers * dx) if role == "container" else (d < 0.0) & (d >= -layers * dx)
     return pts[band]
+
+
+def ring_points(circle: Sphere, dx: float, layers: int) -> np.ndarray:
+    """Wall particles of a circular obstacle (a 2D :class:`Sphere`) fitted to it: ``layers`` concentric rings at
+    radii ``R - (k + 1/2) dx``, each of ``round(2 pi r / dx)`` particles evenly spaced (about ``dx^2`` of area
+    each; alternate rings turned by half a spacing), so that the wall is symmetric about the line ``y = y_c`` through
+    the centre at any spacing.
+    Lattice points inside the circle follow the lattice's alignment instead: a cylinder off a lattice line is an
+    asymmetric wall (Schäfer & Turek's at 12 and 14 spacings across: C_D +3%, C_L of the wrong sign; README.md)."""
+    if not isinstance(circle, Sphere) or circle.dim != 2:
+        raise ValueError(f"ring_points needs a 2D Sphere (a circle), got {circle!r}")
+    if not circle.radius > 0.5 * dx:
+        raise ValueError(f"ring_points: the radius must exceed half the spacing dx = {dx} m, got {circle.radius} m")
+    rings = []
+    for k in range(layers):
+        r = circle.radius - (k + 0.5) * dx
+        if r <= 0.0:
+            break
+        n = max(1, round(2.0 * math.pi * r / dx))
+        theta = 2.0 * math.pi * (np.arange(n) + 0.5 * (k % 2)) / n
+        rings.append(np.stack([circle.centre[0] + r * np.cos(theta), circle.centre[1] + r * np.sin(theta)], axis=1))
+    return np.concatenate(rings)
+
+
+def obstacle_points(shape: Shape, dx: float, layers: int, origin=None) -> np.ndarray:
+    """Wall particles of an obstacle: fitted rings for a circle (:func:`ring_points`), else the lattice's points
+    within ``layers dx`` inside the surface (:func:`wall_points`)."""
+    if isinstance(shape, Sphere) and shape.dim == 2:
+        return ring_points(shape, dx, layers)
+    return wall_points(shape, "obstacle", dx, layers, origin)
 
 
 def fill_points(region: Shape, dx: float, containers=(), obstacles=(), origin=None) -> np.ndarray:

@@ -9,9 +9,10 @@ The active particles of a state with open boundaries carry a ``kind`` (``state.k
   its mirror image across the plane (zeroth-order Shepard interpolation; Tafuni, Domínguez, Vacondio &
   Crespo 2018, CMAME 342, 604). When it crosses the plane it becomes fluid, and a new buffer particle, a copy
   of it, starts ``L`` behind it with a new id;
-* ``OUTLET``: a particle past the outlet plane ``x = outlet_x``, in ``[outlet_x, outlet_x + L)``: it drifts at
-  the velocity it crossed with (each particle its own, so a steady profile leaves as it came; with the
-  characteristic outlet less the sound wave's velocity then, at least half of it); past
+* ``OUTLET``: a particle past the outlet plane ``x = outlet_x``, in ``[outlet_x, outlet_x + L)``: it drifts along
+  the channel at the x-velocity it crossed with (each particle its own, so a steady profile leaves as it came;
+  with the characteristic outlet less the sound wave's velocity then, at least half of it; its other components
+  dropped, since the buffer's walls do not act on it); past
   ``outlet_x + L`` it leaves the state: its slot is freed (``DEAD``). With the default characteristic outlet
   (``SolverConfig.outlet``) its pressure and velocity perturbation are the outgoing characteristic's alone
   (Lastiwka, Basa & Quinlan 2009; Negi, Ramachandran & Haftu 2020; :mod:`wsph._solver_kernels.open`): sound

@@ -127,6 +127,12 @@ class SolverConfig:
         shift_coefficient: particle shifting strength A (Lind et al. 2012; 0 = off, 2 is usual): each step
             moves particles by ``-A (H/2) shift_speed dt grad C`` towards a uniform distribution.
         shift_speed: the reference speed U_ref of the shifting [m/s] (the flow's maximum speed).
+        shift_continuity: with shifting and the continuity equation, drho/dt takes the velocity the particles
+            drift at, ``v + v_shift`` (the ``-rho div v_shift`` of the ALE form, Sun et al. 2017), so the density
+            follows the particles' spacing as it does without shifting: an open flow keeps its particle count
+            (without it a cylinder's wake thins, -2% of the fluid in 5 s). The density then carries the
+            arrangement's noise: a periodic Taylor-Green vortex decays worse with it (README.md).
+        shift_speed: the reference speed U_ref of the shifting [m/s] (the flow's maximum speed).
         sort_every: reorder the particle arrays by grid cell every this many steps (locality; 0 = never).
         neighbour_skin: with fixed h on the CPU, the force pass loops over a Verlet neighbour list of the
             pairs within ``(1 + skin) H``, recorded by a grid pass and re-recorded once a particle has moved
@@ -238,6 +244,7 @@ class SolverConfig:
     background_pressure: float = 0.0
     shift_coefficient: float = 0.0
     shift_speed: float = 0.0
+    shift_continuity: bool = False
     pressure_gradient: str = "symmetric"
     laminar_normalised: bool = False
     pressure_normalised: bool = False
@@ -310,6 +317,8 @@ class SolverConfig:
         check_range("neighbour_skin", self.neighbour_skin, 0.0, 1.0)
         if not isinstance(self.half_list, bool):
             raise ValueError(f"half_list must be True or False, got {self.half_list!r}")
+        if not isinstance(self.shift_continuity, bool):
+            raise ValueError(f"shift_continuity must be True or False, got {self.shift_continuity!r}")
         if self.bodies and not self.walls:
             raise ValueError("bodies=True needs walls=True (a body's particles are walls)")
         if self.bodies and self.pressure_gradient == "difference":

@@ -20,8 +20,8 @@ __all__ = ["ParticleState"]
 CORE = ("x", "v", "a", "v_pred", "m", "rho", "h", "omega", "p", "c", "dt_p", "ids")
 # allocated by name (length n) where a term needs them (wsph.terms.OPTIONS), else length 0: name -> dtype
 OPTIONAL = {"u": float, "u_pred": float, "du": float, "alpha": float, "div_v": float, "curl_v": float,
-            "drho": float, "rho_pred": float, "v_wall": wp.vec3, "grad_c": wp.vec3, "body": wp.int32,
-            "x_body": wp.vec3, "f_wall": wp.vec3, "force_scale": wp.vec2, "kind": wp.int32,
+            "drho": float, "rho_pred": float, "v_wall": wp.vec3, "grad_c": wp.vec3, "v_shift": wp.vec3,
+            "body": wp.int32, "x_body": wp.vec3, "f_wall": wp.vec3, "force_scale": wp.vec2, "kind": wp.int32,
             "v_sig": float, "grad_rho": wp.vec3, "renorm": wp.mat33}
 PER_PARTICLE = CORE + tuple(OPTIONAL)
 ENERGY_ARRAYS = ("u", "u_pred", "du")
@@ -52,6 +52,7 @@ class ParticleArrays:
     rho_pred: wp.array(dtype=float)
     v_wall: wp.array(dtype=wp.vec3)
     grad_c: wp.array(dtype=wp.vec3)
+    v_shift: wp.array(dtype=wp.vec3)
     body: wp.array(dtype=wp.int32)
     x_body: wp.array(dtype=wp.vec3)
     f_wall: wp.array(dtype=wp.vec3)
@@ -96,6 +97,8 @@ class ParticleState:
         drho, rho_pred: drho/dt [kg/m^dim/s] and the predicted density, with the continuity equation, else (0,).
         v_wall: mirrored wall velocities [m/s] (Adami et al. 2012), with no-slip walls, else (0,).
         grad_c: gradient of the particle concentration [1/m], with particle shifting, else (0,).
+        v_shift: the shifting velocity of the last drift [m/s] (the particle moved at ``v + v_shift``; 0 for
+            buffers and walls), with ``shift_continuity``, else (0,).
         body, x_body: with rigid bodies (:mod:`wsph.bodies`), the body a wall particle belongs to (-1: none) and
             its position in the body frame [m] (relative to the centre of mass), else (0,).
         f_wall: with rigid bodies, the fluid's force on each wall particle of a body [N] (2D [N/m]), else (0,).

@@ -70,7 +70,7 @@ def create_force(spec: Spec, mode: int = GRID):
         x, v_pred, m, h, omega, p, c = state.x, state.v_pred, state.m, state.h, state.omega, state.p, state.c
         alpha, div_v, curl_v, u_pred, v_wall = state.alpha, state.div_v, state.curl_v, state.u_pred, state.v_wall
         acc, du, drho, grad_c, v_sig = state.a, state.du, state.drho, state.grad_c, state.v_sig
-        grad_rho = state.grad_rho
+        grad_rho, v_shift = state.grad_rho, state.v_shift
         nbr = lists.nbr
         first = wp.tid() + offset
         last = first + 1
@@ -107,6 +107,9 @@ def create_force(spec: Spec, mode: int = GRID):
             ui = float(0.0)
             if wp.static(key.energy):
                 ui = u_pred[i]
+            vs_i = wp.vec3(0.0, 0.0, 0.0)
+            if wp.static(key.shifting_continuity):
+                vs_i = v_shift[i]
             a_sum, gc_sum, visc_sum = wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 0.0)
             du_sum, drho_sum, moment = float(0.0), float(0.0), float(0.0)
             v_sig_max = ci
@@ -177,10 +180,13 @@ def create_force(spec: Spec, mode: int = GRID):
                             if near:
                                 grad_c[j] = grad_c[j] + concentration_gradient(mi, inv_rhoi, fj, -rhat)
                         if wp.static(key.continuity):
-                            drho_sum += continuity_rate(mj, w, fi)
+                            w_drift = w  # the velocity the particles drifted at: with shifting, v + v_shift
+                            if wp.static(key.shifting_continuity):
+                                w_drift = wp.dot(vij + vs_i - v_shift[j], rhat)
+                            drho_sum += continuity_rate(mj, w_drift, fi)
                             drho_j = float(0.0)
                             if near:
-                                drho_j = continuity_rate(mi, w, fj)
+                                drho_j = continuity_rate(mi, w_drift, fj)
                             if wp.static(key.density_diffusion):
                                 if fluid_j:  # a near pair is fluid
                                     linear = float(0.0)  # the part of rho_a - rho_b a smooth gradient explains

@@ -65,8 +65,12 @@ def create_kick_drift(spec: Spec):
                 state.c[i] = sound_speed(state.rho_pred[i], ui, pi, params.eos)
         xi = state.x[i] + dt * vi
         if wp.static(key.shifting):
+            shift = wp.vec3(0.0, 0.0, 0.0)
             if evolves:
-                xi = xi - shifting_displacement(params.shift, params.support, state.h[i], dt, state.grad_c[i])
+                shift = shifting_displacement(params.shift, params.support, state.h[i], dt, state.grad_c[i])
+                xi = xi - shift
+            if wp.static(key.shifting_continuity):  # the shifting velocity the next continuity equation sees
+                state.v_shift[i] = shift * (-1.0 / dt)
         if wp.static(key.periodic):
             xi = wrap_into_box(xi, params.box_lo, params.per)
         state.x[i] = xi

@@ -19,9 +19,9 @@ its own pressure and velocity, and a steady state relaxes to ``p_ref``. J2's pre
 buffer particle's mirror point; its velocity perturbation the outlet section's (the fluid within a buffer length
 of the plane, volume-weighted by ``4 s (1 - s)`` across it, its x-velocity less the inflow's at the same y, z)
 less that perturbation's exponential average over ``SphParams.outlet_relax`` (the mean flow, whatever the
-outflow's profile): the plane acoustic wave's. A buffer particle drifts at the velocity it crossed with, less the
-section's perturbation then (at least half its velocity). Measured on a sound pulse (``tests/test_open_boundaries.py``):
-+8.6% reflected (in phase), against -29% (inverted) from a pressure outlet.
+outflow's profile): the plane acoustic wave's. A buffer particle drifts along the channel at the x-velocity it
+crossed with, less the section's perturbation then (at least half its velocity). Measured on a sound pulse
+(``tests/test_open_boundaries.py``): +8.7% reflected (in phase), against -29% (inverted) from a pressure outlet.
 """
 
 from __future__ import annotations
@@ -159,15 +159,18 @@ def create_open_transfer(spec: Spec, inflow):
                         state.drho[k] = 0.0
                     if wp.static(key.shifting):
                         state.grad_c[k] = wp.vec3(0.0, 0.0, 0.0)
+                    if wp.static(key.shifting_continuity):
+                        state.v_shift[k] = wp.vec3(0.0, 0.0, 0.0)
                     state.kind[k] = INLET
                     ids[k] = count[1]
                     count[1] = count[1] + 1
                     created += 1
             elif kind == FLUID and xi[0] >= params.outlet_x:
                 state.kind[i] = OUTLET
-                if wp.static(key.outlet_characteristic):  # keeps its velocity less the wave's (the last step's),
-                    vx = state.v[i][0]                    # at least half of it: a slow particle by a wall still
-                    state.v[i] = wp.vec3(wp.max(vx - crossing, 0.5 * vx), state.v[i][1], state.v[i][2])  # leaves
+                vx = state.v[i][0]  # drifts along the channel at the x-velocity it crossed with (the buffer's walls
+                if wp.static(key.outlet_characteristic):  # do not act on it), less the wave's (the last step's),
+                    vx = wp.max(vx - crossing, 0.5 * vx)  # at least half of it: a slow particle by a wall leaves
+                state.v[i] = wp.vec3(vx, 0.0, 0.0)
                 flow[1] = flow[1] + wp.float64(state.m[i])
             elif kind == OUTLET and xi[0] < params.outlet_x:  # flowed back into the domain
                 state.kind[i] = FLUID

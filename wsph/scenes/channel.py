@@ -17,7 +17,7 @@ import numpy as np
 from .. import eos as _eos
 from .. import kernels as _kernels
 from ..bodies import Bodies, Body
-from ..geometry import Sphere, lattice_points, wall_points
+from ..geometry import Sphere, lattice_points, obstacle_points
 from ..open_boundaries import DEAD, FLUID, INLET, OUTLET, parabolic, uniform
 from ..solver import DELTA_GRADIENTS, OUTLETS, SolverConfig, check_range
 from ..state import ParticleState
@@ -62,7 +62,8 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
         delta_gradient: the density gradient delta-SPH leaves alone, ``"hydrostatic"`` or ``"renormalised"``
             (:class:`wsph.solver.SolverConfig`).
         shift: particle-shifting coefficient A (Lind et al. 2012), the fluid moved by ``-A (H/2) u_max dt grad C``
-            each step towards a uniform arrangement; 0 = off.
+            each step towards a uniform arrangement, which the continuity equation sees
+            (``SolverConfig.shift_continuity``); 0 = off.
         device: Warp device.
     """
     dx = float(spacing)
@@ -93,7 +94,8 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
         lattice_points((-buffer, -buffer), (length + buffer, 0.0), dx, origin=(-buffer, -buffer)),
         lattice_points((-buffer, height), (length + buffer, height + buffer), dx, origin=(-buffer, height)),
     ])
-    body_walls = [wall_points(b.shape, "obstacle", dx, layers, origin=(-buffer, 0.0)) for b in bodies]
+    # a circle's wall fitted to it (rings, symmetric about its centre at any spacing), other shapes' the lattice's
+    body_walls = [obstacle_points(b.shape, dx, layers, origin=(-buffer, 0.0)) for b in bodies]
     walls = np.concatenate([walls, *body_walls])
     positions = np.concatenate([liquid, np.zeros((spare, 2)), walls])
     velocity = np.zeros((len(positions), 3))
@@ -106,7 +108,8 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
         buffer_length=buffer, inflow=profile, outlet_pressure=outlet_pressure, outlet=outlet, bodies=bool(bodies),
         # the bodies are wholly immersed: their forces measured from the pressure level the outlet holds
         force_reference_pressure=outlet_pressure if bodies else 0.0,
-        shift_coefficient=shift, shift_speed=u_max if shift > 0.0 else 0.0,
+        # an open flow's shifting in its continuity equation too, so the fluid keeps its particle count
+        shift_coefficient=shift, shift_speed=u_max if shift > 0.0 else 0.0, shift_continuity=shift > 0.0,
     )
     state = ParticleState.for_config(cfg, pad3(positions), velocity, rho0 * dx * dx * np.ones(len(positions)),
                                      density, n_fixed=len(walls), smoothing_lengths=np.full(len(positions), hf * dx),
@@ -284,18 +287,20 @@ class Cylinder(Channel):
             pressure does not cancel round the body's disordered neighbours, which with the exact reaction made
             the drag depend on the level (hydrostatic delta-SPH, no shifting: C_D 5.46, 6.14, 6.30 at 0,
             rho0 u_max^2 and twice that, D = 10 spacings, over 2-4 s); measured from it, 5.34, 5.64, 5.44 (over
-            3-4 s, a pressure outlet; the run at 0 has voids). With renormalised delta-SPH and ``shift 2`` the
-            level moves the drag by less than 2.5%: 5.98, 5.94, 5.89, 5.84 at 0, 0.22, 0.5 and 1 rho0 u_max^2
-            (D = 10 spacings, over 3-6 s).
+            3-4 s, a pressure outlet; the run at 0 has voids). With renormalised delta-SPH and ``shift 2`` (before the
+            continuity equation saw the shifting) the level moved the drag by less than 2.5%: 5.98, 5.94, 5.89,
+            5.84 at 0, 0.22, 0.5 and 1 rho0 u_max^2 (D = 10 spacings, over 3-6 s).
         delta_gradient: what delta-SPH leaves alone [-], hydrostatic (default) or renormalised, as the channel's.
             The hydrostatic form diffuses the flow's own density gradient where the body truncates the fluid's
-            support, at a rate that does not fall with the resolution, and lowers the drag; with the renormalised
-            form and ``shift`` the drag converges (README's cylinder row).
-        shift: particle-shifting coefficient A [-], in [0, 100] (default 0), as the channel's. With ``shift 2``
-            and the renormalised gradient the drag's error falls with the resolution (+4.7, +3.5, +2.2% at 10, 14,
-            20 spacings, H = 3 dx), but the fluid's particle count drifts down (-2% over 1-6 s at 10 spacings,
-            thinning along the wake: the continuity density does not see the spacing, and nothing restores it),
-            so it is not the default.
+            support, at a rate that does not fall with the resolution, and lowers the drag (README's cylinder row:
+            with shifting and the lattice's wall, C_D +8.8% at 10 spacings with the renormalised form, +1.5% with
+            this one).
+        shift: particle-shifting coefficient A [-], in [0, 100] (default 2), as the channel's: the particles
+            round the body and in its wake stay regular; with the cylinder's wall sampled as fitted rings
+            (:func:`wsph.geometry.ring_points`) the drag is within 1.3% of Schäfer & Turek's at 10, 12, 14 and 20
+            spacings (README's cylinder row; without shifting +4 to +5%). The continuity equation sees the
+            shifting (``SolverConfig.shift_continuity``): without that the fluid's particle count drifted down
+            (-2% over 1-6 s at 10 spacings, thinning along the wake).
     """
 
     channel: Floats = (2.2, 0.41)
@@ -304,6 +309,7 @@ class Cylinder(Channel):
     diameter: float = 0.1
     center: Floats = (0.2, 0.2)
     outlet_pressure: float | None = None
+    shift: float = 2.0
 
     def __post_init__(self):
         check_positive(self, "diameter")
