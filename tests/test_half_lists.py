@@ -48,7 +48,11 @@ def _scene(name):
     if name == "channel":
         return Channel(particles=1200).build("cpu")
     if name == "cylinder-renormalised":  # delta-SPH's gradient pass and particle shifting, round a body
-        return Cylinder(channel=(1.0, 0.41), particles=2000, delta_gradient="renormalised", shift=2.0).build("cpu")
+        cfg, state = Cylinder(channel=(1.0, 0.41), particles=2000, delta_gradient="renormalised").build("cpu")
+        shifted = np.zeros((state.n, 3))  # a drift's shifting velocities, so the continuity equation's term counts
+        shifted[: state.n_active, :2] = np.random.default_rng(5).uniform(-0.01, 0.01, (state.n_active, 2))
+        wp.copy(state.v_shift, wp.array(shifted, dtype=wp.vec3, device="cpu"))
+        return cfg, state
     return build_case(name)
 
 

@@ -1,6 +1,7 @@
 """Rigid bodies in the fluid: walls that move as a whole, their pose and velocity, and the fluid's force on them.
 
-A body is a rigid set of wall particles (its shape sampled as an obstacle, :func:`wsph.geometry.wall_points`)
+A body is a rigid set of wall particles (its shape sampled as an obstacle, :func:`wsph.geometry.wall_points`;
+the channel scenes fit a circle's with :func:`wsph.geometry.ring_points`)
 with a pose — the position ``X`` of its centre of mass and its orientation ``q`` (a unit quaternion; in 2D a
 rotation about z, the angle ``2 atan2(q_z, q_w)``) — and a velocity — linear ``V`` and angular ``W`` (in 2D
 ``(0, 0, W_z)``). A wall particle at ``r`` in the body frame sits at ``X + R(q) r`` and moves at

@@ -10,7 +10,10 @@ so fluid and wall particles never come closer than ``dx``:
 * a **container** holds liquid inside; its wall particles are the lattice points outside it with
   ``0 <= d < layers dx`` (:func:`wall_points`), ``layers`` from the kernel support
   (:func:`wsph.scenes.tank.layers_for`);
-* an **obstacle** keeps liquid out; its wall particles are the lattice points inside it with ``-layers dx <= d < 0``;
+* an **obstacle** keeps liquid out; its wall particles are the lattice points inside it with ``-layers dx <= d < 0``
+  (or, for a circle, fitted rings, :func:`ring_points`: symmetric about the line through its centre at any
+  spacing, off the lattice, so a fluid lattice point may come within about 0.5 dx of the outer ring;
+  :func:`obstacle_points` picks);
 * a **region** is filled with the lattice points inside it (``d < 0``), inside every container (``d < 0``) and
   outside every obstacle (``d >= 0``) (:func:`fill_points`).
 
@@ -376,6 +379,8 @@ def ring_points(circle: Sphere, dx: float, layers: int) -> np.ndarray:
     asymmetric wall (Schäfer & Turek's at 12 and 14 spacings across: C_D +3%, C_L of the wrong sign; README.md)."""
     if not isinstance(circle, Sphere) or circle.dim != 2:
         raise ValueError(f"ring_points needs a 2D Sphere (a circle), got {circle!r}")
+    if isinstance(layers, bool) or not isinstance(layers, int) or layers < 1:
+        raise ValueError(f"layers must be an integer >= 1, got {layers!r}")
     if not circle.radius > 0.5 * dx:
         raise ValueError(f"ring_points: the radius must exceed half the spacing dx = {dx} m, got {circle.radius} m")
     rings = []

@@ -131,8 +131,9 @@ class SolverConfig:
             drift at, ``v + v_shift`` (the ``-rho div v_shift`` of the ALE form, Sun et al. 2017), so the density
             follows the particles' spacing as it does without shifting: an open flow keeps its particle count
             (without it a cylinder's wake thins, -2% of the fluid in 5 s). The density then carries the
-            arrangement's noise: a periodic Taylor-Green vortex decays worse with it (README.md).
-        shift_speed: the reference speed U_ref of the shifting [m/s] (the flow's maximum speed).
+            arrangement's noise: a periodic Taylor-Green vortex decays worse with it (README.md). The force pass
+            takes the last drift's v_shift, half a step behind the drift it integrates over (v_shift changes
+            slowly).
         sort_every: reorder the particle arrays by grid cell every this many steps (locality; 0 = never).
         neighbour_skin: with fixed h on the CPU, the force pass loops over a Verlet neighbour list of the
             pairs within ``(1 + skin) H``, recorded by a grid pass and re-recorded once a particle has moved

@@ -98,7 +98,7 @@ class ParticleState:
         v_wall: mirrored wall velocities [m/s] (Adami et al. 2012), with no-slip walls, else (0,).
         grad_c: gradient of the particle concentration [1/m], with particle shifting, else (0,).
         v_shift: the shifting velocity of the last drift [m/s] (the particle moved at ``v + v_shift``; 0 for
-            buffers and walls), with ``shift_continuity``, else (0,).
+            walls and for buffers that drifted as buffers), with ``shift_continuity``, else (0,).
         body, x_body: with rigid bodies (:mod:`wsph.bodies`), the body a wall particle belongs to (-1: none) and
             its position in the body frame [m] (relative to the centre of mass), else (0,).
         f_wall: with rigid bodies, the fluid's force on each wall particle of a body [N] (2D [N/m]), else (0,).

@@ -53,7 +53,7 @@ def create_open_state(spec: Spec, inflow):
         """``(sum W m / rho, Shepard-interpolated pressure [Pa])`` of the fluid around the mirror point ``xm`` of a
         buffer particle (weight 0: no fluid there). A first-order extrapolation (the kernel-corrected value and
         gradient, Liu & Liu 2006) was tried at the outlet: no less reflection (a pulse's 8%), a noisier
-        channel (velocity error 0.93% against 0.45%)."""
+        channel (velocity error 0.93% against 0.45%, session 10)."""
         radius = params.support * hi
         s = wp.vec2()
         query = wp.hash_grid_query(params.grid, xm, radius, 0)

@@ -94,7 +94,7 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
         lattice_points((-buffer, -buffer), (length + buffer, 0.0), dx, origin=(-buffer, -buffer)),
         lattice_points((-buffer, height), (length + buffer, height + buffer), dx, origin=(-buffer, height)),
     ])
-    # a circle's wall fitted to it (rings, symmetric about its centre at any spacing), other shapes' the lattice's
+    # a circle's wall fitted rings (mirror-symmetric about y = y_c at any spacing), other shapes' the lattice's
     body_walls = [obstacle_points(b.shape, dx, layers, origin=(-buffer, 0.0)) for b in bodies]
     walls = np.concatenate([walls, *body_walls])
     positions = np.concatenate([liquid, np.zeros((spare, 2)), walls])
