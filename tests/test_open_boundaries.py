@@ -172,9 +172,9 @@ def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
 
 
 def _cylinder_run(particles: int, t_end: float = 6.0, since: float = 3.0, **options) -> tuple[float, float, list]:
-    """The cylinder's mean C_D and C_L from ``since`` to ``t_end`` [s] (at 10 spacings its drag swings by +-20% to
-    +-35% within a second, so a short mean moves from one window to the next) and its fluid particle count every
-    0.5 s from 1 s."""
+    """The cylinder's mean C_D and C_L from ``since`` to ``t_end`` [s] (at 10 spacings its drag swings by +-13%
+    within a second, so a short mean moves from one window to the next: 5.46, 5.51, 5.55 over 3-4, 4-5, 5-6 s) and
+    its fluid particle count every 0.5 s from 1 s."""
     scene = Cylinder(particles=particles, t_end=t_end, **options)
     cfg, state = scene.build("cpu")
     solver = Solver(cfg, state)
@@ -195,8 +195,9 @@ def test_cylinder_drag_is_schafer_turek_and_the_fluid_keeps_its_particles():
     delta-SPH, particle shifting A = 2 that the continuity equation sees, the characteristic outlet): the steady
     C_D (mean over 3-6 s) within 3% of 5.58 at D = 10 and 14 spacings (H = 3 dx; 11,482 and 22,037 particles),
     measured -1.3% and +0.4%; C_L of the right sign (+0.008 and +0.030 against 0.0106: the mean of a lift that
-    swings by about +-3, so only its sign is asserted); the fluid's particle count within 1% over 1-6 s (measured
-    0.5%; with the shifting left out of the continuity equation it fell by 2%, the wake thinning). About 5 min."""
+    swings between -1.1 and +0.9 at 10 spacings, its 1-s means +0.002 to +0.022, so only its sign is asserted);
+    the fluid's particle count within 1% over 1-6 s (measured 0.5%; with the shifting left out of the continuity
+    equation it fell by 2%, the wake thinning). About 5 min."""
     for particles in (9000, 17450):
         cd, cl, counts = _cylinder_run(particles)
         assert abs(cd / SCHAEFER_TUREK_2D1["cd"] - 1.0) < 0.03, (particles, cd)
