@@ -4,8 +4,8 @@ Every shape offers a signed distance ``d(x)`` [m]: negative inside, positive out
 the surface (exact for the analytic shapes and meshes; for :class:`Transformed`, exact under rotations,
 translations and uniform scaling). Positions are ``(n, dim)`` arrays in the shape's dimension (2 or 3; y up).
 
-Sampling uses one cell-centred lattice of spacing ``dx`` for everything (``(k + 1/2) dx + origin`` on each axis),
-so fluid and wall particles never come closer than ``dx``:
+Sampling uses one cell-centred lattice of spacing ``dx`` (``(k + 1/2) dx + origin`` on each axis) for everything
+but a circle's fitted rings (below), so lattice fluid and wall particles never come closer than ``dx``:
 
 * a **container** holds liquid inside; its wall particles are the lattice points outside it with
   ``0 <= d < layers dx`` (:func:`wall_points`), ``layers`` from the kernel support
