@@ -171,11 +171,37 @@ def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
     assert score["mass_in"] > 0.0 and score["mass_out"] > 0.0
 
 
-def _cylinder_run(particles: int, t_end: float = 6.0, since: float = 3.0, **options) -> tuple[float, float, list]:
-    """The cylinder's mean C_D and C_L from ``since`` to ``t_end`` [s] (at 10 spacings its drag swings by +-13%
-    within a second, so a short mean moves from one window to the next: 5.46, 5.51, 5.55 over 3-4, 4-5, 5-6 s) and
-    its fluid particle count every 0.5 s from 1 s."""
-    scene = Cylinder(particles=particles, t_end=t_end, **options)
+def test_an_open_channel_starts_at_its_outlets_pressure():
+    """The channel starts from the steady state at the outlet's level, p = p_out + the plane Poiseuille drop
+    ahead of the outlet, and the level is carried: over 0.3 s (sound crosses the channel twice) the fluid's mean
+    pressure stays p_out above that of the same channel at p_out = 0, within 5% of p_out (measured 2.2%). Started
+    from 0 below an outlet held at p_out (the first cylinder scene), a step of p_out ran in from the outlet and
+    the level rang for some 10 s: the cylinder's mid-channel pressure 0.04, 0.15, then 0.11 Pa at 0, 6 and 11 s
+    against a steady 0.11, and the drag followed it."""
+    p_out = 0.05
+    gradient = 8.0 * 1e-3 * 0.3 / 0.1**2  # 8 rho0 nu u_max / H^2 [Pa/m], u_max = 1.5 U
+    means = {}
+    for level in (0.0, p_out):
+        cfg, state = short_channel(outlet_pressure=level)
+        live = state.kind.numpy()[: state.n_active] != DEAD
+        x = state.x.numpy()[: state.n_active][live, 0]
+        p = cfg.eos.c0**2 * (state.rho.numpy()[: state.n_active][live] - 1.0)
+        assert np.allclose(p, level + gradient * (0.4 - x), atol=1e-6 * cfg.eos.c0**2), (level, np.ptp(p))
+        means[level] = []
+
+        def record(solver, state=state, level=level):
+            fluid = state.kind.numpy()[: state.n_active] == FLUID
+            means[level].append(state.p.numpy()[: state.n_active][fluid].mean())
+
+        Solver(cfg, state).advance_to(0.3, callback=record)
+    shift = np.array(means[p_out]) - np.array(means[0.0])
+    assert np.max(np.abs(shift / p_out - 1.0)) < 0.05, shift
+
+
+def _cylinder_run(particles: int, t_end: float = 12.0, since: float = 3.0) -> tuple[dict, list]:
+    """The cylinder scene's score with the coefficients averaged from ``since`` to ``t_end`` [s], and its fluid
+    particle count every 0.5 s from 1 s."""
+    scene = Cylinder(particles=particles, t_end=t_end, average_from=since)
     cfg, state = scene.build("cpu")
     solver = Solver(cfg, state)
     counts = []
@@ -183,26 +209,26 @@ def _cylinder_run(particles: int, t_end: float = 6.0, since: float = 3.0, **opti
         solver.advance_to(float(t), callback=lambda s: scene.monitor(s.state, s.time))
         if t >= 1.0:
             counts.append(int(np.sum(state.kind.numpy()[: state.n_active] == FLUID)))
-    h = np.array(scene.history)
-    late = h[h[:, 0] >= since]
-    scale = 2.0 / (scene.rho0 * scene.u_mean**2 * scene.diameter)
-    return float(scale * late[:, 4].mean()), float(scale * late[:, 5].mean()), counts
+    return scene.score(state, solver.time), counts
 
 
 @pytest.mark.slow
 def test_cylinder_drag_is_schafer_turek_and_the_fluid_keeps_its_particles():
     """Schäfer & Turek 2D-1 (Re = 20) with the scene's defaults (the cylinder's wall fitted rings, hydrostatic
-    delta-SPH, particle shifting A = 2 that the continuity equation sees, the characteristic outlet): the steady
-    C_D (mean over 3-6 s) within 3% of 5.58 at D = 10 and 14 spacings (H = 3 dx; 11,482 and 22,037 particles),
-    measured -1.3% and +0.4%; C_L of the right sign (+0.008 and +0.030 against 0.0106: the mean of a lift that
-    swings between -1.1 and +0.9 at 10 spacings, its 1-s means +0.002 to +0.022, so only its sign is asserted);
-    the fluid's particle count within 1% over 1-6 s (measured 0.5%; with the shifting left out of the continuity
-    equation it fell by 2%, the wake thinning). About 5 min."""
+    delta-SPH, particle shifting A = 2 that the continuity equation sees, the characteristic outlet, the fluid
+    started at the outlet's level), the coefficients averaged over 3-12 s: C_D within 3% of 5.58 at D = 10 and 14
+    spacings (H = 3 dx; 11,482 and 22,037 particles), measured 5.431 and 5.491 (-2.7%, -1.6%; 5.511 at 20); the
+    fluid's particle count within 1% over 1-12 s (measured 0.74% and 0.64%); C_L's mean known to better than
+    +-0.02 (its standard error from one-second blocks: measured 0.012 and 0.010, the lift swinging with the
+    channel's sound) and consistent with 0.0106 within 2.5 of those (measured 0.011 and 0.024). A 9-s mean at 10
+    spacings resolves neither the lift's sign nor the 50% target; README's cylinder row gives the longer and finer
+    runs (97 s at 10 spacings: 0.014 +- 0.005; at 20 spacings 0.032 +- 0.007, 3x). About 8 min."""
     for particles in (9000, 17450):
-        cd, cl, counts = _cylinder_run(particles)
-        assert abs(cd / SCHAEFER_TUREK_2D1["cd"] - 1.0) < 0.03, (particles, cd)
-        assert cl > 0.0, (particles, cl)
+        score, counts = _cylinder_run(particles)
+        assert abs(score["cd"] / SCHAEFER_TUREK_2D1["cd"] - 1.0) < 0.03, (particles, score)
         assert (max(counts) - min(counts)) / max(counts) < 0.01, (particles, counts)
+        assert score["cl_se"] < 0.02, (particles, score)
+        assert abs(score["cl"] - SCHAEFER_TUREK_2D1["cl"]) < 2.5 * score["cl_se"], (particles, score)
 
 
 def test_strouhal_number_from_a_shedding_lift_and_none_from_noise():
@@ -221,6 +247,35 @@ def test_strouhal_number_from_a_shedding_lift_and_none_from_noise():
         scene.history.extend((tk, 0.0, 0.0, 0.0, 0.01, fk) for tk, fk in zip(t, force, strict=True))
         st = scene.score(state, 8.0).get("strouhal")
         assert (st is None) if expected is None else abs(st - expected) < 0.5 * 0.1 / 0.2 / 2.0, st
+
+
+def test_coefficients_standard_errors_from_one_second_blocks():
+    """The score's ``cd_se``, ``cl_se``: the standard error of the window's mean from its one-second block means.
+    A lift 0.01 + a (alternating by the second: block means +-a, mean 0.01, SE a / sqrt(3) over four blocks) and
+    a steady drag give exactly those; ``average_from`` moves the window; fewer than three full blocks give none;
+    a window past the end is refused."""
+    import types
+
+    state = types.SimpleNamespace(open=types.SimpleNamespace(report=lambda: {"mass_in": 0.0, "mass_out": 0.0,
+                                                                             "mass_inside": 0.0}))
+    t = np.round(np.arange(0.0, 8.0 + 1e-9, 0.01), 6)
+    a = 0.05
+    lift = 0.01 + a * np.where(np.floor(t) % 2 == 0, 1.0, -1.0)
+    for average_from, blocks in ((None, 4), (2.0, 6), (6.5, 1)):
+        scene = Cylinder(average_from=average_from)
+        q = 0.5 * scene.rho0 * scene.u_mean**2 * scene.diameter  # F = C q
+        scene.history.extend((tk, 0.0, 0.0, 0.0, 5.58 * q, ck * q) for tk, ck in zip(t, lift, strict=True))
+        score = scene.score(state, 8.0)
+        if blocks < 3:
+            assert "cl_se" not in score and "cd_se" not in score, score
+            continue
+        assert score["cd"] == pytest.approx(5.58) and score["cd_se"] == pytest.approx(0.0, abs=1e-9)
+        mean = 0.01 + a * (np.sum([1.0 if k % 2 == 0 else -1.0 for k in range(8 - blocks, 8)]) / blocks)
+        assert score["cl"] == pytest.approx(mean, abs=a / 50), score  # the sample at t = 8 s in the last block
+        spread = np.std([1.0 if k % 2 == 0 else -1.0 for k in range(8 - blocks, 8)], ddof=1)
+        assert score["cl_se"] == pytest.approx(a * spread / np.sqrt(blocks), rel=0.02), score
+    with pytest.raises(ValueError, match=re.escape("average_from must be in [0, t_end) = [0, 8.0) [s], got 8.0")):
+        Cylinder(average_from=8.0)
 
 
 def _pulse_response(outlet: str, amplitude: float, t_end: float = 0.7) -> tuple[np.ndarray, np.ndarray]:

@@ -4,7 +4,7 @@ buffer at x = 0 and leaving through an outflow buffer at x = L (:mod:`wsph.open_
 The liquid is weakly compressible (linear EOS, ``c0 = c0_factor u_max``), with the continuity density and
 delta-SPH, Morris' laminar viscosity and Adami's no-slip walls (the physics of the periodic Poiseuille test);
 it starts in the steady state of the inflow's profile: the velocity everywhere, the pressure falling linearly
-from the plane Poiseuille gradient ``dp/dx = -8 rho0 nu u_max / H^2`` to 0 at the outlet.
+from the plane Poiseuille gradient ``dp/dx = -8 rho0 nu u_max / H^2`` to the outlet's pressure at the outlet.
 """
 
 from __future__ import annotations
@@ -88,7 +88,8 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
     kind = np.where(x < 0.0, INLET, np.where(x >= length, OUTLET, FLUID)).astype(np.int32)
     u = 4.0 * u_max * y * (height - y) / height**2 if inflow == "parabolic" else np.full(len(y), u_mean)
     gradient = 8.0 * rho0 * nu * u_max / height**2 if inflow == "parabolic" else 0.0
-    rho = rho0 + gradient * (length - x) / c0**2  # the linear EOS: p = c0^2 (rho - rho0)
+    # the linear EOS, p = c0^2 (rho - rho0): the outlet's level plus the plane Poiseuille drop ahead of it
+    rho = rho0 + (outlet_pressure + gradient * (length - x)) / c0**2
     spare = max(64, int(SPARE * len(liquid))) if spare is None else int(spare)
     walls = np.concatenate([
         lattice_points((-buffer, -buffer), (length + buffer, 0.0), dx, origin=(-buffer, -buffer)),
@@ -281,15 +282,15 @@ class Cylinder(Channel):
         diameter: the cylinder's diameter D [m], > 0.
         center: its centre x,y [m].
         outlet_pressure: the outlet's pressure [Pa], >= 0 (default: rho0 u_max^2): a background that keeps the
-            wake's pressure positive, since without one the fluid opens voids (the tensile instability: 1.7% of the
-            particles lost in 6 s at 0, D = 10 spacings, without shifting). The cylinder's force is measured from
-            it (``SolverConfig.force_reference_pressure``): the symmetric pressure gradient's sum of a constant
-            pressure does not cancel round the body's disordered neighbours, which with the exact reaction made
-            the drag depend on the level (hydrostatic delta-SPH, no shifting: C_D 5.46, 6.14, 6.30 at 0,
-            rho0 u_max^2 and twice that, D = 10 spacings, over 2-4 s); measured from it, 5.34, 5.64, 5.44 (over
-            3-4 s, a pressure outlet; the run at 0 has voids). With renormalised delta-SPH and ``shift 2`` (before the
-            continuity equation saw the shifting) the level moved the drag by less than 2.5%: 5.98, 5.94, 5.89,
-            5.84 at 0, 0.22, 0.5 and 1 rho0 u_max^2 (D = 10 spacings, over 3-6 s).
+            wake's pressure positive (without one and without shifting the fluid opened voids, the tensile
+            instability: 1.7% of the particles lost in 6 s at 0, D = 10 spacings). The fluid starts at this level,
+            the plane Poiseuille drop above it. The cylinder's force is measured from it
+            (``SolverConfig.force_reference_pressure``): the symmetric pressure gradient's sum of a constant
+            pressure does not cancel round the body's disordered neighbours. With the defaults at D = 10 spacings
+            (C_D over 2-6 s) the exact reaction gives 5.76 at this level against 5.43 measured from it, and
+            measured from the level the drag still moves with it: 5.62, 5.43, 5.36 at 0, rho0 u_max^2 and twice
+            that (the flow's change and the readout's not separated). Earlier figures came from runs that started
+            at 0 below the outlet's level and rang with that step for some 10 s.
         delta_gradient: what delta-SPH leaves alone [-], hydrostatic (default) or renormalised, as the channel's.
             The hydrostatic form diffuses the flow's own density gradient where the body truncates the fluid's
             support, at a rate that does not fall with the resolution, and lowers the drag (README's cylinder row:
@@ -297,10 +298,13 @@ class Cylinder(Channel):
             this one).
         shift: particle-shifting coefficient A [-], in [0, 100] (default 2), as the channel's: the particles
             round the body and in its wake stay regular; with the cylinder's wall sampled as fitted rings
-            (:func:`wsph.geometry.ring_points`) the drag is within 1.3% of Schäfer & Turek's at 10, 12, 14 and 20
-            spacings (README's cylinder row; without shifting +4 to +5%). The continuity equation sees the
+            (:func:`wsph.geometry.ring_points`) the drag is within 2.7% of Schäfer & Turek's at 10, 12, 14 and 20
+            spacings, -2.7 to -1.2% (README's cylinder row; without shifting +4 to +5%, from runs that started below
+            the outlet's level). The continuity equation sees the
             shifting (``SolverConfig.shift_continuity``): without that the fluid's particle count drifted down
             (-2% over 1-6 s at 10 spacings, thinning along the wake).
+        average_from: the start of the window the score averages the coefficients over [s], in [0, t_end)
+            (default: the last half).
     """
 
     channel: Floats = (2.2, 0.41)
@@ -310,9 +314,13 @@ class Cylinder(Channel):
     center: Floats = (0.2, 0.2)
     outlet_pressure: float | None = None
     shift: float = 2.0
+    average_from: float | None = None
 
     def __post_init__(self):
         check_positive(self, "diameter")
+        if self.average_from is not None and not (isinstance(self.average_from, (int, float))
+                                                  and 0.0 <= self.average_from < self.t_end):
+            raise ValueError(f"average_from must be in [0, t_end) = [0, {self.t_end}) [s], got {self.average_from!r}")
         if len(self.center) != 2 or not all(math.isfinite(v) for v in self.center):
             raise ValueError(f"center must be two finite coordinates x,y [m], got {self.center!r}")
         if self.outlet_pressure is not None and not (math.isfinite(self.outlet_pressure)
@@ -342,18 +350,29 @@ class Cylinder(Channel):
             self.history[-1] = (*self.history[-1], float(f[0]), float(f[1]))
 
     def score(self, state, t) -> dict:
-        """Drag and lift coefficients over the last half (mean, min, max), the Strouhal number where the lift
-        oscillates, the mass in and out. The drag is steady from about 1 s, and swings by about +-10% within a
-        second: a one-second mean moves by about 2% from one second to the next (and between runs whose time steps
-        differ, as a CLI run's, cut at the frames, and a script's), the last half of 8 s by about 1%."""
+        """Drag and lift coefficients from ``average_from`` (mean, min, max, and the mean's standard error
+        ``cd_se``, ``cl_se`` from the spread of its one-second block means, where it holds at least three), the
+        Strouhal number where the lift oscillates, the mass in and out.
+
+        The coefficients swing with the channel's sound (at Mach 0.1, 10 spacings: 84% of the lift's variance at
+        2-10 Hz, peaks at 9-10 Hz, sound standing across the gaps between the cylinder and the walls, c0 / 2 gap,
+        and at 3 Hz): at 10 spacings C_D's standard deviation
+        is about 4% (its one-second means within 1%), C_L's 0.38 (its one-second means +-0.04, so that a mean over
+        9 s is known to about +-0.012, the size of the reference 0.0106)."""
         if len(self.history) < 10:
             return {}
         h = np.array(self.history)
-        late = h[h[:, 0] >= 0.5 * h[-1, 0]]
+        late = h[h[:, 0] >= (0.5 * h[-1, 0] if self.average_from is None else self.average_from)]
         scale = 2.0 / (self.rho0 * self.u_mean**2 * self.diameter)
         cd, cl = scale * late[:, 4], scale * late[:, 5]
         out = {"cd": float(cd.mean()), "cd_min": float(cd.min()), "cd_max": float(cd.max()),
                "cl": float(cl.mean()), "cl_min": float(cl.min()), "cl_max": float(cl.max())}
+        blocks = np.floor(late[:, 0] - late[0, 0]).astype(int)  # one-second blocks from the window's start
+        full = [k for k in np.unique(blocks) if np.ptp(late[blocks == k, 0]) >= 0.9]  # a partial last one left out
+        if len(full) >= 3:
+            for name, series in (("cd", cd), ("cl", cl)):
+                means = np.array([series[blocks == k].mean() for k in full])
+                out[f"{name}_se"] = float(means.std(ddof=1) / math.sqrt(len(means)))
         times = np.linspace(late[0, 0], late[-1, 0], len(late))  # the record's times, evened out for a spectrum
         power = np.abs(np.fft.rfft(np.interp(times, late[:, 0], cl) - cl.mean())) ** 2
         if len(power) > 8:
