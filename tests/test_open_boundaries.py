@@ -122,6 +122,9 @@ def test_usd_of_a_changing_particle_count(tmp_path):
     (dict(u_mean=-0.1), "u_mean must be positive"),
     (dict(diameter=0.0), "diameter must be positive"),
     (dict(shift=-2.0), r"shift must be in \[0.0, 100.0\], got -2.0"),
+    *[(dict(average_from=a), r"average_from must be in \[0, t_end\) = \[0, 8.0\) \[s\], got " + re.escape(repr(a)))
+      for a in (-1.0, float("nan"), True, "3", 8.0)],
+    (dict(t_end=-1.0, average_from=1.0), "t_end must be positive"),
 ])
 def test_bad_cylinder_scenes_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -191,10 +194,11 @@ def test_an_open_channel_starts_at_its_outlets_pressure():
 
         def record(solver, state=state, level=level):
             fluid = state.kind.numpy()[: state.n_active] == FLUID
-            means[level].append(state.p.numpy()[: state.n_active][fluid].mean())
+            means[level].append((solver.time, state.p.numpy()[: state.n_active][fluid].mean()))
 
         Solver(cfg, state).advance_to(0.3, callback=record)
-    shift = np.array(means[p_out]) - np.array(means[0.0])
+    base, raised = np.array(means[0.0]), np.array(means[p_out])
+    shift = np.interp(base[:, 0], raised[:, 0], raised[:, 1]) - base[:, 1]  # at the same times
     assert np.max(np.abs(shift / p_out - 1.0)) < 0.05, shift
 
 
@@ -219,16 +223,18 @@ def test_cylinder_drag_is_schafer_turek_and_the_fluid_keeps_its_particles():
     started at the outlet's level), the coefficients averaged over 3-12 s: C_D within 3% of 5.58 at D = 10 and 14
     spacings (H = 3 dx; 11,482 and 22,037 particles), measured 5.431 and 5.491 (-2.7%, -1.6%; 5.511 at 20); the
     fluid's particle count within 1% over 1-12 s (measured 0.74% and 0.64%); C_L's mean known to better than
-    +-0.02 (its standard error from one-second blocks: measured 0.012 and 0.010, the lift swinging with the
-    channel's sound) and consistent with 0.0106 within 2.5 of those (measured 0.011 and 0.024). A 9-s mean at 10
-    spacings resolves neither the lift's sign nor the 50% target; README's cylinder row gives the longer and finer
-    runs (97 s at 10 spacings: 0.014 +- 0.005; at 20 spacings 0.032 +- 0.007, 3x). About 8 min."""
+    +-0.015 (its standard error from nine one-second blocks, itself uncertain by about 25%: measured 0.012 and
+    0.010, the lift swinging with the channel's sound) and within 2.5 of those, and 0.03, of 0.0106 (measured 0.011
+    and 0.024). The 10-spacing drag's margin is thin (-2.7% against 3%, about three of its standard errors, 0.006):
+    the coarsest resolution that meets the target. A 9-s mean at 10 spacings resolves neither the lift's sign nor
+    the 50% target; README's cylinder row gives the longer and finer runs (97 s at 10 spacings: 0.0142 +- 0.0047;
+    at 20 spacings 0.032 +- 0.007, 3x). About 8 min."""
     for particles in (9000, 17450):
         score, counts = _cylinder_run(particles)
         assert abs(score["cd"] / SCHAEFER_TUREK_2D1["cd"] - 1.0) < 0.03, (particles, score)
         assert (max(counts) - min(counts)) / max(counts) < 0.01, (particles, counts)
-        assert score["cl_se"] < 0.02, (particles, score)
-        assert abs(score["cl"] - SCHAEFER_TUREK_2D1["cl"]) < 2.5 * score["cl_se"], (particles, score)
+        assert score["cl_se"] < 0.015, (particles, score)
+        assert abs(score["cl"] - SCHAEFER_TUREK_2D1["cl"]) < min(2.5 * score["cl_se"], 0.03), (particles, score)
 
 
 def test_strouhal_number_from_a_shedding_lift_and_none_from_noise():
@@ -253,7 +259,7 @@ def test_coefficients_standard_errors_from_one_second_blocks():
     """The score's ``cd_se``, ``cl_se``: the standard error of the window's mean from its one-second block means.
     A lift 0.01 + a (alternating by the second: block means +-a, mean 0.01, SE a / sqrt(3) over four blocks) and
     a steady drag give exactly those; ``average_from`` moves the window; fewer than three full blocks give none;
-    a window past the end is refused."""
+    a window that has not begun gives an empty score."""
     import types
 
     state = types.SimpleNamespace(open=types.SimpleNamespace(report=lambda: {"mass_in": 0.0, "mass_out": 0.0,
@@ -274,8 +280,9 @@ def test_coefficients_standard_errors_from_one_second_blocks():
         assert score["cl"] == pytest.approx(mean, abs=a / 50), score  # the sample at t = 8 s in the last block
         spread = np.std([1.0 if k % 2 == 0 else -1.0 for k in range(8 - blocks, 8)], ddof=1)
         assert score["cl_se"] == pytest.approx(a * spread / np.sqrt(blocks), rel=0.02), score
-    with pytest.raises(ValueError, match=re.escape("average_from must be in [0, t_end) = [0, 8.0) [s], got 8.0")):
-        Cylinder(average_from=8.0)
+    scene = Cylinder(average_from=7.995)  # a window that has not begun by the last record
+    scene.history.extend((tk, 0.0, 0.0, 0.0, 0.01, 0.0) for tk in t[t < 7.99])
+    assert scene.score(state, 7.99) == {}
 
 
 def _pulse_response(outlet: str, amplitude: float, t_end: float = 0.7) -> tuple[np.ndarray, np.ndarray]:

@@ -10,6 +10,7 @@ from the plane Poiseuille gradient ``dp/dx = -8 rho0 nu u_max / H^2`` to the out
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -318,15 +319,15 @@ class Cylinder(Channel):
 
     def __post_init__(self):
         check_positive(self, "diameter")
-        if self.average_from is not None and not (isinstance(self.average_from, (int, float))
-                                                  and 0.0 <= self.average_from < self.t_end):
-            raise ValueError(f"average_from must be in [0, t_end) = [0, {self.t_end}) [s], got {self.average_from!r}")
         if len(self.center) != 2 or not all(math.isfinite(v) for v in self.center):
             raise ValueError(f"center must be two finite coordinates x,y [m], got {self.center!r}")
         if self.outlet_pressure is not None and not (math.isfinite(self.outlet_pressure)
                                                      and self.outlet_pressure >= 0.0):
             raise ValueError(f"outlet_pressure must be >= 0 [Pa], got {self.outlet_pressure!r}")
         super().__post_init__()
+        a = self.average_from
+        if a is not None and (isinstance(a, bool) or not isinstance(a, numbers.Real) or not 0.0 <= a < self.t_end):
+            raise ValueError(f"average_from must be in [0, t_end) = [0, {self.t_end}) [s], got {a!r}")
 
     def _bodies(self) -> list:
         return [Body("cylinder", Sphere(tuple(self.center), 0.5 * self.diameter), "fixed")]
@@ -351,8 +352,9 @@ class Cylinder(Channel):
 
     def score(self, state, t) -> dict:
         """Drag and lift coefficients from ``average_from`` (mean, min, max, and the mean's standard error
-        ``cd_se``, ``cl_se`` from the spread of its one-second block means, where it holds at least three), the
-        Strouhal number where the lift oscillates, the mass in and out.
+        ``cd_se``, ``cl_se`` from the spread of its one-second block means, where it holds at least three: a rough
+        estimate from few blocks), the Strouhal number where the lift oscillates, the mass in and out; empty until
+        the window holds two records.
 
         The coefficients swing with the channel's sound (at Mach 0.1, 10 spacings: 84% of the lift's variance at
         2-10 Hz, peaks at 9-10 Hz, sound standing across the gaps between the cylinder and the walls, c0 / 2 gap,
@@ -363,6 +365,8 @@ class Cylinder(Channel):
             return {}
         h = np.array(self.history)
         late = h[h[:, 0] >= (0.5 * h[-1, 0] if self.average_from is None else self.average_from)]
+        if len(late) < 2:  # the window has not begun (or holds one record)
+            return {}
         scale = 2.0 / (self.rho0 * self.u_mean**2 * self.diameter)
         cd, cl = scale * late[:, 4], scale * late[:, 5]
         out = {"cd": float(cd.mean()), "cd_min": float(cd.min()), "cd_max": float(cd.max()),
