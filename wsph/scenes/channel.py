@@ -301,9 +301,9 @@ class Cylinder(Channel):
             round the body and in its wake stay regular; with the cylinder's wall sampled as fitted rings
             (:func:`wsph.geometry.ring_points`) the drag is within 2.7% of Schäfer & Turek's at 10, 12, 14 and 20
             spacings, -2.7 to -1.2% (README's cylinder row; without shifting +4 to +5%, from runs that started below
-            the outlet's level). The continuity equation sees the
-            shifting (``SolverConfig.shift_continuity``): without that the fluid's particle count drifted down
-            (-2% over 1-6 s at 10 spacings, thinning along the wake).
+            the outlet's level). The continuity equation sees the shifting (``SolverConfig.shift_continuity``):
+            without that the fluid's particle count drifted down (-2% over 1-6 s at 10 spacings, thinning along
+            the wake).
         average_from: the start of the window the score averages the coefficients over [s], in [0, t_end)
             (default: the last half).
     """
@@ -358,9 +358,9 @@ class Cylinder(Channel):
 
         The coefficients swing with the channel's sound (at Mach 0.1, 10 spacings: 84% of the lift's variance at
         2-10 Hz, peaks at 9-10 Hz, sound standing across the gaps between the cylinder and the walls, c0 / 2 gap,
-        and at 3 Hz): at 10 spacings C_D's standard deviation
-        is about 4% (its one-second means within 1%), C_L's 0.38 (its one-second means +-0.04, so that a mean over
-        9 s is known to about +-0.012, the size of the reference 0.0106)."""
+        and at 3 Hz): C_D's standard deviation is about 4% (its one-second means within 1%), C_L's 0.38 (its
+        one-second means +-0.04, so that a mean over 9 s is known to about +-0.012, the size of the reference
+        0.0106)."""
         if len(self.history) < 10:
             return {}
         h = np.array(self.history)
