@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from wsph import geometry as g
+from wsph import kernels
 from wsph.probes import Probes, parse_measure
 from wsph.scenes.liquid import liquid
 from wsph.scenes.tank import wall_layers
 from wsph.solver import Solver
+from wsph.state import ParticleState
 
 RHO0, G = 1000.0, 9.81
 
@@ -112,6 +114,50 @@ def test_probe_and_gauge_options_and_positions_are_checked():
         Probes(state, cfg.kernel, 0.15, 2, [("probe", "far", (3.0, 0.5))], ((0, 0), (2, 1.5)))
     with pytest.raises(ValueError, match="names must differ"):
         Probes(state, cfg.kernel, 0.15, 2, [("probe", "a", (0.0, 0.5)), ("gauge", "a", (1.0,))], ((0, 0), (2, 1.5)))
+
+
+def _probe_readings(points, pressure, probe, dx, dim, fit):
+    """A probe's reading over fluid particles at ``points`` carrying ``pressure(points)`` (Wendland C4 at its
+    default h)."""
+    x = np.zeros((len(points), 3))
+    x[:, :dim] = points
+    h = kernels.get("wendland_c4").default_h_factor * dx
+    state = ParticleState(x, np.zeros_like(x), np.full(len(x), dx**dim), np.ones(len(x)), np.full(len(x), h),
+                          device="cpu")
+    state.p.assign(pressure(x).astype(np.float32))
+    probes = Probes(state, "wendland_c4", h, dim, [("probe", "p", tuple(probe))], (np.zeros(dim), np.ones(dim)),
+                    fit=fit)
+    return float(probes.sample()[0])
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_linear_probe_reads_a_wall_pressure_to_first_order(dim, rng):
+    """A probe on a wall (x = 0, the fluid on one side, the lattice jittered by +-0.2 dx): with ``fit="linear"``
+    a linear pressure is read exactly (to float32 round-off) where the Shepard mean lags it by the gradient times
+    the fluid's mean distance (measured 0.015-0.036 here); a quadratic one, on the lattice, to O(dx^2) (measured a
+    ratio of 4.05 from dx to dx / 2, in 2D and 3D; on a jittered one the error's size is random); neighbours on
+    one line cannot fix a plane and give the Shepard mean."""
+    linear = lambda q: 2.0 + 3.0 * q[:, 0] - 1.5 * q[:, 1] + 0.5 * q[:, 2]  # noqa: E731
+    quadratic = lambda q: q[:, 0] ** 2 + 0.5 * q[:, 1] ** 2 + 1.5 * q[:, 0] * q[:, 1]  # noqa: E731
+    probe = np.array([0.0, 0.3, 0.2][:dim])
+    errors = []
+    for dx in (0.04, 0.02):
+        axes = [(np.arange(round(0.6 / dx)) + 0.5) * dx] * dim
+        lattice = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, dim)
+        points = lattice + rng.uniform(-0.2, 0.2, lattice.shape) * dx
+        at = np.zeros((1, 3))
+        at[0, :dim] = probe
+        fitted = _probe_readings(points, linear, probe, dx, dim, "linear")
+        assert abs(fitted - linear(at)[0]) < 1e-5, fitted
+        assert abs(_probe_readings(points, linear, probe, dx, dim, "shepard") - linear(at)[0]) > 0.01
+        errors.append(abs(_probe_readings(lattice, quadratic, probe, dx, dim, "linear") - quadratic(at)[0]))
+    assert errors[0] / errors[1] > 3.0, errors
+    line = np.tile(probe, (12, 1))
+    line[:, 1] += 0.02 * (np.arange(12) - 5.5)
+    readings = [_probe_readings(line, linear, probe, 0.02, dim, fit) for fit in ("linear", "shepard")]
+    assert readings[0] == readings[1] and readings[0] != 0.0
+    with pytest.raises(ValueError, match="fit must be one of shepard, linear, got 'cubic'"):
+        _probe_readings(line, linear, probe, 0.02, dim, "cubic")
 
 
 def still_tank(dim, n, t_end, tank=None, probe_x=0.0):

@@ -11,7 +11,7 @@ from test_usd_scene import validation_errors
 from wsph import cli, parallel
 from wsph.open_boundaries import DEAD, FLUID, INLET, OUTLET, CapacityExhausted, parabolic
 from wsph.scenes import Channel, Cylinder
-from wsph.scenes.channel import SCHAEFER_TUREK_2D1, open_channel
+from wsph.scenes.channel import SCHAEFER_TUREK_2D1, open_channel, recirculation_length
 from wsph.simulation import run_scene
 from wsph.solver import Solver, SolverConfig
 
@@ -228,13 +228,24 @@ def test_cylinder_drag_is_schafer_turek_and_the_fluid_keeps_its_particles():
     and 0.024). The 10-spacing drag's margin is thin (-2.7% against 3%, about three of its standard errors, 0.006):
     the coarsest resolution that meets the target. A 9-s mean at 10 spacings resolves neither the lift's sign nor
     the 50% target; README's cylinder row gives the longer and finer runs (97 s at 10 spacings: 0.0142 +- 0.0047;
-    at 20 spacings 0.032 +- 0.007, 3x). About 8 min."""
+    at 20 spacings 0.032 +- 0.007, 3x).
+
+    The benchmark's flow quantities, which the issue sets no target for, held to the state measured (a guard, not
+    the benchmark's accuracy): the front-back pressure difference within 12% of 0.1174 Pa (measured 0.1070 and
+    0.1085, -8.9% and -7.6%, +-0.001), the recirculation length within 30% of 0.0847 m (measured 0.0640 and 0.0683,
+    -24% and -19%, +-0.001; steady from 4 s: at 10 spacings its 4-s means 0.063-0.066 over 4-40 s, the pressure
+    difference's 0.106-0.110) and nearer it at the finer resolution. About 8 min."""
+    lengths = []
     for particles in (9000, 17450):
         score, counts = _cylinder_run(particles)
         assert abs(score["cd"] / SCHAEFER_TUREK_2D1["cd"] - 1.0) < 0.03, (particles, score)
         assert (max(counts) - min(counts)) / max(counts) < 0.01, (particles, counts)
         assert score["cl_se"] < 0.015, (particles, score)
         assert abs(score["cl"] - SCHAEFER_TUREK_2D1["cl"]) < min(2.5 * score["cl_se"], 0.03), (particles, score)
+        assert abs(score["dp"] / SCHAEFER_TUREK_2D1["dp"] - 1.0) < 0.12, (particles, score)
+        assert abs(score["la"] / SCHAEFER_TUREK_2D1["la"] - 1.0) < 0.30, (particles, score)
+        lengths.append(score["la"])
+    assert lengths[0] < lengths[1] < SCHAEFER_TUREK_2D1["la"], lengths
 
 
 def test_strouhal_number_from_a_shedding_lift_and_none_from_noise():
@@ -250,16 +261,29 @@ def test_strouhal_number_from_a_shedding_lift_and_none_from_noise():
                            (rng.normal(size=t.size), None)):
         scene = Cylinder()
         force = lift * 0.5 * scene.rho0 * scene.u_mean**2 * scene.diameter  # C_L = 2 F / (rho0 U^2 D)
-        scene.history.extend((tk, 0.0, 0.0, 0.0, 0.01, fk) for tk, fk in zip(t, force, strict=True))
+        scene.history.extend((tk, 0.0, 0.0, 0.0, 0.01, fk, 0.1, 0.08) for tk, fk in zip(t, force, strict=True))
         st = scene.score(state, 8.0).get("strouhal")
         assert (st is None) if expected is None else abs(st - expected) < 0.5 * 0.1 / 0.2 / 2.0, st
 
 
+def test_recirculation_length_where_the_wake_axis_turns_downstream():
+    """The end of a recirculation read from a wake axis's velocity: a linear crossing exactly, a parabolic one
+    u = x (x - 0.085) to the readings' interpolation (4e-5 m at 2.5 mm), none where the flow never runs upstream,
+    the last offset where it never turns back."""
+    x = np.arange(0.0, 0.4, 0.0025)
+    assert recirculation_length(x, x) == 0.0  # downstream from the body on: no recirculation
+    assert recirculation_length(x, -x) == pytest.approx(x[-1])  # upstream all along what is read
+    assert recirculation_length(x, x * (x - 0.085)) == pytest.approx(0.085, abs=4e-5)
+    ramp = np.where(x < 0.01, 0.0, x - 0.0847)  # at rest to 0.01 m, upstream to 0.0847 m
+    assert recirculation_length(x, ramp) == pytest.approx(0.0847, abs=1e-12)
+
+
 def test_coefficients_standard_errors_from_one_second_blocks():
-    """The score's ``cd_se``, ``cl_se``: the standard error of the window's mean from its one-second block means.
-    A lift 0.01 + a (alternating by the second: block means +-a, mean 0.01, SE a / sqrt(3) over four blocks) and
-    a steady drag give exactly those; ``average_from`` moves the window; fewer than three full blocks give none;
-    a window that has not begun gives an empty score."""
+    """The score's ``cd_se``, ``cl_se``, ``dp_se``: the standard error of the window's mean from its one-second
+    block means. A lift 0.01 + a (alternating by the second: block means +-a, mean 0.01, SE a / sqrt(3) over four
+    blocks), the pressure difference alternating as -a about 0.1 Pa and a steady drag give exactly those;
+    ``average_from`` moves the window; fewer than three full blocks give none; a window that has not begun gives
+    an empty score."""
     import types
 
     state = types.SimpleNamespace(open=types.SimpleNamespace(report=lambda: {"mass_in": 0.0, "mass_out": 0.0,
@@ -270,18 +294,21 @@ def test_coefficients_standard_errors_from_one_second_blocks():
     for average_from, blocks in ((None, 4), (2.0, 6), (6.5, 1)):
         scene = Cylinder(average_from=average_from)
         q = 0.5 * scene.rho0 * scene.u_mean**2 * scene.diameter  # F = C q
-        scene.history.extend((tk, 0.0, 0.0, 0.0, 5.58 * q, ck * q) for tk, ck in zip(t, lift, strict=True))
+        scene.history.extend((tk, 0.0, 0.0, 0.0, 5.58 * q, ck * q, 0.11 - ck, 0.08)
+                             for tk, ck in zip(t, lift, strict=True))
         score = scene.score(state, 8.0)
         if blocks < 3:
-            assert "cl_se" not in score and "cd_se" not in score, score
+            assert "cl_se" not in score and "cd_se" not in score and "dp_se" not in score, score
             continue
         assert score["cd"] == pytest.approx(5.58) and score["cd_se"] == pytest.approx(0.0, abs=1e-9)
         mean = 0.01 + a * (np.sum([1.0 if k % 2 == 0 else -1.0 for k in range(8 - blocks, 8)]) / blocks)
         assert score["cl"] == pytest.approx(mean, abs=a / 50), score  # the sample at t = 8 s in the last block
         spread = np.std([1.0 if k % 2 == 0 else -1.0 for k in range(8 - blocks, 8)], ddof=1)
         assert score["cl_se"] == pytest.approx(a * spread / np.sqrt(blocks), rel=0.02), score
+        assert score["dp"] == pytest.approx(0.11 - score["cl"], abs=1e-12)
+        assert score["dp_se"] == pytest.approx(score["cl_se"], rel=1e-9), score
     scene = Cylinder(average_from=7.995)  # a window that has not begun by the last record
-    scene.history.extend((tk, 0.0, 0.0, 0.0, 0.01, 0.0) for tk in t[t < 7.99])
+    scene.history.extend((tk, 0.0, 0.0, 0.0, 0.01, 0.0, 0.1, 0.08) for tk in t[t < 7.99])
     assert scene.score(state, 7.99) == {}
 
 

@@ -45,6 +45,26 @@ def test_probes_and_gauges_go_to_csv_and_usd(tmp_path, capsys):
     assert not [e for e in errors if e.GetType() == UsdValidation.ValidationErrorType.Error]
 
 
+def test_probes_read_by_the_linear_fit(tmp_path):
+    """``--probe-fit linear``: a floor probe reads the still water's pressure at the floor from the fluid's own
+    gradient (no hydrostatic term): at the start (the lattice's exact hydrostatic state) rho g H to 1e-4
+    (measured 6e-6; the Shepard mean with its hydrostatic term 4e-4), then through the settling the same pressure
+    as the Shepard fit (the same run, measured within 0.6%); an unknown fit is refused by the parser."""
+    readings = {}
+    for fit in ("linear", "shepard"):
+        out = tmp_path / f"{fit}.usdc"
+        assert run("hydrostatic", "--particles", "400", "--t-end", "0.1", "--fps", "50", "--probe", "floor:1.0,0.0",
+                   "--probe-fit", fit, "--out", str(out)) == 0
+        with open(tmp_path / f"{fit}.probes.csv") as f:
+            readings[fit] = np.array(list(csv.reader(f))[1:], dtype=float)[:, 1]
+    rho_g = 1000.0 * 9.81
+    assert abs(readings["linear"][0] - rho_g) < 1e-4 * rho_g, readings
+    assert np.all(np.abs(readings["linear"] - readings["shepard"]) < 0.01 * rho_g), readings
+    with pytest.raises(SystemExit):
+        run("hydrostatic", "--probe", "floor:1.0,0.0", "--probe-fit", "cubic", "--out", str(tmp_path / "x.usdc"))
+    assert not (tmp_path / "x.usdc").exists()
+
+
 @pytest.mark.parametrize("argv,message", [
     (["hydrostatic", "--probe", "far:3,0.5"], r"probe far: \[3.0, 0.5\] is outside the tank"),
     (["hydrostatic", "--gauge", "g:1,2"], "--gauge expects NAME:x in 2D"),

@@ -31,6 +31,7 @@ def _cmd_scenes(args) -> int:
     import textwrap
 
     from . import scenes
+    from .probes import PROBE_FITS
     from .terms import OPTIONS
 
     try:
@@ -50,7 +51,8 @@ def _cmd_scenes(args) -> int:
         rows = [(f"{_flag(f)} {scenes.option_metavar(f, cls) or f.name.upper()}", scenes.option_help(cls, f))
                 for f in fields.values()]
         if hasattr(cls, "probe_domain"):
-            rows += [(f"--probe {PROBE_FORM}", PROBE_HELP), (f"--gauge {GAUGE_FORM}", GAUGE_HELP)]
+            rows += [(f"--probe {PROBE_FORM}", PROBE_HELP), (f"--gauge {GAUGE_FORM}", GAUGE_HELP),
+                     (f"--probe-fit {'|'.join(PROBE_FITS)}", PROBE_FIT_HELP)]
         for flag, text in rows:
             print(textwrap.fill(text, 116, initial_indent=f"  {flag:<30} ", subsequent_indent=" " * 33))
     if not args.scene:
@@ -59,6 +61,9 @@ def _cmd_scenes(args) -> int:
 
 
 PROBE_FORM, GAUGE_FORM = "NAME:x,y[,z]", "NAME:x[,z]"
+PROBE_FIT_HELP = ("how the probes read the pressure: shepard (the kernel-weighted mean, the hydrostatic part "
+                  "extrapolated; default) or linear (the value of a weighted least-squares plane: first-order on a "
+                  "wall, where a flow's pressure rises or falls towards it)")
 PROBE_HELP = "a pressure probe at a point [m], inside the tank; repeatable; readings [Pa] to STEM.probes.csv"
 GAUGE_HELP = ("a wave gauge at a horizontal position [m], over the tank; repeatable; the free-surface height [m] "
               "to STEM.probes.csv")
@@ -170,6 +175,7 @@ def _cmd_run(args) -> int:
     try:
         result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device,
                            interrupt_between_steps=True, measures=measures,
+                           probe_fit=getattr(args, "probe_fit", "shepard"),
                            single_file=getattr(args, "single_file", False))
     except SimulationDiverged as exc:
         print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
@@ -304,6 +310,7 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
 def _add_scene_options(p, scene_name):
     """Add one ``--kebab-name`` option per field of the scene's dataclass."""
     from . import scenes
+    from .probes import PROBE_FITS
 
     try:
         cls = scenes.get(scene_name or scenes.DEFAULT)
@@ -321,6 +328,7 @@ def _add_scene_options(p, scene_name):
                            metavar=PROBE_FORM, help=PROBE_HELP)
         group.add_argument("--gauge", dest="measures", action="append", type=lambda t: ("gauge", t),
                            metavar=GAUGE_FORM, help=GAUGE_HELP)
+        group.add_argument("--probe-fit", choices=PROBE_FITS, default="shepard", help=PROBE_FIT_HELP)
 
 
 def _scene_name(argv) -> str | None:

@@ -5,7 +5,14 @@
   ``p(s) = sum_b (p_b + rho_b g . (s - r_b)) W(s - r_b, h) / sum_b W(s - r_b, h)`` over the fluid particles
   within the kernel support (wall particles excluded: a probe on a wall face reads the liquid against it, and
   one on a floor the pressure at the floor, not at the mean height of the fluid above it); 0 where no fluid is
-  within it.
+  within it. With ``fit="linear"`` it reads instead the value at ``s`` of the pressure's weighted least-squares
+  linear fit over the same particles (moving least squares of first order, Dilts 1999, IJNME 44, 1115): minimise
+  ``sum_b W(s - r_b, h) (p_b - p_0 - G . (r_b - s))^2`` over ``p_0`` and ``G``, read ``p_0``. It is exact for any
+  linear pressure field on any arrangement, where the Shepard mean of a probe on a wall lags the wall's
+  pressure by the normal gradient times the fluid's mean distance from it (an error of order h wherever a flow's
+  pressure rises or falls towards the wall: a body's front and back), and needs no gravity (the fit finds the
+  hydrostatic gradient); where the particles cannot fix a plane (too few, or on one line) it reads the Shepard
+  mean.
 * A **wave gauge** at a horizontal position reads the height of the free surface there [m, the up coordinate]:
   along the vertical line through it, the fluid fraction ``C(y) = sum_b V_b W(s(y) - r_b, h)`` (``V_b = m_b/rho_b``,
   1 inside the liquid, 0 outside) sampled every quarter spacing, and the height where it last falls through 1/2
@@ -28,7 +35,13 @@ import warp as wp
 from . import kernels as _kernels
 from .neighbours import NeighbourGrid
 
-__all__ = ["Probes", "parse_measure", "check_measures"]
+__all__ = ["Probes", "PROBE_FITS", "parse_measure", "check_measures"]
+
+PROBE_FITS = ("shepard", "linear")
+# the linear fit's neighbours must spread in every direction: the determinant of their weighted covariance above
+# this times its isotropic value (the mean variance per axis to the power dim), else the probe reads the Shepard
+# mean (neighbours on one line give 0, a lattice's half or quarter support about 0.4-1)
+LINEAR_FIT_CONDITION = 1.0e-3
 
 
 @lru_cache(maxsize=None)
@@ -56,6 +69,40 @@ def _sampling_kernels(kernel_name: str, dim: int):
             value = sum_p / sum_w
         out[i] = value
 
+    def linear_pressure(grid: wp.uint64, radius: float, h: float, gravity: wp.vec3, points: wp.array(dtype=wp.vec3),
+                        x: wp.array(dtype=wp.vec3), p: wp.array(dtype=float), rho: wp.array(dtype=float),
+                        out: wp.array(dtype=float)):
+        i = wp.tid()
+        s = points[i]
+        moments = wp.mat44(0.0)
+        rhs = wp.vec4(0.0)
+        sum_w = float(0.0)
+        sum_p = float(0.0)
+        query = wp.hash_grid_query(grid, s, radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            d = x[j] - s
+            r = wp.length(d)
+            if r <= radius:
+                w = W(r, h)
+                e = wp.vec4(1.0, d[0] / radius, d[1] / radius, d[2] / radius)  # lengths in the support
+                moments += w * wp.outer(e, e)
+                rhs += (w * p[j]) * e
+                sum_w += w
+                sum_p += p[j] * w
+        value = float(0.0)
+        if sum_w > 0.0:
+            value = sum_p / sum_w
+            a = moments / sum_w
+            # the neighbours' mean variance per axis; the determinant is that of their covariance (Schur)
+            spread = (a[1, 1] + a[2, 2] + a[3, 3] - (a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[0, 3] * a[0, 3])) \
+                / float(dim)
+            if wp.static(dim == 2):
+                a[3, 3] = 1.0  # no z: the fit's z slope is 0
+            if spread > 0.0 and wp.determinant(a) > LINEAR_FIT_CONDITION * wp.pow(spread, float(dim)):
+                value = (wp.inverse(a) * (rhs / sum_w))[0]
+        out[i] = value
+
     def fluid_fraction(grid: wp.uint64, radius: float, h: float, points: wp.array(dtype=wp.vec3),
                        x: wp.array(dtype=wp.vec3), m: wp.array(dtype=float), rho: wp.array(dtype=float),
                        out: wp.array(dtype=float)):
@@ -71,7 +118,7 @@ def _sampling_kernels(kernel_name: str, dim: int):
         out[i] = total
 
     built = {}
-    for fn in (shepard_pressure, fluid_fraction):
+    for fn in (shepard_pressure, linear_pressure, fluid_fraction):
         name = fn.__name__
         fn.__name__ = fn.__qualname__ = f"probe_{name}_{kernel_name}_{dim}d"
         built[name] = wp.kernel(fn, enable_backward=False, module="unique")
@@ -125,11 +172,17 @@ class Probes:
             with ``dim`` coordinates [m], ``("gauge", name, horizontal)`` with x (2D) or (x, z) (3D) [m].
         domain: ``(lo, hi)`` [m] of the tank interior: a probe or gauge outside it is refused (``ValueError``
             naming it); gauges read between ``lo`` and ``hi`` along y.
-        gravity: the body acceleration [m/s^2] (``dim`` components) whose hydrostatic part probes extrapolate.
+        gravity: the body acceleration [m/s^2] (``dim`` components) whose hydrostatic part probes extrapolate
+            (the Shepard fit's; the linear fit finds it).
+        fit: how a probe reads the pressure, ``"shepard"`` (default) or ``"linear"`` (module docstring).
         device: Warp device (default: the state's).
     """
 
-    def __init__(self, state, kernel: str, h: float, dim: int, measures, domain, gravity=None, device=None):
+    def __init__(self, state, kernel: str, h: float, dim: int, measures, domain, gravity=None, fit: str = "shepard",
+                 device=None):
+        if fit not in PROBE_FITS:
+            raise ValueError(f"fit must be one of {', '.join(PROBE_FITS)}, got {fit!r}")
+        self.fit = fit
         self.state = state
         self.device = wp.get_device(device) if device is not None else state.device
         self.dim = dim
@@ -163,7 +216,7 @@ class Probes:
         self._probe_points = wp.array(probe_points.astype(np.float32), dtype=wp.vec3, device=self.device)
         self._line_points = wp.array(np.concatenate(line_points).astype(np.float32) if gauges
                                      else np.zeros((0, 3), np.float32), dtype=wp.vec3, device=self.device)
-        self._pressure = wp.zeros(len(probes), dtype=float, device=self.device)
+        self._readings = wp.zeros(len(probes), dtype=float, device=self.device)
         self._fraction = wp.zeros(self._line_points.shape[0], dtype=float, device=self.device)
         self.grid = NeighbourGrid(max(1, state.n_active), self.radius, dim, device=self.device)
         self._kernels = _sampling_kernels(kernel, dim)
@@ -177,21 +230,33 @@ class Probes:
 
     def sample(self) -> np.ndarray:
         """The current readings, in the order of :attr:`names`: pressures [Pa] and heights [m]."""
-        s, n = self.state, self.state.n_active
-        self.grid.build(s.x[:n])
+        s = self.state
+        self._fit(s.p, self.gravity)
         k = self._kernels
-        if self._n_probes:
-            wp.launch(k["shepard_pressure"], self._n_probes,
-                      inputs=[self.grid.id, self.radius, self.h, self.gravity, self._probe_points, s.x, s.p, s.rho,
-                              self._pressure],
-                      device=self.device)
         if self._n_gauges:
             wp.launch(k["fluid_fraction"], self._fraction.shape[0],
                       inputs=[self.grid.id, self.radius, self.h, self._line_points, s.x, s.m, s.rho, self._fraction],
                       device=self.device)
-        pressures = iter(self._pressure.numpy().astype(np.float64))
+        pressures = iter(self._readings.numpy().astype(np.float64))
         heights = iter(self._surface_heights(self._fraction.numpy().astype(np.float64)))
         return np.array([next(pressures) if kind == "probe" else next(heights) for kind, _, _ in self.measures])
+
+    def read(self, values: wp.array) -> np.ndarray:
+        """Any per-particle scalar ``values`` (a float ``wp.array`` over the state's particles: a velocity
+        component, the density) read at the probes' points as they read the pressure, without its hydrostatic
+        part, in the probes' order (the gauges take no part)."""
+        self._fit(values, wp.vec3(0.0, 0.0, 0.0))
+        return self._readings.numpy().astype(np.float64)
+
+    def _fit(self, values: wp.array, gravity: wp.vec3) -> None:
+        """The grid over the active particles, and the probes' fit of ``values`` into ``self._readings``."""
+        s, n = self.state, self.state.n_active
+        self.grid.build(s.x[:n])
+        if self._n_probes:
+            wp.launch(self._kernels[f"{self.fit}_pressure"], self._n_probes,
+                      inputs=[self.grid.id, self.radius, self.h, gravity, self._probe_points, s.x, values, s.rho,
+                              self._readings],
+                      device=self.device)
 
     def _surface_heights(self, fraction: np.ndarray) -> list[float]:
         out = []

@@ -131,7 +131,7 @@ def bodies_csv_path(out: str) -> str:
 
 def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progress: bool | None = None,
               extra_metadata=None, interrupt_between_steps: bool = False, measures=(),
-              probes_every_step: bool = False, single_file: bool = False) -> RunResult:
+              probes_every_step: bool = False, probe_fit: str = "shepard", single_file: bool = False) -> RunResult:
     """Run ``scene`` to its ``t_end``, writing frames every 1/fps [s] of simulation time to ``out``.
 
     ``progress``: show a tqdm bar (default: when stderr is a terminal). ``interrupt_between_steps``: hold a
@@ -141,7 +141,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     ``measures``: pressure probes and wave gauges, ``(kind, name, coordinates)`` as :class:`wsph.probes.Probes`
     takes them (scenes with a ``probe_domain()``, the liquid ones); sampled at every frame (and after every step
     with ``probes_every_step``), in ``result.probes``, and with ``out`` written to ``DIR/STEM.probes.csv`` and
-    to the stage's ``/World/probes``. A probe outside the tank is refused before anything is written.
+    to the stage's ``/World/probes``; ``probe_fit``: how the probes read the pressure (``Probes``' ``fit``). A
+    probe outside the tank, or an unknown fit, is refused before anything is written.
 
     ``single_file``: at the end (or on an error), rewrite ``out`` as one flattened layer holding every frame, for
     USD readers that ignore value clips (:meth:`wsph.usd.UsdWriter.flatten`).
@@ -161,7 +162,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         if not hasattr(scene, "probe_domain"):
             raise ValueError(f"scene {name!r} has no probes or gauges (only the liquid scenes with a tank do)")
         probes = Probes(state, cfg.kernel, float(np.median(state.h.numpy()[: state.n_active])), cfg.dim, measures,
-                        scene.probe_domain(), gravity=cfg.gravity, device=device)
+                        scene.probe_domain(), gravity=cfg.gravity, fit=probe_fit, device=device)
     solver = Solver(cfg, state)
     bodies = BodyLog(state.bodies) if state.bodies is not None else None
     mu = getattr(scene, "mu", 1.0)

@@ -14,22 +14,27 @@ import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
+import warp as wp
 
 from .. import eos as _eos
 from .. import kernels as _kernels
 from ..bodies import Bodies, Body
 from ..geometry import Sphere, lattice_points, obstacle_points
 from ..open_boundaries import DEAD, FLUID, INLET, OUTLET, parabolic, uniform
+from ..probes import Probes
 from ..solver import DELTA_GRADIENTS, OUTLETS, SolverConfig, check_range
 from ..state import ParticleState
 from .tank import layers_for, pad3
 from .validate import Floats, check_count, check_positive, check_solver_options
 
-__all__ = ["open_channel", "Channel", "Cylinder", "INFLOWS", "SCHAEFER_TUREK_2D1"]
+__all__ = ["open_channel", "Channel", "Cylinder", "INFLOWS", "SCHAEFER_TUREK_2D1", "recirculation_length"]
 
-# Schäfer & Turek (1996), benchmark 2D-1 (Re = 20, steady): their reference intervals are
-# C_D 5.57-5.59 and C_L 0.0104-0.0110; their mid-points
-SCHAEFER_TUREK_2D1 = {"cd": 5.58, "cl": 0.0106}
+# Schäfer & Turek (1996), benchmark 2D-1 (Re = 20, steady): their reference intervals are C_D 5.57-5.59,
+# C_L 0.0104-0.0110, the pressure difference between the cylinder's front and back points
+# p(0.15, 0.2) - p(0.25, 0.2) = 0.1172-0.1176 Pa (rho0 = 1 kg/m^3) and the recirculation length behind it
+# (from its back point to where the centre line's velocity turns downstream) 0.0842-0.0852 m; their mid-points
+SCHAEFER_TUREK_2D1 = {"cd": 5.58, "cl": 0.0106, "dp": 0.1174, "la": 0.0847}
+WAKE_READ = 4.0  # the recirculation length is sought over this many diameters behind the cylinder
 
 INFLOWS = ("parabolic", "uniform")
 SPARE = 0.25  # free slots reserved, a fraction of the live particles
@@ -149,6 +154,21 @@ def _check_bodies(bodies, length: float, height: float, radius: float, buffer: f
                              f"must clear the walls and the buffers by a support ({radius:.3g} m): x in "
                              f"[{buffer + radius:.3g}, {length - buffer - radius:.3g}], y in [{radius:.3g}, "
                              f"{height - radius:.3g}] m")
+
+
+def recirculation_length(offsets, u) -> float:
+    """Where the velocity ``u`` [m/s] read along a body's wake axis at ``offsets`` [m] behind it (rising from 0)
+    first turns downstream after running upstream: the end of the recirculation [m] (linear between the
+    readings); 0 where it never runs upstream, the last offset where it never turns back."""
+    u = np.asarray(u, dtype=np.float64)
+    upstream = np.flatnonzero(u < 0.0)
+    if upstream.size == 0:
+        return 0.0
+    after = np.flatnonzero(u[upstream[0]:] >= 0.0)
+    if after.size == 0:
+        return float(offsets[-1])
+    k = upstream[0] + int(after[0])  # u[k - 1] < 0 <= u[k]
+    return float(offsets[k - 1] + (offsets[k] - offsets[k - 1]) * (-u[k - 1]) / (u[k] - u[k - 1]))
 
 
 @dataclass(frozen=True)
@@ -277,7 +297,9 @@ class Channel:
 class Cylinder(Channel):
     """The flow past a circular cylinder in a channel (Schäfer & Turek 1996): the channel's set-up with a fixed
     cylinder, no-slip; its drag and lift coefficients ``C_D = 2 F_x / (rho0 U^2 D)``, ``C_L = 2 F_y / (rho0 U^2 D)``
-    (U the mean inflow speed), and where the lift oscillates the Strouhal number ``St = f D / U``.
+    (U the mean inflow speed), where the lift oscillates the Strouhal number ``St = f D / U``, and the benchmark's
+    two flow quantities: the pressure difference between the cylinder's front and back points and the length of
+    the recirculation behind it.
 
     Attributes:
         diameter: the cylinder's diameter D [m], > 0.
@@ -294,9 +316,11 @@ class Cylinder(Channel):
             at 0 below the outlet's level and rang with that step for some 10 s.
         delta_gradient: what delta-SPH leaves alone [-], hydrostatic (default) or renormalised, as the channel's.
             The hydrostatic form diffuses the flow's own density gradient where the body truncates the fluid's
-            support, at a rate that does not fall with the resolution, and lowers the drag (README's cylinder row:
-            with shifting and the lattice's wall, C_D +8.8% at 10 spacings with the renormalised form, +1.5% with
-            this one).
+            support, at a rate that does not fall with the resolution, and lowers the drag and the front-back
+            pressure difference (README's cylinder row). With the defaults otherwise the renormalised form gives
+            C_D 5.688 (+1.9%) and the pressure difference 0.1259 Pa (+7%) at 10 spacings (3-8 s), and 5.796
+            (+3.9%) and 0.133 Pa (+13%) at 14 (2-6 s): further from the reference at the finer resolution, where
+            the hydrostatic form converges from below.
         shift: particle-shifting coefficient A [-], in [0, 100] (default 2), as the channel's: the particles
             round the body and in its wake stay regular; with the cylinder's wall sampled as fitted rings
             (:func:`wsph.geometry.ring_points`) the drag is within 2.7% of Schäfer & Turek's at 10, 12, 14 and 20
@@ -316,6 +340,7 @@ class Cylinder(Channel):
     outlet_pressure: float | None = None
     shift: float = 2.0
     average_from: float | None = None
+    _probes: dict = field(default_factory=dict, init=False, compare=False, repr=False)
 
     def __post_init__(self):
         check_positive(self, "diameter")
@@ -343,18 +368,44 @@ class Cylinder(Channel):
                             shift=self.shift, device=device)
 
     def monitor(self, state, t: float) -> None:
-        """Every 0.01 s: the channel's record and the fluid's force on the cylinder."""
+        """Every 0.01 s: the channel's record, the fluid's force on the cylinder, the pressure difference between
+        its front and back points (upstream and downstream on its centre line) and the recirculation length behind
+        it, read by linear probes (:class:`wsph.probes.Probes`, ``fit="linear"``: the front and back points, and
+        the centre line behind the cylinder every quarter spacing, whose velocity turns downstream at the end of
+        the recirculation; 0 where it never turns upstream)."""
         before = len(self.history)
         super().monitor(state, t)
         if len(self.history) > before:
             f = state.bodies.force.numpy()[0]
-            self.history[-1] = (*self.history[-1], float(f[0]), float(f[1]))
+            probes = self._probes_for(state)
+            front, back = probes.sample()[:2]
+            u = probes.read(wp.array(state.v.numpy()[:, 0], dtype=float, device=state.device))[2:]
+            self.history[-1] = (*self.history[-1], float(f[0]), float(f[1]), float(front - back),
+                                recirculation_length(self._wake_offsets, u))
+
+    @property
+    def _wake_offsets(self) -> np.ndarray:
+        """The wake probes' distances behind the cylinder's back point [m]: every quarter spacing."""
+        return np.arange(0.0, WAKE_READ * self.diameter, 0.25 * self.spacing)
+
+    def _probes_for(self, state) -> Probes:
+        """The front, back and wake probes, made once for ``state``."""
+        if self._probes.get("state") is not state:
+            (xc, yc), r = self.center, 0.5 * self.diameter
+            wake = [("probe", f"wake{k}", (xc + r + d, yc)) for k, d in enumerate(self._wake_offsets)]
+            self._probes.update(state=state, probes=Probes(
+                state, self.kernel, float(state.h.numpy()[0]), 2,
+                [("probe", "front", (xc - r, yc)), ("probe", "back", (xc + r, yc)), *wake],
+                ((0.0, 0.0), tuple(self.channel)), fit="linear"))
+        return self._probes["probes"]
 
     def score(self, state, t) -> dict:
         """Drag and lift coefficients from ``average_from`` (mean, min, max, and the mean's standard error
         ``cd_se``, ``cl_se`` from the spread of its one-second block means, where it holds at least three: a rough
-        estimate from few blocks), the Strouhal number where the lift oscillates, the mass in and out; empty until
-        the window holds two records.
+        estimate from few blocks), the front-back pressure difference ``dp`` [Pa] and the recirculation length
+        ``la`` [m] (means, with ``dp_se``, ``la_se`` likewise; Schäfer & Turek's 0.1174 Pa and 0.0847 m for
+        2D-1), the Strouhal number where the lift oscillates, the mass in and out; empty until the window holds two
+        records.
 
         The coefficients swing with the channel's sound (at Mach 0.1, 10 spacings: 84% of the lift's variance at
         2-10 Hz, peaks at 9-10 Hz, sound standing across the gaps between the cylinder and the walls, c0 / 2 gap,
@@ -368,13 +419,14 @@ class Cylinder(Channel):
         if len(late) < 2:  # the window has not begun (or holds one record)
             return {}
         scale = 2.0 / (self.rho0 * self.u_mean**2 * self.diameter)
-        cd, cl = scale * late[:, 4], scale * late[:, 5]
+        cd, cl, dp, la = scale * late[:, 4], scale * late[:, 5], late[:, 6], late[:, 7]
         out = {"cd": float(cd.mean()), "cd_min": float(cd.min()), "cd_max": float(cd.max()),
-               "cl": float(cl.mean()), "cl_min": float(cl.min()), "cl_max": float(cl.max())}
+               "cl": float(cl.mean()), "cl_min": float(cl.min()), "cl_max": float(cl.max()), "dp": float(dp.mean()),
+               "la": float(la.mean())}
         blocks = np.floor(late[:, 0] - late[0, 0]).astype(int)  # one-second blocks from the window's start
         full = [k for k in np.unique(blocks) if np.ptp(late[blocks == k, 0]) >= 0.9]  # a partial last one left out
         if len(full) >= 3:
-            for name, series in (("cd", cd), ("cl", cl)):
+            for name, series in (("cd", cd), ("cl", cl), ("dp", dp), ("la", la)):
                 means = np.array([series[blocks == k].mean() for k in full])
                 out[f"{name}_se"] = float(means.std(ddof=1) / math.sqrt(len(means)))
         times = np.linspace(late[0, 0], late[-1, 0], len(late))  # the record's times, evened out for a spectrum
