@@ -116,9 +116,9 @@ def test_probe_and_gauge_options_and_positions_are_checked():
         Probes(state, cfg.kernel, 0.15, 2, [("probe", "a", (0.0, 0.5)), ("gauge", "a", (1.0,))], ((0, 0), (2, 1.5)))
 
 
-def _probe_readings(points, pressure, probe, dx, dim, fit):
-    """A probe's reading over fluid particles at ``points`` carrying ``pressure(points)`` (Wendland C4 at its
-    default h)."""
+def _probe_readings(points, pressure, probe, dx, dim, fit, gravity=None):
+    """A probe's reading over fluid particles at ``points`` carrying ``pressure(points)`` (density 1; Wendland C4
+    at its default h)."""
     x = np.zeros((len(points), 3))
     x[:, :dim] = points
     h = kernels.get("wendland_c4").default_h_factor * dx
@@ -126,7 +126,7 @@ def _probe_readings(points, pressure, probe, dx, dim, fit):
                           device="cpu")
     state.p.assign(pressure(x).astype(np.float32))
     probes = Probes(state, "wendland_c4", h, dim, [("probe", "p", tuple(probe))], (np.zeros(dim), np.ones(dim)),
-                    fit=fit)
+                    gravity=gravity, fit=fit)
     return float(probes.sample()[0])
 
 
@@ -136,7 +136,8 @@ def test_linear_probe_reads_a_wall_pressure_to_first_order(dim, rng):
     a linear pressure is read exactly (to float32 round-off) where the Shepard mean lags it by the gradient times
     the fluid's mean distance (measured 0.015-0.036 here); a quadratic one, on the lattice, to O(dx^2) (measured a
     ratio of 4.05 from dx to dx / 2, in 2D and 3D; on a jittered one the error's size is random); neighbours on
-    one line cannot fix a plane and give the Shepard mean."""
+    one line cannot fix a plane, nor a thin film half a support away (a noisy plane extrapolated far), and give
+    the Shepard mean, its hydrostatic part included."""
     linear = lambda q: 2.0 + 3.0 * q[:, 0] - 1.5 * q[:, 1] + 0.5 * q[:, 2]  # noqa: E731
     quadratic = lambda q: q[:, 0] ** 2 + 0.5 * q[:, 1] ** 2 + 1.5 * q[:, 0] * q[:, 1]  # noqa: E731
     probe = np.array([0.0, 0.3, 0.2][:dim])
@@ -154,8 +155,17 @@ def test_linear_probe_reads_a_wall_pressure_to_first_order(dim, rng):
     assert errors[0] / errors[1] > 3.0, errors
     line = np.tile(probe, (12, 1))
     line[:, 1] += 0.02 * (np.arange(12) - 5.5)
-    readings = [_probe_readings(line, linear, probe, 0.02, dim, fit) for fit in ("linear", "shepard")]
-    assert readings[0] == readings[1] and readings[0] != 0.0
+    gravity = [0.0, -9.81, 0.0][:dim]
+    readings = [_probe_readings(line, linear, probe, 0.02, dim, fit, gravity) for fit in ("linear", "shepard")]
+    assert readings[0] == pytest.approx(readings[1], rel=1e-6) and readings[0] != 0.0
+    dx = 0.02
+    reach = kernels.get("wendland_c4").default_h_factor * dx
+    across = [(np.arange(round(0.6 / dx)) + 0.5) * dx] * (dim - 1)
+    film = np.stack(np.meshgrid(*across, indexing="ij"), -1).reshape(-1, dim - 1)
+    film = np.column_stack([0.5 * reach + rng.uniform(-0.2, 0.2, len(film)) * dx, film])  # 0.4 dx thick
+    noisy = lambda q: linear(q) + 0.01 * np.sin(997.0 * q[:, 1])  # noqa: E731
+    readings = [_probe_readings(film, noisy, probe, dx, dim, fit) for fit in ("linear", "shepard")]
+    assert readings[0] == pytest.approx(readings[1], rel=1e-6), readings
     with pytest.raises(ValueError, match="fit must be one of shepard, linear, got 'cubic'"):
         _probe_readings(line, linear, probe, 0.02, dim, "cubic")
 

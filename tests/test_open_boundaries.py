@@ -268,14 +268,20 @@ def test_strouhal_number_from_a_shedding_lift_and_none_from_noise():
 
 def test_recirculation_length_where_the_wake_axis_turns_downstream():
     """The end of a recirculation read from a wake axis's velocity: a linear crossing exactly, a parabolic one
-    u = x (x - 0.085) to the readings' interpolation (4e-5 m at 2.5 mm), none where the flow never runs upstream,
-    the last offset where it never turns back."""
+    u = x (x - 0.085) to the readings' interpolation (4e-5 m at 2.5 mm), not ended early by a reading of noise
+    next to the body, none where the flow never runs upstream, the last offset where it never turns back;
+    readings and offsets of different lengths refused."""
     x = np.arange(0.0, 0.4, 0.0025)
     assert recirculation_length(x, x) == 0.0  # downstream from the body on: no recirculation
     assert recirculation_length(x, -x) == pytest.approx(x[-1])  # upstream all along what is read
     assert recirculation_length(x, x * (x - 0.085)) == pytest.approx(0.085, abs=4e-5)
     ramp = np.where(x < 0.01, 0.0, x - 0.0847)  # at rest to 0.01 m, upstream to 0.0847 m
     assert recirculation_length(x, ramp) == pytest.approx(0.0847, abs=1e-12)
+    noisy = x * (x - 0.085)
+    noisy[1], noisy[2] = -1e-6, 1e-6  # the slow flow next to the body: a reading downstream among upstream ones
+    assert recirculation_length(x, noisy) == pytest.approx(0.085, abs=4e-5)
+    with pytest.raises(ValueError, match="offsets and u must be two 1D arrays of one length"):
+        recirculation_length(x, x[:-1])
 
 
 def test_coefficients_standard_errors_from_one_second_blocks():

@@ -7,12 +7,13 @@
   one on a floor the pressure at the floor, not at the mean height of the fluid above it); 0 where no fluid is
   within it. With ``fit="linear"`` it reads instead the value at ``s`` of the pressure's weighted least-squares
   linear fit over the same particles (moving least squares of first order, Dilts 1999, IJNME 44, 1115): minimise
-  ``sum_b W(s - r_b, h) (p_b - p_0 - G . (r_b - s))^2`` over ``p_0`` and ``G``, read ``p_0``. It is exact for any
-  linear pressure field on any arrangement, where the Shepard mean of a probe on a wall lags the wall's
-  pressure by the normal gradient times the fluid's mean distance from it (an error of order h wherever a flow's
-  pressure rises or falls towards the wall: a body's front and back), and needs no gravity (the fit finds the
-  hydrostatic gradient); where the particles cannot fix a plane (too few, or on one line) it reads the Shepard
-  mean.
+  ``sum_b W(s - r_b, h) (q_b - p_0 - G . (r_b - s))^2`` over ``p_0`` and ``G``, read ``p_0``, where
+  ``q_b = p_b + rho_b g . (s - r_b)`` as above. It is exact (to float32 round-off) for any linear pressure field
+  on any arrangement that fixes a plane about the probe, where the Shepard mean of a probe on a wall lags the
+  wall's pressure by the normal gradient times the fluid's mean distance from it (an error of order h wherever a
+  flow's pressure rises or falls towards the wall: a body's front and back). Where the particles cannot fix the
+  plane (too few, on one line, or a thin film far from the probe: :func:`linear_fit_at_origin`) it reads the
+  Shepard mean.
 * A **wave gauge** at a horizontal position reads the height of the free surface there [m, the up coordinate]:
   along the vertical line through it, the fluid fraction ``C(y) = sum_b V_b W(s(y) - r_b, h)`` (``V_b = m_b/rho_b``,
   1 inside the liquid, 0 outside) sampled every quarter spacing, and the height where it last falls through 1/2
@@ -39,69 +40,52 @@ __all__ = ["Probes", "PROBE_FITS", "parse_measure", "check_measures"]
 
 PROBE_FITS = ("shepard", "linear")
 # the linear fit's neighbours must spread in every direction: the determinant of their weighted covariance above
-# this times its isotropic value (the mean variance per axis to the power dim), else the probe reads the Shepard
-# mean (neighbours on one line give 0, a lattice's half or quarter support about 0.4-1)
-LINEAR_FIT_CONDITION = 1.0e-3
+# this times its isotropic value (the mean variance per axis to the power dim; neighbours on one line give 0, a
+# lattice's half or quarter support 0.46-1 in 2D); and the probe must lie within this many of their standard
+# deviations of their centroid (m^T C^-1 m: 0 on a full support, 3.7-4.5 on a wall, 8-14 in a corner, 170 for a
+# film 0.4 spacings thin half a support away); else the probe reads the Shepard mean
+LINEAR_FIT_CONDITION = wp.constant(1.0e-3)
+LINEAR_FIT_REACH = wp.constant(4.0)
 
 
 @lru_cache(maxsize=None)
 def _sampling_kernels(kernel_name: str, dim: int):
     W = _kernels.get(kernel_name).w(dim)
 
-    def shepard_pressure(grid: wp.uint64, radius: float, h: float, gravity: wp.vec3, points: wp.array(dtype=wp.vec3),
-                         x: wp.array(dtype=wp.vec3), p: wp.array(dtype=float), rho: wp.array(dtype=float),
-                         out: wp.array(dtype=float)):
-        i = wp.tid()
-        s = points[i]
-        sum_w = float(0.0)
-        sum_p = float(0.0)
-        query = wp.hash_grid_query(grid, s, radius)
-        j = int(0)
-        while wp.hash_grid_query_next(query, j):
-            d = s - x[j]
-            r = wp.length(d)
-            if r <= radius:
-                w = W(r, h)
-                sum_w += w
-                sum_p += (p[j] + rho[j] * wp.dot(gravity, d)) * w
-        value = float(0.0)
-        if sum_w > 0.0:
-            value = sum_p / sum_w
-        out[i] = value
+    def make_fit(linear: bool):
+        def fit(grid: wp.uint64, radius: float, h: float, gravity: wp.vec3, points: wp.array(dtype=wp.vec3),
+                x: wp.array(dtype=wp.vec3), values: wp.array(dtype=float), rho: wp.array(dtype=float),
+                out: wp.array(dtype=float)):
+            i = wp.tid()
+            s = points[i]
+            sum_w = float(0.0)
+            sum_q = float(0.0)
+            sum_d = wp.vec3(0.0, 0.0, 0.0)  # the linear fit's moments, lengths in the support
+            sum_dd = wp.mat33(0.0)
+            sum_qd = wp.vec3(0.0, 0.0, 0.0)
+            query = wp.hash_grid_query(grid, s, radius)
+            j = int(0)
+            while wp.hash_grid_query_next(query, j):
+                d = x[j] - s
+                r = wp.length(d)
+                if r <= radius:
+                    w = W(r, h)
+                    q = values[j] - rho[j] * wp.dot(gravity, d)  # the hydrostatic part carried to s
+                    sum_w += w
+                    sum_q += q * w
+                    if wp.static(linear):
+                        e = d / radius
+                        sum_d += w * e
+                        sum_dd += w * wp.outer(e, e)
+                        sum_qd += (w * q) * e
+            value = float(0.0)
+            if sum_w > 0.0:
+                value = sum_q / sum_w
+                if wp.static(linear):
+                    value = linear_fit_at_origin(value, sum_d / sum_w, sum_dd / sum_w, sum_qd / sum_w, dim)
+            out[i] = value
 
-    def linear_pressure(grid: wp.uint64, radius: float, h: float, gravity: wp.vec3, points: wp.array(dtype=wp.vec3),
-                        x: wp.array(dtype=wp.vec3), p: wp.array(dtype=float), rho: wp.array(dtype=float),
-                        out: wp.array(dtype=float)):
-        i = wp.tid()
-        s = points[i]
-        moments = wp.mat44(0.0)
-        rhs = wp.vec4(0.0)
-        sum_w = float(0.0)
-        sum_p = float(0.0)
-        query = wp.hash_grid_query(grid, s, radius)
-        j = int(0)
-        while wp.hash_grid_query_next(query, j):
-            d = x[j] - s
-            r = wp.length(d)
-            if r <= radius:
-                w = W(r, h)
-                e = wp.vec4(1.0, d[0] / radius, d[1] / radius, d[2] / radius)  # lengths in the support
-                moments += w * wp.outer(e, e)
-                rhs += (w * p[j]) * e
-                sum_w += w
-                sum_p += p[j] * w
-        value = float(0.0)
-        if sum_w > 0.0:
-            value = sum_p / sum_w
-            a = moments / sum_w
-            # the neighbours' mean variance per axis; the determinant is that of their covariance (Schur)
-            spread = (a[1, 1] + a[2, 2] + a[3, 3] - (a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[0, 3] * a[0, 3])) \
-                / float(dim)
-            if wp.static(dim == 2):
-                a[3, 3] = 1.0  # no z: the fit's z slope is 0
-            if spread > 0.0 and wp.determinant(a) > LINEAR_FIT_CONDITION * wp.pow(spread, float(dim)):
-                value = (wp.inverse(a) * (rhs / sum_w))[0]
-        out[i] = value
+        return fit
 
     def fluid_fraction(grid: wp.uint64, radius: float, h: float, points: wp.array(dtype=wp.vec3),
                        x: wp.array(dtype=wp.vec3), m: wp.array(dtype=float), rho: wp.array(dtype=float),
@@ -118,11 +102,33 @@ def _sampling_kernels(kernel_name: str, dim: int):
         out[i] = total
 
     built = {}
-    for fn in (shepard_pressure, linear_pressure, fluid_fraction):
-        name = fn.__name__
+    for name, fn in (("shepard", make_fit(False)), ("linear", make_fit(True)), ("fluid_fraction", fluid_fraction)):
         fn.__name__ = fn.__qualname__ = f"probe_{name}_{kernel_name}_{dim}d"
         built[name] = wp.kernel(fn, enable_backward=False, module="unique")
     return built
+
+
+@wp.func
+def linear_fit_at_origin(mean_q: float, mean_d: wp.vec3, mean_dd: wp.mat33, mean_qd: wp.vec3, dim: int) -> float:
+    """The value at the origin of the weighted least-squares plane ``q = q0 + G . d`` through the neighbours'
+    values q at offsets d (in units of the support; the weighted means of q, d, d d^T and q d given), or
+    ``mean_q`` (the Shepard mean) where they cannot fix it: their covariance ``C`` nearly singular (its
+    determinant under :data:`LINEAR_FIT_CONDITION` times its isotropic value) or the origin too far from their
+    centroid for the plane to be trusted there (``m^T C^-1 m`` above :data:`LINEAR_FIT_REACH` squared).
+    ``q0 = <q> - G . <d>`` with ``G = C^-1 (<q d> - <q> <d>)``; in 2D the z row is padded."""
+    cov = mean_dd - wp.outer(mean_d, mean_d)
+    spread = (cov[0, 0] + cov[1, 1] + cov[2, 2]) / float(dim)  # the mean variance per axis (z is 0 in 2D)
+    if dim == 2:
+        cov[2, 2] = 1.0
+    value = mean_q
+    if spread > 0.0 and wp.determinant(cov) > LINEAR_FIT_CONDITION * wp.pow(spread, float(dim)):
+        inv = wp.inverse(cov)
+        if wp.dot(mean_d, inv * mean_d) <= LINEAR_FIT_REACH * LINEAR_FIT_REACH:
+            gradient = inv * (mean_qd - mean_q * mean_d)
+            if dim == 2:
+                gradient[2] = 0.0
+            value = mean_q - wp.dot(gradient, mean_d)
+    return value
 
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
@@ -242,9 +248,15 @@ class Probes:
         return np.array([next(pressures) if kind == "probe" else next(heights) for kind, _, _ in self.measures])
 
     def read(self, values: wp.array) -> np.ndarray:
-        """Any per-particle scalar ``values`` (a float ``wp.array`` over the state's particles: a velocity
-        component, the density) read at the probes' points as they read the pressure, without its hydrostatic
-        part, in the probes' order (the gauges take no part)."""
+        """Any per-particle scalar ``values`` (a float32 ``wp.array`` over the state's particles, on its device: a
+        velocity component, the density) read at the probes' points as they read the pressure, without its
+        hydrostatic part, in the probes' order, in the units of ``values`` (the gauges take no part)."""
+        n = self.state.n_active
+        if not isinstance(values, wp.array) or values.dtype != wp.float32 or values.shape[0] < n \
+                or values.device != self.device:
+            raise ValueError(f"values must be a float32 wp.array of at least the {n} active particles on "
+                             f"{self.device}, got {getattr(values, 'dtype', type(values))!r} of shape "
+                             f"{getattr(values, 'shape', None)} on {getattr(values, 'device', None)}")
         self._fit(values, wp.vec3(0.0, 0.0, 0.0))
         return self._readings.numpy().astype(np.float64)
 
@@ -253,7 +265,7 @@ class Probes:
         s, n = self.state, self.state.n_active
         self.grid.build(s.x[:n])
         if self._n_probes:
-            wp.launch(self._kernels[f"{self.fit}_pressure"], self._n_probes,
+            wp.launch(self._kernels[self.fit], self._n_probes,
                       inputs=[self.grid.id, self.radius, self.h, gravity, self._probe_points, s.x, values, s.rho,
                               self._readings],
                       device=self.device)

@@ -18,7 +18,7 @@ from . import __version__
 from .bodies import BodyLog
 from .eos import temperature
 from .open_boundaries import DEAD
-from .probes import Probes
+from .probes import PROBE_FITS, Probes
 from .solver import Solver
 from .usd import UsdWriter, check_output_path
 
@@ -150,6 +150,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     A scene with rigid bodies (``state.bodies``) logs their pose, velocity, force and torque at every frame, in
     ``result.bodies`` and with ``out`` in ``DIR/STEM.bodies.csv`` and the stage's ``/World/bodies``.
     """
+    if probe_fit not in PROBE_FITS:
+        raise ValueError(f"probe_fit must be one of {', '.join(PROBE_FITS)}, got {probe_fit!r}")
     fps = float(fps)
     if not (math.isfinite(fps) and fps > 0.0):
         raise ValueError(f"fps must be positive and finite, got {fps!r}")
@@ -171,6 +173,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         params = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.init}
         meta = {"wsph": {"scene": name, "parameters": params, "kernel": cfg.kernel, "fps": fps,
                          "wsph_version": __version__, "warp_version": wp.config.version}}
+        if probes is not None:
+            meta["wsph"]["probe_fit"] = probe_fit
         if extra_metadata:
             meta["wsph"].update(extra_metadata)
         ids, m = state.ids.numpy(), state.m.numpy()

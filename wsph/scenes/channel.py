@@ -158,16 +158,18 @@ def _check_bodies(bodies, length: float, height: float, radius: float, buffer: f
 
 def recirculation_length(offsets, u) -> float:
     """Where the velocity ``u`` [m/s] read along a body's wake axis at ``offsets`` [m] behind it (rising from 0)
-    first turns downstream after running upstream: the end of the recirculation [m] (linear between the
-    readings); 0 where it never runs upstream, the last offset where it never turns back."""
-    u = np.asarray(u, dtype=np.float64)
+    last turns downstream from running upstream: the end of the recirculation [m] (linear between the readings;
+    the last crossing, so that the noise of the slow flow next to the body cannot end it early); 0 where it never
+    runs upstream, the last offset where it never turns back."""
+    offsets, u = np.asarray(offsets, dtype=np.float64), np.asarray(u, dtype=np.float64)
+    if offsets.shape != u.shape or offsets.ndim != 1:
+        raise ValueError(f"offsets and u must be two 1D arrays of one length, got {offsets.shape} and {u.shape}")
     upstream = np.flatnonzero(u < 0.0)
     if upstream.size == 0:
         return 0.0
-    after = np.flatnonzero(u[upstream[0]:] >= 0.0)
-    if after.size == 0:
+    k = int(upstream[-1]) + 1  # u[k - 1] < 0 <= u[k]
+    if k == len(u):
         return float(offsets[-1])
-    k = upstream[0] + int(after[0])  # u[k - 1] < 0 <= u[k]
     return float(offsets[k - 1] + (offsets[k] - offsets[k - 1]) * (-u[k - 1]) / (u[k] - u[k - 1]))
 
 
@@ -385,8 +387,10 @@ class Cylinder(Channel):
 
     @property
     def _wake_offsets(self) -> np.ndarray:
-        """The wake probes' distances behind the cylinder's back point [m]: every quarter spacing."""
-        return np.arange(0.0, WAKE_READ * self.diameter, 0.25 * self.spacing)
+        """The wake probes' distances behind the cylinder's back point [m]: every quarter spacing, to
+        ``WAKE_READ`` diameters or the outlet, whichever is nearer."""
+        reach = min(WAKE_READ * self.diameter, self.channel[0] - self.center[0] - 0.5 * self.diameter)
+        return np.arange(0.0, reach, 0.25 * self.spacing)
 
     def _probes_for(self, state) -> Probes:
         """The front, back and wake probes, made once for ``state``."""
