@@ -282,6 +282,9 @@ def test_recirculation_length_where_the_wake_axis_turns_downstream():
     assert recirculation_length(x, noisy) == pytest.approx(0.085, abs=4e-5)
     with pytest.raises(ValueError, match="offsets and u must be two 1D arrays of one length"):
         recirculation_length(x, x[:-1])
+    for length, reach in ((2.2, 0.4), (0.6, 0.35)):  # the cylinder's wake read over 4 D, or to the outlet
+        offsets = Cylinder(channel=(length, 0.41))._wake_offsets
+        assert reach - 0.25 * Cylinder().spacing - 1e-12 <= offsets[-1] < reach, (length, offsets[-1])
 
 
 def test_coefficients_standard_errors_from_one_second_blocks():
