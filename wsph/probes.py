@@ -42,8 +42,8 @@ PROBE_FITS = ("shepard", "linear")
 # the linear fit's neighbours must spread in every direction: the determinant of their weighted covariance above
 # this times its isotropic value (the mean variance per axis to the power dim; neighbours on one line give 0, a
 # lattice's half or quarter support 0.46-1 in 2D); and the probe must lie within this many of their standard
-# deviations of their centroid (m^T C^-1 m: 0 on a full support, 3.7-4.5 on a wall, 8-14 in a corner, 170 for a
-# film 0.4 spacings thin half a support away); else the probe reads the Shepard mean
+# deviations of their centroid (m^T C^-1 m at most its square: 0 on a full support, 3.7-4.5 on a wall, 8-14 in a
+# corner, 240-470 for a film 0.4 spacings thick half a support away); else the probe reads the Shepard mean
 LINEAR_FIT_CONDITION = wp.constant(1.0e-3)
 LINEAR_FIT_REACH = wp.constant(4.0)
 
@@ -178,8 +178,8 @@ class Probes:
             with ``dim`` coordinates [m], ``("gauge", name, horizontal)`` with x (2D) or (x, z) (3D) [m].
         domain: ``(lo, hi)`` [m] of the tank interior: a probe or gauge outside it is refused (``ValueError``
             naming it); gauges read between ``lo`` and ``hi`` along y.
-        gravity: the body acceleration [m/s^2] (``dim`` components) whose hydrostatic part probes extrapolate
-            (the Shepard fit's; the linear fit finds it).
+        gravity: the body acceleration [m/s^2] (``dim`` components) whose hydrostatic part probes carry to their
+            points (both fits).
         fit: how a probe reads the pressure, ``"shepard"`` (default) or ``"linear"`` (module docstring).
         device: Warp device (default: the state's).
     """
