@@ -7,7 +7,7 @@ import pytest
 
 from wsph import geometry as g
 from wsph import kernels
-from wsph.probes import Probes, parse_measure
+from wsph.probes import Probes, parse_measure, vector_component
 from wsph.scenes.liquid import liquid
 from wsph.scenes.tank import wall_layers
 from wsph.solver import Solver
@@ -169,6 +169,38 @@ def test_linear_probe_reads_a_wall_pressure_to_first_order(dim, rng):
     with pytest.raises(ValueError, match="fit must be one of shepard, linear, got 'cubic'"):
         _probe_readings(line, linear, probe, 0.02, dim, "cubic")
 
+
+
+def test_probes_read_velocity_components_through_a_view(rng):
+    """``Probes.read`` of a list reads each array at the probes over one grid, as ``sample`` reads the pressure:
+    the three components of a linear velocity field, viewed in place by ``vector_component`` (no copy: a change
+    to the velocity is seen by the view), read exactly by the linear fit at a wall probe and an inner one; a
+    vec3 array, a short one or a component past z refused in one line."""
+    dx = 0.04
+    axes = [(np.arange(round(0.6 / dx)) + 0.5) * dx] * 3
+    x = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3) + rng.uniform(-0.2, 0.2, (15**3, 3)) * dx
+    field = np.column_stack([1.0 + 2.0 * x[:, 0], -x[:, 1] + 0.5 * x[:, 2], np.full(len(x), 0.25)])
+    h = kernels.get("wendland_c4").default_h_factor * dx
+    state = ParticleState(x, field, np.full(len(x), dx**3), np.ones(len(x)), np.full(len(x), h), device="cpu")
+    at = np.array([[0.0, 0.3, 0.2], [0.3, 0.3, 0.3]])
+    probes = Probes(state, "wendland_c4", h, 3, [("probe", f"s{k}", tuple(q)) for k, q in enumerate(at)],
+                    (np.zeros(3), np.ones(3)), fit="linear")
+    views = [vector_component(state.v, k) for k in range(3)]
+    exact = np.column_stack([1.0 + 2.0 * at[:, 0], -at[:, 1] + 0.5 * at[:, 2], np.full(2, 0.25)]).T
+    read = probes.read(views)
+    assert read.shape == (3, 2)
+    np.testing.assert_allclose(read, exact, atol=1e-5)
+    np.testing.assert_allclose(probes.read(views[1]), exact[1], atol=1e-5)
+    state.v.assign((2.0 * field).astype(np.float32))  # the view is the velocity's memory
+    np.testing.assert_allclose(probes.read(views[0]), 2.0 * exact[0], atol=1e-5)
+    with pytest.raises(ValueError, match="values must be float32 1D wp.arrays of at least the 3375 active"):
+        probes.read([views[0], state.v])
+    with pytest.raises(ValueError, match="values must be float32 1D wp.arrays"):
+        probes.read(views[0][:10])
+    with pytest.raises(ValueError, match=r"k must be 0, 1 or 2 \(x, y, z\), got 3"):
+        vector_component(state.v, 3)
+    with pytest.raises(ValueError, match="vectors must be a 1D wp.array of wp.vec3"):
+        vector_component(state.p, 0)
 
 def still_tank(dim, n, t_end, tank=None, probe_x=0.0):
     """Water H = 1 deep at rest, probes at five depths on a side wall and a gauge, after a 1 s settling phase."""

@@ -36,7 +36,7 @@ import warp as wp
 from . import kernels as _kernels
 from .neighbours import NeighbourGrid
 
-__all__ = ["Probes", "PROBE_FITS", "parse_measure", "check_measures"]
+__all__ = ["Probes", "PROBE_FITS", "parse_measure", "check_measures", "vector_component"]
 
 PROBE_FITS = ("shepard", "linear")
 # the linear fit's neighbours must spread in every direction: the determinant of their weighted covariance above
@@ -46,6 +46,20 @@ PROBE_FITS = ("shepard", "linear")
 # corner, 240-470 for a film 0.4 spacings thick half a support away); else the probe reads the Shepard mean
 LINEAR_FIT_CONDITION = wp.constant(1.0e-3)
 LINEAR_FIT_REACH = wp.constant(4.0)
+
+
+def vector_component(vectors: wp.array, k: int) -> wp.array:
+    """Component ``k`` of a 1D ``wp.vec3`` array (a state's velocity ``v``, position ``x``) as a float32 array that
+    shares its memory (a strided view, as Warp's own slices are: no copy, on any device; it keeps ``vectors``
+    alive), for :meth:`Probes.read`."""
+    if not isinstance(vectors, wp.array) or vectors.dtype != wp.vec3 or vectors.ndim != 1:
+        raise ValueError(f"vectors must be a 1D wp.array of wp.vec3, got {getattr(vectors, 'dtype', type(vectors))!r}")
+    if k not in (0, 1, 2):
+        raise ValueError(f"k must be 0, 1 or 2 (x, y, z), got {k!r}")
+    view = wp.array(ptr=vectors.ptr + 4 * k, dtype=wp.float32, shape=(vectors.shape[0],),
+                    strides=(vectors.strides[0],), device=vectors.device)
+    view._ref = vectors  # Warp's back-reference of a view: the memory stays while the view lives
+    return view
 
 
 @lru_cache(maxsize=None)
@@ -237,6 +251,7 @@ class Probes:
     def sample(self) -> np.ndarray:
         """The current readings, in the order of :attr:`names`: pressures [Pa] and heights [m]."""
         s = self.state
+        self._build_grid()
         self._fit(s.p, self.gravity)
         k = self._kernels
         if self._n_gauges:
@@ -247,24 +262,36 @@ class Probes:
         heights = iter(self._surface_heights(self._fraction.numpy().astype(np.float64)))
         return np.array([next(pressures) if kind == "probe" else next(heights) for kind, _, _ in self.measures])
 
-    def read(self, values: wp.array) -> np.ndarray:
+    def read(self, values) -> np.ndarray:
         """Any per-particle scalar ``values`` (a float32 ``wp.array`` over the state's particles, on its device: a
-        velocity component, the density) read at the probes' points as they read the pressure, without its
-        hydrostatic part, in the probes' order, in the units of ``values`` (the gauges take no part)."""
+        velocity component by :func:`vector_component`, the density) read at the probes' points as they read the
+        pressure, without its hydrostatic part, in the probes' order, in the units of ``values`` (the gauges take no
+        part). A list or tuple of such arrays reads them all over one neighbour grid, into a
+        ``(len(values), probes)`` array."""
+        many = isinstance(values, (list, tuple))
+        arrays = list(values) if many else [values]
         n = self.state.n_active
-        if not isinstance(values, wp.array) or values.dtype != wp.float32 or values.shape[0] < n \
-                or values.device != self.device:
-            raise ValueError(f"values must be a float32 wp.array of at least the {n} active particles on "
-                             f"{self.device}, got {getattr(values, 'dtype', type(values))!r} of shape "
-                             f"{getattr(values, 'shape', None)} on {getattr(values, 'device', None)}")
-        self._fit(values, wp.vec3(0.0, 0.0, 0.0))
-        return self._readings.numpy().astype(np.float64)
+        for a in arrays:
+            if not isinstance(a, wp.array) or a.dtype != wp.float32 or a.ndim != 1 or a.shape[0] < n \
+                    or a.device != self.device:
+                raise ValueError(f"values must be float32 1D wp.arrays of at least the {n} active particles on "
+                                 f"{self.device}, got {getattr(a, 'dtype', type(a))!r} of shape "
+                                 f"{getattr(a, 'shape', None)} on {getattr(a, 'device', None)}")
+        self._build_grid()
+        out = np.zeros((len(arrays), self._n_probes))
+        for k, a in enumerate(arrays):
+            self._fit(a, wp.vec3(0.0, 0.0, 0.0))
+            out[k] = self._readings.numpy()
+        return out if many else out[0]
+
+    def _build_grid(self) -> None:
+        """The neighbour grid over the active particles, as they stand."""
+        self.grid.build(self.state.x[: self.state.n_active])
 
     def _fit(self, values: wp.array, gravity: wp.vec3) -> None:
-        """The grid over the active particles, and the probes' fit of ``values`` into ``self._readings``."""
-        s, n = self.state, self.state.n_active
-        self.grid.build(s.x[:n])
+        """The probes' fit of ``values`` into ``self._readings``, over the grid as last built."""
         if self._n_probes:
+            s = self.state
             wp.launch(self._kernels[self.fit], self._n_probes,
                       inputs=[self.grid.id, self.radius, self.h, gravity, self._probe_points, s.x, values, s.rho,
                               self._readings],

@@ -14,14 +14,13 @@ import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
-import warp as wp
 
 from .. import eos as _eos
 from .. import kernels as _kernels
 from ..bodies import Bodies, Body
 from ..geometry import Sphere, lattice_points, obstacle_points
 from ..open_boundaries import DEAD, FLUID, INLET, OUTLET, parabolic, uniform
-from ..probes import Probes
+from ..probes import Probes, vector_component
 from ..solver import DELTA_GRADIENTS, OUTLETS, SolverConfig, check_range
 from ..state import ParticleState
 from .tank import layers_for, pad3
@@ -374,16 +373,15 @@ class Cylinder(Channel):
         its front and back points (upstream and downstream on its centre line) and the recirculation length behind
         it, read by linear probes (:class:`wsph.probes.Probes`, ``fit="linear"``: the front and back points, and
         the centre line behind the cylinder every quarter spacing, whose velocity turns downstream at the end of
-        the recirculation; 0 where it never turns upstream)."""
+        the recirculation; 0 where it never turns upstream), the pressure and the velocity read over one grid, the
+        velocity in place (:func:`wsph.probes.vector_component`)."""
         before = len(self.history)
         super().monitor(state, t)
         if len(self.history) > before:
             f = state.bodies.force.numpy()[0]
-            probes = self._probes_for(state)
-            front, back = probes.sample()[:2]
-            u = probes.read(wp.array(state.v.numpy()[:, 0], dtype=float, device=state.device))[2:]
-            self.history[-1] = (*self.history[-1], float(f[0]), float(f[1]), float(front - back),
-                                recirculation_length(self._wake_offsets, u))
+            p, u = self._probes_for(state).read([state.p, vector_component(state.v, 0)])  # no gravity here
+            self.history[-1] = (*self.history[-1], float(f[0]), float(f[1]), float(p[0] - p[1]),
+                                recirculation_length(self._wake_offsets, u[2:]))
 
     @property
     def _wake_offsets(self) -> np.ndarray:
