@@ -5,11 +5,12 @@ import re
 
 import numpy as np
 import pytest
+import warp as wp
 from pxr import Usd, UsdGeom
 from test_usd_scene import validation_errors
 
 from wsph import cli, parallel
-from wsph.open_boundaries import DEAD, FLUID, INLET, OUTLET, CapacityExhausted, parabolic
+from wsph.open_boundaries import DEAD, FLUID, INLET, OUTLET, CapacityExhausted, inflow_velocity, parabolic
 from wsph.scenes import Channel, Cylinder
 from wsph.scenes.channel import SCHAEFER_TUREK_2D1, open_channel, recirculation_length
 from wsph.simulation import run_scene
@@ -18,7 +19,7 @@ from wsph.solver import Solver, SolverConfig
 
 def test_open_channel_keeps_the_poiseuille_profile_and_balances_its_mass(device):
     """Plane Poiseuille flow (U = 0.2 m/s, nu = 1e-3, 20 rows) through a 1 m channel with open ends, from its steady
-    state, for 2 s (the fluid passes through 3 times at the centre): measured velocity error 0.49% of u_max,
+    state, for 2 s (the fluid passes through 3 times at the centre): measured velocity error 0.45% of u_max,
     outflow over inflow 1.000 over the last second (1.005 with a pressure outlet); every particle counted (mass
     inside = start + in - out)."""
     scene = Channel(t_end=2.0)
@@ -161,6 +162,55 @@ def test_bad_open_configurations_are_refused():
     with pytest.raises(ValueError, match="outlet must be one of characteristic, pressure, got 'open'"):
         Channel(outlet="open")
 
+
+
+RAMP = 0.4  # [s]: the user's inflow below reaches its full speed after this
+
+
+@wp.func
+def ramped_poiseuille(x: wp.vec3, t: float) -> wp.vec3:
+    """A user's inflow: plane Poiseuille flow between y = 0 and 0.2 m (u_max 0.3 m/s), ramped up from rest over
+    RAMP seconds (a start without the impulsive one's sound)."""
+    s = wp.min(t / RAMP, 1.0)
+    return wp.vec3(s * 0.3 * 4.0 * x[1] * (0.2 - x[1]) / 0.04, 0.0, 0.0)
+
+
+def test_a_users_inflow_function_of_position_and_time_starts_a_channel_from_rest():
+    """``open_channel`` with the user's Warp function for its inflow: the fluid starts with its velocity at t = 0
+    (at rest), the inlet's buffer moves at ``u(x, t)`` (every buffer particle at half the profile's speed at
+    t = RAMP / 2, to float32), and the channel settles to the steady flow (the ramp, as short as sound's crossing,
+    compresses the fluid by 4%, which leaves through the outlet): by 3.5 s the mean velocity across the channel's
+    middle and its end within 2% of U = 0.2 m/s (measured +0.8%, +1.0%; +1.3%, +2.1% at 2.5 s) and the fluid's
+    mean density within 1% of rho0 (measured 1.0047). Before the outlet's buffer took its drift from the fluid at
+    its mirror point, its particles kept the velocity they crossed with, so those that crossed at rest never left:
+    the fluid piled up behind them (mean density 1.14 and rising at 2.5 s, 0.17-0.19 m/s) and a particle was
+    pushed through the wall at 4.3 s. A function without ``u_max``, a named profile with one, and a Python
+    callable are refused in one line."""
+    cfg, state = open_channel(1.0, 0.2, 0.01, None, 1e-3, inflow=ramped_poiseuille, u_max=0.3, device="cpu")
+    assert np.abs(state.numpy("v")).max() == 0.0
+    points = np.array([[0.0, 0.05, 0.0], [0.5, 0.1, 0.0]])
+    np.testing.assert_allclose(inflow_velocity(ramped_poiseuille, points, 0.5 * RAMP, device="cpu")[:, 0],
+                               [0.5 * 0.3 * 0.75, 0.5 * 0.3], rtol=1e-6)
+    solver = Solver(cfg, state)
+    solver.advance_to(0.5 * RAMP)
+    kind, x, v = state.kind.numpy()[: state.n_active], state.numpy("x"), state.numpy("v")
+    inlet = kind == INLET
+    profile = 0.3 * 4.0 * x[inlet, 1] * (0.2 - x[inlet, 1]) / 0.04
+    np.testing.assert_allclose(v[inlet, 0], 0.5 * profile, rtol=1e-5, atol=1e-7)
+    solver.advance_to(3.5)
+    n = state.n_active
+    kind, x, v, rho = state.kind.numpy()[:n], state.numpy("x")[:n], state.numpy("v")[:n], state.numpy("rho")[:n]
+    fluid = kind == FLUID
+    for at in (0.5, 0.9):
+        u = v[fluid & (np.abs(x[:, 0] - at) < 0.05), 0].mean()
+        assert abs(u / 0.2 - 1.0) < 0.02, (at, u)
+    assert abs(rho[fluid].mean() - 1.0) < 0.01, rho[fluid].mean()
+    with pytest.raises(ValueError, match=r"u_max must be > 0 \[m/s\] with a user inflow function .*, got None"):
+        open_channel(1.0, 0.2, 0.01, None, 1e-3, inflow=ramped_poiseuille)
+    with pytest.raises(ValueError, match="u_max is a user inflow function's; the parabolic inflow's follows"):
+        open_channel(1.0, 0.2, 0.01, 0.2, 1e-3, u_max=0.3)
+    with pytest.raises(ValueError, match="inflow must be one of parabolic, uniform or a Warp function"):
+        open_channel(1.0, 0.2, 0.01, None, 1e-3, inflow=lambda x, t: 0.2, u_max=0.3)
 
 def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
     """The Schäfer-Turek 2D-1 set-up at 10 spacings across the cylinder, 1 s: the fluid's force on the fixed
@@ -349,8 +399,8 @@ def _pulse_response(outlet: str, amplitude: float, t_end: float = 0.7) -> tuple[
 def test_characteristic_outlet_lets_a_sound_pulse_leave():
     """Issue 15: a sound pulse (5 q high) runs down the channel past x = 1 m (at 0.2 s), meets the outlet at 1.5 m
     and what it reflects passes x = 1 m again at 0.53 s. The difference from the same run without the pulse (the
-    flow's own pressure and noise) over the incident peak: the characteristic outlet reflects +8.7% (measured),
-    the pressure outlet -29% (inverted)."""
+    flow's own pressure and noise) over the incident peak: the characteristic outlet reflects +5.9% (measured;
+    +8.7% with the buffer's velocities frozen at the crossing), the pressure outlet -34% (inverted)."""
     q, amplitude = 0.5 * 0.2**2, 5.0
     reflection = {}
     for outlet in ("characteristic", "pressure"):

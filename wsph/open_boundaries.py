@@ -10,13 +10,17 @@ The active particles of a state with open boundaries carry a ``kind`` (``state.k
   Crespo 2018, CMAME 342, 604). When it crosses the plane it becomes fluid, and a new buffer particle, a copy
   of it, starts ``L`` behind it with a new id;
 * ``OUTLET``: a particle past the outlet plane ``x = outlet_x``, in ``[outlet_x, outlet_x + L)``: it drifts along
-  the channel at the x-velocity it crossed with (each particle its own, so a steady profile leaves as it came;
-  with the characteristic outlet less the sound wave's velocity then, at least half of it; its other components
-  dropped, since the buffer's walls do not act on it); past
+  the channel at the inflow's x-velocity at its own point (the inflow function is read at the outlet too, as the
+  reference profile) plus the fluid's departure from the inflow's, Shepard-interpolated around its mirror point
+  across the plane, each step: a steady profile like the inflow's leaves as it came, another with its departure,
+  and the buffer follows the flow as it changes (a channel started from rest fills; with each particle's
+  velocity frozen as it crossed, those that crossed at rest never left and the fluid piled up behind them); with
+  the characteristic outlet less the sound wave's velocity, at least half of it; its other components dropped,
+  since the buffer's walls do not act on it; past
   ``outlet_x + L`` it leaves the state: its slot is freed (``DEAD``). With the default characteristic outlet
   (``SolverConfig.outlet``) its pressure and velocity perturbation are the outgoing characteristic's alone
   (Lastiwka, Basa & Quinlan 2009; Negi, Ramachandran & Haftu 2020; :mod:`wsph._solver_kernels.open`): sound
-  waves leave (about 8% of a pressure pulse comes back) and the steady pressure relaxes to ``outlet_pressure``.
+  waves leave (about 6% of a pressure pulse comes back) and the steady pressure relaxes to ``outlet_pressure``.
   A pressure outlet (``outlet="pressure"``) holds ``outlet_pressure``, and reflects sound waves, inverted;
 * ``DEAD``: a free slot, parked far outside the domain, isolated (no neighbours), frozen, skipped by the time
   step and health checks and by the outputs; a new inflow particle takes it.
@@ -29,10 +33,13 @@ index order, so a run is bit-identical for any thread count.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import warp as wp
 
-__all__ = ["FLUID", "INLET", "OUTLET", "DEAD", "KINDS", "uniform", "parabolic", "OpenFlow", "CapacityExhausted"]
+__all__ = ["FLUID", "INLET", "OUTLET", "DEAD", "KINDS", "uniform", "parabolic", "inflow_velocity", "OpenFlow",
+           "CapacityExhausted"]
 
 FLUID, INLET, OUTLET, DEAD = 0, 1, 2, 3
 KINDS = {"fluid": FLUID, "inlet": INLET, "outlet": OUTLET, "dead": DEAD}
@@ -68,6 +75,30 @@ def parabolic(u_max: float, y_lo: float, y_hi: float):
 
     return inflow_parabolic
 
+
+
+def inflow_velocity(inflow, points, t: float, device=None) -> np.ndarray:
+    """An inflow's velocity ``inflow(x, t)`` [m/s] at ``points`` (k, 3) [m] at time ``t`` [s], as (k, 3) float64,
+    evaluated by a Warp kernel on ``device`` (one per inflow function, compiled on its first use): the velocity
+    a scene starts its fluid with, and a user's check of the function."""
+    if not isinstance(inflow, wp.Function):
+        raise TypeError(f"inflow must be a Warp function (x: wp.vec3, t: float) -> wp.vec3, got "
+                        f"{type(inflow).__name__}")
+    points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    out = wp.zeros(len(points), dtype=wp.vec3, device=device)
+    if len(points):
+        wp.launch(_inflow_kernel(inflow), len(points), inputs=[wp.array(points, dtype=wp.vec3, device=device),
+                                                              float(t), out], device=device)
+    return out.numpy().astype(np.float64)
+
+
+@lru_cache(maxsize=None)
+def _inflow_kernel(inflow):
+    def evaluate_inflow(points: wp.array(dtype=wp.vec3), t: float, out: wp.array(dtype=wp.vec3)):
+        i = wp.tid()
+        out[i] = inflow(points[i], t)
+
+    return wp.kernel(evaluate_inflow, enable_backward=False, module="unique")
 
 class OpenFlow:
     """The bookkeeping of a state with open boundaries, as ``wp.array``s on its device.

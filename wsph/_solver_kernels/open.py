@@ -19,9 +19,10 @@ its own pressure and velocity, and a steady state relaxes to ``p_ref``. J2's pre
 buffer particle's mirror point; its velocity perturbation the outlet section's (the fluid within a buffer length
 of the plane, volume-weighted by ``4 s (1 - s)`` across it, its x-velocity less the inflow's at the same y, z)
 less that perturbation's exponential average over ``SphParams.outlet_relax`` (the mean flow, whatever the
-outflow's profile): the plane acoustic wave's. A buffer particle drifts along the channel at the x-velocity it
-crossed with, less the section's perturbation then (at least half its velocity). Measured on a sound pulse
-(``tests/test_open_boundaries.py``): +8.7% reflected (in phase), against -29% (inverted) from a pressure outlet.
+outflow's profile): the plane acoustic wave's. A buffer particle drifts along the channel at the inflow's
+x-velocity at its point plus the fluid's departure from it at its mirror point, less the section's perturbation
+(at least half of it; :mod:`wsph.open_boundaries`). Measured on a sound pulse
+(``tests/test_open_boundaries.py``): +5.9% reflected (in phase), against -34% (inverted) from a pressure outlet.
 """
 
 from __future__ import annotations
@@ -37,6 +38,13 @@ __all__ = ["create_open_state", "create_open_transfer"]
 
 
 @wp.func
+def outlet_drift(vx: float, wave: float) -> float:
+    """An outlet particle's drift along the channel [m/s]: the fluid's x-velocity ``vx`` less the outlet section's
+    wave (0 at a pressure outlet), at least half of ``vx`` (a slow particle by a wall leaves)."""
+    return wp.max(vx - wave, 0.5 * vx)
+
+
+@wp.func
 def section_perturbation(outlet: wp.array(dtype=wp.float64)) -> float:
     """The outlet section's velocity perturbation [m/s] at the last transfer (0 before the first): its mean
     x-velocity less the inflow's, less that difference's slow average: the plane acoustic wave's velocity."""
@@ -48,14 +56,17 @@ def create_open_state(spec: Spec, inflow):
     W, sound_speed, density_of = spec.w, spec.sound_speed, spec.density_of
 
     @wp.func
-    def mirror_pressure(params: SphParams, state: ParticleArrays, rho: wp.array(dtype=float),
-                        xm: wp.vec3, hi: float) -> wp.vec2:
-        """``(sum W m / rho, Shepard-interpolated pressure [Pa])`` of the fluid around the mirror point ``xm`` of a
-        buffer particle (weight 0: no fluid there). A first-order extrapolation (the kernel-corrected value and
-        gradient, Liu & Liu 2006) was tried at the outlet: no less reflection (a pulse's 8%), a noisier
-        channel (velocity error 0.93% against 0.45%, session 10)."""
+    def mirror_fluid(params: SphParams, state: ParticleArrays, rho: wp.array(dtype=float),
+                     xm: wp.vec3, hi: float, t: float) -> wp.vec3:
+        """``(sum W m / rho, pressure [Pa], x-velocity less the inflow's [m/s])`` of the fluid around the mirror
+        point ``xm`` of a buffer particle, Shepard-interpolated (weight 0: no fluid there); each fluid particle's
+        velocity less the inflow's at its own point at time ``t``, so that a profile like the inflow's is no
+        departure (Shepard's mean of the profile itself would be biased by the wall's truncation of the support:
+        3.2% of u_max at the outlet, against 0.5%, measured on the channel). A first-order extrapolation (the
+        kernel-corrected value and gradient, Liu & Liu 2006) was tried for the pressure at the outlet: no less
+        reflection (a pulse's 8%), a noisier channel (velocity error 0.93% against 0.45%, session 10)."""
         radius = params.support * hi
-        s = wp.vec2()
+        s = wp.vec3()
         query = wp.hash_grid_query(params.grid, xm, radius, 0)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
@@ -65,9 +76,9 @@ def create_open_state(spec: Spec, inflow):
                     r2 = wp.dot(d, d)
                     if r2 <= radius * radius:
                         wv = W(wp.sqrt(r2), hi) * state.m[j] / rho[j]
-                        s += wp.vec2(wv, wv * state.p[j])
+                        s += wp.vec3(wv, wv * state.p[j], wv * (state.v_pred[j][0] - inflow(state.x[j], t)[0]))
         if s[0] > 0.0:
-            return wp.vec2(s[0], s[1] / s[0])
+            return wp.vec3(s[0], s[1] / s[0], s[2] / s[0])
         return s
 
     def open_state(offset: int, params: SphParams, t: float, state: ParticleArrays,
@@ -81,19 +92,24 @@ def create_open_state(spec: Spec, inflow):
         rho = state.rho
         if wp.static(key.continuity):
             rho = state.rho_pred
-        vi = state.v[i]  # an outlet particle's: its velocity when it crossed, less the section's perturbation
+        vi = state.v[i]
         pi = params.p_outlet
         if kind == OUTLET:
-            if wp.static(key.outlet_characteristic):
-                s = mirror_pressure(params, state, rho, mirror_across(x[i], params.outlet_x), state.h[i])
-                if s[0] > 0.0:
+            s = mirror_fluid(params, state, rho, mirror_across(x[i], params.outlet_x), state.h[i], t)
+            if s[0] > 0.0:  # it drifts along the channel at the inflow's x-velocity at its own point plus the
+                wave = float(0.0)  # fluid's departure from it at its mirror point (the buffer follows the flow as
+                if wp.static(key.outlet_characteristic):  # it changes; the buffer's walls do not act on it), less
+                    wave = section_perturbation(outlet)  # the outlet section's wave
+                vi = wp.vec3(outlet_drift(inflow(x[i], t)[0] + s[2], wave), 0.0, 0.0)
+                state.v[i] = vi
+                if wp.static(key.outlet_characteristic):
                     ro = density_of(params.p_outlet, params.eos)
                     impedance = ro * sound_speed(ro, 0.0, params.p_outlet, params.eos)
                     j2 = impedance * section_perturbation(outlet) + s[1] - params.p_outlet
                     pi = params.p_outlet + 0.5 * j2
                     vi = vi + wp.vec3(0.5 * j2 / impedance, 0.0, 0.0)
         else:
-            s = mirror_pressure(params, state, rho, mirror_across(x[i], params.inlet_x), state.h[i])
+            s = mirror_fluid(params, state, rho, mirror_across(x[i], params.inlet_x), state.h[i], t)
             pi = state.p[i]
             if s[0] > 0.0:
                 pi = s[1]
@@ -167,10 +183,10 @@ def create_open_transfer(spec: Spec, inflow):
                     created += 1
             elif kind == FLUID and xi[0] >= params.outlet_x:
                 state.kind[i] = OUTLET
-                vx = state.v[i][0]  # drifts along the channel at the x-velocity it crossed with (the buffer's walls
-                if wp.static(key.outlet_characteristic):  # do not act on it), less the wave's (the last step's),
-                    vx = wp.max(vx - crossing, 0.5 * vx)  # at least half of it: a slow particle by a wall leaves
-                state.v[i] = wp.vec3(vx, 0.0, 0.0)
+                wave = float(0.0)  # until open_state takes the fluid's at its mirror point: its own x-velocity
+                if wp.static(key.outlet_characteristic):
+                    wave = crossing
+                state.v[i] = wp.vec3(outlet_drift(state.v[i][0], wave), 0.0, 0.0)
                 flow[1] = flow[1] + wp.float64(state.m[i])
             elif kind == OUTLET and xi[0] < params.outlet_x:  # flowed back into the domain
                 state.kind[i] = FLUID

@@ -14,12 +14,13 @@ import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
+import warp as wp
 
 from .. import eos as _eos
 from .. import kernels as _kernels
 from ..bodies import Bodies, Body
 from ..geometry import Sphere, lattice_points, obstacle_points
-from ..open_boundaries import DEAD, FLUID, INLET, OUTLET, parabolic, uniform
+from ..open_boundaries import DEAD, FLUID, INLET, OUTLET, inflow_velocity, parabolic, uniform
 from ..probes import Probes, vector_component
 from ..solver import DELTA_GRADIENTS, OUTLETS, SolverConfig, check_range
 from ..state import ParticleState
@@ -39,20 +40,22 @@ INFLOWS = ("parabolic", "uniform")
 SPARE = 0.25  # free slots reserved, a fraction of the live particles
 
 
-def open_channel(length: float, height: float, spacing: float, u_mean: float, nu: float, rho0: float = 1.0,
-                 inflow: str = "parabolic", kernel: str = "wendland_c4", h_factor: float | None = None,
+def open_channel(length: float, height: float, spacing: float, u_mean: float | None, nu: float, rho0: float = 1.0,
+                 inflow="parabolic", kernel: str = "wendland_c4", h_factor: float | None = None,
                  c0_factor: float = 10.0, delta: float = 0.1, courant: float = 0.4, outlet_pressure: float = 0.0,
                  bodies=(), spare: int | None = None, outlet: str = "characteristic",
-                 delta_gradient: str = "hydrostatic", shift: float = 0.0, device=None):
+                 delta_gradient: str = "hydrostatic", shift: float = 0.0, u_max: float | None = None, device=None):
     """``(SolverConfig, ParticleState)`` of the open channel ``[0, length] x [0, height]`` [m].
 
     Args:
         length, height: the channel's length L and height H [m].
         spacing: particle spacing dx [m]; H must be a whole number of spacings.
-        u_mean: the inflow's mean speed U [m/s] (parabolic: maximum 1.5 U).
+        u_mean: a named inflow's mean speed U [m/s] (parabolic: maximum 1.5 U); None with a user function.
         nu: kinematic viscosity [m^2/s].
         rho0: density [kg/m^2] (2D).
-        inflow: ``"parabolic"`` or ``"uniform"``.
+        inflow: ``"parabolic"`` or ``"uniform"``, or the user's Warp function ``(x: wp.vec3, t: float) ->
+            wp.vec3`` [m/s] (a profile that changes in time: a ramped start, a pulse), which the buffer's kernel
+            is specialised on; the fluid starts with its velocity at t = 0 and at the outlet's pressure.
         kernel, h_factor: smoothing kernel and ``h = h_factor dx``.
         c0_factor: ``c0 = c0_factor u_max`` (Mach 0.1 at 10).
         delta: delta-SPH coefficient.
@@ -69,19 +72,31 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
         shift: particle-shifting coefficient A (Lind et al. 2012), the fluid moved by ``-A (H/2) u_max dt grad C``
             each step towards a uniform arrangement, which the continuity equation sees
             (``SolverConfig.shift_continuity``); 0 = off.
+        u_max: a user inflow function's largest speed [m/s], > 0, which sets the sound speed and the shifting's
+            scale (a named inflow's follows from ``u_mean``).
         device: Warp device.
     """
     dx = float(spacing)
     rows = round(height / dx)
     if rows < 4 or not math.isclose(rows * dx, height, rel_tol=1e-6):
         raise ValueError(f"spacing must divide the channel height {height} m into at least 4 rows, got {dx}")
-    if inflow not in INFLOWS:
-        raise ValueError(f"inflow must be one of {', '.join(INFLOWS)}, got {inflow!r}")
+    named = isinstance(inflow, str)
+    if named and inflow not in INFLOWS or not named and not isinstance(inflow, wp.Function):
+        raise ValueError(f"inflow must be one of {', '.join(INFLOWS)} or a Warp function (x: wp.vec3, t: float) -> "
+                         f"wp.vec3, got {inflow!r}")
+    if named and u_max is not None:
+        raise ValueError(f"u_max is a user inflow function's; the {inflow} inflow's follows from u_mean, got {u_max}")
+    if not named and not (isinstance(u_max, numbers.Real) and math.isfinite(u_max) and u_max > 0.0):
+        raise ValueError(f"u_max must be > 0 [m/s] with a user inflow function (its largest speed: c0 = c0_factor "
+                         f"u_max), got {u_max!r}")
     hf, radius, layers = _reach(kernel, h_factor, dx)
     buffer = layers * dx
     _check_length(length, buffer)
-    u_max = 1.5 * u_mean if inflow == "parabolic" else u_mean
-    profile = parabolic(u_max, 0.0, height) if inflow == "parabolic" else uniform(u_mean)
+    if named:
+        u_max = 1.5 * u_mean if inflow == "parabolic" else u_mean
+        profile = parabolic(u_max, 0.0, height) if inflow == "parabolic" else uniform(u_mean)
+    else:
+        profile = inflow
     c0 = c0_factor * u_max
     eos = _eos.linear(rho0, c0)
     bodies = list(bodies)
@@ -91,8 +106,12 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
         liquid = liquid[b.shape.signed_distance(liquid) >= 0.0]
     x, y = liquid[:, 0], liquid[:, 1]
     kind = np.where(x < 0.0, INLET, np.where(x >= length, OUTLET, FLUID)).astype(np.int32)
-    u = 4.0 * u_max * y * (height - y) / height**2 if inflow == "parabolic" else np.full(len(y), u_mean)
-    gradient = 8.0 * rho0 * nu * u_max / height**2 if inflow == "parabolic" else 0.0
+    if named:
+        u = np.zeros((len(y), 3))
+        u[:, 0] = 4.0 * u_max * y * (height - y) / height**2 if inflow == "parabolic" else u_mean
+    else:
+        u = inflow_velocity(profile, pad3(liquid), 0.0, device)
+    gradient = 8.0 * rho0 * nu * u_max / height**2 if inflow == "parabolic" else 0.0  # a user's: unknown
     # the linear EOS, p = c0^2 (rho - rho0): the outlet's level plus the plane Poiseuille drop ahead of it
     rho = rho0 + (outlet_pressure + gradient * (length - x)) / c0**2
     spare = max(64, int(SPARE * len(liquid))) if spare is None else int(spare)
@@ -105,7 +124,7 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float, nu
     walls = np.concatenate([walls, *body_walls])
     positions = np.concatenate([liquid, np.zeros((spare, 2)), walls])
     velocity = np.zeros((len(positions), 3))
-    velocity[: len(liquid), 0] = u
+    velocity[: len(liquid)] = u
     density = np.concatenate([rho, np.full(spare, rho0), np.full(len(walls), rho0)])
     cfg = SolverConfig(
         dim=2, eos=eos, kernel=kernel, h_factor=hf, adaptive_h=False, density="continuity", delta=delta,
