@@ -19,9 +19,9 @@ from wsph.solver import Solver, SolverConfig
 
 def test_open_channel_keeps_the_poiseuille_profile_and_balances_its_mass(device):
     """Plane Poiseuille flow (U = 0.2 m/s, nu = 1e-3, 20 rows) through a 1 m channel with open ends, from its steady
-    state, for 2 s (the fluid passes through 3 times at the centre): measured velocity error 0.45% of u_max,
-    outflow over inflow 1.000 over the last second (1.005 with a pressure outlet); every particle counted (mass
-    inside = start + in - out)."""
+    state, for 2 s (the fluid passes through 3 times at the centre): measured velocity error 0.48% of u_max
+    (0.49% with the outflow buffer's velocities frozen), outflow over inflow 1.000 over the last second (1.005
+    with a pressure outlet); every particle counted (mass inside = start + in - out)."""
     scene = Channel(t_end=2.0)
     score = run_scene(scene, "channel", device=device).score
     assert score["profile_error"] < 0.01, score
@@ -164,7 +164,7 @@ def test_bad_open_configurations_are_refused():
 
 
 
-RAMP = 0.4  # [s]: the user's inflow below reaches its full speed after this
+RAMP = 1.0  # [s]: the user's inflow below reaches its full speed after this (three crossings of sound)
 
 
 @wp.func
@@ -178,14 +178,18 @@ def ramped_poiseuille(x: wp.vec3, t: float) -> wp.vec3:
 def test_a_users_inflow_function_of_position_and_time_starts_a_channel_from_rest():
     """``open_channel`` with the user's Warp function for its inflow: the fluid starts with its velocity at t = 0
     (at rest), the inlet's buffer moves at ``u(x, t)`` (every buffer particle at half the profile's speed at
-    t = RAMP / 2, to float32), and the channel settles to the steady flow (the ramp, as short as sound's crossing,
-    compresses the fluid by 4%, which leaves through the outlet): by 3.5 s the mean velocity across the channel's
-    middle and its end within 2% of U = 0.2 m/s (measured +0.8%, +1.0%; +1.3%, +2.1% at 2.5 s) and the fluid's
-    mean density within 1% of rho0 (measured 1.0047). Before the outlet's buffer took its drift from the fluid at
-    its mirror point, its particles kept the velocity they crossed with, so those that crossed at rest never left:
-    the fluid piled up behind them (mean density 1.14 and rising at 2.5 s, 0.17-0.19 m/s) and a particle was
-    pushed through the wall at 4.3 s. A function without ``u_max``, a named profile with one, and a Python
-    callable are refused in one line."""
+    t = RAMP / 2, to float32), and the channel settles to the steady flow, checked every 0.5 s to 5 s: no particle
+    more than half a spacing beyond a wall's surface (measured 5e-5 m), and at 5 s the mean velocity across the
+    channel's middle and its end within 2% of U = 0.2 m/s (measured +0.18%, +0.55%), the fluid's mean density within
+    1% of rho0 (measured 1.0035), the outflow buffer drifting at the parabola within 2% of u_max rms and 5% at most
+    (measured 0.86%, 3.4% by a wall) and holding about its lattice's count. Before the outflow buffer followed the
+    flow its particles kept the velocity they crossed with, so those that crossed at rest never left: the fluid
+    piled up behind them and a particle was pushed through the wall by the outlet (the run stopped at 4.6 s; with
+    a 0.4 s ramp a mean density of 1.14 and rising at 2.5 s, a particle through the wall at 4.3 s). A ramp as
+    short as sound's crossing (0.4 s; L / c0 = 0.33 s) compresses the fluid by 4%, and particles by the walls at
+    the ends of the channel are still pushed into them (a spacing deep by 5 s, at the outlet), where a 1-s ramp pushes
+    none. A function without ``u_max``, a named profile with one, one without ``u_mean``, a Python callable and a
+    flat list of coordinates are refused in one line."""
     cfg, state = open_channel(1.0, 0.2, 0.01, None, 1e-3, inflow=ramped_poiseuille, u_max=0.3, device="cpu")
     assert np.abs(state.numpy("v")).max() == 0.0
     points = np.array([[0.0, 0.05, 0.0], [0.5, 0.1, 0.0]])
@@ -197,7 +201,13 @@ def test_a_users_inflow_function_of_position_and_time_starts_a_channel_from_rest
     inlet = kind == INLET
     profile = 0.3 * 4.0 * x[inlet, 1] * (0.2 - x[inlet, 1]) / 0.04
     np.testing.assert_allclose(v[inlet, 0], 0.5 * profile, rtol=1e-5, atol=1e-7)
-    solver.advance_to(3.5)
+    depth = 0.0
+    for t in np.arange(0.5, 5.01, 0.5):
+        solver.advance_to(float(t))
+        live = state.kind.numpy()[: state.n_active] != DEAD
+        y = state.numpy("x")[: state.n_active][live, 1]
+        depth = max(depth, float(np.maximum(-y, y - 0.2).max()))  # beyond a wall's surface
+    assert depth < 0.5 * 0.01, depth
     n = state.n_active
     kind, x, v, rho = state.kind.numpy()[:n], state.numpy("x")[:n], state.numpy("v")[:n], state.numpy("rho")[:n]
     fluid = kind == FLUID
@@ -205,12 +215,22 @@ def test_a_users_inflow_function_of_position_and_time_starts_a_channel_from_rest
         u = v[fluid & (np.abs(x[:, 0] - at) < 0.05), 0].mean()
         assert abs(u / 0.2 - 1.0) < 0.02, (at, u)
     assert abs(rho[fluid].mean() - 1.0) < 0.01, rho[fluid].mean()
-    with pytest.raises(ValueError, match=r"u_max must be > 0 \[m/s\] with a user inflow function .*, got None"):
+    outlet = kind == OUTLET
+    assert outlet.sum() < 1.5 * 3 * 20  # about its lattice's 3 x 20, not a pile
+    exact = 0.3 * 4.0 * x[outlet, 1] * (0.2 - x[outlet, 1]) / 0.04
+    drift = v[outlet, 0] - exact
+    assert np.sqrt(np.mean(drift**2)) < 0.02 * 0.3 and np.abs(drift).max() < 0.05 * 0.3, drift / 0.3
+    with pytest.raises(ValueError, match=r"u_max must be > 0 \[m/s\] \(u_max: a user function's .*, got None"):
         open_channel(1.0, 0.2, 0.01, None, 1e-3, inflow=ramped_poiseuille)
-    with pytest.raises(ValueError, match="u_max is a user inflow function's; the parabolic inflow's follows"):
+    with pytest.raises(ValueError, match=r"u_max is not for this inflow \(a named profile takes u_mean .*u_max=0.3"):
         open_channel(1.0, 0.2, 0.01, 0.2, 1e-3, u_max=0.3)
+    with pytest.raises(ValueError, match=r"u_mean must be > 0 \[m/s\] .*, got None"):
+        open_channel(1.0, 0.2, 0.01, None, 1e-3)
+    with pytest.raises(ValueError, match=r"points must be \(k, 1..3\) coordinates \[m\], got shape \(3,\)"):
+        inflow_velocity(ramped_poiseuille, [0.0, 0.1, 0.0], 0.0, device="cpu")
     with pytest.raises(ValueError, match="inflow must be one of parabolic, uniform or a Warp function"):
         open_channel(1.0, 0.2, 0.01, None, 1e-3, inflow=lambda x, t: 0.2, u_max=0.3)
+
 
 def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
     """The Schäfer-Turek 2D-1 set-up at 10 spacings across the cylinder, 1 s: the fluid's force on the fixed
@@ -271,19 +291,19 @@ def test_cylinder_drag_is_schafer_turek_and_the_fluid_keeps_its_particles():
     """Schäfer & Turek 2D-1 (Re = 20) with the scene's defaults (the cylinder's wall fitted rings, hydrostatic
     delta-SPH, particle shifting A = 2 that the continuity equation sees, the characteristic outlet, the fluid
     started at the outlet's level), the coefficients averaged over 3-12 s: C_D within 3% of 5.58 at D = 10 and 14
-    spacings (H = 3 dx; 11,482 and 22,037 particles), measured 5.431 and 5.491 (-2.7%, -1.6%; 5.511 at 20); the
-    fluid's particle count within 1% over 1-12 s (measured 0.74% and 0.64%); C_L's mean known to better than
-    +-0.015 (its standard error from nine one-second blocks, itself uncertain by about 25%: measured 0.012 and
-    0.010, the lift swinging with the channel's sound) and within 2.5 of those, and 0.03, of 0.0106 (measured 0.011
-    and 0.024). The 10-spacing drag's margin is thin (-2.7% against 3%, about three of its standard errors, 0.006):
+    spacings (H = 3 dx; 11,482 and 22,037 particles), measured 5.434 and 5.490 (-2.6%, -1.6%; 5.511 at 20); the
+    fluid's particle count within 1% over 1-12 s (measured 0.70% and 0.68%); C_L's mean known to better than
+    +-0.015 (its standard error from nine one-second blocks, itself uncertain by about 25%: measured 0.013 and
+    0.012, the lift swinging with the channel's sound) and within 2.5 of those, and 0.03, of 0.0106 (measured 0.0015
+    and 0.017). The 10-spacing drag's margin is thin (-2.6% against 3%, about three of its standard errors, 0.01):
     the coarsest resolution that meets the target. A 9-s mean at 10 spacings resolves neither the lift's sign nor
     the 50% target; README's cylinder row gives the longer and finer runs (97 s at 10 spacings: 0.0142 +- 0.0047;
-    at 20 spacings 0.032 +- 0.007, 3x).
+    at 20 spacings 0.032 +- 0.007, 3x; at 14 over 3-60 s 0.0255 +- 0.0043, 2.4x).
 
     The benchmark's flow quantities, which the issue sets no target for, held to the state measured (a guard, not
-    the benchmark's accuracy): the front-back pressure difference within 12% of 0.1174 Pa (measured 0.1070 and
-    0.1085, -8.9% and -7.6%, +-0.001), the recirculation length within 30% of 0.0847 m (measured 0.0640 and 0.0683,
-    -24% and -19%, +-0.001; steady from 4 s: at 10 spacings its 4-s means 0.063-0.066 over 4-40 s, the pressure
+    the benchmark's accuracy): the front-back pressure difference within 12% of 0.1174 Pa (measured 0.1076 and
+    0.1086, -8.4% and -7.5%, +-0.001), the recirculation length within 30% of 0.0847 m (measured 0.0615 and 0.0686,
+    -27% and -19%, +-0.001; steady from 4 s: at 10 spacings its 4-s means 0.063-0.066 over 4-40 s, the pressure
     difference's 0.106-0.110) and nearer it at the finer resolution. About 8 min."""
     lengths = []
     for particles in (9000, 17450):
@@ -399,8 +419,8 @@ def _pulse_response(outlet: str, amplitude: float, t_end: float = 0.7) -> tuple[
 def test_characteristic_outlet_lets_a_sound_pulse_leave():
     """Issue 15: a sound pulse (5 q high) runs down the channel past x = 1 m (at 0.2 s), meets the outlet at 1.5 m
     and what it reflects passes x = 1 m again at 0.53 s. The difference from the same run without the pulse (the
-    flow's own pressure and noise) over the incident peak: the characteristic outlet reflects +5.9% (measured;
-    +8.7% with the buffer's velocities frozen at the crossing), the pressure outlet -34% (inverted)."""
+    flow's own pressure and noise) over the incident peak: the characteristic outlet reflects +8.7% (measured),
+    the pressure outlet -34% (inverted; -29% with the buffer's velocities frozen at the crossing)."""
     q, amplitude = 0.5 * 0.2**2, 5.0
     reflection = {}
     for outlet in ("characteristic", "pressure"):

@@ -31,7 +31,7 @@ def key_with(flag):
 ARRAYS_READ = {"energy": {"u", "u_pred", "du"}, "switch": {"alpha", "div_v"}, "balsara": {"div_v", "curl_v"},
                "continuity": {"drho", "rho_pred"}, "no_slip": {"v_wall"}, "shifting": {"grad_c"},
                "shifting_continuity": {"v_shift"}, "bodies": {"body", "x_body", "f_wall", "force_scale"},
-               "open_boundaries": {"kind"},
+               "open_boundaries": {"kind", "drift"},
                "diffusion_renormalised": {"grad_rho", "renorm"}}
 
 

@@ -10,17 +10,18 @@ The active particles of a state with open boundaries carry a ``kind`` (``state.k
   Crespo 2018, CMAME 342, 604). When it crosses the plane it becomes fluid, and a new buffer particle, a copy
   of it, starts ``L`` behind it with a new id;
 * ``OUTLET``: a particle past the outlet plane ``x = outlet_x``, in ``[outlet_x, outlet_x + L)``: it drifts along
-  the channel at the inflow's x-velocity at its own point (the inflow function is read at the outlet too, as the
-  reference profile) plus the fluid's departure from the inflow's, Shepard-interpolated around its mirror point
-  across the plane, each step: a steady profile like the inflow's leaves as it came, another with its departure,
-  and the buffer follows the flow as it changes (a channel started from rest fills; with each particle's
-  velocity frozen as it crossed, those that crossed at rest never left and the fluid piled up behind them); with
-  the characteristic outlet less the sound wave's velocity, at least half of it; its other components dropped,
-  since the buffer's walls do not act on it; past
+  the channel at the x-velocity it crossed with (each particle its own, so a steady profile leaves as it came)
+  plus the change since of the fluid's x-velocity Shepard-interpolated around its mirror point across the plane
+  (the change only: the interpolation's bias by a wall cancels; a profile still developing along the channel
+  drifts off by a few % of its speed, its mirror point moving upstream), each step, so the buffer follows the flow as it
+  changes (a channel started from rest fills; with each particle's velocity frozen as it crossed, those that
+  crossed at rest never left and the fluid piled up behind them); with the characteristic outlet less the sound
+  wave's velocity; at least half its crossing velocity, so the buffer drains where the flow turns back; its other
+  components dropped, since the buffer's walls do not act on it; past
   ``outlet_x + L`` it leaves the state: its slot is freed (``DEAD``). With the default characteristic outlet
   (``SolverConfig.outlet``) its pressure and velocity perturbation are the outgoing characteristic's alone
   (Lastiwka, Basa & Quinlan 2009; Negi, Ramachandran & Haftu 2020; :mod:`wsph._solver_kernels.open`): sound
-  waves leave (about 6% of a pressure pulse comes back) and the steady pressure relaxes to ``outlet_pressure``.
+  waves leave (about 9% of a pressure pulse comes back) and the steady pressure relaxes to ``outlet_pressure``.
   A pressure outlet (``outlet="pressure"``) holds ``outlet_pressure``, and reflects sound waves, inverted;
 * ``DEAD``: a free slot, parked far outside the domain, isolated (no neighbours), frozen, skipped by the time
   step and health checks and by the outputs; a new inflow particle takes it.
@@ -78,13 +79,19 @@ def parabolic(u_max: float, y_lo: float, y_hi: float):
 
 
 def inflow_velocity(inflow, points, t: float, device=None) -> np.ndarray:
-    """An inflow's velocity ``inflow(x, t)`` [m/s] at ``points`` (k, 3) [m] at time ``t`` [s], as (k, 3) float64,
+    """An inflow's velocity ``inflow(x, t)`` [m/s] at ``points`` (k, 1..3) [m, the missing coordinates 0] at time
+    ``t`` [s], as (k, 3) float64,
     evaluated by a Warp kernel on ``device`` (one per inflow function, compiled on its first use): the velocity
     a scene starts its fluid with, and a user's check of the function."""
     if not isinstance(inflow, wp.Function):
         raise TypeError(f"inflow must be a Warp function (x: wp.vec3, t: float) -> wp.vec3, got "
                         f"{type(inflow).__name__}")
-    points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    points = np.asarray(points, dtype=np.float32)
+    if points.ndim != 2 or not 1 <= points.shape[1] <= 3:
+        raise ValueError(f"points must be (k, 1..3) coordinates [m], got shape {points.shape}")
+    points = np.pad(points, ((0, 0), (0, 3 - points.shape[1])))
+    if not np.isfinite(t):
+        raise ValueError(f"t must be a finite time [s], got {t!r}")
     out = wp.zeros(len(points), dtype=wp.vec3, device=device)
     if len(points):
         wp.launch(_inflow_kernel(inflow), len(points), inputs=[wp.array(points, dtype=wp.vec3, device=device),

@@ -208,8 +208,9 @@ class SolverConfig:
         outlet: ``"characteristic"`` (the default): a non-reflecting outlet, whose buffer takes the pressure and
             velocity perturbation of the outgoing characteristic alone (Lastiwka et al. 2009;
             :mod:`wsph._solver_kernels.open`), so that sound waves leave and the steady pressure relaxes to
-            ``outlet_pressure``; ``"pressure"``: the buffer holds ``outlet_pressure`` and the velocity each particle
-            crossed with (a pressure outlet, which reflects sound waves, inverted).
+            ``outlet_pressure``; ``"pressure"``: the buffer holds ``outlet_pressure`` (a pressure outlet, which
+            reflects sound waves, inverted). Either buffer's particles drift at the velocity they crossed with plus
+            the change since of the fluid's at their mirror point (:mod:`wsph.open_boundaries`).
         inflow: the inflow velocity, a Warp function ``(x: wp.vec3, t: float) -> wp.vec3`` [m/s]
             (:func:`wsph.open_boundaries.parabolic`, :func:`~wsph.open_boundaries.uniform` or the user's own).
     """

@@ -22,7 +22,7 @@ CORE = ("x", "v", "a", "v_pred", "m", "rho", "h", "omega", "p", "c", "dt_p", "id
 OPTIONAL = {"u": float, "u_pred": float, "du": float, "alpha": float, "div_v": float, "curl_v": float,
             "drho": float, "rho_pred": float, "v_wall": wp.vec3, "grad_c": wp.vec3, "v_shift": wp.vec3,
             "body": wp.int32, "x_body": wp.vec3, "f_wall": wp.vec3, "force_scale": wp.vec2, "kind": wp.int32,
-            "v_sig": float, "grad_rho": wp.vec3, "renorm": wp.mat33}
+            "drift": wp.vec3, "v_sig": float, "grad_rho": wp.vec3, "renorm": wp.mat33}
 PER_PARTICLE = CORE + tuple(OPTIONAL)
 ENERGY_ARRAYS = ("u", "u_pred", "du")
 
@@ -58,6 +58,7 @@ class ParticleArrays:
     f_wall: wp.array(dtype=wp.vec3)
     force_scale: wp.array(dtype=wp.vec2)
     kind: wp.array(dtype=wp.int32)
+    drift: wp.array(dtype=wp.vec3)
     v_sig: wp.array(dtype=float)
     grad_rho: wp.array(dtype=wp.vec3)
     renorm: wp.array(dtype=wp.mat33)
@@ -106,6 +107,9 @@ class ParticleState:
             scaled by (the moment corrections; 1 without), so the walls' reactions match, else (0,).
         kind: with open boundaries (:mod:`wsph.open_boundaries`), what each active particle is: fluid, inflow or
             outflow buffer, or a free slot (``FLUID``, ``INLET``, ``OUTLET``, ``DEAD``), else (0,).
+        drift: with open boundaries, an outflow buffer particle's x-velocity as it crossed the outlet plane [m/s],
+            the fluid's Shepard x-velocity at its mirror point then [m/s], and 1 once those are set (0: just
+            crossed), from which it drifts (:mod:`wsph.open_boundaries`), else (0,).
         v_sig: with half neighbour lists, the largest signal velocity of each fluid particle's pairs [m/s] (the
             force pass gathers it from both sides of a pair; the solver allocates it), else (0,).
         grad_rho, renorm: with delta-SPH's renormalised gradients, each active particle's renormalised density

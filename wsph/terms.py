@@ -101,7 +101,7 @@ OPTIONS: tuple[Option, ...] = (
            lambda c: c.pressure_gradient == "difference", excludes=("adaptive_h", "energy", "bodies")),
     Option("open_boundaries", "open", "inflow and outflow buffers (Tafuni et al. 2018)",
            "inlet_x and outlet_x (open ends along x; fixed h, barotropic EOS)", lambda c: c.inlet_x is not None,
-           arrays=("kind",), excludes=("adaptive_h", "energy", "periodic")),
+           arrays=("kind", "drift"), excludes=("adaptive_h", "energy", "periodic")),
     Option("outlet_characteristic", "nrbc", "non-reflecting outlet (characteristics; Lastiwka et al. 2009)",
            "outlet='characteristic' with open boundaries", lambda c: c.outlet == "characteristic",
            requires=("open_boundaries",)),

@@ -1,11 +1,13 @@
 """Open boundaries (:mod:`wsph.open_boundaries`): the buffers' state extrapolated from the fluid, and the
 particles that cross the inlet and outlet planes.
 
-``open_state``: one thread per active particle; a buffer particle gathers the fluid's (``FLUID``) pressure around
-its mirror image across its plane (a grid query, zeroth-order Shepard interpolation). An inlet particle
-(``INLET``) takes that pressure and the inflow velocity ``u(x, t)`` of the configuration (a Warp function the
-kernel is specialised on). An outlet particle (``OUTLET``) holds the outlet pressure (a pressure outlet), or with
-the characteristic outlet the pressure and velocity of the outgoing characteristic alone (below).
+``open_state``: one thread per active particle; a buffer particle gathers the fluid's (``FLUID``) pressure and
+x-velocity around its mirror image across its plane (a grid query, zeroth-order Shepard interpolation). An inlet
+particle (``INLET``) takes that pressure and the inflow velocity ``u(x, t)`` of the configuration (a Warp function
+the kernel is specialised on). An outlet particle (``OUTLET``) drifts at the x-velocity it crossed with plus the
+change since of the fluid's at its mirror point (``ParticleState.drift`` keeps both from its crossing) and holds
+the outlet pressure (a pressure outlet), or with the characteristic outlet takes the pressure and velocity of the
+outgoing characteristic alone (below).
 ``open_transfer``: one thread, in index order, so the new particles' slots and ids do not depend on the thread
 count; it also measures the outlet section's velocity perturbation that the characteristic outlet reads.
 
@@ -22,7 +24,7 @@ less that perturbation's exponential average over ``SphParams.outlet_relax`` (th
 outflow's profile): the plane acoustic wave's. A buffer particle drifts along the channel at the inflow's
 x-velocity at its point plus the fluid's departure from it at its mirror point, less the section's perturbation
 (at least half of it; :mod:`wsph.open_boundaries`). Measured on a sound pulse
-(``tests/test_open_boundaries.py``): +5.9% reflected (in phase), against -34% (inverted) from a pressure outlet.
+(``tests/test_open_boundaries.py``): +8.7% reflected (in phase), against -34% (inverted) from a pressure outlet.
 """
 
 from __future__ import annotations
@@ -38,10 +40,13 @@ __all__ = ["create_open_state", "create_open_transfer"]
 
 
 @wp.func
-def outlet_drift(vx: float, wave: float) -> float:
-    """An outlet particle's drift along the channel [m/s]: the fluid's x-velocity ``vx`` less the outlet section's
-    wave (0 at a pressure outlet), at least half of ``vx`` (a slow particle by a wall leaves)."""
-    return wp.max(vx - wave, 0.5 * vx)
+def outlet_drift(drift: wp.vec3, u_mirror: float, wave: float) -> float:
+    """An outlet particle's drift along the channel [m/s]: the x-velocity it crossed with, ``drift[0]``, plus the
+    change since of the flow's estimate at its point (``u_mirror`` now, ``drift[1]`` then: the inflow's x-velocity
+    there plus the fluid's departure from it at the mirror point), less the outlet section's wave (0 at a
+    pressure outlet); at least half its crossing velocity (a slow particle by a wall leaves; the buffer drains
+    where the flow turns back)."""
+    return wp.max(drift[0] + u_mirror - drift[1] - wave, 0.5 * drift[0])
 
 
 @wp.func
@@ -59,12 +64,14 @@ def create_open_state(spec: Spec, inflow):
     def mirror_fluid(params: SphParams, state: ParticleArrays, rho: wp.array(dtype=float),
                      xm: wp.vec3, hi: float, t: float) -> wp.vec3:
         """``(sum W m / rho, pressure [Pa], x-velocity less the inflow's [m/s])`` of the fluid around the mirror
-        point ``xm`` of a buffer particle, Shepard-interpolated (weight 0: no fluid there); each fluid particle's
-        velocity less the inflow's at its own point at time ``t``, so that a profile like the inflow's is no
-        departure (Shepard's mean of the profile itself would be biased by the wall's truncation of the support:
-        3.2% of u_max at the outlet, against 0.5%, measured on the channel). A first-order extrapolation (the
-        kernel-corrected value and gradient, Liu & Liu 2006) was tried for the pressure at the outlet: no less
-        reflection (a pulse's 8%), a noisier channel (velocity error 0.93% against 0.45%, session 10)."""
+        point ``xm`` of a buffer particle, Shepard-interpolated (weight 0: no fluid there), each fluid particle's
+        velocity less the inflow's at its own point at time ``t``. By a wall the support's truncation biases an
+        interpolated velocity (the profile's mean over it, not its value: +53% on the first row of a parabola);
+        the departure from the inflow's profile has little of it where the flow is like the inflow (a ramped
+        start), and an outlet particle's drift takes only its change since the crossing. A first-order
+        extrapolation (the kernel-corrected value and gradient, Liu & Liu 2006) was tried for the pressure at the
+        outlet: no less reflection (a pulse's 8%), a noisier channel (velocity error 0.93% against 0.45%, session
+        10)."""
         radius = params.support * hi
         s = wp.vec3()
         query = wp.hash_grid_query(params.grid, xm, radius, 0)
@@ -96,11 +103,16 @@ def create_open_state(spec: Spec, inflow):
         pi = params.p_outlet
         if kind == OUTLET:
             s = mirror_fluid(params, state, rho, mirror_across(x[i], params.outlet_x), state.h[i], t)
-            if s[0] > 0.0:  # it drifts along the channel at the inflow's x-velocity at its own point plus the
-                wave = float(0.0)  # fluid's departure from it at its mirror point (the buffer follows the flow as
-                if wp.static(key.outlet_characteristic):  # it changes; the buffer's walls do not act on it), less
-                    wave = section_perturbation(outlet)  # the outlet section's wave
-                vi = wp.vec3(outlet_drift(inflow(x[i], t)[0] + s[2], wave), 0.0, 0.0)
+            if s[0] > 0.0:  # it drifts along the channel at the x-velocity it crossed with (each height its own,
+                u = inflow(x[i], t)[0] + s[2]  # so a steady profile leaves as it came) plus the change since of
+                drift = state.drift[i]  # the flow's estimate here (the buffer follows the flow as it changes)
+                if drift[2] == 0.0:  # just crossed (or the start): the reference now
+                    drift = wp.vec3(vi[0], u, 1.0)
+                    state.drift[i] = drift
+                wave = float(0.0)  # less the outlet section's wave; the buffer's walls do not act on it
+                if wp.static(key.outlet_characteristic):
+                    wave = section_perturbation(outlet)
+                vi = wp.vec3(outlet_drift(drift, u, wave), 0.0, 0.0)
                 state.v[i] = vi
                 if wp.static(key.outlet_characteristic):
                     ro = density_of(params.p_outlet, params.eos)
@@ -136,7 +148,6 @@ def create_open_transfer(spec: Spec, inflow):
         # count = (free slots, next id, particles created, 1 if an inflow found no slot); flow = (mass in, out);
         # outlet = (the outlet section's velocity perturbation, its mean velocity's slow average, 1 once set)
         created = int(0)
-        crossing = section_perturbation(outlet)
         volume = wp.float64(0.0)
         flux = wp.float64(0.0)
         for i in range(params.n_active):
@@ -183,10 +194,8 @@ def create_open_transfer(spec: Spec, inflow):
                     created += 1
             elif kind == FLUID and xi[0] >= params.outlet_x:
                 state.kind[i] = OUTLET
-                wave = float(0.0)  # until open_state takes the fluid's at its mirror point: its own x-velocity
-                if wp.static(key.outlet_characteristic):
-                    wave = crossing
-                state.v[i] = wp.vec3(outlet_drift(state.v[i][0], wave), 0.0, 0.0)
+                state.v[i] = wp.vec3(state.v[i][0], 0.0, 0.0)  # its crossing velocity, for open_state to keep
+                state.drift[i] = wp.vec3(0.0, 0.0, 0.0)  # with its mirror point's (not yet set)
                 flow[1] = flow[1] + wp.float64(state.m[i])
             elif kind == OUTLET and xi[0] < params.outlet_x:  # flowed back into the domain
                 state.kind[i] = FLUID

@@ -2,15 +2,19 @@
 around them (Adami, Hu & Adams 2012, JCP 231, 7057), and, with Verlet lists, the record of that fluid.
 
 One thread per wall particle ``w = offset + tid`` (``offset >= n_active``) gathers the fluid particles (grid
-group 0) within its support. With a neighbour list, mode ``RECORD`` counts the fluid within ``(1 + skin) H`` while
-it gathers and ``wall_record`` (:mod:`.lists`) then lists them in compressed rows; mode ``LISTED`` loops over
-those rows (no grid query); each mode is a kernel of its own.
+group 0) within its support; with open boundaries the inflow buffer's too, not the outflow buffer's (its
+pressure lies between the fluid's and the outlet's while a compression leaves, and walls beside it that averaged
+it let the fluid into them at the outlet's corners). With a neighbour list, mode ``RECORD`` counts every active
+particle within ``(1 + skin) H`` while it gathers and ``wall_record`` (:mod:`.lists`) then lists them in compressed
+rows (a particle's kind changes between recordings: the gather checks it); mode ``LISTED`` loops over those rows
+(no grid query); each mode is a kernel of its own.
 """
 
 from __future__ import annotations
 
 import warp as wp
 
+from ..open_boundaries import OUTLET
 from ..state import ParticleArrays
 from ..terms import adami_wall_pressure, adami_wall_velocity
 from .key import GRID, LISTED, MODE_NAMES, RECORD, NeighbourLists, Spec, SphParams
@@ -62,10 +66,14 @@ def create_wall_state(spec: Spec, mode: int = GRID):
             if j < params.n_active:
                 dx = sep(xi - x[j], params.per)
                 r2 = wp.dot(dx, dx)
-                if wp.static(mode == RECORD):
+                if wp.static(mode == RECORD):  # every particle wall_record lists
                     if r2 <= reach * reach:
                         slot += 1
-                if r2 <= radius * radius:
+                gather = r2 <= radius * radius
+                if wp.static(key.open_boundaries):  # not the outflow buffer's: it holds a pressure between the
+                    if gather:  # fluid's and the outlet's while a compression leaves, and walls beside it that
+                        gather = state.kind[j] != OUTLET  # averaged it let the fluid into them (the inflow's is
+                if gather:  # the fluid's own)
                     wij = W(wp.sqrt(r2), hi)
                     sum_w += wij
                     sum_p += p[j] * wij

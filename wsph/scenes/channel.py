@@ -55,7 +55,9 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float | N
         rho0: density [kg/m^2] (2D).
         inflow: ``"parabolic"`` or ``"uniform"``, or the user's Warp function ``(x: wp.vec3, t: float) ->
             wp.vec3`` [m/s] (a profile that changes in time: a ramped start, a pulse), which the buffer's kernel
-            is specialised on; the fluid starts with its velocity at t = 0 and at the outlet's pressure.
+            is specialised on, evaluated over the whole fluid at t = 0 (the fluid starts with that velocity, at
+            the outlet's pressure), in the inflow buffer every step and at the outlet's section as the reference
+            profile of its sound wave; its z-velocity must be 0 (the channel is 2D).
         kernel, h_factor: smoothing kernel and ``h = h_factor dx``.
         c0_factor: ``c0 = c0_factor u_max`` (Mach 0.1 at 10).
         delta: delta-SPH coefficient.
@@ -84,11 +86,16 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float | N
     if named and inflow not in INFLOWS or not named and not isinstance(inflow, wp.Function):
         raise ValueError(f"inflow must be one of {', '.join(INFLOWS)} or a Warp function (x: wp.vec3, t: float) -> "
                          f"wp.vec3, got {inflow!r}")
-    if named and u_max is not None:
-        raise ValueError(f"u_max is a user inflow function's; the {inflow} inflow's follows from u_mean, got {u_max}")
-    if not named and not (isinstance(u_max, numbers.Real) and math.isfinite(u_max) and u_max > 0.0):
-        raise ValueError(f"u_max must be > 0 [m/s] with a user inflow function (its largest speed: c0 = c0_factor "
-                         f"u_max), got {u_max!r}")
+    if named:  # a named profile's speed is its mean, a user function's its largest
+        speed, value, other, other_value = "u_mean", u_mean, "u_max", u_max
+    else:
+        speed, value, other, other_value = "u_max", u_max, "u_mean", u_mean
+    if other_value is not None:
+        raise ValueError(f"{other} is not for this inflow (a named profile takes u_mean [m/s], a user function "
+                         f"u_max [m/s]), got {other}={other_value!r}")
+    if isinstance(value, bool) or not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{speed} must be > 0 [m/s] (u_max: a user function's largest speed, c0 = c0_factor "
+                         f"u_max), got {value!r}")
     hf, radius, layers = _reach(kernel, h_factor, dx)
     buffer = layers * dx
     _check_length(length, buffer)
