@@ -11,12 +11,13 @@ The active particles of a state with open boundaries carry a ``kind`` (``state.k
   of it, starts ``L`` behind it with a new id;
 * ``OUTLET``: a particle past the outlet plane ``x = outlet_x``, in ``[outlet_x, outlet_x + L)``: it drifts along
   the channel at the x-velocity it crossed with (each particle its own, so a steady profile leaves as it came)
-  plus the change since of the fluid's x-velocity Shepard-interpolated around its mirror point across the plane
-  (the change only: the interpolation's bias by a wall cancels; a profile still developing along the channel
-  drifts off by a few % of its speed, its mirror point moving upstream), each step, so the buffer follows the flow as it
-  changes (a channel started from rest fills; with each particle's velocity frozen as it crossed, those that
-  crossed at rest never left and the fluid piled up behind them); with the characteristic outlet less the sound
-  wave's velocity; at least half its crossing velocity, so the buffer drains where the flow turns back; its other
+  plus the change since of the fluid's x-velocity there (the inflow's plus the fluid's departure from it,
+  Shepard-interpolated around its mirror point across the plane; the change only: the interpolation's bias by a
+  wall cancels; a profile still developing along the channel drifts off by a few % of its speed, its mirror point
+  moving upstream), each step, so the buffer follows the flow as it changes (a channel started from rest fills;
+  with each particle's velocity frozen as it crossed, those that crossed at rest never left and the fluid piled
+  up behind them); with the characteristic outlet less the sound wave's velocity; at least half its crossing
+  velocity, so the buffer drains where the flow turns back; its other
   components dropped, since the buffer's walls do not act on it; past
   ``outlet_x + L`` it leaves the state: its slot is freed (``DEAD``). With the default characteristic outlet
   (``SolverConfig.outlet``) its pressure and velocity perturbation are the outgoing characteristic's alone

@@ -5,7 +5,7 @@ particles that cross the inlet and outlet planes.
 x-velocity around its mirror image across its plane (a grid query, zeroth-order Shepard interpolation). An inlet
 particle (``INLET``) takes that pressure and the inflow velocity ``u(x, t)`` of the configuration (a Warp function
 the kernel is specialised on). An outlet particle (``OUTLET``) drifts at the x-velocity it crossed with plus the
-change since of the fluid's at its mirror point (``ParticleState.drift`` keeps both from its crossing) and holds
+change since of the flow's estimate at its point (``ParticleState.drift`` keeps both from its crossing) and holds
 the outlet pressure (a pressure outlet), or with the characteristic outlet takes the pressure and velocity of the
 outgoing characteristic alone (below).
 ``open_transfer``: one thread, in index order, so the new particles' slots and ids do not depend on the thread
@@ -21,9 +21,10 @@ its own pressure and velocity, and a steady state relaxes to ``p_ref``. J2's pre
 buffer particle's mirror point; its velocity perturbation the outlet section's (the fluid within a buffer length
 of the plane, volume-weighted by ``4 s (1 - s)`` across it, its x-velocity less the inflow's at the same y, z)
 less that perturbation's exponential average over ``SphParams.outlet_relax`` (the mean flow, whatever the
-outflow's profile): the plane acoustic wave's. A buffer particle drifts along the channel at the inflow's
-x-velocity at its point plus the fluid's departure from it at its mirror point, less the section's perturbation
-(at least half of it; :mod:`wsph.open_boundaries`). Measured on a sound pulse
+outflow's profile): the plane acoustic wave's. A buffer particle drifts along the channel at the x-velocity it
+crossed with plus the change since of the flow's estimate at its point (the inflow's x-velocity there plus the
+fluid's departure from it at its mirror point), less the section's perturbation (at least half its crossing
+velocity; :mod:`wsph.open_boundaries`). Measured on a sound pulse
 (``tests/test_open_boundaries.py``): +8.7% reflected (in phase), against -34% (inverted) from a pressure outlet.
 """
 
