@@ -170,7 +170,6 @@ def test_linear_probe_reads_a_wall_pressure_to_first_order(dim, rng):
         _probe_readings(line, linear, probe, 0.02, dim, "cubic")
 
 
-
 def test_probes_read_velocity_components_through_a_view(rng):
     """``Probes.read`` of a list reads each array at the probes over one grid, as ``sample`` reads the pressure:
     the three components of a linear velocity field, viewed in place by ``vector_component`` (no copy: a change
@@ -201,6 +200,7 @@ def test_probes_read_velocity_components_through_a_view(rng):
         vector_component(state.v, 3)
     with pytest.raises(ValueError, match="vectors must be a 1D wp.array of wp.vec3"):
         vector_component(state.p, 0)
+
 
 def still_tank(dim, n, t_end, tank=None, probe_x=0.0):
     """Water H = 1 deep at rest, probes at five depths on a side wall and a gauge, after a 1 s settling phase."""

@@ -163,7 +163,6 @@ def test_bad_open_configurations_are_refused():
         Channel(outlet="open")
 
 
-
 RAMP = 1.0  # [s]: the user's inflow below reaches its full speed after this (three crossings of sound)
 
 

@@ -78,12 +78,10 @@ def parabolic(u_max: float, y_lo: float, y_hi: float):
     return inflow_parabolic
 
 
-
 def inflow_velocity(inflow, points, t: float, device=None) -> np.ndarray:
     """An inflow's velocity ``inflow(x, t)`` [m/s] at ``points`` (k, 1..3) [m, the missing coordinates 0] at time
-    ``t`` [s], as (k, 3) float64,
-    evaluated by a Warp kernel on ``device`` (one per inflow function, compiled on its first use): the velocity
-    a scene starts its fluid with, and a user's check of the function."""
+    ``t`` [s], as (k, 3) float64, evaluated by a Warp kernel on ``device`` (one per inflow function, compiled on
+    its first use): the velocity a scene starts its fluid with, and a user's check of the function."""
     if not isinstance(inflow, wp.Function):
         raise TypeError(f"inflow must be a Warp function (x: wp.vec3, t: float) -> wp.vec3, got "
                         f"{type(inflow).__name__}")
@@ -107,6 +105,7 @@ def _inflow_kernel(inflow):
         out[i] = inflow(points[i], t)
 
     return wp.kernel(evaluate_inflow, enable_backward=False, module="unique")
+
 
 class OpenFlow:
     """The bookkeeping of a state with open boundaries, as ``wp.array``s on its device.

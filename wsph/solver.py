@@ -210,7 +210,7 @@ class SolverConfig:
             :mod:`wsph._solver_kernels.open`), so that sound waves leave and the steady pressure relaxes to
             ``outlet_pressure``; ``"pressure"``: the buffer holds ``outlet_pressure`` (a pressure outlet, which
             reflects sound waves, inverted). Either buffer's particles drift at the velocity they crossed with plus
-            the change since of the fluid's at their mirror point (:mod:`wsph.open_boundaries`).
+            the change since of the flow's estimate at their point (:mod:`wsph.open_boundaries`).
         inflow: the inflow velocity, a Warp function ``(x: wp.vec3, t: float) -> wp.vec3`` [m/s]
             (:func:`wsph.open_boundaries.parabolic`, :func:`~wsph.open_boundaries.uniform` or the user's own).
     """

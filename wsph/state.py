@@ -108,7 +108,8 @@ class ParticleState:
         kind: with open boundaries (:mod:`wsph.open_boundaries`), what each active particle is: fluid, inflow or
             outflow buffer, or a free slot (``FLUID``, ``INLET``, ``OUTLET``, ``DEAD``), else (0,).
         drift: with open boundaries, an outflow buffer particle's x-velocity as it crossed the outlet plane [m/s],
-            the fluid's Shepard x-velocity at its mirror point then [m/s], and 1 once those are set (0: just
+            the flow's estimate there then (the inflow's x-velocity plus the fluid's departure from it at its
+            mirror point) [m/s], and 1 once those are set (0: just
             crossed), from which it drifts (:mod:`wsph.open_boundaries`), else (0,).
         v_sig: with half neighbour lists, the largest signal velocity of each fluid particle's pairs [m/s] (the
             force pass gathers it from both sides of a pair; the solver allocates it), else (0,).

@@ -56,8 +56,9 @@ def open_channel(length: float, height: float, spacing: float, u_mean: float | N
         inflow: ``"parabolic"`` or ``"uniform"``, or the user's Warp function ``(x: wp.vec3, t: float) ->
             wp.vec3`` [m/s] (a profile that changes in time: a ramped start, a pulse), which the buffer's kernel
             is specialised on, evaluated over the whole fluid at t = 0 (the fluid starts with that velocity, at
-            the outlet's pressure), in the inflow buffer every step and at the outlet's section as the reference
-            profile of its sound wave; its z-velocity must be 0 (the channel is 2D).
+            the outlet's pressure), in the inflow buffer every step, and in the outflow buffer and its section
+            as the reference its drift and sound wave are measured from; its z-velocity must be 0 (the channel is
+            2D).
         kernel, h_factor: smoothing kernel and ``h = h_factor dx``.
         c0_factor: ``c0 = c0_factor u_max`` (Mach 0.1 at 10).
         delta: delta-SPH coefficient.
