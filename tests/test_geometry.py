@@ -73,6 +73,42 @@ def test_ring_walls_of_a_circle_are_symmetric_and_of_the_lattice_density(spacing
         g.ring_points(g.Sphere((0.0, 0.0), 0.4 * dx), dx, 3)
 
 
+@pytest.mark.parametrize("kind", ["box", "mesh"])
+def test_points_on_a_face_lie_on_it_whatever_the_round_off(kind):
+    """A box 4 spacings across whose faces sit on lattice points ((k + 1/2) dx): a point off a face by +-1e-12 m or
+    by float32's round-off lies on it, as a point exactly on it does, and so outside the box (``g.inside``); at a
+    wall band's far edge (``layers dx`` out) likewise, out of the band. So the walls and the fluid are the same
+    whichever way the faces move by that much. 0.01 dx is not snapped: the faces moved out by 0.01 dx take their
+    points inside."""
+    dx, layers = 0.02, 3
+    lo, hi = np.array([0.11, 0.31, 0.51]), np.array([0.19, 0.39, 0.59])
+    make = g.Box if kind == "box" else (lambda a, b: g.TriangleMesh(*g.box_mesh(a, b)))
+    box = make(tuple(lo), tuple(hi))
+    face, out = np.array([0.19, 0.35, 0.55]), np.array([1.0, 0.0, 0.0])  # a lattice point on the face x = 0.19
+    tiny = np.array([0.0, 1e-12, -1e-12, 2.0**-24 * 0.19, -(2.0**-24) * 0.19, float(np.float32(0.19)) - 0.19])
+    assert not g.inside(box.signed_distance(face + tiny[:, None] * out), dx).any()  # on the face: outside
+    assert g.inside(box.signed_distance([face - 0.01 * dx * out]), dx)[0]
+    assert not g.inside(box.signed_distance([face + 0.01 * dx * out]), dx)[0]
+    edge = box.signed_distance(face + (layers * dx + tiny[:, None]) * out)
+    assert not g.inside(edge, dx, layers * dx).any()  # on the far edge of a container's band: out of it
+    assert g.inside(box.signed_distance([face + (layers - 0.01) * dx * out]), dx, layers * dx)[0]
+
+    def sampled(shape):
+        return [g.wall_points(shape, "container", dx, layers), g.wall_points(shape, "obstacle", dx, layers),
+                g.fill_points(shape, dx), g.fill_points(g.Box(tuple(lo - 4 * dx), tuple(hi + 4 * dx)), dx,
+                                                        obstacles=[shape])]
+
+    exact = sampled(box)
+    assert [len(p) for p in exact[1:3]] == [27, 27]  # the 3 x 3 x 3 points inside the faces; those on them outside
+    signs = np.array([1.0, -1.0, 1.0])
+    for moved_lo, moved_hi in ((lo - 1e-12 * signs, hi - 1e-12 * signs), (lo + 1e-12 * signs, hi + 1e-12 * signs),
+                               (lo.astype(np.float32), hi.astype(np.float32))):
+        for a, b in zip(sampled(make(tuple(moved_lo), tuple(moved_hi))), exact, strict=True):
+            np.testing.assert_array_equal(a, b)
+    grown = sampled(make(tuple(lo - 0.01 * dx), tuple(hi + 0.01 * dx)))
+    assert [len(p) for p in grown[1:3]] == [125, 125]  # the face points now inside
+
+
 def test_box_container_walls_are_the_tank_scenes_layers():
     dx, layers = 0.05, 3
     walls = g.wall_points(g.Box((0, 0), (4, 3)), "container", dx, layers)
@@ -110,7 +146,7 @@ def test_probe_and_gauge_options_and_positions_are_checked():
         with pytest.raises(ValueError, match=f"--{kind} expects"):
             parse_measure(kind, text, dim)
     cfg, state = liquid(g.Box((0, 0), (1, 1)), [g.Box((0, 0), (2, 1.5))], 0.05)
-    with pytest.raises(ValueError, match=r"probe far: \[3.0, 0.5\] is outside the tank"):
+    with pytest.raises(ValueError, match=r"probe far: \[3, 0.5\] m is outside the tank \[0, 0\] .. \[2, 1.5\] m"):
         Probes(state, cfg.kernel, 0.15, 2, [("probe", "far", (3.0, 0.5))], ((0, 0), (2, 1.5)))
     with pytest.raises(ValueError, match="names must differ"):
         Probes(state, cfg.kernel, 0.15, 2, [("probe", "a", (0.0, 0.5)), ("gauge", "a", (1.0,))], ((0, 0), (2, 1.5)))

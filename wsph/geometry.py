@@ -17,6 +17,19 @@ but a circle's fitted rings (below), so lattice fluid and wall particles never c
 * a **region** is filled with the lattice points inside it (``d < 0``), inside every container (``d < 0``) and
   outside every obstacle (``d >= 0``) (:func:`fill_points`).
 
+**Points on a surface.** A face may sit on lattice points (a box whose faces fall on ``(k + 1/2) dx``), and
+round-off must not decide on which side of it they fall: a stage in centimetres and Z up, turned into metres and
+Y up, puts them at ``d = +-1e-17`` or so, and float32 inputs (USD's ``float3`` scales, ``point3f`` mesh points) at
+``+-6e-8`` relative. So every classification snaps (:func:`inside`, the one rule): a point within ``SNAP dx`` of a
+surface, or of a wall band's far edge (``|d| <= SNAP dx``, ``|d -+ layers dx| <= SNAP dx``), lies on it, and a
+point on a surface is **outside** the shape, as exact arithmetic has it under the rules above (``d >= 0``): a
+container's face point is wall, an obstacle's or body's face point is fluid, a region's face point is left out,
+and a point on a band's far edge is out of the band (``layers`` layers whichever way the faces fall). The same
+shapes in any units and up axis so give the same particles. ``SNAP = 1e-4`` covers float32's relative round-off
+``2^-24 = 6e-8`` on coordinates up to 1600 spacings from the stage's origin, the distances themselves being
+float64 (meshes' too, :class:`TriangleMesh`); moving a point by ``1e-4 dx`` changes nothing a simulation can see,
+while an offset of ``0.01 dx`` is the shape's own and is kept.
+
 For an axis-aligned box whose faces lie on lattice cell faces this gives exactly the walls of the tank scenes
 (``layers`` full layers; corner points farther than ``layers dx`` from the box, which no fluid particle's
 support reaches, are left out).
@@ -31,7 +44,10 @@ import numpy as np
 import warp as wp
 
 __all__ = ["Shape", "Box", "Sphere", "Cylinder", "Capsule", "Polygon", "TriangleMesh", "Transformed", "box_mesh",
-           "lattice_points", "wall_points", "ring_points", "obstacle_points", "fill_points", "smallest_extent"]
+           "lattice_points", "inside", "wall_points", "ring_points", "obstacle_points", "fill_points",
+           "smallest_extent", "SNAP"]
+
+SNAP = 1e-4  # [dx] a lattice point within SNAP dx of a surface lies on it (the module docstring)
 
 
 class Shape:
@@ -223,15 +239,40 @@ class Polygon(Shape):
         return self.vertices.min(axis=0), self.vertices.max(axis=0)
 
 
+@wp.func
+def _segment_distance_f64(p: wp.vec3d, a: wp.vec3d, b: wp.vec3d) -> wp.float64:
+    ab = b - a
+    t = wp.float64(0.0)
+    if wp.dot(ab, ab) > wp.float64(0.0):
+        t = wp.clamp(wp.dot(p - a, ab) / wp.dot(ab, ab), wp.float64(0.0), wp.float64(1.0))
+    return wp.length(p - a - t * ab)
+
+
+@wp.func
+def _triangle_distance_f64(p: wp.vec3d, a: wp.vec3d, b: wp.vec3d, c: wp.vec3d) -> wp.float64:
+    """Distance from p to the triangle a, b, c, in float64: to its plane where p's projection falls on it (inside
+    all three edges), else to the nearest edge."""
+    n = wp.cross(b - a, c - a)
+    area = wp.length(n)
+    zero = wp.float64(0.0)
+    if (area > zero and wp.dot(wp.cross(b - a, p - a), n) >= zero and wp.dot(wp.cross(c - b, p - b), n) >= zero
+            and wp.dot(wp.cross(a - c, p - c), n) >= zero):
+        return wp.abs(wp.dot(p - a, n)) / area
+    edges = wp.min(_segment_distance_f64(p, a, b), _segment_distance_f64(p, b, c))
+    return wp.min(edges, _segment_distance_f64(p, c, a))
+
+
 @wp.kernel(enable_backward=False)
-def _mesh_signed_distance(mesh: wp.uint64, points: wp.array(dtype=wp.vec3), max_dist: float,
-                          out: wp.array(dtype=float)):
+def _mesh_signed_distance(mesh: wp.uint64, local: wp.array(dtype=wp.vec3), points: wp.array(dtype=wp.vec3d),
+                          vertices: wp.array(dtype=wp.vec3d), indices: wp.array(dtype=wp.int32), max_dist: float,
+                          out: wp.array(dtype=wp.float64)):
     i = wp.tid()
-    p = points[i]
-    query = wp.mesh_query_point_sign_winding_number(mesh, p, max_dist, 2.0, 0.5)
-    d = max_dist
+    query = wp.mesh_query_point_sign_winding_number(mesh, local[i], max_dist, 2.0, 0.5)
+    d = wp.float64(max_dist)
     if query.result:
-        d = wp.length(p - wp.mesh_eval_position(mesh, query.face, query.u, query.v))
+        f = query.face
+        d = _triangle_distance_f64(points[i], vertices[indices[3 * f]], vertices[indices[3 * f + 1]],
+                                   vertices[indices[3 * f + 2]])
     if query.sign < 0.0:
         d = -d
     out[i] = d
@@ -240,8 +281,11 @@ def _mesh_signed_distance(mesh: wp.uint64, points: wp.array(dtype=wp.vec3), max_
 class TriangleMesh(Shape):
     """A closed triangle mesh in 3D: (points, faces) arrays, or a ``wp.Mesh``.
 
-    Inside/outside from Warp's winding-number query (``wp.mesh_query_point_sign_winding_number``), the distance
-    from its closest point. A mesh with an edge not shared by exactly two faces is refused (not closed).
+    Inside/outside and the closest face from Warp's winding-number query (``wp.mesh_query_point_sign_winding_number``,
+    float32, relative to the mesh's centre so that its round-off scales with the mesh's size, not with its distance
+    from the origin); the distance to that face in float64, exact as the analytic shapes' are (a point on a face is
+    at 0 to double round-off, whatever float32 makes of it; where two faces are about equally near, the query may
+    pick the farther by its round-off). A mesh with an edge not shared by exactly two faces is refused (not closed).
 
     Args:
         points: (n, 3) vertex positions [m].
@@ -272,7 +316,10 @@ class TriangleMesh(Shape):
         self.points = pts
         self.faces = tri
         self.device = wp.get_device(device)
-        self._mesh = wp.Mesh(points=wp.array(pts.astype(np.float32), dtype=wp.vec3, device=self.device),
+        self._centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        self._vertices = wp.array(pts, dtype=wp.vec3d, device=self.device)
+        self._mesh = wp.Mesh(points=wp.array((pts - self._centre).astype(np.float32), dtype=wp.vec3,
+                                             device=self.device),
                              indices=wp.array(tri.reshape(-1).astype(np.int32), dtype=wp.int32, device=self.device),
                              support_winding_number=True)
 
@@ -283,14 +330,16 @@ class TriangleMesh(Shape):
 
     def signed_distance(self, points) -> np.ndarray:
         p = self._points(points)
+        local = p - self._centre
         lo, hi = self.bounds()
-        max_dist = float(np.linalg.norm(hi - lo) + np.abs(p).max() + 1.0) * 4.0
-        out = wp.empty(len(p), dtype=float, device=self.device)
+        out = wp.empty(len(p), dtype=wp.float64, device=self.device)
         if len(p):
+            max_dist = float(np.linalg.norm(hi - lo) + np.abs(local).max() + 1.0) * 4.0
             wp.launch(_mesh_signed_distance, len(p),
-                      inputs=[self._mesh.id, wp.array(p.astype(np.float32), dtype=wp.vec3, device=self.device),
+                      inputs=[self._mesh.id, wp.array(local.astype(np.float32), dtype=wp.vec3, device=self.device),
+                              wp.array(p, dtype=wp.vec3d, device=self.device), self._vertices, self._mesh.indices,
                               max_dist, out], device=self.device)
-        return out.numpy().astype(np.float64)
+        return out.numpy()
 
     def bounds(self):
         return self.points.min(axis=0), self.points.max(axis=0)
@@ -357,16 +406,27 @@ def smallest_extent(shape: Shape) -> float:
     return float(np.min(hi - lo))
 
 
+def inside(d, dx: float, level: float = 0.0) -> np.ndarray:
+    """Whether points at signed distance ``d`` [m] from a surface lie inside its level set ``d = level`` [m], on the
+    lattice of spacing ``dx`` [m]: ``d < level - SNAP dx``. A point within ``SNAP dx`` of the level set lies on it,
+    and a point on it is outside: the one classification of every sampling (see the module docstring)."""
+    return np.asarray(d) < level - SNAP * dx
+
+
 def wall_points(shape: Shape, role: str, dx: float, layers: int, origin=None) -> np.ndarray:
     """Wall particles of a ``"container"`` (outside, ``0 <= d < layers dx``) or an ``"obstacle"`` (inside,
-    ``-layers dx <= d < 0``), on the lattice of spacing ``dx``."""
+    ``-layers dx <= d < 0``), on the lattice of spacing ``dx``, a point within ``SNAP dx`` of a surface or of the
+    band's far edge lying on it (:func:`inside`)."""
     if role not in ("container", "obstacle"):
         raise ValueError(f"role must be 'container' or 'obstacle', got {role!r}")
     lo, hi = shape.bounds()
     pad = (layers + 1) * dx if role == "container" else dx
     pts = lattice_points(lo - pad, hi + pad, dx, origin)
     d = shape.signed_distance(pts)
-    band = (d >= 0.0) & (d < layers * dx) if role == "container" else (d < 0.0) & (d >= -layers * dx)
+    if role == "container":
+        band = ~inside(d, dx) & inside(d, dx, layers * dx)
+    else:
+        band = inside(d, dx) & ~inside(d, dx, -layers * dx)
     return pts[band]
 
 
@@ -403,12 +463,13 @@ def obstacle_points(shape: Shape, dx: float, layers: int, origin=None) -> np.nda
 
 
 def fill_points(region: Shape, dx: float, containers=(), obstacles=(), origin=None) -> np.ndarray:
-    """The lattice points inside ``region``, inside every container and outside every obstacle."""
+    """The lattice points inside ``region``, inside every container and outside every obstacle, a point within
+    ``SNAP dx`` of a surface lying on it and so outside that shape (:func:`inside`)."""
     lo, hi = region.bounds()
     pts = lattice_points(lo, hi, dx, origin)
-    keep = region.signed_distance(pts) < 0.0
+    keep = inside(region.signed_distance(pts), dx)
     for c in containers:
-        keep &= c.signed_distance(pts) < 0.0
+        keep &= inside(c.signed_distance(pts), dx)
     for o in obstacles:
-        keep &= o.signed_distance(pts) >= 0.0
+        keep &= ~inside(o.signed_distance(pts), dx)
     return pts[keep]

@@ -27,7 +27,7 @@ import numpy as np
 from .. import eos as _eos
 from .. import kernels as _kernels
 from ..bodies import Bodies, Body
-from ..geometry import Shape, fill_points, smallest_extent, wall_points
+from ..geometry import SNAP, Shape, fill_points, inside, smallest_extent, wall_points
 from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import hydrostatic_density, layers_for, pad3
@@ -74,7 +74,7 @@ def _check_shapes(role: str, shapes, dim: int, spacing: float, labels=None) -> l
         if s.dim != dim:
             raise ValueError(f"{label} is {s.dim}D, the fluid region {dim}D")
         extent = smallest_extent(s)
-        if extent < MIN_CELLS_ACROSS * spacing * (1.0 - 1e-9):  # a shape exactly 3 spacings across passes
+        if extent < (MIN_CELLS_ACROSS - 2.0 * SNAP) * spacing:  # two faces, each snapped within SNAP dx (3 dx passes)
             raise ValueError(f"{label}: spacing {spacing:g} m is too coarse to resolve it ({extent:g} m across: "
                              f"at least {MIN_CELLS_ACROSS} spacings needed)")
     return shapes
@@ -90,20 +90,25 @@ def _check_bodies(bodies, dim: int, spacing: float, containers, obstacles) -> li
     surfaces = [wall_points(b.shape, "obstacle", spacing, 1) for b in bodies]  # each body's outer layer
     for b, surface in zip(bodies, surfaces, strict=True):
         lo, hi = b.shape.bounds()
-        if any(np.any(c.signed_distance(surface) >= 0.0) for c in containers):
-            raise ValueError(f"body {b.name!r} (bounds {lo.tolist()} .. {hi.tolist()} m) is not inside the "
-                             "container")
+        if any(not np.all(inside(c.signed_distance(surface), spacing)) for c in containers):
+            raise ValueError(f"body {b.name!r} (bounds {_corner(lo)} .. {_corner(hi)} m) is not inside the container")
     for k, (b, surface) in enumerate(zip(bodies, surfaces, strict=True)):
         for other in [o.shape for o in bodies[k + 1:]] + list(obstacles):
-            if np.any(other.signed_distance(surface) < 0.0):
+            if np.any(inside(other.signed_distance(surface), spacing)):
                 raise ValueError(f"body {b.name!r} overlaps another body or an obstacle")
     return bodies
+
+
+def _corner(point) -> str:
+    """A point for a message: ``(1.5, 0.25)``, 6 significant digits (no float32 noise)."""
+    return "(" + ", ".join(f"{float(v):.6g}" for v in point) + ")"
 
 
 def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float = 1000.0, g: float = 9.81,
            kernel: str = "wendland_c4", h_factor: float | None = None, alpha: float = 0.1, delta: float = 0.1,
            c0: float | None = None, c0_factor: float = 10.0, courant: float = 0.4, settle_time: float = 0.0,
-           settle_rate: float | None = None, pressure_normalised: bool = True, bodies=(), absorb=None, device=None):
+           settle_rate: float | None = None, pressure_normalised: bool = True, bodies=(), absorb=None, labels=None,
+           device=None):
     """``(SolverConfig, ParticleState)`` of a liquid ``fluid`` region held by ``containers`` around ``obstacles``.
 
     Args:
@@ -124,6 +129,8 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
             this order), attached to the state as ``state.bodies``.
         absorb: ``(start, end, rate)`` an absorbing zone along x [m, m, 1/s] (:class:`~wsph.solver.SolverConfig`)
             or None.
+        labels: what errors call the shapes: ``{"fluid": str, "containers": [str], "obstacles": [str]}``, any of
+            them (default ``fluid``, ``containers[k]``, ``obstacles[k]``; e.g. a USD scene's prim paths).
         device: Warp device.
 
     Raises:
@@ -144,15 +151,18 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
             raise ValueError(f"{name} must be positive, got {value!r}")
     k = _kernels.get(kernel)
     hf = k.default_h_factor if h_factor is None else float(h_factor)
-    containers = _check_shapes("containers", containers, dim, dx)
-    obstacles = _check_shapes("obstacles", obstacles, dim, dx)
-    _check_shapes("fluid", [fluid], dim, dx)
+    labels = dict(labels or {})
+    fluid_label = labels.get("fluid", "fluid")
+    containers = _check_shapes("containers", containers, dim, dx, labels.get("containers"))
+    obstacles = _check_shapes("obstacles", obstacles, dim, dx, labels.get("obstacles"))
+    _check_shapes("fluid", [fluid], dim, dx, [fluid_label])
     if not containers:
         raise ValueError("containers: at least one container must hold the liquid")
     bodies = _check_bodies(bodies, dim, dx, containers, obstacles)
     points = fill_points(fluid, dx, containers, list(obstacles) + [b.shape for b in bodies])
     if len(points) == 0:
-        raise ValueError("fluid: the region holds no liquid inside the containers and outside the obstacles")
+        raise ValueError(f"{fluid_label}: the region holds no liquid inside the containers and outside the obstacles "
+                         f"(it spans {_corner(fluid.bounds()[0])} .. {_corner(fluid.bounds()[1])} m)")
     layers = layers_for(k.support * hf * dx, dx)
     walls = np.concatenate([wall_points(s, "container", dx, layers) for s in containers]
                            + [wall_points(s, "obstacle", dx, layers) for s in obstacles])
