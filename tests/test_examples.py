@@ -19,6 +19,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
         ("newton_floating_body.py", ["--spacing", "0.04", "--t-end", "0.3", "--device", "cpu"]),
         ("run_scene_to_usd.py",
          ["--scene", "shock-tube", "--particles", "200", "--out", "tube.usdc", "--device", "cpu"]),
+        ("write_frames.py", ["--spacing", "0.05", "--t-end", "0.06", "--out", "frames.usdc", "--device", "cpu"]),
     ],
 )
 def test_example_runs(script, args, tmp_path):
@@ -27,3 +28,5 @@ def test_example_runs(script, args, tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     if script == "run_scene_to_usd.py":
         assert (tmp_path / "tube.usdc").exists()
+    if script == "write_frames.py":
+        assert (tmp_path / "frames.usdc").exists() and "wrote frames.usdc: 4 frames" in proc.stdout

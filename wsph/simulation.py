@@ -12,19 +12,14 @@ import threading
 import time
 
 import numpy as np
-import warp as wp
 
-from . import __version__
 from .bodies import BodyLog
-from .eos import temperature
-from .open_boundaries import DEAD
+from .frames import FRAMES_PER_CHUNK, StageWriter
 from .probes import PROBE_FITS, Probes
 from .solver import Solver
-from .usd import UsdWriter, check_output_path
+from .usd import check_output_path
 
 __all__ = ["run_scene", "RunResult", "FRAMES_PER_CHUNK", "probes_csv_path", "bodies_csv_path"]
-
-FRAMES_PER_CHUNK = 50  # frames per USD chunk layer: bounds the writer's memory on long runs
 
 
 @dataclasses.dataclass
@@ -54,39 +49,6 @@ class RunResult:
             parts.append(f"energy clamps {self.clamp_events}")
         parts += [f"{k} {v:.4g}" for k, v in self.score.items()]
         return ", ".join(parts)
-
-
-def _members(state, part: str) -> np.ndarray:
-    """Indices of the fluid particles (``part`` "fluid": the live active ones, buffers included), the fixed ones
-    outside bodies ("boundary") or a body's wall particles (its name), in id order."""
-    ids = state.ids.numpy()
-    index = np.arange(state.n)
-    if part == "fluid":
-        sel = index < state.n_active
-        if state.kind.shape[0] == state.n:  # open boundaries: not the free slots
-            sel &= state.kind.numpy() != DEAD
-    else:
-        body = state.body.numpy() if state.bodies is not None else np.full(state.n, -1)
-        k = -1 if part == "boundary" else state.bodies.index(part)
-        sel = (index >= state.n_active) & (body == k)
-    idx = np.flatnonzero(sel)
-    return idx[np.argsort(ids[idx])]
-
-
-def _frame(solver: Solver, mu: float, part: str) -> dict:
-    """Positions, velocities, widths and fields of the fluid, boundary or a body's particles, in id order."""
-    s = solver.state
-    idx = _members(s, part)
-    rho = s.rho.numpy()[idx]
-    fields = {"density": rho, "pressure": s.p.numpy()[idx]}
-    if s.has_energy:
-        u = s.u.numpy()[idx]
-        fields["internalEnergy"] = u
-        fields["temperature"] = temperature(u, solver.config.eos.gamma, mu).astype(np.float32)
-    m = s.m.numpy()[idx]
-    widths = (m / rho) ** (1.0 / solver.config.dim)
-    return {"positions": s.x.numpy()[idx], "velocities": s.v.numpy()[idx], "widths": widths, "fields": fields,
-            "ids": s.ids.numpy()[idx], "masses": m}
 
 
 @contextlib.contextmanager
@@ -167,29 +129,16 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                         scene.probe_domain(), gravity=cfg.gravity, fit=probe_fit, device=device)
     solver = Solver(cfg, state)
     bodies = BodyLog(state.bodies) if state.bodies is not None else None
-    mu = getattr(scene, "mu", 1.0)
     writer = None
     if out is not None:
         params = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.init}
-        meta = {"wsph": {"scene": name, "parameters": params, "kernel": cfg.kernel, "fps": fps,
-                         "wsph_version": __version__, "warp_version": wp.config.version}}
+        meta = {"wsph": {"scene": name, "parameters": params}}
         if probes is not None:
             meta["wsph"]["probe_fit"] = probe_fit
         if extra_metadata:
             meta["wsph"].update(extra_metadata)
-        ids, m = state.ids.numpy(), state.m.numpy()
-        fluid, boundary = _members(state, "fluid"), _members(state, "boundary")
-        shapes = None
-        if bodies is not None:
-            x_body = state.x_body.numpy()
-            shapes = {name: (x_body[idx], _frame(solver, mu, name)["widths"])
-                      for name in bodies.bodies.names for idx in [_members(state, name)]}
-        varying = solver.open is not None  # open boundaries: the fluid's count changes
-        writer = UsdWriter(out, fps, None if varying else m[fluid], fields=list(_frame(solver, mu, "fluid")["fields"]),
-                           ids=None if varying else ids[fluid], boundary_masses=m[boundary] if len(boundary) else None,
-                           boundary_ids=ids[boundary], metadata=meta,
-                           frames_per_chunk=FRAMES_PER_CHUNK, probes=probes.names if probes else None,
-                           bodies=shapes, varying=varying)
+        writer = StageWriter(solver, out, fps, probes=probes, metadata=meta, frames_per_chunk=FRAMES_PER_CHUNK,
+                             mu=getattr(scene, "mu", 1.0))
         if hasattr(scene, "add_to_stage"):  # e.g. the geometry of a scene authored in USD
             scene.add_to_stage(writer.stage, out)
 
@@ -200,18 +149,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
             readings = probes.rows[-1] if recorded else probes.record(t)
         if bodies is not None:
             bodies.record(t)
-        if writer is None:
-            return
-        fluid = _frame(solver, mu, "fluid")
-        boundary = _frame(solver, mu, "boundary") if writer.has_boundary else None
-        probed = (probes.points(readings), readings) if probes is not None else None
-        poses = None
-        if bodies is not None:
-            x, q = state.bodies.position.numpy(), state.bodies.orientation.numpy()
-            poses = {name: (x[k], q[k]) for k, name in enumerate(state.bodies.names)}
-        counted = {"ids": fluid["ids"], "masses": fluid["masses"]} if solver.open is not None else {}
-        writer.write_frame(t, fluid["positions"], fluid["velocities"], fluid["widths"], fluid["fields"], boundary,
-                           probed, poses, **counted)
+        if writer is not None:
+            writer.write(t, readings)
 
     n_frames = int(math.floor(scene.t_end * fps + 1e-9))
     frame_times = [k / fps for k in range(1, n_frames + 1)]

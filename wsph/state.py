@@ -81,6 +81,13 @@ def _finite(name, arr):
 class ParticleState:
     """Arrays of a particle set, all on one device.
 
+    Order: a :class:`~wsph.solver.Solver` reorders every per-particle array by grid cell (memory locality) when
+    it is built and every ``config.sort_every`` steps after (:meth:`~wsph.solver.Solver.sort`; the active
+    particles among themselves, the fixed ones among themselves), so index i is not the same particle from one
+    sort to the next, and ``x.numpy()`` as it stands comes in no fixed order. ``ids`` follows each particle: it
+    is the particle's name. :meth:`in_id_order` gives a field in id order (:meth:`id_order` the indices), the
+    order :class:`wsph.frames.StageWriter` writes in.
+
     Attributes:
         x: positions [m], shape (n,), wp.vec3 (unused components 0 in 1D/2D).
         v: velocities [m/s], (n,), wp.vec3.
@@ -273,3 +280,25 @@ class ParticleState:
         """A copy of array ``name`` on the host (the active particles only by default)."""
         values = getattr(self, name).numpy()
         return values[: self.n_active] if active_only and values.shape[0] == self.n else values
+
+    def id_order(self, where=None) -> np.ndarray:
+        """Indices of the particles (all, or those where the boolean (n,) mask ``where`` holds) in the order of
+        their ``ids``: ``state.x.numpy()[state.id_order()]`` are the positions in id order (class docstring)."""
+        if where is not None and np.shape(where) != (self.n,):
+            raise ValueError(f"where must be a boolean mask of shape ({self.n},), got shape {np.shape(where)}")
+        index = np.arange(self.n) if where is None else np.flatnonzero(np.asarray(where, dtype=bool))
+        return index[np.argsort(self.ids.numpy()[index], kind="stable")]
+
+    def in_id_order(self, name: str, active_only: bool = True) -> np.ndarray:
+        """A host copy of per-particle array ``name`` (e.g. ``"x"``, ``"rho"``) in the order of ``ids``, unchanged
+        by the solver's re-sorts (class docstring): the active particles only by default (with open
+        boundaries they include the buffers and the free slots, ``kind``), else every particle.
+
+        Raises:
+            ValueError: for a name that is no per-particle array of this state (an optional array of length 0).
+        """
+        if name not in PER_PARTICLE or getattr(self, name).shape[0] != self.n:
+            raise ValueError(f"{name!r} is no per-particle array of this state; those of length n are "
+                             f"{', '.join(k for k in PER_PARTICLE if getattr(self, k).shape[0] == self.n)}")
+        order = self.id_order(np.arange(self.n) < self.n_active if active_only else None)
+        return getattr(self, name).numpy()[order]
