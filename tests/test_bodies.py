@@ -253,7 +253,8 @@ def test_bodies_csv_and_usd_xform(tmp_path):
     assert cli.main(["run", "floating-body", "--particles", "400", "--t-end", "0.06", "--out", str(out)]) == 0
     rows = (tmp_path / "float.bodies.csv").read_text().splitlines()
     header = rows[0].split(",")
-    assert header == ["time", "body.x", "body.y", "body.angle", "body.vx", "body.vy", "body.fx", "body.fy", "body.tz"]
+    assert header == ["time [s]", "body.x [m]", "body.y [m]", "body.angle [rad]", "body.vx [m/s]", "body.vy [m/s]",
+                      "body.fx [N/m]", "body.fy [N/m]", "body.tz [N]"]  # 2D: per unit depth
     table = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
     assert table[:, 0] == pytest.approx([0.0, 0.02, 0.04, 0.06])
     stage = Usd.Stage.Open(str(out))

@@ -24,7 +24,7 @@ def test_probes_and_gauges_go_to_csv_and_usd(tmp_path, capsys):
     assert "tank.probes.csv" in capsys.readouterr().out
     with open(tmp_path / "tank.probes.csv") as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["time", "wall", "mid", "floor"]  # in the order given
+    assert rows[0] == ["time [s]", "wall [Pa]", "mid [m]", "floor [Pa]"]  # in the order given, with units
     table = np.array(rows[1:], dtype=float)
     assert np.allclose(table[:, 0], np.arange(6) * 0.02)  # a row per frame, time in s
     # the plumbing, in the first 0.1 s of the settling at 392 particles (accuracy: tests/test_geometry.py):
@@ -67,7 +67,7 @@ def test_probes_read_by_the_linear_fit(tmp_path):
 
 
 @pytest.mark.parametrize("argv,message", [
-    (["hydrostatic", "--probe", "far:3,0.5"], r"probe far: \[3.0, 0.5\] is outside the tank"),
+    (["hydrostatic", "--probe", "far:3,0.5"], r"probe far: \[3, 0.5\] m is outside the tank \[0, 0\] .. \[2, 1.5\] m"),
     (["hydrostatic", "--gauge", "g:1,2"], "--gauge expects NAME:x in 2D"),
     (["dam-break", "--dim", "3", "--probe", "p:1,1"], "--probe expects NAME:x,y,z in 3D"),
     (["dam-break", "--probe", "a:1,1", "--gauge", "a:2"], "names must differ"),

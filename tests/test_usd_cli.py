@@ -90,7 +90,13 @@ def test_shock_tube_usd(tmp_path, capsys):
         (["run", "--fps", "0"], "--fps must be positive"),
         (["run", "--device", "tpu"], "--device must be one of"),
         (["run", "--out", "{tmp}/x.txt"], "must end in"),
-        (["run", "--out", "{tmp}/missing/x.usdc"], "does not exist"),
+        (["run", "--out", "/dev/null/missing/x.usdc"], "cannot be made: '/dev/null' is not a folder"),
+        (["run", "dam-break", "--column", "-1,2"], "error: --column must be 2 positive sizes"),  # read as a value
+        (["run", "dam-break", "--obstacle", "2,0"], "--obstacle expects x0,y0[,z0]:x1,y1[,z1]"),  # not the usage
+        (["run", "dam-break", "--obstacle", "2,0:2.01,0.3"], "too thin for the spacing"),
+        (["run", "dam-break", "--dim", "3", "--particles", "100", "--column", "1,2,0.02"], "--column"),
+        (["run", "floating-body", "--body-size", "0.01,0.01"], "--body-size"),
+        (["run", "channel", "--bogus", "1"], "unrecognized arguments: --bogus"),  # no Warp banner before it
     ],
 )
 def test_bad_command_line_input(args, message, tmp_path, capsys, monkeypatch):
@@ -103,7 +109,7 @@ def test_bad_command_line_input(args, message, tmp_path, capsys, monkeypatch):
     assert rc == 2
     err = capsys.readouterr().err
     assert message in err
-    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err  # one line: no traceback, usage or Warp banner
     assert list(tmp_path.iterdir()) == []  # no output file left behind
 
 

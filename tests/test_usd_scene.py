@@ -30,7 +30,7 @@ def test_the_shipped_scene_runs_from_the_command_line(tmp_path, capsys):
     assert stage.GetPrimAtPath("/World/input/Scene/Block").IsValid()  # the input geometry beside the fluid
     with open(tmp_path / "dbo.probes.csv") as f:
         header = next(csv.reader(f))
-    assert header == ["time", "extra", "far_wall", "behind_block"]  # the options first, then the stage's
+    assert header == ["time [s]", "extra [Pa]", "far_wall [Pa]", "behind_block [m]"]  # the options, then the stage's
     scene = UsdScene(path=str(SHIPPED))
     _, state = scene.build("cpu")
     x = state.numpy("x")
@@ -177,7 +177,7 @@ def test_bodies_from_a_stage_follow_its_animation_and_fall(tmp_path):
     out = tmp_path / "run.usdc"
     assert cli.main(["run", str(path), "--t-end", "0.1", "--fps", "50", "--out", str(out)]) == 0
     with open(tmp_path / "run.bodies.csv") as f:
-        rows = list(csv.DictReader(f))
+        rows = [{k.split(" [")[0]: v for k, v in r.items()} for r in csv.DictReader(f)]  # columns without units
     t = np.array([float(r["time"]) for r in rows])
     assert np.allclose([float(r["Paddle.x"]) for r in rows], 3.0 - 0.5 * t, atol=2e-6)
     assert np.allclose([float(r["Paddle.qy"]) for r in rows], np.sin(np.radians(10.0) * t), atol=2e-6)
@@ -201,3 +201,122 @@ def test_bad_bodies_in_a_stage_are_refused_in_one_line(tmp_path, capsys, kwargs,
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err, err
     assert not list(out.iterdir())
+
+
+def metre_stage(path, water=(0.25, 0.25, 0.25), water_size=(0.5, 0.5, 0.5), spacing=0.05, obstacle=None,
+                body=None, up="Y", unit=1.0, start=0.0, text=None):
+    """A 2 x 1 x 0.5 m tank of cubes with a block of water, optionally an obstacle and a fixed body
+    (``(centre, size)`` each) [m, Y up]; with ``up="Z"`` and ``unit`` the same scene in other axes and units;
+    ``text`` writes that text instead (a file that is not valid USDA)."""
+    if text is not None:
+        path.write_text(text)
+        return path
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, up)
+    UsdGeom.SetStageMetersPerUnit(stage, unit)
+    stage.SetStartTimeCode(start)
+    root = UsdGeom.Xform.Define(stage, "/W")
+    stage.SetDefaultPrim(root.GetPrim())
+
+    def staged(v):  # wsph's (x, y, z) [m] in the stage's axes and units
+        return (v[0] / unit, -v[2] / unit, v[1] / unit) if up == "Z" else tuple(c / unit for c in v)
+
+    def cube(name, role, centre, size, **attrs):
+        prim = UsdGeom.Cube.Define(stage, f"/W/{name}")
+        prim.GetSizeAttr().Set(1.0)
+        prim.AddTranslateOp().Set(Gf.Vec3d(*staged(centre)))
+        prim.AddScaleOp().Set(Gf.Vec3f(*np.abs(staged(size))))
+        prim.GetPrim().CreateAttribute("wsph:role", Sdf.ValueTypeNames.String).Set(role)
+        for k, v in attrs.items():
+            prim.GetPrim().CreateAttribute(k, Sdf.ValueTypeNames.Double).Set(v)
+
+    cube("Tank", "container", (1.0, 0.5, 0.25), (2.0, 1.0, 0.5))
+    cube("Water", "fluid", water, water_size, **{"wsph:spacing": spacing / unit})
+    if obstacle:
+        cube("Block", "obstacle", *obstacle)
+    if body:
+        cube("Paddle", "body", *body)
+    stage.GetRootLayer().Save()
+    return path
+
+
+@pytest.mark.parametrize("kwargs,options,message", [
+    ({"water": (5.0, 0.25, 0.25)}, [], "/W/Water: the region holds no liquid inside the containers"),
+    ({"body": ((5.0, 0.5, 0.25), (0.2, 0.2, 0.2))}, [], "body 'Paddle' (bounds (4.9, 0.4, 0.15) .. (5.1, 0.6, 0.35) "
+                                                         "m) is not inside the container"),
+    ({"obstacle": ((1.5, 0.2, 0.25), (0.3, 0.3, 0.3)), "body": ((1.55, 0.25, 0.25), (0.2, 0.2, 0.2))}, [],
+     "body 'Paddle' overlaps another body or an obstacle"),
+    ({"obstacle": ((1.5, 0.2, 0.25), (0.05, 0.3, 0.3))}, [], "/W/Block: spacing 0.05 m is too coarse"),
+    ({"spacing": 0.6}, [], "/W/Tank: spacing 0.6 m is too coarse to resolve it"),
+    ({}, ["--spacing", "0.6"], "/W/Tank: spacing 0.6 m is too coarse to resolve it"),
+    ({"text": '#usda 1.0\ndef Cube "A" { custom string wsph:role = "container" double size = 1 }\n'}, [],
+     "is not a valid USD stage: "),
+    ({}, ["--probe", "p:3,0.5,0.25"], "probe p: [3, 0.5, 0.25] stage units is outside the tank [0, 0, 0] .. "
+                                      "[2, 1, 0.5] stage units"),
+    ({"up": "Z", "unit": 0.01}, ["--gauge", "g:300,-25"], "gauge g: [300, -25] stage units is outside the tank "
+                                                         "[0, -50] .. [200, 0] stage units"),
+])
+def test_geometry_and_stage_errors_are_one_line_with_the_prim(tmp_path, capsys, kwargs, options, message):
+    """Every geometry and stage error of ``wsph run FILE.usda`` is one line naming the prim (or option) and what is
+    wrong, exit status 2, nothing written."""
+    stage = metre_stage(tmp_path / "bad.usda", **kwargs)
+    out = tmp_path / "out"
+    assert cli.main(["run", str(stage), *options, "--out", str(out / "x.usdc")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not out.exists()  # not even the output's folder
+
+
+def test_options_are_read_in_the_stages_units_and_axes(tmp_path, capsys):
+    """--spacing, --probe and --gauge in the stage's units and axes: the same scene in metres Y up and in
+    centimetres Z up gives the same particles, probe readings and gauge heights; the CSV says its units."""
+    readings = {}
+    for up, unit, options in (("Y", 1.0, ["--spacing", "0.1", "--probe", "p:0.2,0.1,0.25", "--gauge", "g:0.3,0.25"]),
+                              ("Z", 0.01, ["--spacing", "10", "--probe", "p:20,-25,10", "--gauge", "g:30,-25"])):
+        stage = metre_stage(tmp_path / f"{up}.usda", up=up, unit=unit)
+        out = tmp_path / f"{up}.usdc"
+        assert cli.main(["run", str(stage), "--t-end", "0.02", *options, "--out", str(out)]) == 0
+        assert "125 particles" in capsys.readouterr().out  # 0.5 m cube at 0.1 m, not at the stage's 0.05 m
+        with open(tmp_path / f"{up}.probes.csv") as f:
+            rows = list(csv.reader(f))
+        assert rows[0] == ["time [s]", "p [Pa]", "g [m]"]
+        readings[up] = np.array(rows[1:], dtype=float)
+    assert np.allclose(readings["Y"], readings["Z"], rtol=1e-4, atol=1e-3)
+    assert readings["Y"][0, 1] == pytest.approx(1000 * 9.81 * 0.4, rel=0.05)  # 0.4 m under the surface
+    assert readings["Y"][0, 2] == pytest.approx(0.5, abs=0.05)  # the surface's height [m]
+
+
+@pytest.mark.parametrize("start", [1.0, 1001.0])
+def test_the_inputs_animation_plays_at_the_simulated_time(tmp_path, start):
+    """The output's /World/input starts the input stage at its own startTimeCode: an animated body there and in
+    /World/bodies are at the same place at every frame (the input at 24 time codes per second, the output at fps)."""
+    path = metre_stage(tmp_path / "anim.usda", body=((1.5, 0.5, 0.25), (0.2, 0.2, 0.2)), start=start)
+    stage = Usd.Stage.Open(str(path))
+    stage.SetTimeCodesPerSecond(24.0)
+    paddle = stage.GetPrimAtPath("/W/Paddle")
+    paddle.CreateAttribute("wsph:motion", Sdf.ValueTypeNames.String).Set("kinematic")
+    move = UsdGeom.Xformable(paddle).GetOrderedXformOps()[0]
+    move.Set(Gf.Vec3d(1.5, 0.5, 0.25), start)
+    move.Set(Gf.Vec3d(1.0, 0.5, 0.25), start + 24.0)  # 0.5 m/s towards the water
+    stage.GetRootLayer().Save()
+    out = tmp_path / "out.usdc"
+    assert cli.main(["run", str(path), "--t-end", "0.2", "--fps", "10", "--out", str(out)]) == 0
+    result = Usd.Stage.Open(str(out))
+    for t in (0.0, 0.1, 0.2):
+        code = t * result.GetTimeCodesPerSecond()
+        shown = [UsdGeom.Xformable(result.GetPrimAtPath(p)).ComputeLocalToWorldTransform(code).ExtractTranslation()
+                 for p in ("/World/input/W/Paddle", "/World/bodies/Paddle")]
+        assert np.allclose(shown[0], [1.5 - 0.5 * t, 0.5, 0.25], atol=1e-9)
+        assert np.allclose(shown[0], shown[1], atol=1e-6)
+
+
+def test_a_usd_scenes_default_output_is_not_the_scene_and_clipping_is_said(tmp_path, capsys, monkeypatch):
+    """``wsph run scene.usdc`` without --out writes scene.out.usdc beside it (not over it, not blaming an --out
+    never given); a fluid prim partly outside the tank is clipped with a one-line warning saying how much."""
+    monkeypatch.chdir(tmp_path)
+    Usd.Stage.Open(str(metre_stage(tmp_path / "s.usda", water=(1.9, 0.25, 0.25)))).Export(str(tmp_path / "s.usdc"))
+    assert cli.main(["run", "s.usdc", "--t-end", "0.01"]) == 0
+    captured = capsys.readouterr()
+    assert "wrote s.out.usdc" in captured.out and (tmp_path / "s.out.usdc").exists()
+    assert captured.err.strip() == "wsph run: warning: /W/Water: 300 of its 1000 particles lie outside the " \
+                                   "containers and are left out"

@@ -56,11 +56,14 @@ def pair_statistics(solver: Solver) -> tuple[float, float]:
     return neighbours, passes
 
 
-def benchmark(scene, steps: int = 20, warmup: int = 3, device=None, name: str | None = None) -> dict:
-    """Run ``warmup`` then ``steps`` steps of ``scene`` at its stable time step; return the figures."""
+def benchmark(scene, steps: int = 20, warmup: int = 3, device=None, name: str | None = None, built=None) -> dict:
+    """Run ``warmup`` then ``steps`` steps of ``scene`` at its stable time step; return the figures.
+
+    ``built``: the scene's ``(config, state)`` where the caller has built it already (the command line does, to
+    refuse a geometry that cannot be sampled before any work), else built here."""
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
         raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
-    cfg, state = scene.build(device)
+    cfg, state = scene.build(device) if built is None else built
     solver = Solver(cfg, state)
     step_times(solver, warmup)
     launches, reads = parallel.launch_count(), solver.host_reads

@@ -402,9 +402,11 @@ def _assign(array: wp.array, k: int, value) -> None:
 class BodyLog:
     """Rows of the bodies' :meth:`Bodies.table`, one per recorded time, and their CSV.
 
-    ``STEM.bodies.csv``: header ``time`` then, per body NAME, ``NAME.x, NAME.y[, NAME.z]``, ``NAME.angle``
-    [rad] (2D) or ``NAME.qx, NAME.qy, NAME.qz, NAME.qw`` (3D), ``NAME.vx ...`` [m/s], ``NAME.fx ...`` the fluid
-    force [N] (2D [N/m]), ``NAME.tz`` (2D, [N]) or ``NAME.tx, NAME.ty, NAME.tz`` (3D, [N m]) the fluid torque.
+    ``STEM.bodies.csv``: header ``time [s]`` then, per body NAME, ``NAME.x, NAME.y[, NAME.z]`` [m] (the centre of
+    mass), ``NAME.angle`` [rad] (2D) or ``NAME.qx, NAME.qy, NAME.qz, NAME.qw`` [-] (3D), ``NAME.vx ...`` [m/s],
+    ``NAME.fx ...`` the fluid force [N] (2D [N/m]), ``NAME.tz`` (2D, [N]) or ``NAME.tx, NAME.ty, NAME.tz`` (3D,
+    [N m]) the fluid torque about the centre of mass; each column's unit in brackets in the header (``box.fx [N]``).
+    Coordinates in wsph's frame: metres, y up (a USD scene's stage turned into it, its ``/World/input``).
     """
 
     def __init__(self, bodies: Bodies):
@@ -427,9 +429,17 @@ class BodyLog:
             return np.array(self.times)
         return np.array([row[column] for row in self.rows])
 
+    def unit(self, column: str) -> str:
+        """The unit of a column of :meth:`columns` (``[m]``, ``[rad]``, ``[N]``, ...)."""
+        field = column.rsplit(".", 1)[-1]
+        plane = self.bodies.dim == 2  # per unit depth
+        units = {"time": "s", "angle": "rad", "v": "m/s", "f": "N/m" if plane else "N", "t": "N" if plane else "N m",
+                 "q": "-"}
+        return f"[{units.get(field, units.get(field[0], 'm'))}]"
+
     def write_csv(self, path) -> None:
         cols = self.columns()
         with open(path, "w") as f:
-            f.write(",".join(cols) + "\n")
+            f.write(",".join(f"{c} {self.unit(c)}" for c in cols) + "\n")
             for t, row in zip(self.times, self.rows, strict=True):
                 f.write(",".join([repr(t)] + [repr(row[c]) for c in cols[1:]]) + "\n")

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import re
 import sys
+import warnings
 
 from . import __version__
 
@@ -14,6 +16,14 @@ __all__ = ["main", "build_parser", "UsageError"]
 
 class UsageError(Exception):
     """Bad input from the command line: reported in one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors in one line (``wsph run: error: ...``, exit status 2) as the commands' own are,
+    not after the full usage; ``--help`` still prints it."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _cmd_kernels(args) -> int:
@@ -67,6 +77,11 @@ PROBE_FIT_HELP = ("how the probes read the pressure: shepard (the kernel-weighte
 PROBE_HELP = "a pressure probe at a point [m], inside the tank; repeatable; readings [Pa] to STEM.probes.csv"
 GAUGE_HELP = ("a wave gauge at a horizontal position [m], over the tank; repeatable; the free-surface height [m] "
               "to STEM.probes.csv")
+STAGE_PROBE_HELP = ("a pressure probe at a point in the stage's units and axes, inside the tank; repeatable; readings "
+                    "[Pa] to STEM.probes.csv")
+STAGE_GAUGE_HELP = ("a wave gauge at a horizontal position in the stage's units and axes (x,z on a Y-up stage, x,y on "
+                    "a Z-up one), over the tank; repeatable; the free-surface height above the stage's origin along "
+                    "its up axis [m] to STEM.probes.csv")
 
 
 def _repeatable(f) -> bool:
@@ -108,12 +123,17 @@ def _scene_kwargs(args, cls) -> dict:
 
 
 def _measures(args, scene) -> list:
-    """The --probe and --gauge options, parsed for the scene's dimension and checked against its tank."""
+    """The --probe and --gauge options, parsed for the scene's dimension and checked against its tank; a scene
+    authored in USD takes them in the stage's units and axes (``from_stage``) and they are checked there."""
     from .probes import check_measures, parse_measure
 
     given = getattr(args, "measures", None) or []
+    staged = hasattr(scene, "from_stage")
     try:
         measures = [parse_measure(kind, text, scene.dim) for kind, text in given]
+        if staged and measures:
+            check_measures(measures, scene.stage_domain(), scene.dim, up=scene.up_index, unit="stage units")
+            measures = [scene.from_stage(*m) for m in measures]
         everything = measures + list(scene.measures() if hasattr(scene, "measures") else [])  # a stage's own too
         if everything:
             check_measures(everything, scene.probe_domain(), scene.dim)
@@ -155,34 +175,63 @@ def _scene_and_threads(args):
     return scene
 
 
+def _built(scene, args):
+    """The scene's ``(config, state)``: its particles sampled and its configuration checked, before any file is
+    written; a geometry that cannot be sampled (a region outside the tank, a shape too thin for the spacing, a
+    body that overlaps an obstacle, ...) raises UsageError naming the prim or option."""
+    try:
+        return scene.build(args.device)
+    except (ValueError, TypeError) as exc:
+        raise UsageError(_as_typed(str(exc), type(scene))) from None
+
+
+def _output(args) -> str:
+    """The output path: ``--out``, or ``SCENE.usdc`` in the current folder (a USD scene's stem; ``STEM.out.usdc``
+    where that is the scene file itself)."""
+    from .usd import check_output_path
+
+    stem = os.path.splitext(os.path.basename(args.scene))[0]  # a scene's name, or a USD file's stem
+    out = args.out or f"{stem}.usdc"
+    if os.path.exists(args.scene) and os.path.abspath(out) == os.path.abspath(args.scene):
+        if args.out:
+            raise ValueError(f"--out {out} is the scene file itself: give another --out")
+        out = f"{stem}.out.usdc"
+    return check_output_path(out, missing_folder_ok=True)
+
+
 def _cmd_run(args) -> int:
     from .simulation import run_scene
-    from .usd import check_output_path
 
     scene = _scene_and_threads(args)
     measures = _measures(args, scene)
     try:
-        stem = os.path.splitext(os.path.basename(args.scene))[0]  # a scene's name, or a USD file's stem
-        out = check_output_path(args.out or f"{stem}.usdc")
-        if os.path.exists(args.scene) and os.path.abspath(out) == os.path.abspath(args.scene):
-            raise ValueError(f"--out {out} is the scene file itself: give another --out")
+        out = _output(args)
         if not args.fps > 0:
             raise ValueError(f"--fps must be positive, got {args.fps}")
+        if not args.progress_every >= 0:
+            raise ValueError(f"--progress-every must be >= 0 [s], got {args.progress_every}")
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    built = _built(scene, args)
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     from .solver import SimulationDiverged
 
     try:
         result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device,
                            interrupt_between_steps=True, measures=measures,
                            probe_fit=getattr(args, "probe_fit", "shepard"),
-                           single_file=getattr(args, "single_file", False))
+                           single_file=getattr(args, "single_file", False), built=built,
+                           progress_every=args.progress_every or None)
     except SimulationDiverged as exc:
         print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
         return 1
     print(f"wrote {out}: {result.frames} frames; {result.summary()}")
     if result.probes_csv:
         print(f"wrote {result.probes_csv}: {', '.join(result.probes.names)} at {len(result.probes.times)} times")
+    if result.bodies_csv:
+        names = ", ".join(result.bodies.bodies.names)
+        print(f"wrote {result.bodies_csv}: the pose, velocity, force and torque of {names} at "
+              f"{len(result.bodies.times)} times")
     return 0
 
 
@@ -194,7 +243,7 @@ def _cmd_bench(args) -> int:
     scene = _scene_and_threads(args)
     if args.steps < 1:
         raise UsageError(f"--steps must be >= 1, got {args.steps}")
-    result = benchmark(scene, steps=args.steps, device=args.device, name=args.scene)
+    result = benchmark(scene, steps=args.steps, device=args.device, name=args.scene, built=_built(scene, args))
     if args.json:
         print(json.dumps(result, default=str))
     else:
@@ -257,7 +306,7 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     """The parser; ``wsph run`` gets the options of ``scene_name`` (each field of the scene's dataclass)."""
     from . import scenes
 
-    parser = argparse.ArgumentParser(prog="wsph", description="Smoothed particle hydrodynamics on NVIDIA Warp.")
+    parser = _Parser(prog="wsph", description="Smoothed particle hydrodynamics on NVIDIA Warp.")
     parser.add_argument("--version", action="version", version=f"wsph {__version__}")
     parser.add_argument("--verbose", action="store_true", help="show Warp's initialisation and compile messages")
     sub = parser.add_subparsers(dest="command")
@@ -270,13 +319,17 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
                        description="Run a scene; `wsph run SCENE --help` lists that scene's own options.")
     p.add_argument("scene", nargs="?", default=scenes.DEFAULT, help=f"scene name (default {scenes.DEFAULT})")
     p.add_argument("--fps", type=float, default=50.0, help="frames per second of simulation time (default 50)")
-    p.add_argument("--out", help="output .usdc/.usda/.usd (default SCENE.usdc)")
+    p.add_argument("--out", help="output .usdc/.usda/.usd, its folder made if missing (default SCENE.usdc in the "
+                   "current folder; for a USD scene STEM.usdc, or STEM.out.usdc where that is the scene file)")
     p.add_argument("--single-file", action="store_true",
                    help="end with one flattened file holding every frame (no chunk folder; for readers that "
                         "ignore value clips)")
     p.add_argument("--threads", type=int, help="CPU threads for every launch (default: each launch on as many "
                    "cores as its work repays)")
     p.add_argument("--device", default="cpu", help="Warp device (default cpu)")
+    p.add_argument("--progress-every", type=float, default=30.0, metavar="SECONDS",
+                   help="where stderr is no terminal (a log file, a cluster job), a progress line every SECONDS of "
+                        "wall time (default 30; 0 for none); on a terminal a progress bar")
     _add_scene_options(p, scene_name)
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("bench", help="time a scene's steps and report throughput",
@@ -324,10 +377,13 @@ def _add_scene_options(p, scene_name):
                            help=(scenes.option_help(cls, f) + ("; repeatable" if repeat else "")).replace("%", "%%"),
                            **repeat)  # argparse formats help with %
     if hasattr(cls, "probe_domain"):
+        staged = hasattr(cls, "from_stage")  # a USD scene: in the stage's units and axes
+        probe, gauge = (("NAME:x,y,z", STAGE_PROBE_HELP), ("NAME:a,b", STAGE_GAUGE_HELP)) if staged else \
+            ((PROBE_FORM, PROBE_HELP), (GAUGE_FORM, GAUGE_HELP))
         group.add_argument("--probe", dest="measures", action="append", type=lambda t: ("probe", t),
-                           metavar=PROBE_FORM, help=PROBE_HELP)
+                           metavar=probe[0], help=probe[1])
         group.add_argument("--gauge", dest="measures", action="append", type=lambda t: ("gauge", t),
-                           metavar=GAUGE_FORM, help=GAUGE_HELP)
+                           metavar=gauge[0], help=gauge[1])
         group.add_argument("--probe-fit", choices=PROBE_FITS, default="shepard", help=PROBE_FIT_HELP)
 
 
@@ -372,22 +428,52 @@ def _init_warp(device: str) -> None:
                 print(line, file=sys.stderr)
 
 
+_NUMBER_VALUE = re.compile(r"^-\.?\d")  # "-1,2", "-.5": a value (no wsph option starts with a digit)
+
+
+def _join_negative_values(argv: list) -> list:
+    """``--column -1,2`` as ``--column=-1,2``: argparse takes a token that starts with "-" for an option unless it
+    is one plain negative number, so coordinate lists below zero would need the ``=`` form."""
+    out = []
+    for arg in argv:
+        if out and _NUMBER_VALUE.match(arg) and out[-1].startswith("--") and "=" not in out[-1]:
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
+def _device_option(argv: list) -> str:
+    """The ``--device`` named on the command line (the CPU by default)."""
+    for k, arg in enumerate(argv):
+        if arg == "--device" and k + 1 < len(argv):
+            return argv[k + 1]
+        if arg.startswith("--device="):
+            return arg.split("=", 1)[1]
+    return "cpu"
+
+
 def main(argv=None) -> int:
     """Entry point; returns the exit status (0 success, 2 bad input)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
+    # Warp is quiet (warnings and errors only) unless --verbose, from before anything can initialise it: building a
+    # scene's options may (the h_factor default's help builds the scene's configuration)
+    import warp as wp
+
+    if "--verbose" not in argv:
+        wp.config.log_level = wp.LOG_WARNING  # the command line is an application: its choice, not the library's
+    if any(not arg.startswith("-") for arg in argv):  # a command: it runs on the CPU unless it takes a --device
+        _init_warp(_device_option(argv))
     parser = build_parser(_scene_name(argv))
     args = parser.parse_args(argv)
-    if not args.verbose:
-        import warp as wp
-
-        wp.config.log_level = wp.LOG_WARNING  # the command line is an application: its choice, not the library's
-    if getattr(args, "func", None) is not None:  # every command runs on the CPU unless it takes a --device
-        _init_warp(getattr(args, "device", "cpu"))
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0
     try:
-        return args.func(args)
+        with warnings.catch_warnings():  # a warning in one line, as the errors are (restored on return)
+            warnings.showwarning = lambda message, *_, **__: print(f"wsph {args.command}: warning: {message}",
+                                                                   file=sys.stderr)
+            return args.func(args)
     except UsageError as exc:
         print(f"wsph {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -165,20 +165,30 @@ def parse_measure(kind: str, text: str, dim: int) -> tuple[str, str, tuple]:
     return kind, name, values
 
 
-def check_measures(measures, domain, dim: int) -> None:
+def _numbers(values) -> str:
+    """Coordinates for a message: ``[1.5, 0.25]``, 6 significant digits (no float32 noise or ``np.float64``)."""
+    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
+
+
+def check_measures(measures, domain, dim: int, up: int = 1, unit: str = "m") -> None:
     """Each probe inside the tank ``domain = (lo, hi)`` and each gauge over it, names unique; ``ValueError``
-    naming the first that is not."""
+    naming the first that is not. ``up``: the vertical axis (a gauge gives the others); ``unit``: the length unit
+    of the coordinates, for messages."""
     lo, hi = (np.asarray(b, dtype=np.float64) for b in domain)
     names = [name for _, name, _ in measures]
     if len(set(names)) != len(names):
         raise ValueError(f"probe and gauge names must differ, got {names}")
     tol = 1e-9 * max(1.0, float(np.abs(np.concatenate([lo, hi])).max()))
     for kind, name, coords in measures:
+        if kind not in ("probe", "gauge"):
+            raise ValueError(f"{name}: the kind must be 'probe' or 'gauge', got {kind!r}")
         point = np.array(coords, dtype=np.float64)
-        axes = list(range(dim)) if kind == "probe" else [a for a in range(dim) if a != 1]
-        if point.shape != (len(axes),) or np.any(point < lo[axes] - tol) or np.any(point > hi[axes] + tol):
-            raise ValueError(f"{kind} {name}: {list(coords)} is outside the tank "
-                             f"[{lo[axes].tolist()}, {hi[axes].tolist()}]")
+        axes = list(range(dim)) if kind == "probe" else [a for a in range(dim) if a != up]
+        if point.shape != (len(axes),):
+            raise ValueError(f"{kind} {name}: needs {len(axes)} coordinates in {dim}D, got {len(point)}")
+        if np.any(point < lo[axes] - tol) or np.any(point > hi[axes] + tol):
+            raise ValueError(f"{kind} {name}: {_numbers(coords)} {unit} is outside the tank "
+                             f"{_numbers(lo[axes])} .. {_numbers(hi[axes])} {unit}")
 
 
 class Probes:
@@ -337,9 +347,12 @@ class Probes:
         return np.array(self.times), np.array(self.rows).reshape(len(self.rows), len(self.measures))
 
     def write_csv(self, path: str) -> None:
-        """The recorded rows: a ``time`` column [s], then one per probe [Pa] and gauge [m], in the order given."""
+        """The recorded rows: ``time [s]``, then a column per probe (``NAME [Pa]``, the pressure) and gauge
+        (``NAME [m]``, the free surface's height: y in wsph's frame, the up axis of a USD scene's stage in metres),
+        in the order given."""
         with open(path, "w", newline="") as f:
             writer = csv.writer(f)
-            writer.writerow(["time", *self.names])
+            writer.writerow(["time [s]", *(f"{name} [{'Pa' if kind == 'probe' else 'm'}]"
+                                           for kind, name, _ in self.measures)])
             for t, row in zip(self.times, self.rows, strict=True):
                 writer.writerow([f"{t:.9g}", *(f"{v:.9g}" for v in row)])

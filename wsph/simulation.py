@@ -27,7 +27,10 @@ class RunResult:
     """What a run did: steps, wall time [s], particles, final time [s], score, frames written, and the probes
     (:class:`wsph.probes.Probes` with their recorded rows) and the CSV they went to, where the run had any, and
     the bodies' log (:class:`wsph.bodies.BodyLog`, a row per frame) and its CSV, where it had bodies; with an energy
-    equation the energy clamp events (:attr:`wsph.solver.Solver.clamp_events`), else None."""
+    equation the energy clamp events (:attr:`wsph.solver.Solver.clamp_events`), else None. ``score_units``: the
+    unit of each score that has one (the scene's ``SCORE_UNITS``); ``score_time``: the simulated time [s] the
+    scene's score needs to mean anything (its ``score_time``, 0 for none): a shorter run's summary gives no score.
+    """
 
     steps: int
     wall_time: float
@@ -40,14 +43,27 @@ class RunResult:
     bodies: BodyLog | None = None
     bodies_csv: str | None = None
     clamp_events: int | None = None
+    score_units: dict = dataclasses.field(default_factory=dict)
+    score_time: float = 0.0
+
+    @property
+    def scored(self) -> bool:
+        """Whether the run lasted the time its score needs (``score_time``)."""
+        return self.time >= self.score_time * (1.0 - 1e-9)
 
     def summary(self) -> str:
+        """Steps, wall time, particles and throughput, then the score with units (or why there is none)."""
         rate = self.particles * self.steps / max(self.wall_time, 1e-12)
         parts = [f"{self.steps} steps", f"{self.wall_time:.2f} s wall", f"{self.particles} particles",
                  f"{rate:.3g} particle-steps/s"]
         if self.clamp_events is not None:
             parts.append(f"energy clamps {self.clamp_events}")
-        parts += [f"{k} {v:.4g}" for k, v in self.score.items()]
+        if self.score and not self.scored:
+            parts.append(f"no score: the run ({self.time:g} s) is shorter than the {self.score_time:.3g} s its score "
+                         "needs")
+        else:
+            parts += [f"{k} {v:.4g}" + (f" {self.score_units[k]}" if k in self.score_units else "")
+                      for k, v in self.score.items()]
         return ", ".join(parts)
 
 
@@ -93,12 +109,16 @@ def bodies_csv_path(out: str) -> str:
 
 def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progress: bool | None = None,
               extra_metadata=None, interrupt_between_steps: bool = False, measures=(),
-              probes_every_step: bool = False, probe_fit: str = "shepard", single_file: bool = False) -> RunResult:
+              probes_every_step: bool = False, probe_fit: str = "shepard", single_file: bool = False,
+              built=None, progress_every: float | None = None) -> RunResult:
     """Run ``scene`` to its ``t_end``, writing frames every 1/fps [s] of simulation time to ``out``.
 
-    ``progress``: show a tqdm bar (default: when stderr is a terminal). ``interrupt_between_steps``: hold a
-    Ctrl-C until the current step ends, then raise KeyboardInterrupt (for applications such as the command
-    line; a library caller keeps its own SIGINT handling). Either way the frames written so far are saved.
+    ``progress``: show a tqdm bar (default: when stderr is a terminal). ``progress_every``: where no bar is
+    shown, a progress line to stderr every this many seconds of wall time (simulated time, steps, particles, wall
+    time and an estimate of the time left; for logs and cluster jobs), or None for none.
+    ``interrupt_between_steps``: hold a Ctrl-C until the current step ends, then raise KeyboardInterrupt (for
+    applications such as the command line; a library caller keeps its own SIGINT handling). Either way the
+    frames written so far are saved.
 
     ``measures``: pressure probes and wave gauges, ``(kind, name, coordinates)`` as :class:`wsph.probes.Probes`
     takes them (scenes with a ``probe_domain()``, the liquid ones); sampled at every frame (and after every step
@@ -108,6 +128,9 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
 
     ``single_file``: at the end (or on an error), rewrite ``out`` as one flattened layer holding every frame, for
     USD readers that ignore value clips (:meth:`wsph.usd.UsdWriter.flatten`).
+
+    ``built``: the scene's ``(config, state)`` where the caller has built it already (the command line does, to
+    refuse a geometry that cannot be sampled before anything is written), else built here.
 
     A scene with rigid bodies (``state.bodies``) logs their pose, velocity, force and torque at every frame, in
     ``result.bodies`` and with ``out`` in ``DIR/STEM.bodies.csv`` and the stage's ``/World/bodies``.
@@ -119,7 +142,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         raise ValueError(f"fps must be positive and finite, got {fps!r}")
     if out is not None:
         out = check_output_path(out)
-    cfg, state = scene.build(device)
+    cfg, state = scene.build(device) if built is None else built
     probes = None
     measures = list(measures) + list(scene.measures() if hasattr(scene, "measures") else [])
     if measures:
@@ -165,10 +188,21 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                    "[{elapsed}<{remaining}] {postfix}", file=sys.stderr)
     start = time.perf_counter()
     monitor = getattr(scene, "monitor", None)
+    logged = [start]
+
+    def log(so):
+        now = time.perf_counter()
+        if bar is not None or progress_every is None or now - logged[0] < progress_every:
+            return
+        logged[0] = now
+        left = (now - start) * (scene.t_end - so.time) / max(so.time, 1e-30)
+        print(f"{name}: t = {so.time:.4g} of {scene.t_end:g} s, {so.steps} steps, {so.state.n_active} particles, "
+              f"{now - start:.0f} s wall, about {left:.0f} s left", file=sys.stderr, flush=True)
     with _interrupt_between_steps(interrupt_between_steps) as between_steps:
 
         def callback(so):
             between_steps()
+            log(so)
             if monitor is not None:
                 monitor(so.state, so.time)
             if probes is not None and probes_every_step:
@@ -200,4 +234,5 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                      writer.frames if writer is not None else 0, probes,
                      probes_csv_path(out) if probes is not None and out is not None else None, bodies,
                      bodies_csv_path(out) if bodies is not None and out is not None else None,
-                     solver.clamp_events if solver.key.energy else None)
+                     solver.clamp_events if solver.key.energy else None,
+                     dict(getattr(scene, "SCORE_UNITS", {})), float(getattr(scene, "score_time", 0.0)))

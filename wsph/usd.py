@@ -43,17 +43,25 @@ __all__ = ["UsdWriter", "USD_EXTENSIONS", "check_output_path"]
 USD_EXTENSIONS = (".usd", ".usdc", ".usda")
 
 
-def check_output_path(path) -> str:
-    """Validate an output path: a USD extension and an existing, writable folder. Returns it as str."""
+def check_output_path(path, missing_folder_ok: bool = False) -> str:
+    """Validate an output path: a USD extension and a writable folder. Returns it as str.
+
+    The folder must exist, or with ``missing_folder_ok`` be one that can be made (its nearest existing ancestor
+    a writable folder; the caller makes it, e.g. with ``os.makedirs``, once its other checks have passed).
+    """
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
     if ext not in USD_EXTENSIONS:
         raise ValueError(f"output path must end in one of {', '.join(USD_EXTENSIONS)}, got {path!r}")
     folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise ValueError(f"output folder {folder!r} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise ValueError(f"output folder {folder!r} is not writable")
+    existing = folder
+    while missing_folder_ok and not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise ValueError(f"output folder {folder!r} does not exist" if existing == folder else
+                         f"output folder {folder!r} cannot be made: {existing!r} is not a folder")
+    if not os.access(existing, os.W_OK):
+        raise ValueError(f"output folder {existing!r} is not writable")
     return path
 
 

@@ -300,6 +300,8 @@ class Channel:
             return np.full(np.shape(y), self.u_mean)
         return 6.0 * self.u_mean * np.asarray(y) * (height - np.asarray(y)) / height**2
 
+    SCORE_UNITS = {"mass_in": "kg/m", "mass_out": "kg/m", "mass_inside": "kg/m"}  # per unit depth
+
     def score(self, state, t) -> dict:
         """The fluid's velocity against the inflow's profile (largest error over the largest speed), the outflow's
         mass rate over the inflow's and the middle's pressure swing over the dynamic pressure, over the last
@@ -386,6 +388,10 @@ class Cylinder(Channel):
         a = self.average_from
         if a is not None and (isinstance(a, bool) or not isinstance(a, numbers.Real) or not 0.0 <= a < self.t_end):
             raise ValueError(f"average_from must be in [0, t_end) = [0, {self.t_end}) [s], got {a!r}")
+
+    SCORE_UNITS = {**Channel.SCORE_UNITS, "dp": "Pa", "dp_se": "Pa", "la": "m", "la_se": "m"}
+    score_time = 3.0  # [s]: the flow round the cylinder develops from its start over the first seconds (the start's
+    # transients ring for a few); the validations average from 3 s or later (README's cylinder row)
 
     def _bodies(self) -> list:
         return [Body("cylinder", Sphere(tuple(self.center), 0.5 * self.diameter), "fixed")]

@@ -23,7 +23,7 @@ from ..solver import SolverConfig
 from ..state import ParticleState
 from .liquid import LiquidOptions
 from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
-from .validate import Boxes, Floats, check_count, check_positive, check_solver_options
+from .validate import Boxes, Floats, check_count, check_positive, check_resolved, check_solver_options
 
 __all__ = ["DamBreak", "martin_moyce", "PYSPH_FRONT"]
 
@@ -91,6 +91,7 @@ class DamBreak(LiquidOptions):
         if any(c > t * (1 + 1e-9) for c, t in zip(self.column_size, self.tank_size, strict=True)):
             raise ValueError(f"column {self.column_size} must fit in the tank {self.tank_size}")
         self.config()
+        check_resolved("column", self.column_size, self.spacing)
         self._check_obstacles()
 
     def _check_obstacles(self) -> None:

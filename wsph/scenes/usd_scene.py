@@ -25,21 +25,35 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 from ..bodies import Body, mass_properties
-from ..geometry import Box, Capsule, Cylinder, Sphere, Transformed, TriangleMesh
+from ..geometry import Box, Capsule, Cylinder, Sphere, Transformed, TriangleMesh, fill_points
 from .liquid import LiquidOptions, liquid
 
-__all__ = ["UsdScene", "ROLES", "USD_SUFFIXES"]
+__all__ = ["UsdScene", "GeometryWarning", "ROLES", "USD_SUFFIXES"]
 
 ROLES = ("container", "obstacle", "fluid", "probe", "gauge", "body")
 BODY_MOTIONS = ("fixed", "dynamic", "kinematic")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 _TO_Y_UP = {"Y": np.eye(3), "Z": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])}
+
+
+class GeometryWarning(UserWarning):
+    """A prim sampled otherwise than it reads: a fluid prim partly outside the containers, clipped to them."""
+
+
+def _usd_error(exc) -> str:
+    """The gist of a USD error: the parser's ``FILE:LINE:COLUMN: what`` of each reported error, one line."""
+    import re
+
+    found = re.findall(r"Error in '[^']*' at line \d+ in file \S+ : '(.*?)'\s*(?=Error in|$)", str(exc), re.S)
+    text = "; ".join(f for f in found if "Failed to open layer" not in f) or str(exc)
+    return " ".join(text.split())
 
 
 def _world_matrix(prim, time: float | None = None) -> np.ndarray:
@@ -215,7 +229,7 @@ class UsdScene(LiquidOptions):
 
     Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`; gravity along -up):
         path: the stage file (keyword only; the scene's name on the command line).
-        spacing: particle spacing [m], > 0 (default: the fluid prim's wsph:spacing, in stage units).
+        spacing: particle spacing [stage units], > 0 (default: the fluid prim's wsph:spacing, also in stage units).
         t_end: end time [s], > 0.
         c0_factor: c0 = c0_factor x sqrt(2 g H), H the liquid's height [-], > 0.
         settle_time: a damped settling phase at the start [s], >= 0 (0: none).
@@ -236,11 +250,14 @@ class UsdScene(LiquidOptions):
 
     @cached_property
     def _info(self) -> dict:
-        from pxr import Usd, UsdGeom
+        from pxr import Tf, Usd, UsdGeom
 
         if not os.path.isfile(self.path):
             raise ValueError(f"scene file {self.path!r} does not exist")
-        stage = Usd.Stage.Open(self.path)
+        try:
+            stage = Usd.Stage.Open(self.path)
+        except Tf.ErrorException as exc:
+            raise ValueError(f"scene file {self.path!r} is not a valid USD stage: {_usd_error(exc)}") from None
         if stage is None:
             raise ValueError(f"scene file {self.path!r} is not a USD stage")
         unit = float(UsdGeom.GetStageMetersPerUnit(stage))
@@ -249,7 +266,8 @@ class UsdScene(LiquidOptions):
         parts = {role: [] for role in ROLES}
         frame = np.eye(4)
         frame[:3, :3] = to_wsph * unit
-        spacing = self.spacing
+        spacing = None if self.spacing is None else float(self.spacing) * unit
+        labels = {role: [] for role in ("fluid", "container", "obstacle")}
         for prim in stage.Traverse():
             attr = prim.GetAttribute("wsph:role")
             if not attr or not attr.HasAuthoredValue():
@@ -263,6 +281,8 @@ class UsdScene(LiquidOptions):
                 continue
             shape = _shape(prim, frame)
             parts[role].append(_body(prim, shape, frame) if role == "body" else shape)
+            if role != "body":
+                labels[role].append(str(prim.GetPath()))
             given = prim.GetAttribute("wsph:spacing")
             if role == "fluid" and spacing is None and given and given.HasAuthoredValue():
                 spacing = float(given.Get()) * unit
@@ -274,7 +294,10 @@ class UsdScene(LiquidOptions):
         if spacing is None or not (math.isfinite(spacing) and spacing > 0.0):
             raise ValueError(f"{self.path}: no spacing: give --spacing or a positive wsph:spacing on the fluid prim")
         root = stage.GetDefaultPrim() or next(iter(stage.GetPseudoRoot().GetChildren()), None)
-        return {"parts": parts, "spacing": spacing, "unit": unit, "up": up, "root": root.GetPath() if root else None}
+        return {"parts": parts, "spacing": spacing, "unit": unit, "up": up, "root": root.GetPath() if root else None,
+                "start": float(stage.GetStartTimeCode()), "per_second": float(stage.GetTimeCodesPerSecond()),
+                "labels": {"fluid": labels["fluid"][0], "containers": labels["container"],
+                           "obstacles": labels["obstacle"]}}
 
     @property
     def particles(self) -> int:
@@ -284,12 +307,20 @@ class UsdScene(LiquidOptions):
         return int(np.prod(hi - lo) / info["spacing"] ** 3)
 
     def build(self, device=None):
+        """The liquid's ``(SolverConfig, ParticleState)``; warns (:class:`GeometryWarning`) where part of the fluid
+        prim lies outside the containers and is left out (the liquid fills their common interior)."""
         info = self._read()
         p = info["parts"]
+        region = len(fill_points(p["fluid"][0], info["spacing"]))
+        kept = len(fill_points(p["fluid"][0], info["spacing"], p["container"]))
+        if 0 < kept < region:  # none kept: liquid() refuses the region
+            warnings.warn(f"{info['labels']['fluid']}: {region - kept} of its {region} particles lie outside the "
+                          "containers and are left out", GeometryWarning, stacklevel=2)
         return liquid(p["fluid"][0], p["container"], info["spacing"], obstacles=p["obstacle"], bodies=p["body"],
                       rho0=self.rho0,
                       g=self.g, kernel=self.kernel, h_factor=self.h_factor, alpha=self.alpha, delta=self.delta,
-                      c0_factor=self.c0_factor, courant=self.courant, settle_time=self.settle_time, device=device)
+                      c0_factor=self.c0_factor, courant=self.courant, settle_time=self.settle_time,
+                      labels=info["labels"], device=device)
 
     def measures(self) -> list:
         """The stage's probes and gauges, ``(kind, name, coordinates)`` in wsph's frame."""
@@ -302,10 +333,34 @@ class UsdScene(LiquidOptions):
         boxes = [c.bounds() for c in self._read()["parts"]["container"]]
         return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
 
+    @property
+    def up_index(self) -> int:
+        """The stage's up axis: 1 (Y up) or 2 (Z up)."""
+        return "XYZ".index(self._read()["up"])
+
+    def stage_domain(self):
+        """The containers' bounds (lo, hi) in the stage's units and axes."""
+        info = self._read()
+        corners = np.array(np.meshgrid(*zip(*self.probe_domain(), strict=True), indexing="ij")).reshape(3, -1).T
+        staged = corners @ _TO_Y_UP[info["up"]] / info["unit"]  # the inverse of the rotation is its transpose
+        return staged.min(axis=0), staged.max(axis=0)
+
+    def from_stage(self, kind: str, name: str, coords) -> tuple:
+        """A probe (x, y, z) or a gauge (its two horizontal coordinates: x, z on a Y-up stage, x, y on a Z-up one)
+        given in the stage's units and axes, as ``(kind, name, coordinates)`` in wsph's (metres, y up)."""
+        info = self._read()
+        point = np.zeros(3)
+        if kind == "probe":
+            point[:] = coords
+        else:
+            point[[a for a in range(3) if a != self.up_index]] = coords
+        moved = _TO_Y_UP[info["up"]] @ point * info["unit"]
+        return kind, name, tuple(float(v) for v in (moved if kind == "probe" else moved[[0, 2]]))
+
     def add_to_stage(self, stage, out_path: str) -> None:
         """Reference the input's default prim as ``/World/input/<its name>`` (keeping its own transform), under
         an Xform that turns stage units and up axis into metres and y up."""
-        from pxr import Gf, UsdGeom
+        from pxr import Gf, Sdf, UsdGeom
 
         info = self._read()
         if info["root"] is None:
@@ -316,4 +371,8 @@ class UsdScene(LiquidOptions):
         xform.AddTransformOp().Set(Gf.Matrix4d(m.T.tolist()))
         relative = os.path.relpath(os.path.abspath(self.path), os.path.dirname(os.path.abspath(out_path)))
         child = stage.DefinePrim(xform.GetPath().AppendChild(info["root"].name))
-        child.GetReferences().AddReference(relative.replace(os.sep, "/"), info["root"])
+        # the input's start time code at the output's 0: its animation plays where the simulation ran it (USD
+        # scales the time codes by the layers' timeCodesPerSecond itself)
+        offset = -info["start"] * stage.GetTimeCodesPerSecond() / info["per_second"]
+        child.GetReferences().AddReference(Sdf.Reference(relative.replace(os.sep, "/"), info["root"],
+                                                         Sdf.LayerOffset(offset)))
