@@ -62,7 +62,7 @@ def test_particle_state_rejects_negative_energy_and_bad_n_fixed():
         ({"density": "magic"}, "density must be one of"),
         ({"background_pressure": 1.0}, "background_pressure needs a barotropic EOS"),
         ({"pressure_gradient": "magic"}, "pressure_gradient must be 'symmetric' or 'difference'"),
-        ({"pressure_gradient": "difference"}, "pressure_gradient='difference' needs adaptive_h=False"),
+        ({"pressure_gradient": "difference"}, "pressure_gradient='difference' cannot go with adaptive_h=True"),
     ],
 )
 def test_solver_config_rejects(kwargs, message):
@@ -73,7 +73,7 @@ def test_solver_config_rejects(kwargs, message):
 
 
 def test_bodies_refuse_the_difference_form_whose_wall_terms_are_no_traction():
-    with pytest.raises(ValueError, match="bodies=True needs pressure_gradient='symmetric'"):
+    with pytest.raises(ValueError, match="pressure_gradient='difference' cannot go with bodies=True .* not a traction"):
         SolverConfig(dim=2, eos=eos.linear(1.0, 1.0), adaptive_h=False, density="continuity", walls=True, bodies=True,
                      pressure_gradient="difference")
 

@@ -169,10 +169,13 @@ def test_renormalised_gradient_is_exact_in_3d_and_falls_back_only_at_corners():
     assert np.all(near_faces[fallback] == 3) and fallback.sum() <= 0.02 * len(pts), fallback.sum()
 
 
-def test_renormalised_delta_sph_refused_without_delta_sph():
-    for kwargs in ({"delta": 0.0, "density": "continuity"}, {"delta": 0.1, "density": "summation"}):
-        with pytest.raises(ValueError, match="delta_gradient='renormalised' is delta-SPH's: it needs delta > 0"):
-            SolverConfig(dim=2, eos=eos.linear(RHO0, C0), adaptive_h=False, delta_gradient="renormalised", **kwargs)
+@pytest.mark.parametrize("kwargs,message", [
+    ({"delta": 0.0, "density": "continuity"}, "delta_gradient='renormalised' needs delta > 0 .*: it is delta-SPH's"),
+    ({"delta": 0.1, "density": "summation"}, "delta > 0 needs density='continuity'"),  # delta-SPH itself refused
+])
+def test_renormalised_delta_sph_refused_without_delta_sph(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        SolverConfig(dim=2, eos=eos.linear(RHO0, C0), adaptive_h=False, delta_gradient="renormalised", **kwargs)
 
 
 def test_delta_gradient_refused_outside_its_names():

@@ -24,9 +24,9 @@ def test_tait_and_linear_eos():
 
 
 def test_continuity_needs_fixed_h_and_walls_need_barotropic_eos():
-    with pytest.raises(ValueError, match="adaptive_h=False"):
+    with pytest.raises(ValueError, match="density='continuity' cannot go with adaptive_h=True .*: h is fixed"):
         SolverConfig(dim=2, eos=eos.tait(1000.0, 10.0), density="continuity")
-    with pytest.raises(ValueError, match="barotropic"):
+    with pytest.raises(ValueError, match="walls=True cannot go with an EOS with has_energy .*barotropic"):
         SolverConfig(dim=2, eos=eos.ideal_gas(1.4), walls=True)
 
 

@@ -46,6 +46,7 @@ def test_table_in_dependency_order_with_unique_flags_and_tags():
         assert set(o.requires) | set(o.excludes) <= seen, o.flag  # resolve() reads them before o
         assert set(o.arrays) <= set(OPTIONAL), o.flag
         assert o.label and o.how, o.flag
+        assert {flag for flag, _ in o.why} <= set(o.requires) | set(o.excludes), o.flag  # a reason for a rule
         seen.add(o.flag)
     assert len({o.tag for o in OPTIONS}) == len(OPTIONS)
     assert FLAGS == tuple(o.flag for o in OPTIONS)
@@ -73,14 +74,33 @@ def test_key_names_every_flag_in_its_suffix_and_refuses_unknown_ones():
         _ = key_with("walls").warp_drive
 
 
-def test_config_resolution_drops_terms_whose_requirements_are_off():
-    gas = SolverConfig(dim=1, eos=eos.isothermal(1.0), conductivity=1.0, viscosity="none", switch="morris_monaghan")
-    on = resolve(gas)
-    assert not on["conductivity"] and not on["switch"]  # no energy equation, no viscosity to switch
-    liquid = SolverConfig(dim=2, eos=eos.tait(1.0, 10.0), adaptive_h=False, no_slip=True, delta=0.1)
-    on = resolve(liquid)
-    assert not on["no_slip"] and not on["density_diffusion"]  # no walls, summation density
+@pytest.mark.parametrize("settings,message", [
+    (dict(dim=1, eos=eos.isothermal(1.0), conductivity=1.0), "conductivity > 0 needs an EOS with has_energy"),
+    (dict(dim=1, eos=eos.isothermal(1.0), viscosity="none", switch="morris_monaghan"),
+     "switch='morris_monaghan' needs viscosity='artificial'"),
+    (dict(dim=2, eos=eos.tait(1.0, 10.0), adaptive_h=False, no_slip=True), "no_slip=True needs walls=True"),
+    (dict(dim=2, eos=eos.tait(1.0, 10.0), adaptive_h=False, delta=0.1), "delta > 0 needs density='continuity'"),
+    (dict(dim=2, eos=eos.tait(1.0, 10.0), density="continuity"),
+     "density='continuity' cannot go with adaptive_h=True (the continuity density excludes the adaptive h "
+     "(grad-h): h is fixed)"),
+    (dict(dim=2, eos=eos.ideal_gas(1.4), walls=True), "walls=True cannot go with an EOS with has_energy"),
+    (dict(dim=2, eos=eos.tait(1.0, 10.0), adaptive_h=False, walls=True, bodies=True, switch="morris_monaghan"),
+     "bodies=True (walls, fixed h) cannot go with switch='morris_monaghan'"),
+])
+def test_config_asking_for_a_term_it_cannot_have_is_refused_naming_both(settings, message):
+    """The rules between settings come from OPTIONS alone: a term asked for without what it requires, or with what
+    it excludes, is an error naming both settings (never silently off)."""
+    with pytest.raises(ValueError, match=re.escape(message)):
+        SolverConfig(**settings)
+
+
+def test_where_possible_options_are_off_where_they_cannot_serve():
+    """Only the neighbour lists (``where_possible``) are dropped without an error: their defaults serve every
+    configuration they can."""
+    assert [o.flag for o in OPTIONS if o.where_possible] == ["neighbour_list", "half_list"]
     assert resolve(SolverConfig(dim=2, eos=eos.ideal_gas(1.4)))["neighbour_list"] is False  # adaptive h
+    on = resolve(SolverConfig(dim=2, eos=eos.tait(1.0, 10.0), adaptive_h=False, pressure_normalised=True))
+    assert on["neighbour_list"] and not on["half_list"]  # the moment correction needs the full lists
 
 
 @pytest.mark.parametrize("name", case_names())

@@ -36,7 +36,7 @@ from .eos import EquationOfState
 from .neighbours import NeighbourGrid, expected_neighbours
 from .open_boundaries import DEAD, CapacityExhausted, OpenFlow
 from .state import ParticleState
-from .terms import OPTIONS, resolve
+from .terms import OPTIONS, check_settings, resolve
 
 __all__ = ["SolverConfig", "Solver", "SimulationDiverged"]
 
@@ -297,14 +297,9 @@ class SolverConfig:
         check_range("h_tolerance", self.h_tolerance, 0.0, 0.1, lo_open=True)
         if self.density not in DENSITIES:
             raise ValueError(f"density must be one of {DENSITIES}, got {self.density!r}")
-        if self.density == "continuity" and self.adaptive_h:
-            raise ValueError("density='continuity' needs adaptive_h=False (h is fixed)")
         check_setting("delta", self.delta)
         if self.delta_gradient not in DELTA_GRADIENTS:
             raise ValueError(f"delta_gradient must be one of {', '.join(DELTA_GRADIENTS)}, got {self.delta_gradient!r}")
-        if self.delta_gradient == "renormalised" and not (self.delta > 0.0 and self.density == "continuity"):
-            raise ValueError("delta_gradient='renormalised' is delta-SPH's: it needs delta > 0 and "
-                             f"density='continuity', got delta={self.delta!r}, density={self.density!r}")
         check_range("nu", self.nu, 0.0)
         check_range("settle_time", self.settle_time, 0.0)
         check_range("settle_rate", self.settle_rate, 0.0)
@@ -313,13 +308,9 @@ class SolverConfig:
         check_range("shift_speed", self.shift_speed, 0.0)
         if self.pressure_gradient not in ("symmetric", "difference"):
             raise ValueError(f"pressure_gradient must be 'symmetric' or 'difference', got {self.pressure_gradient!r}")
-        if self.pressure_normalised and self.adaptive_h:
-            raise ValueError("pressure_normalised=True needs adaptive_h=False (the moment is taken at a fixed h)")
-        if self.pressure_gradient == "difference" and (self.adaptive_h or self.eos.has_energy
-                                                       or self.background_pressure > 0.0):
-            raise ValueError("pressure_gradient='difference' needs adaptive_h=False, a barotropic EOS and "
-                             "background_pressure=0 (it is exact for a uniform pressure, so an offset does nothing, "
-                             "and it has no conservative energy equation)")
+        if self.pressure_gradient == "difference" and self.background_pressure > 0.0:
+            raise ValueError("pressure_gradient='difference' needs background_pressure=0 (it is exact for a uniform "
+                             "pressure, so an offset does nothing)")
         if self.background_pressure > 0.0 and self.eos.has_energy:
             raise ValueError("background_pressure needs a barotropic EOS (it would do work on the gas)")
         if isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int) or self.sort_every < 0:
@@ -330,16 +321,6 @@ class SolverConfig:
         for name in ("shift_continuity", "shift_momentum"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        if self.bodies and not self.walls:
-            raise ValueError("bodies=True needs walls=True (a body's particles are walls)")
-        if self.bodies and self.pressure_gradient == "difference":
-            raise ValueError("bodies=True needs pressure_gradient='symmetric': a body's force is the reaction of the "
-                             "symmetric pair forces on the fluid; the difference form's wall terms are the wall's "
-                             "share of the fluid's pressure gradient, not a traction (a cylinder's drag read 1.55 "
-                             "against 5.58)")
-        if self.bodies and (self.adaptive_h or self.switch != "none" or self.balsara):
-            raise ValueError("bodies=True needs adaptive_h=False, switch='none' and balsara=False (the liquid's "
-                             "terms: the reaction on the walls is summed with the fluid's fixed h and constant alpha)")
         check_range("absorb_rate", self.absorb_rate, 0.0)
         check_range("force_reference_pressure", self.force_reference_pressure, -math.inf)
         if self.force_reference_pressure != 0.0 and not self.bodies:
@@ -364,15 +345,11 @@ class SolverConfig:
             if not isinstance(self.inflow, wp.Function):
                 raise TypeError("inflow must be a Warp function (x: wp.vec3, t: float) -> wp.vec3, e.g. "
                                 f"wsph.open_boundaries.parabolic(...), got {type(self.inflow).__name__}")
-            if self.adaptive_h or self.eos.density is None or self.is_periodic:
-                raise ValueError("open boundaries need adaptive_h=False, a barotropic EOS and no periodic axis")
             if self.box_lo is None or self.box_hi is None or not (
                     self.box_lo[0] <= self.inlet_x - self.buffer_length
                     and self.box_hi[0] >= self.outlet_x + self.buffer_length):
                 raise ValueError("open boundaries: box_lo and box_hi must hold both buffers along x, "
                                  f"[{self.inlet_x - self.buffer_length:g}, {self.outlet_x + self.buffer_length:g}] m")
-        if self.walls and self.eos.density is None:
-            raise ValueError("walls need a barotropic EOS (tait, linear or isothermal)")
         for name in ("box_lo", "box_hi"):
             box = getattr(self, name)
             if box is not None and (len(box) != self.dim or any(math.isnan(float(b)) for b in box)):
@@ -386,6 +363,7 @@ class SolverConfig:
             raise ValueError(f"gravity must have {self.dim} components, got {len(self.gravity)}")
         if self.periodic is not None and len(self.periodic) != self.dim:
             raise ValueError(f"periodic must have {self.dim} flags, got {len(self.periodic)}")
+        check_settings(self)  # the rules between settings: wsph.terms.OPTIONS, the one source
 
     @property
     def support(self) -> float:

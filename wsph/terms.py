@@ -1,7 +1,10 @@
 """The solver's optional terms: declared once in :data:`OPTIONS`, and their physics, one ``@wp.func`` each.
 
-**The table.** Every layer reads :data:`OPTIONS`: :meth:`wsph.solver.SolverConfig.kernel_key` turns a
-configuration into the flags of the generated code, the solver's ``KernelKey`` checks the implications between
+**The table.** Every layer reads :data:`OPTIONS`: it is the one source of the rules between settings
+(:func:`check_settings`: a configuration that asks for a term without what it requires, or with what it
+excludes, is refused, naming both settings; only the ``where_possible`` ones, the neighbour lists, are off
+where they cannot serve), :meth:`wsph.solver.SolverConfig.kernel_key` turns a configuration into the flags of
+the generated code, the solver's ``KernelKey`` checks the implications between
 them and names its kernels after them, :meth:`wsph.state.ParticleState.for_config` allocates the arrays the
 terms need, the solver checks a state against them, and ``wsph scenes`` prints their labels. ``enabled``
 reads a :class:`~wsph.solver.SolverConfig` by duck typing, so this module imports nothing of wsph.
@@ -24,7 +27,7 @@ from dataclasses import dataclass
 
 import warp as wp
 
-__all__ = ["Option", "OPTIONS", "option", "resolve", "check_consistent"]
+__all__ = ["Option", "OPTIONS", "option", "resolve", "check_settings", "check_consistent"]
 
 
 @dataclass(frozen=True)
@@ -38,8 +41,13 @@ class Option:
         how: the :class:`~wsph.solver.SolverConfig` setting that turns it on.
         enabled: ``config -> bool``, before ``requires`` and ``excludes`` are applied.
         arrays: the :class:`~wsph.state.ParticleState` arrays it needs (length n when on, 0 otherwise).
-        requires: flags that must be on for it to be on (it is off without them).
-        excludes: flags with which it cannot be on (it is off with them).
+        requires: flags that must be on for it to be on.
+        excludes: flags with which it cannot be on.
+        where_possible: a data-structure choice whose default serves every configuration it can (the neighbour
+            lists): off, without an error, where its requires and excludes do not hold. Every other option that
+            a configuration asks for (``enabled``) without what it requires or with what it excludes is an error
+            (:func:`check_settings`).
+        why: ``(flag, reason)`` pairs: why it requires or excludes that flag, for the error.
     """
 
     flag: str
@@ -50,6 +58,8 @@ class Option:
     arrays: tuple[str, ...] = ()
     requires: tuple[str, ...] = ()
     excludes: tuple[str, ...] = ()
+    where_possible: bool = False
+    why: tuple[tuple[str, str], ...] = ()
 
 
 def _gravity_on(c) -> bool:
@@ -72,23 +82,32 @@ OPTIONS: tuple[Option, ...] = (
     Option("gravity", "gravity", "gravity", "gravity with a non-zero component", _gravity_on),
     Option("periodic", "periodic", "periodic box", "periodic with a True axis", lambda c: c.is_periodic),
     Option("continuity", "continuity", "continuity density", "density='continuity'",
-           lambda c: c.density == "continuity", arrays=("drho", "rho_pred"), excludes=("adaptive_h",)),
+           lambda c: c.density == "continuity", arrays=("drho", "rho_pred"), excludes=("adaptive_h",),
+           why=(("adaptive_h", "h is fixed"),)),
     Option("density_diffusion", "diffusion", "delta-SPH density diffusion (Molteni & Colagrossi 2009)",
            "delta > 0", lambda c: c.delta > 0.0, requires=("continuity",)),
     Option("diffusion_renormalised", "renorm", "delta-SPH with renormalised density gradients (Antuono et al. 2010)",
            "delta_gradient='renormalised'", lambda c: c.delta_gradient == "renormalised",
-           arrays=("grad_rho", "renorm"), requires=("density_diffusion",)),
+           arrays=("grad_rho", "renorm"), requires=("density_diffusion",),
+           why=(("density_diffusion", "it is delta-SPH's"),)),
     Option("laminar", "laminar", "laminar viscosity (Morris et al. 1997)", "nu > 0", lambda c: c.nu > 0.0),
     Option("laminar_normalised", "normalised", "moment-normalised laminar viscosity", "laminar_normalised=True",
            lambda c: c.laminar_normalised, requires=("laminar",)),
     Option("pressure_normalised", "pnormalised", "moment-corrected pressure gradient", "pressure_normalised=True",
-           lambda c: c.pressure_normalised, excludes=("adaptive_h",)),
-    Option("walls", "walls", "Adami walls (Adami et al. 2012)", "walls=True", lambda c: c.walls),
+           lambda c: c.pressure_normalised, excludes=("adaptive_h",),
+           why=(("adaptive_h", "the moment is taken at a fixed h"),)),
+    Option("walls", "walls", "Adami walls (Adami et al. 2012)", "walls=True", lambda c: c.walls,
+           excludes=("energy",), why=(("energy", "the walls' pressure comes from a barotropic EOS (tait, linear or "
+                                     "isothermal)"),)),
     Option("no_slip", "noslip", "no-slip walls", "no_slip=True", lambda c: c.no_slip, arrays=("v_wall",),
            requires=("walls",)),
     Option("bodies", "bodies", "rigid bodies (wsph.bodies)", "bodies=True (walls, fixed h)", lambda c: c.bodies,
            arrays=("body", "x_body", "f_wall", "f_shear", "force_scale"), requires=("walls",),
-           excludes=("adaptive_h",)),
+           excludes=("adaptive_h", "switch", "balsara"),
+           why=(("walls", "a body's particles are walls"),
+                ("adaptive_h", "the reaction on its walls is summed with the fluid's fixed h"),
+                ("switch", "the reaction on its walls is summed with a constant alpha"),
+                ("balsara", "the reaction on its walls is summed with a constant alpha"))),
     Option("damping", "damping", "settling phase (velocity damping)", "settle_time > 0 and settle_rate > 0",
            lambda c: c.settle_time > 0.0 and c.settle_rate > 0.0),
     Option("absorbing", "absorb", "absorbing zone (Altomare et al. 2017)", "absorb_rate > 0",
@@ -102,18 +121,25 @@ OPTIONS: tuple[Option, ...] = (
            "shift_momentum=True with shift_continuity", lambda c: c.shift_momentum,
            requires=("shifting_continuity",)),
     Option("pressure_difference", "pdiff", "difference-form pressure gradient", "pressure_gradient='difference'",
-           lambda c: c.pressure_gradient == "difference", excludes=("adaptive_h", "energy", "bodies")),
+           lambda c: c.pressure_gradient == "difference", excludes=("adaptive_h", "energy", "bodies"),
+           why=(("energy", "it has no conservative energy equation"),
+                ("bodies", "its wall terms are the wall's share of the fluid's pressure gradient, not a traction a "
+                           "body's force can be read from (a cylinder's drag read 1.55 against 5.58)"))),
     Option("open_boundaries", "open", "inflow and outflow buffers (Tafuni et al. 2018)",
            "inlet_x and outlet_x (open ends along x; fixed h, barotropic EOS)", lambda c: c.inlet_x is not None,
-           arrays=("kind", "drift"), excludes=("adaptive_h", "energy", "periodic")),
+           arrays=("kind", "drift"), excludes=("adaptive_h", "energy", "periodic"),
+           why=(("adaptive_h", "the buffers' particles keep a fixed h"),
+                ("energy", "the buffers take a barotropic pressure"),
+                ("periodic", "the ends along x are open"))),
     Option("outlet_characteristic", "nrbc", "non-reflecting outlet (characteristics; Lastiwka et al. 2009)",
-           "outlet='characteristic' with open boundaries", lambda c: c.outlet == "characteristic",
-           requires=("open_boundaries",)),
+           "outlet='characteristic' with open boundaries",
+           lambda c: c.outlet == "characteristic" and c.inlet_x is not None, requires=("open_boundaries",)),
     Option("neighbour_list", "list", "Verlet neighbour lists", "neighbour_skin > 0 (fixed h, CPU)",
-           lambda c: c.neighbour_skin > 0.0, excludes=("adaptive_h",)),
+           lambda c: c.neighbour_skin > 0.0, excludes=("adaptive_h",), where_possible=True),
     Option("half_list", "half", "half neighbour lists (each pair once)",
            "half_list=True with neighbour lists, no moment normalisation", lambda c: c.half_list,
-           requires=("neighbour_list",), excludes=("laminar_normalised", "pressure_normalised")),
+           requires=("neighbour_list",), excludes=("laminar_normalised", "pressure_normalised"),
+           where_possible=True),
 )
 
 _BY_FLAG = {o.flag: o for o in OPTIONS}
@@ -131,6 +157,27 @@ def resolve(config) -> dict[str, bool]:
         on[o.flag] = (bool(o.enabled(config)) and all(on[r] for r in o.requires)
                       and not any(on[x] for x in o.excludes))
     return on
+
+
+def check_settings(config) -> None:
+    """Raise ``ValueError`` where ``config`` asks for a term (its ``enabled``) that cannot be on: without a flag it
+    requires or with one it excludes, naming both settings (their ``how``) and the reason. Options marked
+    ``where_possible`` are off there instead."""
+    on = resolve(config)
+    for o in OPTIONS:
+        if o.where_possible or not o.enabled(config):
+            continue
+        why = dict(o.why)
+        for r in o.requires:
+            if not on[r]:
+                because = f": {why[r]}" if r in why else ""
+                raise ValueError(f"{o.how} needs {_BY_FLAG[r].how} (the {o.label} needs the {_BY_FLAG[r].label}"
+                                 f"{because})")
+        for x in o.excludes:
+            if on[x]:
+                because = f": {why[x]}" if x in why else ""
+                raise ValueError(f"{o.how} cannot go with {_BY_FLAG[x].how} (the {o.label} excludes the "
+                                 f"{_BY_FLAG[x].label}{because})")
 
 
 def check_consistent(flags: dict[str, bool]) -> None:
