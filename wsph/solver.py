@@ -451,8 +451,8 @@ class Solver:
             self._groups = wp.array(groups, dtype=wp.int32, device=self.device)
         self.params = self._params()
         if self.open is not None:
-            self.params.grave = wp.vec3(*self._grave)
-            self.params.grave_step = self._grave_step
+            self.params.park_origin = wp.vec3(*self._park_origin)
+            self.params.park_step = self._park_step
         self._dt_out = wp.zeros(REDUCE_BLOCKS, dtype=float, device=self.device)
         self._health = wp.zeros((REDUCE_BLOCKS, 2), dtype=int, device=self.device)
         lo = [-math.inf] * 3
@@ -516,15 +516,15 @@ class Solver:
             raise ValueError(f"buffer_length must be at least the kernel's support radius {radius:g} m, got "
                              f"{config.buffer_length:g}")
         self.kernels.update(open_kernels(self.key, config.inflow))
-        self._grave_step = 2.0 * radius * 1.001
+        self._park_step = 2.0 * radius * 1.001
         span = max(abs(b) for b in (*config.box_lo, *config.box_hi))
-        self._grave = (config.box_hi[0] + span + 4.0 * radius, config.box_lo[1], 0.0)
+        self._park_origin = (config.box_hi[0] + span + 4.0 * radius, config.box_lo[1], 0.0)
         kind = state.kind.numpy()
         dead = np.flatnonzero(kind[: state.n_active] == DEAD)
         if dead.size:
             x = state.x.numpy()
-            x[dead] = np.stack([self._grave[0] + (dead % 1024) * self._grave_step,
-                                self._grave[1] + (dead // 1024) * self._grave_step, np.zeros(dead.size)], axis=1)
+            x[dead] = np.stack([self._park_origin[0] + (dead % 1024) * self._park_step,
+                                self._park_origin[1] + (dead // 1024) * self._park_step, np.zeros(dead.size)], axis=1)
             state.x.assign(x)
         return OpenFlow(state)
 
@@ -559,8 +559,8 @@ class Solver:
         p.n_active = self.state.n_active
         p.support = c.support
         p.h_factor = c.h_factor
-        p.search = c.search_factor
-        p.h_tol = c.h_tolerance
+        p.search_factor = c.search_factor
+        p.h_tolerance = c.h_tolerance
         p.h_max = 1.0e30
         if c.is_periodic:
             shortest = min(length for length, on in zip(self.grid.box_length, c.periodic, strict=True) if on)
@@ -577,10 +577,11 @@ class Solver:
         p.absorb_end = c.absorb_end
         p.absorb_rate = c.absorb_rate
         if c.inlet_x is not None:
-            p.inlet_x, p.outlet_x, p.buffer, p.p_outlet = c.inlet_x, c.outlet_x, c.buffer_length, c.outlet_pressure
+            p.inlet_x, p.outlet_x = c.inlet_x, c.outlet_x
+            p.buffer_length, p.outlet_pressure = c.buffer_length, c.outlet_pressure
             p.outlet_relax = OUTLET_CROSSINGS * (c.outlet_x - c.inlet_x) / c.eos.c0
-        p.p_background = c.background_pressure
-        p.p_force_ref = c.force_reference_pressure
+        p.background_pressure = c.background_pressure
+        p.force_reference_pressure = c.force_reference_pressure
         p.shift = c.shift_coefficient * c.shift_speed
         p.list_reach = 1.0 + c.neighbour_skin
         p.courant = c.courant

@@ -559,10 +559,10 @@ def mirror_across(x: wp.vec3, plane: float) -> wp.vec3:
 
 
 @wp.func
-def parked_position(grave: wp.vec3, step: float, i: int) -> wp.vec3:
-    """Where free slot ``i`` is parked [m]: a square lattice of ``step`` (more than a support) from ``grave``,
+def parked_position(origin: wp.vec3, step: float, i: int) -> wp.vec3:
+    """Where free slot ``i`` is parked [m]: a square lattice of ``step`` (more than a support) from ``origin``,
     1024 slots a row, so that no parked slot has a neighbour."""
-    return grave + wp.vec3(float(i % 1024) * step, float(i / 1024) * step, 0.0)
+    return origin + wp.vec3(float(i % 1024) * step, float(i / 1024) * step, 0.0)
 
 
 @wp.func

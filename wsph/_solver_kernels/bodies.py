@@ -89,7 +89,7 @@ def create_place_walls(spec: Spec):
 def create_body_force(spec: Spec, mode: int = GRID):
     """The fluid's force on each wall particle of a body: ``f_w = -sum_a m_a s_a (dv_a/dt)_w``, the pair terms
     of the force pass (pressure, artificial and laminar viscosity) of fluid particle a with wall w, scaled by a's
-    ``force_scale``, with the pressures measured from ``p_force_ref`` (0: the exact reaction); the laminar
+    ``force_scale``, with the pressures measured from ``force_reference_pressure`` (0: the exact reaction); the laminar
     terms' part apart too, ``f_shear``. Mode ``GRID`` queries the grid (fluid group), ``LISTED`` loops over the
     wall's list rows (recorded out to ``(1 + skin) H``, so the pairs beyond H are skipped)."""
     key, DWDR_INV, sep = spec.key, spec.dwdr_inv, spec.sep
@@ -109,7 +109,7 @@ def create_body_force(spec: Spec, mode: int = GRID):
         rhow = rho[i]
         inv_rhow = 1.0 / rhow
         inv_rho2_w = inv_rhow * inv_rhow
-        gauge = params.p_background - params.p_force_ref  # what the pressure is measured from
+        gauge = params.background_pressure - params.force_reference_pressure  # what the pressure is measured from
         pw = (p[i] + gauge) * inv_rho2_w
         f, f_shear = wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 0.0)
         listed, base = int(0), int(0)

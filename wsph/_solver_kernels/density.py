@@ -71,7 +71,7 @@ def create_density(spec: Spec):
                                 sum_curl += mj * wp.cross(vij, g)
             if wp.static(key.adaptive_h):
                 h_new = grad_h_update(state.m[i], hi, rho_s, drho_dh, params.h_factor, DIM, params.h_max)
-                if wp.abs(h_new - hi) < params.h_tol * hi:
+                if wp.abs(h_new - hi) < params.h_tolerance * hi:
                     break
                 if it < iterations - 1:
                     hi = h_new

@@ -94,7 +94,7 @@ def create_force(spec: Spec, mode: int = GRID):
             ell = 0.5 * big_hi
             inv_hi, inv_rhoi = 1.0 / hi, 1.0 / rhoi
             inv_orho2_i = inv_rhoi * inv_rhoi / omega[i]  # 1 / (Omega_a rho_a^2)
-            pa = (p[i] + params.p_background) * inv_orho2_i
+            pa = (p[i] + params.background_pressure) * inv_orho2_i
             diffusion_i = delta_sph_coefficient(params.delta, ell, params.eos.c0)
             rho_h_i = params.eos.rho0 / (ci * ci)
             grad_i = wp.vec3(0.0, 0.0, 0.0)
@@ -117,7 +117,7 @@ def create_force(spec: Spec, mode: int = GRID):
             v_sig_max = ci
             radius = big_hi
             if wp.static(key.adaptive_h):
-                radius = params.search * big_hi
+                radius = params.search_factor * big_hi
             reach = radius  # the query: the interaction radius, or (1 + skin) times it where the list is recorded
             if wp.static(mode == RECORD):
                 reach = params.list_reach * radius
@@ -154,7 +154,7 @@ def create_force(spec: Spec, mode: int = GRID):
                     big_hj = params.support * hj
                     inside = True
                     if wp.static(key.adaptive_h):
-                        inside = (r <= wp.max(big_hi, big_hj)) and (r <= params.search * wp.min(big_hi, big_hj))
+                        inside = (r <= wp.max(big_hi, big_hj)) and (r <= params.search_factor * wp.min(big_hi, big_hj))
                     if inside:
                         inv_r = 1.0 / r
                         rhat = dx * inv_r  # r_ab / |r_ab|
@@ -237,7 +237,7 @@ def create_force(spec: Spec, mode: int = GRID):
                             if wp.static(key.balsara):
                                 alpha_j = alpha_j * balsara(div_v[j], curl_v[j], cj, 0.5 * big_hj)
                             q = viscous_pressures(alpha_i, alpha_j, ci, cj, rhoi, rhoj, params.beta, w_visc)
-                        pair = wp.vec2(pa, (p[j] + params.p_background) * inv_orho2_j)  # (A_a, A_b) without q
+                        pair = wp.vec2(pa, (p[j] + params.background_pressure) * inv_orho2_j)  # (A_a, A_b) without q
                         if wp.static(key.pressure_difference):  # the seed's (P_b - P_a) / (rho_a rho_b), fixed h
                             pair = wp.vec2(0.0, (p[j] - p[i]) * (inv_rhoi * inv_rhoj))
                         ai = pair[0] + q[0] * inv_orho2_i

@@ -80,8 +80,8 @@ class SphParams:
     n_active: int
     support: float  # support radius / h
     h_factor: float  # h = h_factor (m/rho)^(1/d)
-    search: float  # search factor s >= 1 (adaptive h)
-    h_tol: float
+    search_factor: float  # search factor s >= 1 (adaptive h)
+    h_tolerance: float
     h_max: float  # largest h a periodic box allows (queries must not wrap onto themselves)
     alpha: float
     beta: float
@@ -96,13 +96,13 @@ class SphParams:
     absorb_rate: float
     inlet_x: float  # open boundaries: the inlet and outlet planes [m] and the buffers' length [m]
     outlet_x: float
-    buffer: float
-    p_outlet: float  # the outlet buffer's pressure [Pa]
+    buffer_length: float
+    outlet_pressure: float  # the outlet buffer's pressure [Pa]
     outlet_relax: float  # the characteristic outlet's mean-flow time scale [s]
-    grave: wp.vec3  # where free slots are parked [m], grave_step apart (no two within a support)
-    grave_step: float
-    p_background: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
-    p_force_ref: float  # the pressure [Pa] the bodies' forces are measured against (gauge)
+    park_origin: wp.vec3  # where free slots are parked [m], park_step apart (no two within a support)
+    park_step: float
+    background_pressure: float  # background pressure [Pa] added in the momentum equation (tensile remedy)
+    force_reference_pressure: float  # the pressure [Pa] the bodies' forces are measured against (gauge)
     shift: float  # particle shifting: A U_ref [m/s] in dr = -A (H/2) U_ref dt grad C (Lind et al. 2012)
     list_reach: float  # recorded pairs: r <= list_reach H_a (1 + skin)
     courant: float

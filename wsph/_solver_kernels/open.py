@@ -101,7 +101,7 @@ def create_open_state(spec: Spec, inflow):
         if wp.static(key.continuity):
             rho = state.rho_pred
         vi = state.v[i]
-        pi = params.p_outlet
+        pi = params.outlet_pressure
         if kind == OUTLET:
             s = mirror_fluid(params, state, rho, mirror_across(x[i], params.outlet_x), state.h[i], t)
             if s[0] > 0.0:  # it drifts along the channel at the x-velocity it crossed with (each height its own,
@@ -116,10 +116,10 @@ def create_open_state(spec: Spec, inflow):
                 vi = wp.vec3(outlet_drift(drift, u, wave), 0.0, 0.0)
                 state.v[i] = vi
                 if wp.static(key.outlet_characteristic):
-                    ro = density_of(params.p_outlet, params.eos)
-                    impedance = ro * sound_speed(ro, 0.0, params.p_outlet, params.eos)
-                    j2 = impedance * section_perturbation(outlet) + s[1] - params.p_outlet
-                    pi = params.p_outlet + 0.5 * j2
+                    ro = density_of(params.outlet_pressure, params.eos)
+                    impedance = ro * sound_speed(ro, 0.0, params.outlet_pressure, params.eos)
+                    j2 = impedance * section_perturbation(outlet) + s[1] - params.outlet_pressure
+                    pi = params.outlet_pressure + 0.5 * j2
                     vi = vi + wp.vec3(0.5 * j2 / impedance, 0.0, 0.0)
         else:
             s = mirror_fluid(params, state, rho, mirror_across(x[i], params.inlet_x), state.h[i], t)
@@ -155,10 +155,10 @@ def create_open_transfer(spec: Spec, inflow):
             kind = state.kind[i]
             xi = state.x[i]
             if wp.static(key.outlet_characteristic):  # the section: the fluid within a buffer of the plane,
-                if kind == FLUID and xi[0] >= params.outlet_x - params.buffer and xi[0] < params.outlet_x:
+                if kind == FLUID and xi[0] >= params.outlet_x - params.buffer_length and xi[0] < params.outlet_x:
                     # weighted 4 s (1 - s) across it (a particle enters and leaves it smoothly), its velocity
                     # less the inflow's at the same y, z (a particle's own profile is no perturbation)
-                    f = (xi[0] - params.outlet_x + params.buffer) / params.buffer
+                    f = (xi[0] - params.outlet_x + params.buffer_length) / params.buffer_length
                     vol = 4.0 * f * (1.0 - f) * state.m[i] / state.rho[i]
                     volume += wp.float64(vol)
                     flux += wp.float64(vol * (state.v[i][0] - inflow(xi, t)[0]))
@@ -171,7 +171,7 @@ def create_open_transfer(spec: Spec, inflow):
                 else:
                     k = free[top - 1]
                     count[0] = top - 1
-                    state.x[k] = xi - wp.vec3(params.buffer, 0.0, 0.0)
+                    state.x[k] = xi - wp.vec3(params.buffer_length, 0.0, 0.0)
                     state.v[k] = state.v[i]
                     state.v_pred[k] = state.v[i]
                     state.a[k] = wp.vec3(0.0, 0.0, 0.0)
@@ -201,10 +201,10 @@ def create_open_transfer(spec: Spec, inflow):
             elif kind == OUTLET and xi[0] < params.outlet_x:  # flowed back into the domain
                 state.kind[i] = FLUID
                 flow[1] = flow[1] - wp.float64(state.m[i])
-            elif (kind == OUTLET and xi[0] >= params.outlet_x + params.buffer) or (
-                    kind == FLUID and xi[0] < params.inlet_x - params.buffer):  # left the buffers: a free slot
+            elif (kind == OUTLET and xi[0] >= params.outlet_x + params.buffer_length) or (
+                    kind == FLUID and xi[0] < params.inlet_x - params.buffer_length):  # left the buffers: a free slot
                 state.kind[i] = DEAD
-                state.x[i] = parked_position(params.grave, params.grave_step, i)
+                state.x[i] = parked_position(params.park_origin, params.park_step, i)
                 state.v[i] = wp.vec3(0.0, 0.0, 0.0)
                 state.v_pred[i] = wp.vec3(0.0, 0.0, 0.0)
                 state.a[i] = wp.vec3(0.0, 0.0, 0.0)
