@@ -1,8 +1,8 @@
 """Step a solver in your own loop and write its frames to USD, with the prims and primvars of ``wsph run``.
 
 A box floats in a tank of water; a wall probe and a wave gauge are read at every frame. The solver re-sorts its
-particles as it goes; the frames are written in id order (``state.in_id_order``), so particle k is the same
-particle in every frame.
+particles as it goes; the frames are written in id order, so particle k is the same particle in every frame (as
+``state.in_id_order("x")`` gives the positions at the end).
 
     python examples/write_frames.py --spacing 0.04 --t-end 0.2 --out frames.usdc
 """
@@ -10,6 +10,7 @@ particle in every frame.
 import argparse
 
 import numpy as np
+import warp as wp
 
 from wsph import Solver, StageWriter, geometry
 from wsph.bodies import Body
@@ -25,6 +26,8 @@ def main(argv=None):
     parser.add_argument("--out", default="frames.usdc")
     parser.add_argument("--device", default="cpu", help="Warp device (default cpu)")
     args = parser.parse_args(argv)
+    wp.config.log_level = wp.LOG_WARNING  # a script's choice: Warp's banner and compile lines off
+
 
     tank = geometry.Box((0.0, 0.0), (1.6, 0.8))
     box = Body("box", geometry.Box((0.6, 0.42), (1.0, 0.62)), "dynamic", density=500.0)
@@ -40,9 +43,10 @@ def main(argv=None):
             solver.advance_to(k / args.fps)
             writer.write()
     wall, level = probes.rows[-1]
+    first = state.in_id_order("x")[0]  # the particle of id 0, wherever the re-sorts put it
     print(f"wrote {args.out}: {writer.frames} frames, {solver.steps} steps; at t = {solver.time:.3g} s the wall "
           f"probe reads {wall:.4g} Pa, the gauge {level:.4g} m; the box is at y = "
-          f"{solver.bodies.position.numpy()[0][1]:.4g} m")
+          f"{solver.bodies.position.numpy()[0][1]:.4g} m, particle 0 at ({first[0]:.3g}, {first[1]:.3g}) m")
     return 0
 
 

@@ -22,14 +22,16 @@ def wsph(*argv, cwd=None):
     ["run", "floating-body", "--particles", "400", "--t-end", "0.005"],
     ["run", "wave-tank", "--particles", "600", "--t-end", "0.005"],
     ["run", "floating-body", "--body-size", "0.01,0.01"],  # an error: one line, no banner before it
+    ["run", "dam-break", "--verbose"],  # wsph's --verbose goes before the command: here an error, and quiet
+    ["run", "dam-break", "--device", "cuda:7"],  # no CUDA warning before the refusal
 ])
 def test_no_warp_banner_or_compile_lines(argv, tmp_path):
     """The scenes whose options build a configuration (initialising Warp) print nothing of Warp's: no start-up
     banner, no CUDA warning, no line per compiled module."""
     proc = wsph(*argv, "--out", str(tmp_path / "x.usdc"), "--progress-every", "0", cwd=tmp_path)
-    if "--body-size" in argv:
+    if argv[-1] in ("0.01,0.01", "--verbose", "cuda:7"):
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
-        assert proc.stderr.startswith("wsph run: error: --body-size")
+        assert proc.stderr.startswith(("wsph run: error: ", "wsph: error: "))
     else:
         assert proc.returncode == 0 and "wrote" in proc.stdout, proc.stderr[-2000:]
         assert proc.stderr == "", proc.stderr[-2000:]
@@ -59,6 +61,7 @@ def test_a_run_too_short_to_score_prints_no_score(capsys, tmp_path):
     out = capsys.readouterr().out
     assert "no score: the run (0.1 s) is shorter than the 1.9 s its score needs" in out and "draft" not in out
     assert f"wrote {tmp_path / 'f.bodies.csv'}: the pose, velocity, force and torque of body at 6 times" in out
+    assert f"wrote {tmp_path / 'f.usdc'} (and its chunk layers in {tmp_path / 'f.frames'}/)" in out
     result_units = cli.main(["run", "floating-body", "--particles", "400", "--t-end", "0.3", "--settle-time", "0.2",
                              "--out", str(tmp_path / "g.usdc")])
     assert result_units == 0
@@ -69,3 +72,18 @@ def test_a_run_too_short_to_score_prints_no_score(capsys, tmp_path):
 def test_a_probes_kind_is_checked_before_its_place():
     with pytest.raises(ValueError, match="p1: the kind must be 'probe' or 'gauge', got 'prob'"):
         check_measures([("prob", "p1", (1.0, 1.0))], ((0.0, 0.0), (4.0, 3.0)), 2)
+
+
+@pytest.mark.parametrize("kwargs,t,scored", [
+    ({"t_end": 3.2}, 3.2, False),  # averaged from 1.6 s, while the flow develops
+    ({"t_end": 8.0}, 8.0, True),  # from 4 s
+    ({"t_end": 5.5, "average_from": 5.0}, 5.5, True),  # the user's window, after 3 s
+    ({"t_end": 8.0, "average_from": 1.0}, 8.0, False),
+])
+def test_the_cylinder_scores_only_a_window_after_the_flow_has_developed(kwargs, t, scored):
+    from wsph.scenes import Cylinder
+
+    note = Cylinder(**kwargs).score_note(t)
+    assert (note is None) == scored, note
+    if not scored:
+        assert "while the flow develops (its first 3 s)" in note

@@ -146,3 +146,18 @@ def test_stage_writer_refuses_probes_of_another_state_and_writes_after_close(tmp
     stage = Usd.Stage.Open(str(tmp_path / "b.usda"))
     assert UsdGeom.Points(stage.GetPrimAtPath("/World/fluid")).GetPointsAttr().GetTimeSamples() == [25.0]
     assert not stage.GetPrimAtPath("/World/probes").IsValid()
+
+
+def test_frames_go_forward_in_time(tmp_path):
+    """A frame at the time of the last, or before it, is refused (a stage holds one time sample per frame)."""
+    from wsph.usd import UsdWriter
+
+    writer = UsdWriter(str(tmp_path / "t.usdc"), 50.0, np.ones(2))
+    x = np.zeros((2, 3))
+    writer.write_frame(0.0, x, x, np.ones(2))
+    for t in (0.0, -0.02):
+        with pytest.raises(ValueError, match=f"t = {t:g} s is not after the last frame's 0 s"):
+            writer.write_frame(t, x, x, np.ones(2))
+    writer.write_frame(0.02, x, x, np.ones(2))
+    writer.close()
+    assert writer.frames == 2

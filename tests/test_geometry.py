@@ -146,7 +146,7 @@ def test_probe_and_gauge_options_and_positions_are_checked():
         with pytest.raises(ValueError, match=f"--{kind} expects"):
             parse_measure(kind, text, dim)
     cfg, state = liquid(g.Box((0, 0), (1, 1)), [g.Box((0, 0), (2, 1.5))], 0.05)
-    with pytest.raises(ValueError, match=r"probe far: \[3, 0.5\] m is outside the tank \[0, 0\] .. \[2, 1.5\] m"):
+    with pytest.raises(ValueError, match=r"probe far: \(3, 0.5\) m is outside the tank \(0, 0\) .. \(2, 1.5\) m"):
         Probes(state, cfg.kernel, 0.15, 2, [("probe", "far", (3.0, 0.5))], ((0, 0), (2, 1.5)))
     with pytest.raises(ValueError, match="names must differ"):
         Probes(state, cfg.kernel, 0.15, 2, [("probe", "a", (0.0, 0.5)), ("gauge", "a", (1.0,))], ((0, 0), (2, 1.5)))

@@ -67,12 +67,12 @@ def test_probes_read_by_the_linear_fit(tmp_path):
 
 
 @pytest.mark.parametrize("argv,message", [
-    (["hydrostatic", "--probe", "far:3,0.5"], r"probe far: \[3, 0.5\] m is outside the tank \[0, 0\] .. \[2, 1.5\] m"),
+    (["hydrostatic", "--probe", "far:3,0.5"], r"probe far: \(3, 0.5\) m is outside the tank \(0, 0\) .. \(2, 1.5\) m"),
     (["hydrostatic", "--gauge", "g:1,2"], "--gauge expects NAME:x in 2D"),
     (["dam-break", "--dim", "3", "--probe", "p:1,1"], "--probe expects NAME:x,y,z in 3D"),
     (["dam-break", "--probe", "a:1,1", "--gauge", "a:2"], "names must differ"),
     (["dam-break", "--obstacle", "3,0:5,1"], r"obstacle 0 .* must lie inside the tank"),
-    (["dam-break", "--obstacle", "2,0:2.01,1"], "too thin for the spacing"),
+    (["dam-break", "--obstacle", "2,0:2.01,1"], "too coarse to resolve it"),
     (["dam-break", "--obstacle", "0,0:1.5,2.5"], "obstacles leave no room for the water column"),
     (["dam-break", "--obstacle", "2,0"], "--obstacle expects x0,y0"),
     (["dam-break", "--column", "1,2", "--tank", "0.5,3"], r"column \[1.0, 2.0\] must fit in the tank"),

@@ -93,10 +93,13 @@ def test_shock_tube_usd(tmp_path, capsys):
         (["run", "--out", "/dev/null/missing/x.usdc"], "cannot be made: '/dev/null' is not a folder"),
         (["run", "dam-break", "--column", "-1,2"], "error: --column must be 2 positive sizes"),  # read as a value
         (["run", "dam-break", "--obstacle", "2,0"], "--obstacle expects x0,y0[,z0]:x1,y1[,z1]"),  # not the usage
-        (["run", "dam-break", "--obstacle", "2,0:2.01,0.3"], "too thin for the spacing"),
+        (["run", "dam-break", "--obstacle", "2,0:2.01,0.3"], "spacing 0.025 m is too coarse to resolve it"),
         (["run", "dam-break", "--dim", "3", "--particles", "100", "--column", "1,2,0.02"], "--column"),
         (["run", "floating-body", "--body-size", "0.01,0.01"], "--body-size"),
-        (["run", "channel", "--bogus", "1"], "unrecognized arguments: --bogus"),  # no Warp banner before it
+        (["run", "channel", "--bogus", "1"], "unrecognized arguments: --bogus"),
+        (["run", "--fps", "inf"], "--fps must be positive and finite, got inf"),
+        (["bench", "--scene", "hydrostatic", "--probe", "p:1,1"], "unrecognized arguments: --probe"),  # no probes
+        (["run", "--t-e", "1"], "unrecognized arguments: --t-e"),  # options as written, no abbreviations
     ],
 )
 def test_bad_command_line_input(args, message, tmp_path, capsys, monkeypatch):

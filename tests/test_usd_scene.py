@@ -204,10 +204,14 @@ def test_bad_bodies_in_a_stage_are_refused_in_one_line(tmp_path, capsys, kwargs,
 
 
 def metre_stage(path, water=(0.25, 0.25, 0.25), water_size=(0.5, 0.5, 0.5), spacing=0.05, obstacle=None,
-                body=None, up="Y", unit=1.0, start=0.0, text=None):
+                body=None, up="Y", unit=1.0, start=0.0, text=None, probe_at=None):
     """A 2 x 1 x 0.5 m tank of cubes with a block of water, optionally an obstacle and a fixed body
-    (``(centre, size)`` each) [m, Y up]; with ``up="Z"`` and ``unit`` the same scene in other axes and units;
-    ``text`` writes that text instead (a file that is not valid USDA)."""
+    (``(centre, size)`` each) [m, Y up] and a probe prim ``far`` (at ``probe_at``, in stage units); with ``up="Z"``
+    and ``unit`` the same scene in other axes and units; ``text`` writes that text instead (a file that is not
+    valid USDA; ``"folder"``: a folder of that name); a string ``spacing`` is authored as a string."""
+    if text == "folder":
+        path.mkdir()
+        return path
     if text is not None:
         path.write_text(text)
         return path
@@ -228,10 +232,16 @@ def metre_stage(path, water=(0.25, 0.25, 0.25), water_size=(0.5, 0.5, 0.5), spac
         prim.AddScaleOp().Set(Gf.Vec3f(*np.abs(staged(size))))
         prim.GetPrim().CreateAttribute("wsph:role", Sdf.ValueTypeNames.String).Set(role)
         for k, v in attrs.items():
-            prim.GetPrim().CreateAttribute(k, Sdf.ValueTypeNames.Double).Set(v)
+            kind = Sdf.ValueTypeNames.String if isinstance(v, str) else Sdf.ValueTypeNames.Double
+            prim.GetPrim().CreateAttribute(k, kind).Set(v)
 
     cube("Tank", "container", (1.0, 0.5, 0.25), (2.0, 1.0, 0.5))
-    cube("Water", "fluid", water, water_size, **{"wsph:spacing": spacing / unit})
+    cube("Water", "fluid", water, water_size, **{"wsph:spacing": spacing if isinstance(spacing, str)
+                                                 else spacing / unit})
+    if probe_at is not None:
+        probe = UsdGeom.Xform.Define(stage, "/W/far")
+        probe.AddTranslateOp().Set(Gf.Vec3d(*probe_at))
+        probe.GetPrim().CreateAttribute("wsph:role", Sdf.ValueTypeNames.String).Set("probe")
     if obstacle:
         cube("Block", "obstacle", *obstacle)
     if body:
@@ -242,19 +252,25 @@ def metre_stage(path, water=(0.25, 0.25, 0.25), water_size=(0.5, 0.5, 0.5), spac
 
 @pytest.mark.parametrize("kwargs,options,message", [
     ({"water": (5.0, 0.25, 0.25)}, [], "/W/Water: the region holds no liquid inside the containers"),
-    ({"body": ((5.0, 0.5, 0.25), (0.2, 0.2, 0.2))}, [], "body 'Paddle' (bounds (4.9, 0.4, 0.15) .. (5.1, 0.6, 0.35) "
-                                                         "m) is not inside the container"),
+    ({"body": ((5.0, 0.5, 0.25), (0.2, 0.2, 0.2))}, [], "/W/Paddle (bounds (4.9, 0.4, 0.15) .. (5.1, 0.6, 0.35) m) "
+                                                         "is not inside the containers"),
     ({"obstacle": ((1.5, 0.2, 0.25), (0.3, 0.3, 0.3)), "body": ((1.55, 0.25, 0.25), (0.2, 0.2, 0.2))}, [],
-     "body 'Paddle' overlaps another body or an obstacle"),
+     "/W/Paddle overlaps /W/Block"),
     ({"obstacle": ((1.5, 0.2, 0.25), (0.05, 0.3, 0.3))}, [], "/W/Block: spacing 0.05 m is too coarse"),
     ({"spacing": 0.6}, [], "/W/Tank: spacing 0.6 m is too coarse to resolve it"),
     ({}, ["--spacing", "0.6"], "/W/Tank: spacing 0.6 m is too coarse to resolve it"),
     ({"text": '#usda 1.0\ndef Cube "A" { custom string wsph:role = "container" double size = 1 }\n'}, [],
      "is not a valid USD stage: "),
-    ({}, ["--probe", "p:3,0.5,0.25"], "probe p: [3, 0.5, 0.25] stage units is outside the tank [0, 0, 0] .. "
-                                      "[2, 1, 0.5] stage units"),
-    ({"up": "Z", "unit": 0.01}, ["--gauge", "g:300,-25"], "gauge g: [300, -25] stage units is outside the tank "
-                                                         "[0, -50] .. [200, 0] stage units"),
+    ({}, ["--probe", "p:3,0.5,0.25"], "probe p: (3, 0.5, 0.25) stage units is outside the tank (0, 0, 0) .. "
+                                      "(2, 1, 0.5) stage units"),
+    ({"up": "Z", "unit": 0.01}, ["--gauge", "g:300,-25"], "gauge g: (300, -25) stage units is outside the tank "
+                                                         "(0, -50) .. (200, 0) stage units"),
+    ({"up": "Z", "unit": 0.01}, ["--gauge", "g:30,-25,10"], "--gauge expects NAME:x,y in 3D"),  # Z up: x, y
+    ({"up": "Z", "unit": 0.01}, ["--spacing", "0"], "--spacing must be a positive length [stage units], got 0.0"),
+    ({"spacing": "abc"}, [], "/W/Water: wsph:spacing must be a positive number [stage units], got 'abc'"),
+    ({"probe_at": (300.0, 5.0, 10.0), "up": "Z", "unit": 0.01}, [],
+     "probe far: (300, 5, 10) stage units is outside the tank (0, -50, 0) .. (200, 0, 100) stage units"),
+    ({"text": "folder"}, [], "is a folder, not a USD file"),
 ])
 def test_geometry_and_stage_errors_are_one_line_with_the_prim(tmp_path, capsys, kwargs, options, message):
     """Every geometry and stage error of ``wsph run FILE.usda`` is one line naming the prim (or option) and what is

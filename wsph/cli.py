@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import re
 import sys
@@ -21,6 +22,9 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     """argparse, with its errors in one line (``wsph run: error: ...``, exit status 2) as the commands' own are,
     not after the full usage; ``--help`` still prints it."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, allow_abbrev=False, **kwargs)  # options as written: a scene has many of them
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -130,9 +134,10 @@ def _measures(args, scene) -> list:
     given = getattr(args, "measures", None) or []
     staged = hasattr(scene, "from_stage")
     try:
-        measures = [parse_measure(kind, text, scene.dim) for kind, text in given]
-        if staged and measures:
-            check_measures(measures, scene.stage_domain(), scene.dim, up=scene.up_index, unit="stage units")
+        measures = [parse_measure(kind, text, scene.dim, up=scene.up_index if staged else 1) for kind, text in given]
+        if staged:  # the options and the stage's own, in the stage's units and axes
+            check_measures(measures + scene.stage_measures(), scene.stage_domain(), scene.dim, up=scene.up_index,
+                           unit="stage units")
             measures = [scene.from_stage(*m) for m in measures]
         everything = measures + list(scene.measures() if hasattr(scene, "measures") else [])  # a stage's own too
         if everything:
@@ -181,7 +186,7 @@ def _built(scene, args):
     body that overlaps an obstacle, ...) raises UsageError naming the prim or option."""
     try:
         return scene.build(args.device)
-    except (ValueError, TypeError) as exc:
+    except ValueError as exc:
         raise UsageError(_as_typed(str(exc), type(scene))) from None
 
 
@@ -206,8 +211,8 @@ def _cmd_run(args) -> int:
     measures = _measures(args, scene)
     try:
         out = _output(args)
-        if not args.fps > 0:
-            raise ValueError(f"--fps must be positive, got {args.fps}")
+        if not (math.isfinite(args.fps) and args.fps > 0):
+            raise ValueError(f"--fps must be positive and finite, got {args.fps}")
         if not args.progress_every >= 0:
             raise ValueError(f"--progress-every must be >= 0 [s], got {args.progress_every}")
     except ValueError as exc:
@@ -225,7 +230,9 @@ def _cmd_run(args) -> int:
     except SimulationDiverged as exc:
         print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
         return 1
-    print(f"wrote {out}: {result.frames} frames; {result.summary()}")
+    chunks = os.path.splitext(out)[0] + ".frames"
+    layers = f" (and its chunk layers in {chunks}{os.sep})" if os.path.isdir(chunks) else ""
+    print(f"wrote {out}{layers}: {result.frames} frames; {result.summary()}")
     if result.probes_csv:
         print(f"wrote {result.probes_csv}: {', '.join(result.probes.names)} at {len(result.probes.times)} times")
     if result.bodies_csv:
@@ -340,7 +347,7 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
                    "cores as its work repays)")
     p.add_argument("--device", default="cpu", help="Warp device (default cpu)")
     p.add_argument("--json", action="store_true", help="print one JSON line")
-    _add_scene_options(p, scene_name)
+    _add_scene_options(p, scene_name, measures=False)
     p.set_defaults(func=_cmd_bench)
     p = sub.add_parser("chart", help="chart speed against accuracy, or draw the stability cases")
     p.add_argument("which", choices=["speed-accuracy", "stability", "dam-break-reference"])
@@ -360,8 +367,9 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
-def _add_scene_options(p, scene_name):
-    """Add one ``--kebab-name`` option per field of the scene's dataclass."""
+def _add_scene_options(p, scene_name, measures: bool = True):
+    """Add one ``--kebab-name`` option per field of the scene's dataclass (and, with ``measures``, the probe and
+    gauge options of a scene that has a tank)."""
     from . import scenes
     from .probes import PROBE_FITS
 
@@ -376,7 +384,7 @@ def _add_scene_options(p, scene_name):
         group.add_argument(flag, dest=f.name, type=_converter(str(f.type), flag), metavar=scenes.option_metavar(f, cls),
                            help=(scenes.option_help(cls, f) + ("; repeatable" if repeat else "")).replace("%", "%%"),
                            **repeat)  # argparse formats help with %
-    if hasattr(cls, "probe_domain"):
+    if measures and hasattr(cls, "probe_domain"):
         staged = hasattr(cls, "from_stage")  # a USD scene: in the stage's units and axes
         probe, gauge = (("NAME:x,y,z", STAGE_PROBE_HELP), ("NAME:a,b", STAGE_GAUGE_HELP)) if staged else \
             ((PROBE_FORM, PROBE_HELP), (GAUGE_FORM, GAUGE_HELP))
@@ -403,16 +411,14 @@ def _scene_name(argv) -> str | None:
 CUDA_DRIVER_WARNING = "Could not find or load the NVIDIA CUDA driver"
 
 
-def _init_warp(device: str) -> None:
-    """Initialise Warp; on the CPU without the CUDA warning that Warp's native library prints where no driver is
-    (noise to every CPU user). Everything else it prints still reaches stderr."""
+def _init_warp() -> None:
+    """Initialise Warp without the CUDA warning that Warp's native library prints where no driver is (noise to
+    every CPU user; a --device cuda:N there is refused in one line naming the devices there are). Everything else
+    it prints still reaches stderr."""
     import tempfile
 
     import warp as wp
 
-    if str(device).startswith("cuda"):
-        wp.init()
-        return
     sys.stderr.flush()
     saved = os.dup(2)
     with tempfile.TemporaryFile() as caught:
@@ -443,16 +449,6 @@ def _join_negative_values(argv: list) -> list:
     return out
 
 
-def _device_option(argv: list) -> str:
-    """The ``--device`` named on the command line (the CPU by default)."""
-    for k, arg in enumerate(argv):
-        if arg == "--device" and k + 1 < len(argv):
-            return argv[k + 1]
-        if arg.startswith("--device="):
-            return arg.split("=", 1)[1]
-    return "cpu"
-
-
 def main(argv=None) -> int:
     """Entry point; returns the exit status (0 success, 2 bad input)."""
     argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
@@ -460,10 +456,11 @@ def main(argv=None) -> int:
     # scene's options may (the h_factor default's help builds the scene's configuration)
     import warp as wp
 
-    if "--verbose" not in argv:
+    command = next((k for k, arg in enumerate(argv) if not arg.startswith("-")), len(argv))
+    if "--verbose" not in argv[:command]:  # wsph's own option, before the command
         wp.config.log_level = wp.LOG_WARNING  # the command line is an application: its choice, not the library's
-    if any(not arg.startswith("-") for arg in argv):  # a command: it runs on the CPU unless it takes a --device
-        _init_warp(_device_option(argv))
+    if command < len(argv):  # a command
+        _init_warp()
     parser = build_parser(_scene_name(argv))
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:

@@ -24,7 +24,8 @@ Y up, puts them at ``d = +-1e-17`` or so, and float32 inputs (USD's ``float3`` s
 surface, or of a wall band's far edge (``|d| <= SNAP dx``, ``|d -+ layers dx| <= SNAP dx``), lies on it, and a
 point on a surface is **outside** the shape, as exact arithmetic has it under the rules above (``d >= 0``): a
 container's face point is wall, an obstacle's or body's face point is fluid, a region's face point is left out,
-and a point on a band's far edge is out of the band (``layers`` layers whichever way the faces fall). The same
+and a point on a band's far edge is out of a container's band and in an obstacle's (as ``d < layers dx`` and
+``d >= -layers dx`` read: ``layers`` layers whichever way the faces fall). The same
 shapes in any units and up axis so give the same particles. ``SNAP = 1e-4`` covers float32's relative round-off
 ``2^-24 = 6e-8`` on coordinates up to 1600 spacings from the stage's origin, the distances themselves being
 float64 (meshes' too, :class:`TriangleMesh`); moving a point by ``1e-4 dx`` changes nothing a simulation can see,
@@ -43,11 +44,20 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
-__all__ = ["Shape", "Box", "Sphere", "Cylinder", "Capsule", "Polygon", "TriangleMesh", "Transformed", "box_mesh",
-           "lattice_points", "inside", "wall_points", "ring_points", "obstacle_points", "fill_points",
+__all__ = ["format_point", "Shape", "Box", "Sphere", "Cylinder", "Capsule", "Polygon", "TriangleMesh", "Transformed",
+           "box_mesh", "lattice_points", "inside", "wall_points", "ring_points", "obstacle_points", "fill_points",
            "smallest_extent", "SNAP"]
 
 SNAP = 1e-4  # [dx] a lattice point within SNAP dx of a surface lies on it (the module docstring)
+
+
+def format_point(point, unit: str = "m") -> str:
+    """Coordinates for a message: ``(1.5, 0.25) m``, 6 significant digits, round-off next to the largest
+    coordinate shown as 0 (no float32 noise, no ``np.float64``)."""
+    values = np.asarray(point, dtype=np.float64).reshape(-1)
+    scale = float(np.abs(values).max()) if values.size else 0.0
+    values = np.where(np.abs(values) <= 1e-6 * scale, 0.0, values)
+    return "(" + ", ".join(f"{v:.6g}" for v in values) + f") {unit}".rstrip()
 
 
 class Shape:

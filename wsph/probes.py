@@ -34,6 +34,7 @@ import numpy as np
 import warp as wp
 
 from . import kernels as _kernels
+from .geometry import format_point
 from .neighbours import NeighbourGrid
 
 __all__ = ["Probes", "PROBE_FITS", "parse_measure", "check_measures", "vector_component"]
@@ -148,12 +149,15 @@ def linear_fit_at_origin(mean_q: float, mean_d: wp.vec3, mean_dd: wp.mat33, mean
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
 
 
-def parse_measure(kind: str, text: str, dim: int) -> tuple[str, str, tuple]:
-    """``NAME:x,y[,z]`` (a probe: ``dim`` coordinates) or ``NAME:x[,z]`` (a gauge: ``dim - 1``) ->
-    (kind, name, coordinates); ``ValueError`` naming the option otherwise."""
+def parse_measure(kind: str, text: str, dim: int, up: int = 1) -> tuple[str, str, tuple]:
+    """``NAME:x,y[,z]`` (a probe: ``dim`` coordinates) or ``NAME:x[,z]`` (a gauge: ``dim - 1``, the horizontal
+    ones: x, z with ``up`` 1 (y up), x, y with ``up`` 2 (a Z-up stage's)) -> (kind, name, coordinates);
+    ``ValueError`` naming the option and its form otherwise."""
     option = f"--{kind}"
     want = dim if kind == "probe" else dim - 1
-    form = {("probe", 2): "NAME:x,y", ("probe", 3): "NAME:x,y,z", ("gauge", 2): "NAME:x", ("gauge", 3): "NAME:x,z"}
+    across = ",".join("xyz"[a] for a in range(dim) if a != up)
+    form = {("probe", 2): "NAME:x,y", ("probe", 3): "NAME:x,y,z", ("gauge", 2): "NAME:x",
+            ("gauge", 3): f"NAME:{across}"}
     name, sep, coords = str(text).partition(":")
     try:
         values = tuple(float(c) for c in coords.split(","))
@@ -163,11 +167,6 @@ def parse_measure(kind: str, text: str, dim: int) -> tuple[str, str, tuple]:
         raise ValueError(f"{option} expects {form[(kind, dim)]} in {dim}D (a name of letters, digits, _ . -), "
                          f"got {text!r}")
     return kind, name, values
-
-
-def _numbers(values) -> str:
-    """Coordinates for a message: ``[1.5, 0.25]``, 6 significant digits (no float32 noise or ``np.float64``)."""
-    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
 
 
 def check_measures(measures, domain, dim: int, up: int = 1, unit: str = "m") -> None:
@@ -187,8 +186,8 @@ def check_measures(measures, domain, dim: int, up: int = 1, unit: str = "m") -> 
         if point.shape != (len(axes),):
             raise ValueError(f"{kind} {name}: needs {len(axes)} coordinates in {dim}D, got {len(point)}")
         if np.any(point < lo[axes] - tol) or np.any(point > hi[axes] + tol):
-            raise ValueError(f"{kind} {name}: {_numbers(coords)} {unit} is outside the tank "
-                             f"{_numbers(lo[axes])} .. {_numbers(hi[axes])} {unit}")
+            raise ValueError(f"{kind} {name}: {format_point(coords, unit)} is outside the tank "
+                             f"{format_point(lo[axes], '')} .. {format_point(hi[axes], unit)}")
 
 
 class Probes:

@@ -28,8 +28,9 @@ class RunResult:
     (:class:`wsph.probes.Probes` with their recorded rows) and the CSV they went to, where the run had any, and
     the bodies' log (:class:`wsph.bodies.BodyLog`, a row per frame) and its CSV, where it had bodies; with an energy
     equation the energy clamp events (:attr:`wsph.solver.Solver.clamp_events`), else None. ``score_units``: the
-    unit of each score that has one (the scene's ``SCORE_UNITS``); ``score_time``: the simulated time [s] the
-    scene's score needs to mean anything (its ``score_time``, 0 for none): a shorter run's summary gives no score.
+    unit of each score that has one (the scene's ``SCORE_UNITS``); ``score_note``: why the score means nothing
+    yet, where the run was too short for it (the scene's ``score_note(t)``; the summary then gives no score), else
+    None.
     """
 
     steps: int
@@ -44,12 +45,7 @@ class RunResult:
     bodies_csv: str | None = None
     clamp_events: int | None = None
     score_units: dict = dataclasses.field(default_factory=dict)
-    score_time: float = 0.0
-
-    @property
-    def scored(self) -> bool:
-        """Whether the run lasted the time its score needs (``score_time``)."""
-        return self.time >= self.score_time * (1.0 - 1e-9)
+    score_note: str | None = None
 
     def summary(self) -> str:
         """Steps, wall time, particles and throughput, then the score with units (or why there is none)."""
@@ -58,9 +54,8 @@ class RunResult:
                  f"{rate:.3g} particle-steps/s"]
         if self.clamp_events is not None:
             parts.append(f"energy clamps {self.clamp_events}")
-        if self.score and not self.scored:
-            parts.append(f"no score: the run ({self.time:g} s) is shorter than the {self.score_time:.3g} s its score "
-                         "needs")
+        if self.score and self.score_note:
+            parts.append(f"no score: {self.score_note}")
         else:
             parts += [f"{k} {v:.4g}" + (f" {self.score_units[k]}" if k in self.score_units else "")
                       for k, v in self.score.items()]
@@ -235,4 +230,5 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                      probes_csv_path(out) if probes is not None and out is not None else None, bodies,
                      bodies_csv_path(out) if bodies is not None and out is not None else None,
                      solver.clamp_events if solver.key.energy else None,
-                     dict(getattr(scene, "SCORE_UNITS", {})), float(getattr(scene, "score_time", 0.0)))
+                     dict(getattr(scene, "SCORE_UNITS", {})),
+                     scene.score_note(solver.time) if hasattr(scene, "score_note") else None)

@@ -267,7 +267,7 @@ class UsdWriter:
 
     def write_frame(self, t, positions, velocities, widths, fields=None, boundary=None, probes=None, bodies=None,
                     ids=None, masses=None):
-        """Add a frame at simulation time ``t`` [s].
+        """Add a frame at simulation time ``t`` [s], later than the frame before (``ValueError`` otherwise).
 
         Args:
             positions, velocities: (n, 3) arrays [m], [m/s].
@@ -286,6 +286,9 @@ class UsdWriter:
         if self._bodies and set(bodies or {}) != set(self._bodies):
             raise ValueError(f"this stage has the bodies {sorted(self._bodies)}: pass bodies=... for each, every frame")
         code = self.time_code(t)
+        if self._last is not None and not code > self._last:
+            raise ValueError(f"t = {t:g} s is not after the last frame's {self._last / self.fps:g} s: each frame must "
+                             "come later than the one before (a time sample per frame)")
         for name, (position, q) in (bodies or {}).items():
             translate, orient = self._bodies[name]
             translate.Set(Gf.Vec3d(*(float(c) for c in position)), code)

@@ -390,8 +390,17 @@ class Cylinder(Channel):
             raise ValueError(f"average_from must be in [0, t_end) = [0, {self.t_end}) [s], got {a!r}")
 
     SCORE_UNITS = {**Channel.SCORE_UNITS, "dp": "Pa", "dp_se": "Pa", "la": "m", "la_se": "m"}
-    score_time = 3.0  # [s]: the flow round the cylinder develops from its start over the first seconds (the start's
-    # transients ring for a few); the validations average from 3 s or later (README's cylinder row)
+    DEVELOPED = 3.0  # [s]: the flow round the cylinder develops over its first seconds (the start's transients
+    # ring for a few); the validations average from 3 s or later
+
+    def score_note(self, t: float) -> str | None:
+        """Why the score of a run to ``t`` [s] means nothing yet, else None: its window (from ``average_from``,
+        default ``t / 2``) must begin once the flow has developed, at :attr:`DEVELOPED` s or later."""
+        start = 0.5 * t if self.average_from is None else self.average_from
+        if start >= self.DEVELOPED * (1.0 - 1e-9):
+            return None
+        return (f"the score would average from {start:g} s, while the flow develops (its first {self.DEVELOPED:g} "
+                f"s): run to --t-end {2.0 * self.DEVELOPED:g} or more, or give --average-from {self.DEVELOPED:g}")
 
     def _bodies(self) -> list:
         return [Body("cylinder", Sphere(tuple(self.center), 0.5 * self.diameter), "fixed")]

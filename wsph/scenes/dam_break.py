@@ -21,9 +21,9 @@ from .. import eos as _eos
 from ..geometry import Box, fill_points, wall_points
 from ..solver import SolverConfig
 from ..state import ParticleState
-from .liquid import LiquidOptions
+from .liquid import LiquidOptions, check_resolved
 from .tank import hydrostatic_density, lattice, layers_for, pad3, wall_layers, wall_thickness
-from .validate import Boxes, Floats, check_count, check_positive, check_resolved, check_solver_options
+from .validate import Boxes, Floats, check_count, check_positive, check_solver_options
 
 __all__ = ["DamBreak", "martin_moyce", "PYSPH_FRONT"]
 
@@ -91,7 +91,7 @@ class DamBreak(LiquidOptions):
         if any(c > t * (1 + 1e-9) for c, t in zip(self.column_size, self.tank_size, strict=True)):
             raise ValueError(f"column {self.column_size} must fit in the tank {self.tank_size}")
         self.config()
-        check_resolved("column", self.column_size, self.spacing)
+        check_resolved("column", min(self.column_size), self.spacing)
         self._check_obstacles()
 
     def _check_obstacles(self) -> None:
@@ -102,8 +102,7 @@ class DamBreak(LiquidOptions):
                 raise ValueError(f"{name}: needs {self.dim} coordinates per corner in {self.dim}D")
             if any(a < 0.0 or b > t for a, b, t in zip(lo, hi, self.tank_size, strict=True)):
                 raise ValueError(f"{name} must lie inside the tank [0, {self.tank_size}]")
-            if min(b - a for a, b in zip(lo, hi, strict=True)) < 3 * dx:
-                raise ValueError(f"{name} is too thin for the spacing {dx:.4g} m (at least 3 spacings across)")
+            check_resolved(name, min(b - a for a, b in zip(lo, hi, strict=True)), dx)
         if self.obstacles and len(self._fluid_points()) == 0:
             raise ValueError("obstacles leave no room for the water column")
 

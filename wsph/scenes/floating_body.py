@@ -23,9 +23,9 @@ import numpy as np
 
 from ..bodies import Body, angle_of
 from ..geometry import Box, Cylinder, Sphere, lattice_points, smallest_extent
-from .liquid import LiquidOptions, liquid
+from .liquid import LiquidOptions, check_resolved, liquid
 from .tank import pad3
-from .validate import Floats, check_count, check_positive, check_resolved, check_solver_options
+from .validate import Floats, check_count, check_positive, check_solver_options
 
 __all__ = ["FloatingBody", "SHAPES"]
 
@@ -93,7 +93,7 @@ class FloatingBody(LiquidOptions):
                              "(the body starts in the water or above it, below the lid)")
         if any(b >= t for b, t in zip(self.size[::2], self.tank_size[::2], strict=False)):
             raise ValueError(f"body_size {self.size} must be narrower than the tank {self.tank_size}")
-        check_resolved("body_size", self.size, self.spacing)
+        check_resolved("body_size", min(self.size), self.spacing)
 
     @property
     def tank_size(self) -> list:
@@ -123,15 +123,17 @@ class FloatingBody(LiquidOptions):
 
     SCORE_UNITS = {"draft": "m", "heave_amplitude_first": "m", "heave_amplitude_last": "m", "tilt": "rad"}
 
-    @property
-    def score_time(self) -> float:
-        """The simulated time [s] the score needs: the body at rest over the last third that it averages. After a
-        settling phase that third must begin after it (1.5 settle_time); without one the heave decays by itself,
-        and the run must last three heave periods ``2 pi sqrt(d / g)`` (d Archimedes' draft; the undamped period
-        without the added mass, a lower bound)."""
-        if self.settle_time > 0.0:
-            return 1.5 * self.settle_time
-        return 3.0 * 2.0 * math.pi * math.sqrt(self.expected_draft() / self.g)
+    def score_note(self, t: float) -> str | None:
+        """Why a run to ``t`` [s] is too short to score, else None: the score averages the last third, where the
+        body must be at rest. After a settling phase that third must begin after it (``t >= 1.5 settle_time``);
+        without one the heave decays by itself, and the run must last three heave periods ``2 pi sqrt(d / g)`` (d
+        Archimedes' draft; the undamped period without the added mass, a lower bound)."""
+        needs = (1.5 * self.settle_time if self.settle_time > 0.0
+                 else 3.0 * 2.0 * math.pi * math.sqrt(self.expected_draft() / self.g))
+        if t >= needs * (1.0 - 1e-9):
+            return None
+        return (f"the run ({t:g} s) is shorter than the {needs:.3g} s its score needs (the body at rest over its last "
+                "third)")
 
     def expected_draft(self) -> float:
         """Archimedes' draft [m]: the depth of the body's bottom below the still water where it floats."""

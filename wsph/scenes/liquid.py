@@ -27,12 +27,12 @@ import numpy as np
 from .. import eos as _eos
 from .. import kernels as _kernels
 from ..bodies import Bodies, Body
-from ..geometry import SNAP, Shape, fill_points, inside, smallest_extent, wall_points
+from ..geometry import SNAP, Shape, fill_points, format_point, inside, smallest_extent, wall_points
 from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import hydrostatic_density, layers_for, pad3
 
-__all__ = ["liquid", "LiquidOptions", "MIN_CELLS_ACROSS"]
+__all__ = ["liquid", "LiquidOptions", "check_resolved", "MIN_CELLS_ACROSS"]
 
 MIN_CELLS_ACROSS = 3  # a shape must be at least this many spacings across to be resolved
 
@@ -73,35 +73,42 @@ def _check_shapes(role: str, shapes, dim: int, spacing: float, labels=None) -> l
             raise TypeError(f"{label} must be a wsph.geometry shape, got {type(s).__name__}")
         if s.dim != dim:
             raise ValueError(f"{label} is {s.dim}D, the fluid region {dim}D")
-        extent = smallest_extent(s)
-        if extent < (MIN_CELLS_ACROSS - 2.0 * SNAP) * spacing:  # two faces, each snapped within SNAP dx (3 dx passes)
-            raise ValueError(f"{label}: spacing {spacing:g} m is too coarse to resolve it ({extent:g} m across: "
-                             f"at least {MIN_CELLS_ACROSS} spacings needed)")
+        check_resolved(label, smallest_extent(s), spacing)
     return shapes
 
 
-def _check_bodies(bodies, dim: int, spacing: float, containers, obstacles) -> list:
-    """The bodies, each resolvable, inside every container, and clear of the obstacles and of each other."""
+def check_resolved(label: str, extent: float, spacing: float) -> None:
+    """A shape (or a scene's size) ``extent`` [m] across must span at least :data:`MIN_CELLS_ACROSS` spacings to be
+    resolved (to the sampling's snap: each of two faces may lie within ``SNAP dx`` of the lattice's); ``ValueError``
+    naming ``label``, the extent and the spacing otherwise."""
+    if extent < (MIN_CELLS_ACROSS - 2.0 * SNAP) * spacing:
+        raise ValueError(f"{label}: spacing {spacing:.4g} m is too coarse to resolve it ({extent:.4g} m across: at "
+                         f"least {MIN_CELLS_ACROSS} spacings needed; more particles make the spacing finer)")
+
+
+def _check_bodies(bodies, dim: int, spacing: float, containers, obstacles, labels=None) -> list:
+    """The bodies, each resolvable, inside every container, and clear of the obstacles and of each other;
+    ``labels`` name the bodies and the obstacles in errors (default ``body 'NAME'``, ``obstacles[k]``)."""
     bodies = list(bodies)
     for k, b in enumerate(bodies):
         if not isinstance(b, Body):
             raise TypeError(f"bodies[{k}] must be a wsph.bodies.Body, got {type(b).__name__}")
-    _check_shapes("bodies", [b.shape for b in bodies], dim, spacing, [f"body {b.name!r}" for b in bodies])
+    labels = dict(labels or {})
+    names = labels.get("bodies") or [f"body {b.name!r}" for b in bodies]
+    obstacle_names = labels.get("obstacles") or [f"obstacles[{k}]" for k in range(len(obstacles))]
+    _check_shapes("bodies", [b.shape for b in bodies], dim, spacing, names)
     surfaces = [wall_points(b.shape, "obstacle", spacing, 1) for b in bodies]  # each body's outer layer
-    for b, surface in zip(bodies, surfaces, strict=True):
+    for name, b, surface in zip(names, bodies, surfaces, strict=True):
         lo, hi = b.shape.bounds()
         if any(not np.all(inside(c.signed_distance(surface), spacing)) for c in containers):
-            raise ValueError(f"body {b.name!r} (bounds {_corner(lo)} .. {_corner(hi)} m) is not inside the container")
-    for k, (b, surface) in enumerate(zip(bodies, surfaces, strict=True)):
-        for other in [o.shape for o in bodies[k + 1:]] + list(obstacles):
+            raise ValueError(f"{name} (bounds {format_point(lo, '')} .. {format_point(hi)}) is not inside the "
+                             "containers")
+    for k, (name, surface) in enumerate(zip(names, surfaces, strict=True)):
+        others = list(zip(names[k + 1:], [o.shape for o in bodies[k + 1:]], strict=True))
+        for other_name, other in others + list(zip(obstacle_names, obstacles, strict=True)):
             if np.any(inside(other.signed_distance(surface), spacing)):
-                raise ValueError(f"body {b.name!r} overlaps another body or an obstacle")
+                raise ValueError(f"{name} overlaps {other_name} (bodies touch nothing: no solid contact)")
     return bodies
-
-
-def _corner(point) -> str:
-    """A point for a message: ``(1.5, 0.25)``, 6 significant digits (no float32 noise)."""
-    return "(" + ", ".join(f"{float(v):.6g}" for v in point) + ")"
 
 
 def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float = 1000.0, g: float = 9.81,
@@ -129,8 +136,9 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
             this order), attached to the state as ``state.bodies``.
         absorb: ``(start, end, rate)`` an absorbing zone along x [m, m, 1/s] (:class:`~wsph.solver.SolverConfig`)
             or None.
-        labels: what errors call the shapes: ``{"fluid": str, "containers": [str], "obstacles": [str]}``, any of
-            them (default ``fluid``, ``containers[k]``, ``obstacles[k]``; e.g. a USD scene's prim paths).
+        labels: what errors call the shapes: ``{"fluid": str, "containers": [str], "obstacles": [str],
+            "bodies": [str]}``, any of them (default ``fluid``, ``containers[k]``, ``obstacles[k]``,
+            ``body 'NAME'``; e.g. a USD scene's prim paths).
         device: Warp device.
 
     Raises:
@@ -158,11 +166,11 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
     _check_shapes("fluid", [fluid], dim, dx, [fluid_label])
     if not containers:
         raise ValueError("containers: at least one container must hold the liquid")
-    bodies = _check_bodies(bodies, dim, dx, containers, obstacles)
+    bodies = _check_bodies(bodies, dim, dx, containers, obstacles, labels)
     points = fill_points(fluid, dx, containers, list(obstacles) + [b.shape for b in bodies])
     if len(points) == 0:
         raise ValueError(f"{fluid_label}: the region holds no liquid inside the containers and outside the obstacles "
-                         f"(it spans {_corner(fluid.bounds()[0])} .. {_corner(fluid.bounds()[1])} m)")
+                         f"(it spans {format_point(fluid.bounds()[0], '')} .. {format_point(fluid.bounds()[1])})")
     layers = layers_for(k.support * hf * dx, dx)
     walls = np.concatenate([wall_points(s, "container", dx, layers) for s in containers]
                            + [wall_points(s, "obstacle", dx, layers) for s in obstacles])

@@ -32,7 +32,7 @@ from functools import cached_property
 import numpy as np
 
 from ..bodies import Body, mass_properties
-from ..geometry import Box, Capsule, Cylinder, Sphere, Transformed, TriangleMesh, fill_points
+from ..geometry import Box, Capsule, Cylinder, Sphere, Transformed, TriangleMesh, fill_points, format_point
 from .liquid import LiquidOptions, liquid
 
 __all__ = ["UsdScene", "GeometryWarning", "ROLES", "USD_SUFFIXES"]
@@ -40,6 +40,7 @@ __all__ = ["UsdScene", "GeometryWarning", "ROLES", "USD_SUFFIXES"]
 ROLES = ("container", "obstacle", "fluid", "probe", "gauge", "body")
 BODY_MOTIONS = ("fixed", "dynamic", "kinematic")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
+_SHAPES = ("Cube", "Sphere", "Cylinder", "Capsule", "Mesh")
 _TO_Y_UP = {"Y": np.eye(3), "Z": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])}
 
 
@@ -53,6 +54,7 @@ def _usd_error(exc) -> str:
 
     found = re.findall(r"Error in '[^']*' at line \d+ in file \S+ : '(.*?)'\s*(?=Error in|$)", str(exc), re.S)
     text = "; ".join(f for f in found if "Failed to open layer" not in f) or str(exc)
+    text = re.sub(r"\bpxrInternal\w*::", "", text)  # USD's C++ namespace, no help to a user
     return " ".join(text.split())
 
 
@@ -103,26 +105,27 @@ def _shape(prim, frame: np.ndarray):
             return TriangleMesh(moved, np.array(faces))
         except ValueError as exc:
             raise ValueError(f"{name}: {exc}") from None
+    if kind not in _SHAPES:
+        raise ValueError(f"{name}: wsph:role on a {kind or 'typeless prim'}; a shape must be a Cube, Sphere, Cylinder, "
+                         "Capsule or Mesh")
     rotation, scale, translation = _split(m, name)
     if kind == "Cube":
         half = 0.5 * float(prim.GetAttribute("size").Get() or 2.0) * scale
         return Transformed(Box(tuple(-half), tuple(half)), rotation=rotation, translation=tuple(translation))
     if not np.allclose(scale, scale[0], rtol=1e-6):
-        raise ValueError(f"{name}: a {kind} takes uniform scaling only, got scales {scale.tolist()}")
+        staged = scale / np.linalg.norm(frame[:3, 0])  # the stage's own scales, without its unit
+        raise ValueError(f"{name}: a {kind} takes uniform scaling only, got scales {format_point(staged, '')}")
     s = float(scale[0])
     radius = float(prim.GetAttribute("radius").Get() or 1.0) * s
     if kind == "Sphere":
         return Transformed(Sphere((0.0, 0.0, 0.0), radius), rotation=rotation, translation=tuple(translation))
-    if kind in ("Cylinder", "Capsule"):
-        height = float(prim.GetAttribute("height").Get() or 2.0) * s
-        axis = _axis(prim)
-        end = np.zeros(3)
-        end[axis] = 0.5 * height
-        local = (Cylinder(tuple(-end), radius, height, axis=axis) if kind == "Cylinder"
-                 else Capsule(tuple(-end), tuple(end), radius))
-        return Transformed(local, rotation=rotation, translation=tuple(translation))
-    raise ValueError(f"{name}: wsph:role on a {kind or 'typeless prim'}; a shape must be a Cube, Sphere, Cylinder, "
-                     "Capsule or Mesh")
+    height = float(prim.GetAttribute("height").Get() or 2.0) * s  # a Cylinder or a Capsule
+    axis = _axis(prim)
+    end = np.zeros(3)
+    end[axis] = 0.5 * height
+    local = (Cylinder(tuple(-end), radius, height, axis=axis) if kind == "Cylinder"
+             else Capsule(tuple(-end), tuple(end), radius))
+    return Transformed(local, rotation=rotation, translation=tuple(translation))
 
 
 def _time_samples(prim) -> list[float]:
@@ -241,6 +244,9 @@ class UsdScene(LiquidOptions):
     settle_time: float = 0.0
 
     def __post_init__(self):
+        if self.spacing is not None and not (isinstance(self.spacing, (int, float)) and math.isfinite(self.spacing)
+                                             and self.spacing > 0.0):
+            raise ValueError(f"spacing must be a positive length [stage units], got {self.spacing!r}")
         self._info  # noqa: B018 - read the stage now: every error before any work
 
     dim = 3
@@ -252,6 +258,8 @@ class UsdScene(LiquidOptions):
     def _info(self) -> dict:
         from pxr import Tf, Usd, UsdGeom
 
+        if os.path.isdir(self.path):
+            raise ValueError(f"scene file {self.path!r} is a folder, not a USD file")
         if not os.path.isfile(self.path):
             raise ValueError(f"scene file {self.path!r} does not exist")
         try:
@@ -267,7 +275,7 @@ class UsdScene(LiquidOptions):
         frame = np.eye(4)
         frame[:3, :3] = to_wsph * unit
         spacing = None if self.spacing is None else float(self.spacing) * unit
-        labels = {role: [] for role in ("fluid", "container", "obstacle")}
+        labels = {role: [] for role in ("fluid", "container", "obstacle", "body")}
         for prim in stage.Traverse():
             attr = prim.GetAttribute("wsph:role")
             if not attr or not attr.HasAuthoredValue():
@@ -276,16 +284,20 @@ class UsdScene(LiquidOptions):
             if role not in ROLES:
                 raise ValueError(f"{prim.GetPath()}: wsph:role must be one of {', '.join(ROLES)}, got {role!r}")
             if role in ("probe", "gauge"):
-                point = to_wsph @ _world_matrix(prim)[:3, 3] * unit
-                parts[role].append((prim.GetName(), point))
+                staged = _world_matrix(prim)[:3, 3]
+                parts[role].append((prim.GetName(), to_wsph @ staged * unit, staged))
                 continue
             shape = _shape(prim, frame)
             parts[role].append(_body(prim, shape, frame) if role == "body" else shape)
-            if role != "body":
-                labels[role].append(str(prim.GetPath()))
+            labels[role].append(str(prim.GetPath()))
             given = prim.GetAttribute("wsph:spacing")
             if role == "fluid" and spacing is None and given and given.HasAuthoredValue():
-                spacing = float(given.Get()) * unit
+                value = given.Get()
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value)
+                                                                                         and value > 0.0):
+                    raise ValueError(f"{prim.GetPath()}: wsph:spacing must be a positive number [stage units], got "
+                                     f"{value!r}")
+                spacing = float(value) * unit
         if len(parts["fluid"]) != 1:
             raise ValueError(f"{self.path}: needs exactly one prim with wsph:role = \"fluid\", found "
                              f"{len(parts['fluid'])}")
@@ -297,7 +309,7 @@ class UsdScene(LiquidOptions):
         return {"parts": parts, "spacing": spacing, "unit": unit, "up": up, "root": root.GetPath() if root else None,
                 "start": float(stage.GetStartTimeCode()), "per_second": float(stage.GetTimeCodesPerSecond()),
                 "labels": {"fluid": labels["fluid"][0], "containers": labels["container"],
-                           "obstacles": labels["obstacle"]}}
+                           "obstacles": labels["obstacle"], "bodies": labels["body"]}}
 
     @property
     def particles(self) -> int:
@@ -325,8 +337,16 @@ class UsdScene(LiquidOptions):
     def measures(self) -> list:
         """The stage's probes and gauges, ``(kind, name, coordinates)`` in wsph's frame."""
         p = self._read()["parts"]
-        return ([("probe", name, tuple(point)) for name, point in p["probe"]]
-                + [("gauge", name, (point[0], point[2])) for name, point in p["gauge"]])
+        return ([("probe", name, tuple(point)) for name, point, _ in p["probe"]]
+                + [("gauge", name, (point[0], point[2])) for name, point, _ in p["gauge"]])
+
+    def stage_measures(self) -> list:
+        """The stage's probes and gauges, ``(kind, name, coordinates)`` in the stage's units and axes (a gauge its
+        two horizontal coordinates), as :meth:`from_stage` takes them."""
+        p = self._read()["parts"]
+        across = [a for a in range(3) if a != self.up_index]
+        return ([("probe", name, tuple(staged)) for name, _, staged in p["probe"]]
+                + [("gauge", name, tuple(staged[across])) for name, _, staged in p["gauge"]])
 
     def probe_domain(self):
         """The containers' bounds (lo, hi) [m]."""

@@ -7,8 +7,7 @@ import math
 from .. import kernels as _kernels
 from ..solver import RANGES, check_setting
 
-__all__ = ["check_count", "check_positive", "check_resolved", "check_solver_options", "Floats", "Boxes", "parse_floats",
-           "parse_box"]
+__all__ = ["check_count", "check_positive", "check_solver_options", "Floats", "Boxes", "parse_floats", "parse_box"]
 
 # annotations of scene fields that the command line parses: ``Floats`` from "a,b[,c]", ``Boxes`` from repeated
 # "x0,y0[,z0]:x1,y1[,z1]" options (a tuple of (lo, hi) corner pairs)
@@ -37,14 +36,6 @@ def parse_box(text: str, name: str) -> tuple:
         raise ValueError(f"{name} expects two corners of as many coordinates with x1 > x0, y1 > y0 (, z1 > z0), "
                          f"got {text!r}")
     return lo, hi
-
-def check_resolved(name: str, sizes, spacing: float, cells: int = 3) -> None:
-    """Each of ``sizes`` [m] (a shape's sides) must span at least ``cells`` particle spacings (to round-off), the
-    least a shape needs to be resolved; ``ValueError`` naming ``name``, the size and the spacing otherwise."""
-    smallest = min(sizes)
-    if smallest < cells * spacing * (1.0 - 1e-6):
-        raise ValueError(f"{name} {', '.join(f'{v:g}' for v in sizes)} m: {smallest:g} m is too thin for the spacing "
-                         f"{spacing:.4g} m (at least {cells} spacings across; more particles make the spacing finer)")
 
 
 def check_count(name: str, value, minimum: int) -> None:
