@@ -117,8 +117,8 @@ def test_usd_of_a_changing_particle_count(tmp_path):
 
 
 @pytest.mark.parametrize("kwargs,message", [
-    (dict(center=(0.2, 0.03)), "body 'cylinder' .* must clear the walls and the buffers"),
-    (dict(center=(0.04, 0.2)), "must clear the walls and the buffers"),
+    (dict(centre=(0.2, 0.03)), "body 'cylinder' .* must clear the walls and the buffers"),
+    (dict(centre=(0.04, 0.2)), "must clear the walls and the buffers"),
     (dict(nu=0.0), "nu must be positive"),
     (dict(u_mean=-0.1), "u_mean must be positive"),
     (dict(diameter=0.0), "diameter must be positive"),

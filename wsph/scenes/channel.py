@@ -335,7 +335,7 @@ class Cylinder(Channel):
 
     Attributes:
         diameter: the cylinder's diameter D [m], > 0.
-        center: its centre x,y [m].
+        centre: its centre x,y [m].
         outlet_pressure: the outlet's pressure [Pa], >= 0 (default: rho0 u_max^2): a background that keeps the
             wake's pressure positive (without one and without shifting the fluid opened voids, the tensile
             instability: 1.7% of the particles lost in 6 s at 0, D = 10 spacings). The fluid starts at this level,
@@ -371,7 +371,7 @@ class Cylinder(Channel):
     particles: int = 9000
     t_end: float = 8.0
     diameter: float = 0.1
-    center: Floats = (0.2, 0.2)
+    centre: Floats = (0.2, 0.2)
     outlet_pressure: float | None = None
     shift: float = 2.0
     average_from: float | None = None
@@ -379,8 +379,8 @@ class Cylinder(Channel):
 
     def __post_init__(self):
         check_positive(self, "diameter")
-        if len(self.center) != 2 or not all(math.isfinite(v) for v in self.center):
-            raise ValueError(f"center must be two finite coordinates x,y [m], got {self.center!r}")
+        if len(self.centre) != 2 or not all(math.isfinite(v) for v in self.centre):
+            raise ValueError(f"centre must be two finite coordinates x,y [m], got {self.centre!r}")
         if self.outlet_pressure is not None and not (math.isfinite(self.outlet_pressure)
                                                      and self.outlet_pressure >= 0.0):
             raise ValueError(f"outlet_pressure must be >= 0 [Pa], got {self.outlet_pressure!r}")
@@ -403,7 +403,7 @@ class Cylinder(Channel):
                 f"s): run to --t-end {2.0 * self.DEVELOPED:g} or more, or give --average-from {self.DEVELOPED:g}")
 
     def _bodies(self) -> list:
-        return [Body("cylinder", Sphere(tuple(self.center), 0.5 * self.diameter), "fixed")]
+        return [Body("cylinder", Sphere(tuple(self.centre), 0.5 * self.diameter), "fixed")]
 
     def build(self, device=None):
         length, height = self.channel
@@ -436,13 +436,13 @@ class Cylinder(Channel):
     def _wake_offsets(self) -> np.ndarray:
         """The wake probes' distances behind the cylinder's back point [m]: every quarter spacing, to
         ``WAKE_READ`` diameters or the outlet, whichever is nearer."""
-        reach = min(WAKE_READ * self.diameter, self.channel[0] - self.center[0] - 0.5 * self.diameter)
+        reach = min(WAKE_READ * self.diameter, self.channel[0] - self.centre[0] - 0.5 * self.diameter)
         return np.arange(0.0, reach, 0.25 * self.spacing)
 
     def _probes_for(self, state) -> Probes:
         """The front, back and wake probes, made once for ``state``."""
         if self._probes.get("state") is not state:
-            (xc, yc), r = self.center, 0.5 * self.diameter
+            (xc, yc), r = self.centre, 0.5 * self.diameter
             wake = [("probe", f"wake{k}", (xc + r + d, yc)) for k, d in enumerate(self._wake_offsets)]
             self._probes.update(state=state, probes=Probes(
                 state, self.kernel, float(state.h.numpy()[0]), 2,
