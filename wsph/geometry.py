@@ -446,7 +446,8 @@ def ring_points(circle: Sphere, dx: float, layers: int) -> np.ndarray:
     each; alternate rings turned by half a spacing), so that the wall is symmetric about the line ``y = y_c`` through
     the centre at any spacing.
     Lattice points inside the circle follow the lattice's alignment instead: a cylinder off a lattice line is an
-    asymmetric wall (Schäfer & Turek's at 12 and 14 spacings across: C_D +3%, C_L of the wrong sign; README.md)."""
+    asymmetric wall (Schäfer & Turek's at 12 and 14 spacings across: C_D +3%, C_L of the wrong sign;
+    docs/validation.md)."""
     if not isinstance(circle, Sphere) or circle.dim != 2:
         raise ValueError(f"ring_points needs a 2D Sphere (a circle), got {circle!r}")
     if isinstance(layers, bool) or not isinstance(layers, int) or layers < 1:

@@ -131,16 +131,16 @@ class SolverConfig:
             drift at, ``v + v_shift`` (the ``-rho div v_shift`` of the ALE form, Sun et al. 2017), so the density
             follows the particles' spacing as it does without shifting: an open flow keeps its particle count
             (without it a cylinder's wake thins, -2% of the fluid in 5 s). The density then carries the
-            arrangement's noise: a periodic Taylor-Green vortex decays worse with it (README.md). The force pass
-            takes the last drift's v_shift, half a step behind the drift it integrates over (v_shift changes
-            slowly).
+            arrangement's noise: a periodic Taylor-Green vortex decays worse with it (docs/validation.md). The
+            force pass takes the last drift's v_shift, half a step behind the drift it integrates over (v_shift
+            changes slowly).
         shift_momentum: with ``shift_continuity``, dv/dt gains ``(v_shift . grad) v``, the change of the velocity
             field along the shifting (the ALE momentum equation's convective term, Oger et al. 2016; Lind et al.
             2012's Taylor correction as a rate), so that a shifted particle takes the velocity of the point it is
             moved to; the gradient is summed over the fluid and no-slip walls at their mirrored velocity. Without
             it the shifting carries the velocity with the particle across a boundary layer's gradient: a
-            cylinder's lift (Schafer & Turek 2D-1, 14 spacings) read 2.4x the reference, with it 1.16x (README.md).
-            Not a pair force: the bodies' forces do not see it.
+            cylinder's lift (Schafer & Turek 2D-1, 14 spacings) reads 2.4x the reference, with it 1.16x
+            (docs/validation.md). Not a pair force: the bodies' forces do not see it.
         sort_every: reorder the particle arrays by grid cell every this many steps (locality; 0 = never).
         neighbour_skin: with fixed h on the CPU, the force pass loops over a Verlet neighbour list of the
             pairs within ``(1 + skin) H``, recorded by a grid pass and re-recorded once a particle has moved

@@ -22,7 +22,7 @@ __all__ = ["create_kick_drift", "create_kick"]
 def clamped_energy(u: float, clamps: wp.array(dtype=wp.int32), i: int) -> float:
     """An internal energy [J/kg] held at 0 from below; each clamp counted in particle i's slot of ``clamps`` (the
     host sums them: one writer a slot, since Warp's CPU atomics are plain adds and the host threads would race
-    on one counter), so that a run reports the energy it was given (issue 16)."""
+    on one counter), so that a run reports the energy it was given."""
     if u < 0.0:
         clamps[i] = clamps[i] + 1
         return 0.0

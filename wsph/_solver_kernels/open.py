@@ -70,9 +70,8 @@ def create_open_state(spec: Spec, inflow):
         interpolated velocity (the profile's mean over it, not its value: +53% on the first row of a parabola);
         the departure from the inflow's profile has little of it where the flow is like the inflow (a ramped
         start), and an outlet particle's drift takes only its change since the crossing. A first-order
-        extrapolation (the kernel-corrected value and gradient, Liu & Liu 2006) was tried for the pressure at the
-        outlet: no less reflection (a pulse's 8%), a noisier channel (velocity error 0.93% against 0.45%, session
-        10)."""
+        extrapolation (the kernel-corrected value and gradient, Liu & Liu 2006) of the outlet's pressure reflects
+        no less (a pulse's 8%) and makes the channel noisier (velocity error 0.93% against 0.45%)."""
         radius = params.support * hi
         s = wp.vec3()
         query = wp.hash_grid_query(params.grid, xm, radius, 0)

@@ -337,32 +337,27 @@ class Cylinder(Channel):
         diameter: the cylinder's diameter D [m], > 0.
         centre: its centre x,y [m].
         outlet_pressure: the outlet's pressure [Pa], >= 0 (default: rho0 u_max^2): a background that keeps the
-            wake's pressure positive (without one and without shifting the fluid opened voids, the tensile
+            wake's pressure positive (without one and without shifting the fluid opens voids, the tensile
             instability: 1.7% of the particles lost in 6 s at 0, D = 10 spacings). The fluid starts at this level,
             the plane Poiseuille drop above it. The cylinder's force is measured from it
             (``SolverConfig.force_reference_pressure``): the symmetric pressure gradient's sum of a constant
-            pressure does not cancel round the body's disordered neighbours. With the defaults at D = 10 spacings
-            (C_D over 2-6 s) the exact reaction gives 5.76 at this level against 5.43 measured from it, and
-            measured from the level the drag still moves with it: 5.62, 5.43, 5.36 at 0, rho0 u_max^2 and twice
-            that (the flow's change and the readout's not separated). Earlier figures came from runs that started
-            at 0 below the outlet's level and rang with that step for some 10 s.
+            pressure does not cancel round the body's disordered neighbours (at D = 10 spacings, C_D over 2-6 s,
+            the exact reaction gives 5.76 at this level, 5.43 measured from it).
         delta_gradient: what delta-SPH leaves alone [-], hydrostatic (default) or renormalised, as the channel's.
             The hydrostatic form diffuses the flow's own density gradient where the body truncates the fluid's
             support, at a rate that does not fall with the resolution, and lowers the drag and the front-back
-            pressure difference (README's cylinder row). With the defaults otherwise the renormalised form gives
-            C_D 5.688 (+1.9%) and the pressure difference 0.1259 Pa (+7%) at 10 spacings (3-8 s), and 5.796
-            (+3.9%) and 0.133 Pa (+13%) at 14 (2-6 s): further from the reference at the finer resolution, where
-            the hydrostatic form converges from below.
+            pressure difference. The renormalised form gives C_D 5.688 (+1.9%) and the pressure difference
+            0.1259 Pa (+7%) at 10 spacings (3-8 s), 5.796 (+3.9%) and 0.133 Pa (+13%) at 14 (2-6 s): further from
+            the reference at the finer resolution, where the hydrostatic form converges from below
+            (docs/validation.md).
         shift: particle-shifting coefficient A [-], in [0, 100] (default 2), as the channel's: the particles
-            round the body and in its wake stay regular; with the cylinder's wall sampled as fitted rings
-            (:func:`wsph.geometry.ring_points`) the drag is within 1.5% of Schäfer & Turek's at 10, 14 and 20
-            spacings, -1.5 to -0.9% (README's cylinder row; -2.7 to -1.2% before the momentum equation saw the
-            shifting; without shifting +4 to +5%, from runs that started below the outlet's level). The
-            continuity equation sees the shifting (``SolverConfig.shift_continuity``): without that the fluid's
-            particle count drifted down (-2% over 1-6 s at 10 spacings, thinning along the wake). So does the
-            momentum equation (``SolverConfig.shift_momentum``): without that the lift read 2-3x the reference
-            from 12 spacings (0.0255 +- 0.0043 over 3-60 s at 14), with it 0.0123 over 3-40 s at 14 (README's
-            cylinder row).
+            round the body and in its wake stay regular (without shifting the drag reads +4 to +5%); with the
+            cylinder's wall sampled as fitted rings (:func:`wsph.geometry.ring_points`) the drag is within 1.5% of
+            Schäfer & Turek's at 10, 14 and 20 spacings. The continuity equation sees the shifting
+            (``SolverConfig.shift_continuity``: without it the fluid's particle count drifts down, -2% over 1-6 s
+            at 10 spacings, thinning along the wake), and so does the momentum equation
+            (``SolverConfig.shift_momentum``: without it the lift reads 2-3x the reference from 12 spacings, with
+            it 0.0123 over 3-40 s at 14 against 0.0106; docs/validation.md).
         average_from: the start of the window the score averages the coefficients over [s], in [0, t_end)
             (default: the last half).
     """

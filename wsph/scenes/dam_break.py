@@ -6,7 +6,7 @@ wall at x = 0, floor at y = 0, y up; by default the column fills [0, L] x [0, 2L
 tank is [0, 4L] x [0, 3L] (x [0, D]), closed by a lid; ``column``, ``tank`` and box ``obstacles`` pose others.
 References: the surge front Z = x_front/L against T = t sqrt(2g/L), measured by
 Martin & Moyce (1952) (``wsph/data/dam_break_martin_moyce_1952.csv``), and
-PySPH's WCSPH front at 50 particles across L (issue #4).
+PySPH's WCSPH front at 50 particles across L.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ The smoothing length is 5/6 of the kernel's default (for the cubic spline
 inside the shock by about the kernel's width, since the profile is the exact
 jump smoothed by the kernel (the exact 2D solution smoothed by the cubic spline at
 the shell's H peaks at 0.9815 R for H = 1.4 dx, which the default eta = 1.2 gives).
-The measured radius and peak are in README.md (Accuracy) and ``tests/test_gas.py``.
+The measured radius and peak are in docs/validation.md and ``tests/test_gas.py``.
 """
 
 from __future__ import annotations

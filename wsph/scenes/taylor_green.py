@@ -9,7 +9,7 @@ keeps the particles regular with particle shifting (Lind et al. 2012), takes the
 pressure gradient in the seed's difference form (exact for a uniform pressure, so the
 negative pressures of the vortex cores do not clump the particles) and normalises the
 laminar term by the discrete kernel moment (the Morris operator is otherwise weak by
-the lattice's moment at every resolution). The measured errors are in README.md
+the lattice's moment at every resolution). The measured errors are in docs/validation.md
 (Accuracy; Stability, particle disorder) and their tests in ``tests/test_liquid.py``.
 """
 
@@ -42,7 +42,7 @@ class TaylorGreen:
         h_factor: h / particle spacing [-], in (0, 20] (default: the kernel's default_h_factor).
         c0_factor: c0 = c0_factor U [-], > 0.
         shift: particle-shifting coefficient A in wsph's dr = -A (H/2) U dt grad C [-], >= 0 (0: plain WCSPH;
-            README.md gives the measured sweep of A).
+            docs/validation.md gives the measured sweep of A).
         delta: delta-SPH density diffusion coefficient [-], in [0, 1].
         pressure_gradient: the pressure gradient's form [-], "difference" or "symmetric" (see SolverConfig).
         laminar_normalised: normalise the laminar term by the discrete kernel moment [-], true or false.
