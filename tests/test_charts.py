@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wsph import charts, cli
+from wsph import charts, cli, kernels
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = {"shock-tube", "gresho", "taylor-green", "hydrostatic", "dam-break", "sedov", "channel", "cylinder",
@@ -95,3 +95,24 @@ def test_peer_points_are_pysphs_rows_for_the_same_problem():
     sedov = {p["scheme"]: p["error"] for p in charts.peer_points("sedov")}
     assert sedov == pytest.approx({"mpm": 0.26, "tsph": 0.14, "magma2": 0.31, "psph": 0.33})  # 1 - peak fraction
     assert charts.peer_points("dam-break") == []  # PySPH's front was scored against another experiment
+
+
+# the smallest run of a few scenes' grids (seconds each): deterministic, so each must give its shipped error
+REPRODUCED = [("shock-tube", "cubic_spline", 250), ("gresho", "wendland_c4", 625),
+              ("taylor-green", "cubic_spline", 625), ("taylor-green", "wendland_c4", 625),
+              ("channel", "wendland_c4", 1000)]
+
+
+@pytest.mark.parametrize("scene,kernel,particles", REPRODUCED)
+def test_the_shipped_chart_rows_reproduce(scene, kernel, particles):
+    """Rows of ``assets/speed_accuracy.csv`` rerun with the code as it is: the same particle count and the same
+    error to round-off (the runs are deterministic; a physics change that moves a chart's errors must regenerate
+    its rows with ``wsph chart speed-accuracy --scene SCENE``)."""
+    rows = [r for r in charts.read_rows(str(ROOT / "assets" / "speed_accuracy.csv"))
+            if r["scene"] == scene and r["kernel"] == kernel
+            and r["h_factor"] == round(kernels.get(kernel).default_h_factor, 4)]
+    shipped = min(rows, key=lambda r: r["particles"])
+    spec = charts.FULL[scene]
+    run = charts.run_one(scene, kernel, shipped["h_factor"], particles, **spec["kwargs"])
+    assert run["particles"] == shipped["particles"]  # the grid's nominal count, as built (the channel's with buffers)
+    assert run["error"] == pytest.approx(shipped["error"], rel=1e-6, abs=1e-12), (run["error"], shipped["error"])

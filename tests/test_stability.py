@@ -23,7 +23,7 @@ def test_tensile_instability_and_background_pressure():
 
 
 def test_shocks_need_viscosity_and_contacts_conductivity():
-    bare = stability.shock_viscosity(viscosity="none", conductivity=0.0)
+    bare = stability.shock_viscosity(viscosity="none", switch="none", conductivity=0.0)  # no viscosity to switch
     viscous = stability.shock_viscosity(conductivity=0.0)
     full = stability.shock_viscosity()
     assert bare["ringing"] > 0.1  # measured 44% RMS velocity oscillation behind the shock
