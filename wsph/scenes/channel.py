@@ -394,8 +394,10 @@ class Cylinder(Channel):
         start = 0.5 * t if self.average_from is None else self.average_from
         if start >= self.DEVELOPED * (1.0 - 1e-9):
             return None
+        remedy = (f"give --average-from {self.DEVELOPED:g} or later" if self.average_from is not None else
+                  f"run to --t-end {2.0 * self.DEVELOPED:g} or more, or give --average-from {self.DEVELOPED:g}")
         return (f"the score would average from {start:g} s, while the flow develops (its first {self.DEVELOPED:g} "
-                f"s): run to --t-end {2.0 * self.DEVELOPED:g} or more, or give --average-from {self.DEVELOPED:g}")
+                f"s): {remedy}")
 
     def _bodies(self) -> list:
         return [Body("cylinder", Sphere(tuple(self.centre), 0.5 * self.diameter), "fixed")]

@@ -83,7 +83,7 @@ def check_resolved(label: str, extent: float, spacing: float) -> None:
     naming ``label``, the extent and the spacing otherwise."""
     if extent < (MIN_CELLS_ACROSS - 2.0 * SNAP) * spacing:
         raise ValueError(f"{label}: spacing {spacing:.4g} m is too coarse to resolve it ({extent:.4g} m across: at "
-                         f"least {MIN_CELLS_ACROSS} spacings needed; more particles make the spacing finer)")
+                         f"least {MIN_CELLS_ACROSS} spacings needed)")
 
 
 def _check_bodies(bodies, dim: int, spacing: float, containers, obstacles, labels=None) -> list:

@@ -379,7 +379,8 @@ class UsdScene(LiquidOptions):
 
     def add_to_stage(self, stage, out_path: str) -> None:
         """Reference the input's default prim as ``/World/input/<its name>`` (keeping its own transform), under
-        an Xform that turns stage units and up axis into metres and y up."""
+        an Xform that turns stage units and up axis into metres and y up, its start time code at the output's time
+        0 (so an animated prim plays where the simulation ran it)."""
         from pxr import Gf, Sdf, UsdGeom
 
         info = self._read()
