@@ -68,7 +68,18 @@ def _tensile_gas():
 
 def scene_cases() -> dict:
     """name -> scene instance: each registered scene small, plus variants for terms the defaults leave off."""
-    from wsph.scenes import DamBreak, Gresho, Hydrostatic, KelvinHelmholtz, Sedov, ShockTube, TaylorGreen
+    from wsph.scenes import (
+        Channel,
+        Cylinder,
+        DamBreak,
+        FloatingBody,
+        Gresho,
+        Hydrostatic,
+        KelvinHelmholtz,
+        Sedov,
+        ShockTube,
+        TaylorGreen,
+    )
 
     return {
         "dam-break": DamBreak(particles=450),
@@ -83,6 +94,9 @@ def scene_cases() -> dict:
         "taylor-green": TaylorGreen(particles=400),
         "taylor-green-symmetric": TaylorGreen(particles=400, pressure_gradient="symmetric", laminar_normalised=False,
                                               shift=0.0, background_pressure=1.0),
+        "floating-body": FloatingBody(particles=400),
+        "channel-renormalised": Channel(particles=300, delta_gradient="renormalised"),
+        "cylinder": Cylinder(particles=2000),
     }
 
 
@@ -94,7 +108,8 @@ GRID_CASES = {"dam-break-grid": "dam-break", "hydrostatic-grid": "hydrostatic", 
 # name -> the case it runs with half neighbour lists
 HALF_CASES = {"dam-break-half": "dam-break", "dam-break-3d-half": "dam-break-3d", "hydrostatic-half": "hydrostatic",
               "taylor-green-symmetric-half": "taylor-green-symmetric", "poiseuille-no-slip-half": "poiseuille-no-slip",
-              "tensile-gas-half": "tensile-gas"}
+              "tensile-gas-half": "tensile-gas", "floating-body-half": "floating-body",
+              "channel-renormalised-half": "channel-renormalised"}
 
 
 def config_cases() -> dict:

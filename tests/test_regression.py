@@ -1,8 +1,9 @@
-"""Every scene and term variant gives the numbers it gave before the solver's redesign (issue 12).
+"""Every scene and term variant gives the numbers it gave before the solver's redesigns (issues 12 and 36).
 
-The reference (``tests/data/regression.npz``, made by ``tests/regression_cases.py`` on commit 95e49ae) holds
-positions, velocities and densities after 30 adaptive steps. The redesign kept the order of every floating-point
-operation, so the comparison is bit for bit.
+The reference (``tests/data/regression.npz``, made by ``tests/regression_cases.py``: on commit 95e49ae, and the
+floating-body, cylinder and channel cases on 90aa29c, before the pair-loop template) holds positions, velocities and
+densities after 30 adaptive steps. The redesigns kept the order of every floating-point operation, so the
+comparison is bit for bit.
 """
 
 import numpy as np
