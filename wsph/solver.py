@@ -18,7 +18,7 @@ import numpy as np
 import warp as wp
 
 from . import kernels as _kernels
-from . import parallel
+from . import parallel, terms
 from ._solver_kernels import (
     GRID,
     HEALTH_CAUSES,
@@ -36,7 +36,7 @@ from .eos import EquationOfState
 from .neighbours import NeighbourGrid, expected_neighbours
 from .open_boundaries import DEAD, CapacityExhausted, OpenFlow
 from .state import ParticleState
-from .terms import OPTIONS, check_settings, resolve
+from .terms import check_settings, resolve
 
 __all__ = ["SolverConfig", "Solver", "SimulationDiverged"]
 
@@ -531,7 +531,7 @@ class Solver:
     @staticmethod
     def _check_state(key: KernelKey, state: ParticleState) -> None:
         """The state carries every array the key's terms need; ``ValueError`` naming the array and the term."""
-        for o in OPTIONS:
+        for o in terms.OPTIONS:
             if not getattr(key, o.flag):
                 continue
             for name in o.arrays:
@@ -626,7 +626,7 @@ class Solver:
         n = s.n_active
         mode = MODE_NAMES[self.list_mode]
         if not self.key.continuity:  # the density pass ends with the EOS
-            parallel.launch(k["density"], n, [p, s.arrays], dev, work=self._visits)
+            parallel.launch(k["density"], n, [p, s.arrays, lists], dev, work=self._visits)
         elif eos:
             parallel.launch(k["equation_of_state"], n, [p, s.arrays], dev)
         if self.open is not None:  # the buffers' state, before the walls extrapolate theirs from all the liquid
@@ -634,7 +634,7 @@ class Solver:
         if self.key.walls:
             parallel.launch(k["wall_state" + mode], s.n_fixed, [p, s.arrays, lists], dev, start=n,
                             work=0.5 * self._visits)
-        if self.key.diffusion_renormalised:  # the grid where the force pass records the lists
+        if "density_gradient" in self.key.passes:  # the grid where the force pass records the lists
             self._pair_pass("density_gradient" + MODE_NAMES[LISTED if self.list_mode == LISTED else GRID])
             parallel.launch(k["density_gradient_finish"], n, [p, s.arrays], dev)
         self._pair_pass("force" + mode)

@@ -24,173 +24,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import warp as wp
 
-__all__ = ["Option", "OPTIONS", "option", "resolve", "check_settings", "check_consistent"]
-
-
-@dataclass(frozen=True)
-class Option:
-    """One optional term of the solver.
-
-    Attributes:
-        flag: its name in ``KernelKey.flags`` (and ``key.<flag>``, True when on).
-        tag: its part of the generated kernels' names.
-        label: what it is, for listings and messages.
-        how: the :class:`~wsph.solver.SolverConfig` setting that turns it on.
-        enabled: ``config -> bool``, before ``requires`` and ``excludes`` are applied.
-        arrays: the :class:`~wsph.state.ParticleState` arrays it needs (length n when on, 0 otherwise).
-        requires: flags that must be on for it to be on.
-        excludes: flags with which it cannot be on.
-        where_possible: a data-structure choice whose default serves every configuration it can (the neighbour
-            lists): off, without an error, where its requires and excludes do not hold. Every other option that
-            a configuration asks for (``enabled``) without what it requires or with what it excludes is an error
-            (:func:`check_settings`).
-        why: ``(flag, reason)`` pairs: why it requires or excludes that flag, for the error.
-    """
-
-    flag: str
-    tag: str
-    label: str
-    how: str
-    enabled: Callable
-    arrays: tuple[str, ...] = ()
-    requires: tuple[str, ...] = ()
-    excludes: tuple[str, ...] = ()
-    where_possible: bool = False
-    why: tuple[tuple[str, str], ...] = ()
-
-
-def _gravity_on(c) -> bool:
-    return c.gravity is not None and any(g != 0.0 for g in c.gravity)
-
-
-# in dependency order: an option comes after every flag it requires or excludes
-OPTIONS: tuple[Option, ...] = (
-    Option("energy", "energy", "energy equation", "an EOS with has_energy (ideal_gas)",
-           lambda c: c.eos.has_energy, arrays=("u", "u_pred", "du")),
-    Option("adaptive_h", "adaptive", "adaptive h (grad-h)", "adaptive_h=True", lambda c: c.adaptive_h),
-    Option("viscosity", "visc", "artificial viscosity", "viscosity='artificial'",
-           lambda c: c.viscosity == "artificial"),
-    Option("switch", "switch", "viscosity switch (Morris & Monaghan 1997)", "switch='morris_monaghan'",
-           lambda c: c.switch != "none", arrays=("alpha", "div_v"), requires=("viscosity",)),
-    Option("balsara", "balsara", "Balsara limiter", "balsara=True (2D, 3D)",
-           lambda c: c.balsara and c.dim > 1, arrays=("div_v", "curl_v"), requires=("viscosity",)),
-    Option("conductivity", "cond", "artificial conductivity (Price 2008)", "conductivity > 0",
-           lambda c: c.conductivity > 0.0, requires=("energy",)),
-    Option("gravity", "gravity", "gravity", "gravity with a non-zero component", _gravity_on),
-    Option("periodic", "periodic", "periodic box", "periodic with a True axis", lambda c: c.is_periodic),
-    Option("continuity", "continuity", "continuity density", "density='continuity'",
-           lambda c: c.density == "continuity", arrays=("drho", "rho_pred"), excludes=("adaptive_h",),
-           why=(("adaptive_h", "h is fixed"),)),
-    Option("density_diffusion", "diffusion", "delta-SPH density diffusion (Molteni & Colagrossi 2009)",
-           "delta > 0", lambda c: c.delta > 0.0, requires=("continuity",)),
-    Option("diffusion_renormalised", "renorm", "delta-SPH with renormalised density gradients (Antuono et al. 2010)",
-           "delta_gradient='renormalised'", lambda c: c.delta_gradient == "renormalised",
-           arrays=("grad_rho", "renorm"), requires=("density_diffusion",),
-           why=(("density_diffusion", "it is delta-SPH's"),)),
-    Option("laminar", "laminar", "laminar viscosity (Morris et al. 1997)", "nu > 0", lambda c: c.nu > 0.0),
-    Option("laminar_normalised", "normalised", "moment-normalised laminar viscosity", "laminar_normalised=True",
-           lambda c: c.laminar_normalised, requires=("laminar",)),
-    Option("pressure_normalised", "pnormalised", "moment-corrected pressure gradient", "pressure_normalised=True",
-           lambda c: c.pressure_normalised, excludes=("adaptive_h",),
-           why=(("adaptive_h", "the moment is taken at a fixed h"),)),
-    Option("walls", "walls", "Adami walls (Adami et al. 2012)", "walls=True", lambda c: c.walls,
-           excludes=("energy",), why=(("energy", "the walls' pressure comes from a barotropic EOS (tait, linear or "
-                                     "isothermal)"),)),
-    Option("no_slip", "noslip", "no-slip walls", "no_slip=True", lambda c: c.no_slip, arrays=("v_wall",),
-           requires=("walls",)),
-    Option("bodies", "bodies", "rigid bodies (wsph.bodies)", "bodies=True (walls, fixed h)", lambda c: c.bodies,
-           arrays=("body", "x_body", "f_wall", "f_shear", "force_scale"), requires=("walls",),
-           excludes=("adaptive_h", "switch", "balsara"),
-           why=(("walls", "a body's particles are walls"),
-                ("adaptive_h", "the reaction on its walls is summed with the fluid's fixed h"),
-                ("switch", "the reaction on its walls is summed with a constant alpha"),
-                ("balsara", "the reaction on its walls is summed with a constant alpha"))),
-    Option("damping", "damping", "settling phase (velocity damping)", "settle_time > 0 and settle_rate > 0",
-           lambda c: c.settle_time > 0.0 and c.settle_rate > 0.0),
-    Option("absorbing", "absorb", "absorbing zone (Altomare et al. 2017)", "absorb_rate > 0",
-           lambda c: c.absorb_rate > 0.0),
-    Option("shifting", "shifting", "particle shifting (Lind et al. 2012)", "shift_coefficient, shift_speed > 0",
-           lambda c: c.shift_coefficient > 0.0 and c.shift_speed > 0.0, arrays=("grad_c",)),
-    Option("shifting_continuity", "shiftrho", "shifting velocity in the continuity equation",
-           "shift_continuity=True with shifting and continuity", lambda c: c.shift_continuity,
-           arrays=("v_shift",), requires=("shifting", "continuity")),
-    Option("shifting_momentum", "shiftv", "shifting velocity in the momentum equation",
-           "shift_momentum=True with shift_continuity", lambda c: c.shift_momentum,
-           requires=("shifting_continuity",)),
-    Option("pressure_difference", "pdiff", "difference-form pressure gradient", "pressure_gradient='difference'",
-           lambda c: c.pressure_gradient == "difference", excludes=("adaptive_h", "energy", "bodies"),
-           why=(("energy", "it has no conservative energy equation"),
-                ("bodies", "its wall terms are the wall's share of the fluid's pressure gradient, not a traction a "
-                           "body's force can be read from (a cylinder's drag read 1.55 against 5.58)"))),
-    Option("open_boundaries", "open", "inflow and outflow buffers (Tafuni et al. 2018)",
-           "inlet_x and outlet_x (open ends along x; fixed h, barotropic EOS)", lambda c: c.inlet_x is not None,
-           arrays=("kind", "drift"), excludes=("adaptive_h", "energy", "periodic"),
-           why=(("adaptive_h", "the buffers' particles keep a fixed h"),
-                ("energy", "the buffers take a barotropic pressure"),
-                ("periodic", "the ends along x are open"))),
-    Option("outlet_characteristic", "nrbc", "non-reflecting outlet (characteristics; Lastiwka et al. 2009)",
-           "outlet='characteristic' with open boundaries",
-           lambda c: c.outlet == "characteristic" and c.inlet_x is not None, requires=("open_boundaries",)),
-    Option("neighbour_list", "list", "Verlet neighbour lists", "neighbour_skin > 0 (fixed h, CPU)",
-           lambda c: c.neighbour_skin > 0.0, excludes=("adaptive_h",), where_possible=True),
-    Option("half_list", "half", "half neighbour lists (each pair once)",
-           "half_list=True with neighbour lists, no moment normalisation", lambda c: c.half_list,
-           requires=("neighbour_list",), excludes=("laminar_normalised", "pressure_normalised"),
-           where_possible=True),
-)
-
-_BY_FLAG = {o.flag: o for o in OPTIONS}
-
-
-def option(flag: str) -> Option:
-    """The option of ``flag``."""
-    return _BY_FLAG[flag]
-
-
-def resolve(config) -> dict[str, bool]:
-    """flag -> on, for a configuration: ``enabled``, then off where a required flag is off or an excluded one on."""
-    on: dict[str, bool] = {}
-    for o in OPTIONS:
-        on[o.flag] = (bool(o.enabled(config)) and all(on[r] for r in o.requires)
-                      and not any(on[x] for x in o.excludes))
-    return on
-
-
-def check_settings(config) -> None:
-    """Raise ``ValueError`` where ``config`` asks for a term (its ``enabled``) that cannot be on: without a flag it
-    requires or with one it excludes, naming both settings (their ``how``) and the reason. Options marked
-    ``where_possible`` are off there instead."""
-    on = resolve(config)
-    for o in OPTIONS:
-        if o.where_possible or not o.enabled(config):
-            continue
-        why = dict(o.why)
-        for r in o.requires:
-            if not on[r]:
-                because = f": {why[r]}" if r in why else ""
-                raise ValueError(f"{o.how} needs {_BY_FLAG[r].how} (the {o.label} needs the {_BY_FLAG[r].label}"
-                                 f"{because})")
-        for x in o.excludes:
-            if on[x]:
-                because = f": {why[x]}" if x in why else ""
-                raise ValueError(f"{o.how} cannot go with {_BY_FLAG[x].how} (the {o.label} excludes the "
-                                 f"{_BY_FLAG[x].label}{because})")
-
-
-def check_consistent(flags: dict[str, bool]) -> None:
-    """Raise ``ValueError`` naming the first flag that is on without a flag it requires or with one it excludes."""
-    for o in OPTIONS:
-        if not flags[o.flag]:
-            continue
-        for r in o.requires:
-            if not flags[r]:
-                raise ValueError(f"{o.flag} ({o.label}) needs {r} ({_BY_FLAG[r].label})")
-        for x in o.excludes:
-            if flags[x]:
-                raise ValueError(f"{o.flag} ({o.label}) cannot be on with {x} ({_BY_FLAG[x].label})")
+__all__ = ["Option", "OPTIONS", "PairTerm", "RATES", "PASSES", "option", "flags", "is_flag", "register", "resolve",
+           "check_settings", "check_consistent"]
 
 
 # --- physics ----------------------------------------------------------------------------------
@@ -600,3 +439,312 @@ def force_dt(dt: float, force_factor: float, ell: float, a: wp.vec3) -> float:
     if amag > 0.0:
         return wp.min(dt, force_factor * wp.sqrt(ell / amag))
     return dt
+
+
+# --- the force pass's pair terms, in the form its pair loop composes (the ``pair`` of an Option row) ------------
+# Each is ``(params, a, b, g, d) -> value``: a's share of one rate from the pair (a, b), with ``a`` and ``b`` the
+# pass's particles (wsph._solver_kernels.force.Particle), ``g`` the pair's geometry and kernel values
+# (wsph._solver_kernels.pairs.Pair) and ``d`` what both sides share (wsph._solver_kernels.force.PairData). The pass
+# adds it to a's sums, and with half lists, called with the roles turned, to b's.
+
+
+@wp.func
+def energy_term(params: Any, a: Any, b: Any, g: Any, d: Any):
+    """du_a/dt's pair term [W/kg], :func:`energy_rate` with ``A_a = (P_a + q_a)/(Omega_a rho_a^2)``."""
+    return energy_rate(b.m, a.pa + d.q[0] * a.inv_orho2, g.f_a, d.w)
+
+
+@wp.func
+def conductivity_term(params: Any, a: Any, b: Any, g: Any, d: Any):
+    """du_a/dt's artificial conductivity [W/kg] (:func:`conductivity_rate`)."""
+    return conductivity_rate(b.m, params.alpha_u, conductivity_signal_velocity(a.p, b.p, a.rho, b.rho), a.u, b.u,
+                             g.f_a, a.inv_rho, a.omega, g.f_b, b.inv_rho, b.omega)
+
+
+@wp.func
+def continuity_term(params: Any, a: Any, b: Any, g: Any, d: Any):
+    """drho_a/dt's pair term [kg/(m^d s)] (:func:`continuity_rate`), at the velocities the particles drift at."""
+    return continuity_rate(b.m, d.w_drift, g.f_a)
+
+
+def _density_diffusion_term(key):
+    @wp.func
+    def density_diffusion_term(params: Any, a: Any, b: Any, g: Any, d: Any):
+        """drho_a/dt's delta-SPH diffusion [kg/(m^d s)] (:func:`delta_sph_diffusion`) between fluid particles, less
+        the density difference a smooth gradient explains: the hydrostatic one, or the renormalised gradients'."""
+        if not b.fluid:
+            return 0.0
+        linear = float(0.0)
+        if wp.static(key.diffusion_renormalised):
+            linear = renormalised_density_difference(a.grad_rho, b.grad_rho, g.dx)
+        else:
+            linear = hydrostatic_density_difference(a.rho_h, params.gravity, g.dx)
+        return delta_sph_diffusion(a.diffusion, b.m, b.inv_rho, a.rho, b.rho, linear, g.f_a, g.inv_r)
+
+    return density_diffusion_term
+
+
+@wp.func
+def laminar_term(params: Any, a: Any, b: Any, g: Any, d: Any):
+    """dv_a/dt's laminar viscosity [m/s^2] (:func:`morris_laminar`), where the pair is viscous (fluid, or a
+    no-slip wall at its mirrored velocity)."""
+    if d.viscous:
+        return morris_laminar(b.m, params.nu, a.rho, b.rho, a.inv_rho, b.inv_rho, g.f_a, g.inv_r, d.vis_v)
+    return wp.vec3(0.0, 0.0, 0.0)
+
+
+@wp.func
+def shifting_term(params: Any, a: Any, b: Any, g: Any, d: Any):
+    """The concentration gradient's pair term [1/m] (:func:`concentration_gradient`)."""
+    return concentration_gradient(b.m, b.inv_rho, g.f_a, g.rhat)
+
+
+@wp.func
+def shifting_momentum_term(params: Any, a: Any, b: Any, g: Any, d: Any):
+    """``(v_shift . grad) v`` 's pair term [m/s^2] (:func:`shifting_convection`), where the pair is viscous."""
+    if d.viscous:
+        return shifting_convection(b.m, b.inv_rho, g.f_a, a.v_shift, g.rhat, d.vis_v)
+    return wp.vec3(0.0, 0.0, 0.0)
+
+
+# --- the table -----------------------------------------------------------------------------------------------
+
+
+RATES = ("a", "visc", "shift", "du", "drho", "grad_c")
+
+
+@dataclass(frozen=True)
+class PairTerm:
+    """A term of the force pass's pair loop, declared in its :class:`Option` row.
+
+    The pass composes the pair terms of the options that are on, in the table's order, into its pair loop, and
+    with half lists applies each from both sides of a pair (the roles turned).
+
+    Attributes:
+        rate: the sum it adds to (:data:`RATES`): ``a``, the pressure part of dv/dt [m/s^2] (moment-corrected
+            with ``pressure_normalised``); ``visc``, the laminar part (moment-normalised with
+            ``laminar_normalised``); ``shift``, the shifting convection; ``du`` [W/kg]; ``drho`` [kg/(m^d s)];
+            ``grad_c``, the concentration gradient [1/m].
+        func: the ``@wp.func (params, a, b, g, d) -> value`` (see the force pass's pair terms above); or None
+            with ``make``.
+        make: ``key -> @wp.func``, for a term whose form depends on other flags of the
+            :class:`~wsph._solver_kernels.KernelKey`.
+    """
+
+    rate: str
+    func: object = None
+    make: Callable | None = None
+
+    def __post_init__(self):
+        if self.rate not in RATES:
+            raise ValueError(f"rate must be one of {', '.join(RATES)}, got {self.rate!r}")
+        if (self.func is None) == (self.make is None):
+            raise ValueError("a PairTerm takes func or make, one of them")
+
+    def func_for(self, key):
+        """The term's ``@wp.func`` for ``key``."""
+        return self.func if self.make is None else self.make(key)
+
+
+@dataclass(frozen=True)
+class Option:
+    """One optional term of the solver.
+
+    Attributes:
+        flag: its name in ``KernelKey.flags`` (and ``key.<flag>``, True when on).
+        tag: its part of the generated kernels' names.
+        label: what it is, for listings and messages.
+        how: the :class:`~wsph.solver.SolverConfig` setting that turns it on.
+        enabled: ``config -> bool``, before ``requires`` and ``excludes`` are applied.
+        arrays: the :class:`~wsph.state.ParticleState` arrays it needs (length n when on, 0 otherwise).
+        requires: flags that must be on for it to be on.
+        excludes: flags with which it cannot be on.
+        where_possible: a data-structure choice whose default serves every configuration it can (the neighbour
+            lists): off, without an error, where its requires and excludes do not hold. Every other option that
+            a configuration asks for (``enabled``) without what it requires or with what it excludes is an error
+            (:func:`check_settings`).
+        why: ``(flag, reason)`` pairs: why it requires or excludes that flag, for the error.
+        pair: its term of the force pass's pair loop (:class:`PairTerm`), if it has one.
+        passes: the pair passes it adds before the force pass (``"density_gradient"``).
+    """
+
+    flag: str
+    tag: str
+    label: str
+    how: str
+    enabled: Callable
+    arrays: tuple[str, ...] = ()
+    requires: tuple[str, ...] = ()
+    excludes: tuple[str, ...] = ()
+    where_possible: bool = False
+    why: tuple[tuple[str, str], ...] = ()
+    pair: PairTerm | None = None
+    passes: tuple[str, ...] = ()
+
+
+def _gravity_on(c) -> bool:
+    return c.gravity is not None and any(g != 0.0 for g in c.gravity)
+
+
+# in dependency order: an option comes after every flag it requires or excludes
+OPTIONS: tuple[Option, ...] = (
+    Option("energy", "energy", "energy equation", "an EOS with has_energy (ideal_gas)",
+           lambda c: c.eos.has_energy, arrays=("u", "u_pred", "du"),
+           pair=PairTerm("du", energy_term)),
+    Option("adaptive_h", "adaptive", "adaptive h (grad-h)", "adaptive_h=True", lambda c: c.adaptive_h),
+    Option("viscosity", "visc", "artificial viscosity", "viscosity='artificial'",
+           lambda c: c.viscosity == "artificial"),
+    Option("switch", "switch", "viscosity switch (Morris & Monaghan 1997)", "switch='morris_monaghan'",
+           lambda c: c.switch != "none", arrays=("alpha", "div_v"), requires=("viscosity",)),
+    Option("balsara", "balsara", "Balsara limiter", "balsara=True (2D, 3D)",
+           lambda c: c.balsara and c.dim > 1, arrays=("div_v", "curl_v"), requires=("viscosity",)),
+    Option("conductivity", "cond", "artificial conductivity (Price 2008)", "conductivity > 0",
+           lambda c: c.conductivity > 0.0, requires=("energy",),
+           pair=PairTerm("du", conductivity_term)),
+    Option("gravity", "gravity", "gravity", "gravity with a non-zero component", _gravity_on),
+    Option("periodic", "periodic", "periodic box", "periodic with a True axis", lambda c: c.is_periodic),
+    Option("continuity", "continuity", "continuity density", "density='continuity'",
+           lambda c: c.density == "continuity", arrays=("drho", "rho_pred"), excludes=("adaptive_h",),
+           why=(("adaptive_h", "h is fixed"),),
+           pair=PairTerm("drho", continuity_term)),
+    Option("density_diffusion", "diffusion", "delta-SPH density diffusion (Molteni & Colagrossi 2009)",
+           "delta > 0", lambda c: c.delta > 0.0, requires=("continuity",),
+           pair=PairTerm("drho", make=_density_diffusion_term)),
+    Option("diffusion_renormalised", "renorm", "delta-SPH with renormalised density gradients (Antuono et al. 2010)",
+           "delta_gradient='renormalised'", lambda c: c.delta_gradient == "renormalised",
+           arrays=("grad_rho", "renorm"), requires=("density_diffusion",),
+           why=(("density_diffusion", "it is delta-SPH's"),),
+           passes=("density_gradient",)),
+    Option("laminar", "laminar", "laminar viscosity (Morris et al. 1997)", "nu > 0", lambda c: c.nu > 0.0,
+           pair=PairTerm("visc", laminar_term)),
+    Option("laminar_normalised", "normalised", "moment-normalised laminar viscosity", "laminar_normalised=True",
+           lambda c: c.laminar_normalised, requires=("laminar",)),
+    Option("pressure_normalised", "pnormalised", "moment-corrected pressure gradient", "pressure_normalised=True",
+           lambda c: c.pressure_normalised, excludes=("adaptive_h",),
+           why=(("adaptive_h", "the moment is taken at a fixed h"),)),
+    Option("walls", "walls", "Adami walls (Adami et al. 2012)", "walls=True", lambda c: c.walls,
+           excludes=("energy",), why=(("energy", "the walls' pressure comes from a barotropic EOS (tait, linear or "
+                                     "isothermal)"),)),
+    Option("no_slip", "noslip", "no-slip walls", "no_slip=True", lambda c: c.no_slip, arrays=("v_wall",),
+           requires=("walls",)),
+    Option("bodies", "bodies", "rigid bodies (wsph.bodies)", "bodies=True (walls, fixed h)", lambda c: c.bodies,
+           arrays=("body", "x_body", "f_wall", "f_shear", "force_scale"), requires=("walls",),
+           excludes=("adaptive_h", "switch", "balsara"),
+           why=(("walls", "a body's particles are walls"),
+                ("adaptive_h", "the reaction on its walls is summed with the fluid's fixed h"),
+                ("switch", "the reaction on its walls is summed with a constant alpha"),
+                ("balsara", "the reaction on its walls is summed with a constant alpha"))),
+    Option("damping", "damping", "settling phase (velocity damping)", "settle_time > 0 and settle_rate > 0",
+           lambda c: c.settle_time > 0.0 and c.settle_rate > 0.0),
+    Option("absorbing", "absorb", "absorbing zone (Altomare et al. 2017)", "absorb_rate > 0",
+           lambda c: c.absorb_rate > 0.0),
+    Option("shifting", "shifting", "particle shifting (Lind et al. 2012)", "shift_coefficient, shift_speed > 0",
+           lambda c: c.shift_coefficient > 0.0 and c.shift_speed > 0.0, arrays=("grad_c",),
+           pair=PairTerm("grad_c", shifting_term)),
+    Option("shifting_continuity", "shiftrho", "shifting velocity in the continuity equation",
+           "shift_continuity=True with shifting and continuity", lambda c: c.shift_continuity,
+           arrays=("v_shift",), requires=("shifting", "continuity")),
+    Option("shifting_momentum", "shiftv", "shifting velocity in the momentum equation",
+           "shift_momentum=True with shift_continuity", lambda c: c.shift_momentum,
+           requires=("shifting_continuity",),
+           pair=PairTerm("shift", shifting_momentum_term)),
+    Option("pressure_difference", "pdiff", "difference-form pressure gradient", "pressure_gradient='difference'",
+           lambda c: c.pressure_gradient == "difference", excludes=("adaptive_h", "energy", "bodies"),
+           why=(("energy", "it has no conservative energy equation"),
+                ("bodies", "its wall terms are the wall's share of the fluid's pressure gradient, not a traction a "
+                           "body's force can be read from (a cylinder's drag read 1.55 against 5.58)"))),
+    Option("open_boundaries", "open", "inflow and outflow buffers (Tafuni et al. 2018)",
+           "inlet_x and outlet_x (open ends along x; fixed h, barotropic EOS)", lambda c: c.inlet_x is not None,
+           arrays=("kind", "drift"), excludes=("adaptive_h", "energy", "periodic"),
+           why=(("adaptive_h", "the buffers' particles keep a fixed h"),
+                ("energy", "the buffers take a barotropic pressure"),
+                ("periodic", "the ends along x are open"))),
+    Option("outlet_characteristic", "nrbc", "non-reflecting outlet (characteristics; Lastiwka et al. 2009)",
+           "outlet='characteristic' with open boundaries",
+           lambda c: c.outlet == "characteristic" and c.inlet_x is not None, requires=("open_boundaries",)),
+    Option("neighbour_list", "list", "Verlet neighbour lists", "neighbour_skin > 0 (fixed h, CPU)",
+           lambda c: c.neighbour_skin > 0.0, excludes=("adaptive_h",), where_possible=True),
+    Option("half_list", "half", "half neighbour lists (each pair once)",
+           "half_list=True with neighbour lists, no moment normalisation", lambda c: c.half_list,
+           requires=("neighbour_list",), excludes=("laminar_normalised", "pressure_normalised"),
+           where_possible=True),
+)
+
+_BY_FLAG = {o.flag: o for o in OPTIONS}
+PASSES = ("density_gradient",)  # the pair passes an option may add (wsph._solver_kernels)
+
+
+def option(flag: str) -> Option:
+    """The option of ``flag``."""
+    return _BY_FLAG[flag]
+
+
+def flags() -> tuple[str, ...]:
+    """Every option's flag, in the table's order."""
+    return tuple(_BY_FLAG)
+
+
+def is_flag(name: str) -> bool:
+    """Whether ``name`` is an option's flag."""
+    return name in _BY_FLAG
+
+
+def register(new: Option) -> None:
+    """Add ``new`` to the end of :data:`OPTIONS`, for a term of one's own (a pair term of the force pass: its
+    ``pair``). Its flag and tag must be new, what it requires or excludes known, its passes among ``PASSES``;
+    every layer then reads it from the table as it reads the built-in ones (its ``enabled`` decides where it is
+    on). ``ValueError`` naming what is wrong otherwise."""
+    global OPTIONS
+    if new.flag in _BY_FLAG or new.tag in {o.tag for o in OPTIONS}:
+        raise ValueError(f"an option with the flag {new.flag!r} or the tag {new.tag!r} is in the table already")
+    unknown = sorted(set(new.requires + new.excludes) - set(_BY_FLAG))
+    if unknown:
+        raise ValueError(f"{new.flag}: requires or excludes the unknown flag {unknown[0]!r}")
+    bad = sorted(set(new.passes) - set(PASSES))
+    if bad:
+        raise ValueError(f"{new.flag}: unknown pass {bad[0]!r}; the passes are {', '.join(PASSES)}")
+    OPTIONS = (*OPTIONS, new)
+    _BY_FLAG[new.flag] = new
+
+
+def resolve(config) -> dict[str, bool]:
+    """flag -> on, for a configuration: ``enabled``, then off where a required flag is off or an excluded one on."""
+    on: dict[str, bool] = {}
+    for o in OPTIONS:
+        on[o.flag] = (bool(o.enabled(config)) and all(on[r] for r in o.requires)
+                      and not any(on[x] for x in o.excludes))
+    return on
+
+
+def check_settings(config) -> None:
+    """Raise ``ValueError`` where ``config`` asks for a term (its ``enabled``) that cannot be on: without a flag it
+    requires or with one it excludes, naming both settings (their ``how``) and the reason. Options marked
+    ``where_possible`` are off there instead."""
+    on = resolve(config)
+    for o in OPTIONS:
+        if o.where_possible or not o.enabled(config):
+            continue
+        why = dict(o.why)
+        for r in o.requires:
+            if not on[r]:
+                because = f": {why[r]}" if r in why else ""
+                raise ValueError(f"{o.how} needs {_BY_FLAG[r].how} (the {o.label} needs the {_BY_FLAG[r].label}"
+                                 f"{because})")
+        for x in o.excludes:
+            if on[x]:
+                because = f": {why[x]}" if x in why else ""
+                raise ValueError(f"{o.how} cannot go with {_BY_FLAG[x].how} (the {o.label} excludes the "
+                                 f"{_BY_FLAG[x].label}{because})")
+
+
+def check_consistent(flags: dict[str, bool]) -> None:
+    """Raise ``ValueError`` naming the first flag that is on without a flag it requires or with one it excludes."""
+    for o in OPTIONS:
+        if not flags[o.flag]:
+            continue
+        for r in o.requires:
+            if not flags[r]:
+                raise ValueError(f"{o.flag} ({o.label}) needs {r} ({_BY_FLAG[r].label})")
+        for x in o.excludes:
+            if flags[x]:
+                raise ValueError(f"{o.flag} ({o.label}) cannot be on with {x} ({_BY_FLAG[x].label})")

@@ -6,7 +6,7 @@ its pose a full step and predicts its velocities to the end of the step, or take
 as set and differences them into its acceleration; ``place_walls`` (one thread a wall particle) puts every wall
 particle of a moving body at ``X + R(q) r`` with velocity ``V + W x R r`` and the acceleration Adami's wall
 pressure needs. After the force pass, ``body_force`` (one thread a wall particle of a body) sums the fluid's pair
-forces on it — the pair terms of the force pass with the roles turned, scaled by the fluid particle's
+forces on it — the force pass's own pair terms with the roles turned, scaled by the fluid particle's
 ``force_scale`` — so each is the exact reaction of what the wall does to the fluid; ``body_sum`` (one thread a
 body, over the wall particles in index order, so the result does not depend on the thread count) gives the
 force and torque, and a dynamic body's accelerations; ``body_kick`` closes the step.
@@ -21,14 +21,13 @@ from ..neighbours import wrap_into_box
 from ..state import ParticleArrays
 from ..terms import (
     euler_angular_acceleration,
-    momentum_pair,
-    morris_laminar,
     rigid_point_acceleration,
     rigid_point_velocity,
     rigid_rotation,
-    viscous_pressures,
 )
-from .key import GRID, LISTED, MODE_NAMES, NeighbourLists, Spec, SphParams
+from .force import Particle, force_terms
+from .key import GRID, Spec, SphParams
+from .pairs import WALL_ROWS, Pair, PairPass, create_pair_kernel, turned
 
 __all__ = ["create_body_drift", "create_place_walls", "create_body_force", "create_body_sum", "create_body_kick"]
 
@@ -86,82 +85,69 @@ def create_place_walls(spec: Spec):
     return spec.kernel(place_walls, "place_walls")
 
 
+@wp.struct
+class WallForce:
+    """The fluid's force on one wall particle [N] and its laminar (shear) part."""
+
+    f: wp.vec3
+    f_shear: wp.vec3
+
+
+@wp.func
+def gauge(params: SphParams) -> float:
+    """The bodies' pressure reference: the force pass's background pressure less ``force_reference_pressure``
+    [Pa] (0 with neither: the exact reaction)."""
+    return params.background_pressure - params.force_reference_pressure
+
+
 def create_body_force(spec: Spec, mode: int = GRID):
-    """The fluid's force on each wall particle of a body: ``f_w = -sum_a m_a s_a (dv_a/dt)_w``, the pair terms
-    of the force pass (pressure, artificial and laminar viscosity) of fluid particle a with wall w, scaled by a's
-    ``force_scale``, with the pressures measured from ``force_reference_pressure`` (0: the exact reaction); the laminar
-    terms' part apart too, ``f_shear``. Mode ``GRID`` queries the grid (fluid group), ``LISTED`` loops over the
-    wall's list rows (recorded out to ``(1 + skin) H``, so the pairs beyond H are skipped)."""
-    key, DWDR_INV, sep = spec.key, spec.dwdr_inv, spec.sep
+    """The fluid's force on each wall particle of a body: ``f_w = -sum_a m_a s_a (dv_a/dt)_w``, the force pass's
+    pair terms (:func:`.force.force_terms`: pressure, artificial and laminar viscosity) of fluid particle a with
+    wall w, scaled by a's ``force_scale``, with the pressures measured from ``force_reference_pressure``; the
+    laminar terms' part apart too, ``f_shear``. Mode ``GRID`` queries the grid (fluid group), ``LISTED`` loops over
+    the wall's list rows."""
+    key = spec.key
+    particle, data, _, fluid_pair, zero = force_terms(spec, gauge)
 
-    def body_force(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
-        i = wp.tid() + offset
-        if state.body[i] < 0:
-            return
-        rho = state.rho
-        if wp.static(key.continuity):  # the density the force pass saw
-            rho = state.rho_pred
-        x, v_pred, m, h, p, c, v_wall, scale = state.x, state.v_pred, state.m, state.h, state.p, state.c, \
-            state.v_wall, state.force_scale
-        wall_nbr = lists.wall_nbr
-        xi = x[i]
-        radius = params.support * state.h[i]
-        rhow = rho[i]
-        inv_rhow = 1.0 / rhow
-        inv_rho2_w = inv_rhow * inv_rhow
-        gauge = params.background_pressure - params.force_reference_pressure  # what the pressure is measured from
-        pw = (p[i] + gauge) * inv_rho2_w
-        f, f_shear = wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 0.0)
-        listed, base = int(0), int(0)
-        if wp.static(mode == LISTED):
-            listed = lists.wall_count[i - params.n_active]
-            base = lists.wall_start[i - params.n_active]
-        query = wp.hash_grid_query(params.grid, xi, radius, 0)  # group 0: the fluid
-        j, slot = int(0), int(0)
-        while True:
-            if wp.static(mode == LISTED):
-                if slot >= listed:
-                    break
-                j = wall_nbr[base + slot]
-                slot += 1
-            elif not wp.hash_grid_query_next(query, j):
-                break
-            if j < params.n_active:
-                dx = sep(x[j] - xi, params.per)  # r_aw: a = j the fluid particle, as the force pass sees it
-                r2 = wp.dot(dx, dx)
-                big_ha = params.support * h[j]
-                if r2 <= radius * radius and r2 <= big_ha * big_ha and r2 > 0.0:
-                    r = wp.sqrt(r2)
-                    inv_r = 1.0 / r
-                    rhat = dx * inv_r
-                    fa = DWDR_INV(r, 1.0 / h[j])
-                    rhoa = rho[j]
-                    inv_rhoa = 1.0 / rhoa
-                    inv_rho2_a = inv_rhoa * inv_rhoa
-                    pair = wp.vec2((p[j] + gauge) * inv_rho2_a, pw)  # the symmetric form (bodies need it)
-                    vis_v = v_pred[j] - v_pred[i]
-                    viscous = False
-                    if wp.static(key.no_slip):
-                        viscous = True
-                        vis_v = v_pred[j] - v_wall[i]
-                    q = wp.vec2(0.0, 0.0)
-                    if wp.static(key.viscosity):
-                        q = viscous_pressures(params.alpha, params.alpha, c[j], c[i], rhoa, rhow, params.beta,
-                                              wp.where(viscous, wp.dot(vis_v, rhat), 0.0))
-                    s = scale[j]
-                    acc = -s[0] * momentum_pair(m[i], pair[0] + q[0] * inv_rho2_a, fa, pair[1] + q[1] * inv_rho2_w,
-                                                fa, rhat)
-                    if wp.static(key.laminar):
-                        if viscous:
-                            shear = (s[1] * m[j]) * morris_laminar(m[i], params.nu, rhoa, rhow, inv_rhoa, inv_rhow,
-                                                                   fa, inv_r, vis_v)
-                            f_shear -= shear
-                            f -= shear
-                    f -= m[j] * acc
-        state.f_wall[i] = f
-        state.f_shear[i] = f_shear
+    @wp.func(inline=True)
+    def radius(params: SphParams, w: Particle) -> float:
+        return params.support * w.h
 
-    return spec.kernel(body_force, "body_force" + MODE_NAMES[mode])
+    @wp.func(inline=True)
+    def in_support(params: SphParams, w: Particle, a: Particle, r2: float, r: float) -> bool:
+        return r2 <= a.big_h * a.big_h  # and in the fluid particle's
+
+    @wp.func(inline=True)
+    def of_body(params: SphParams, state: ParticleArrays, i: int) -> bool:
+        return state.body[i] >= 0
+
+    @wp.func(inline=True)
+    def start(params: SphParams, w: Particle) -> WallForce:
+        return WallForce()
+
+    @wp.func(inline=True)
+    def pair(params: SphParams, state: ParticleArrays, w: Particle, a: Particle, g: Pair, none: int,
+             s: WallForce) -> WallForce:
+        t = turned(g)  # the pair as the force pass sees it: the fluid particle a first
+        d = data(params, a, w, t)
+        rates = fluid_pair(params, state, a, w, t, d, zero())
+        acc = a.scale[0] * rates.a
+        if wp.static(key.laminar):
+            if d.viscous:
+                shear = (a.scale[1] * a.m) * rates.visc
+                s.f_shear = s.f_shear - shear
+                s.f = s.f - shear
+        s.f = s.f - a.m * acc
+        return s
+
+    @wp.func(inline=True)
+    def finish(params: SphParams, state: ParticleArrays, i: int, w: Particle, s: WallForce):
+        state.f_wall[i] = s.f
+        state.f_shear[i] = s.f_shear
+
+    return create_pair_kernel(spec, mode, PairPass(
+        "body_force", particle, radius, start, pair, finish, values=("rhat", "f_b_inv"), rows=WALL_ROWS,
+        fluid_group=True, active_only=True, accept=in_support, only=of_body))
 
 
 def create_body_sum(spec: Spec):

@@ -12,88 +12,106 @@ import warp as wp
 
 from ..state import ParticleArrays
 from ..terms import dw_dh, grad_h_omega, grad_h_update
-from .key import Spec, SphParams
+from .key import GRID, Spec, SphParams
+from .pairs import Pair, PairPass, create_pair_kernel
 
 __all__ = ["create_density", "create_equation_of_state", "MAX_H_ITERATIONS"]
 
 MAX_H_ITERATIONS = 30
 
 
+@wp.struct
+class Particle:
+    """A particle as the density pass reads it: position [m], predicted velocity [m/s], mass [kg], h [m] (the
+    iterate, with adaptive h) and 1/h, and whether the grad-h iteration has converged."""
+
+    x: wp.vec3
+    v: wp.vec3
+    m: float
+    h: float
+    inv_h: float
+    done: bool
+
+
+@wp.struct
+class Sums:
+    """``sum m W`` [kg/m^d], ``sum m dW/dh``, and ``sum m v_ab . grad W``, ``sum m v_ab x grad W``."""
+
+    rho: float
+    drho_dh: float
+    div: float
+    curl: wp.vec3
+
+
 def create_density(spec: Spec):
     """Density summation (with adaptive h, the grad-h iteration), the velocity divergence and curl the switch and
     limiter need, and the equation of state at the new density, in one pass."""
-    key, pressure, sound_speed = spec.key, spec.pressure, spec.sound_speed
-    W, DWDR, sep, DIM = spec.w, spec.dwdr, spec.sep, spec.dim
+    key, pressure, sound_speed, DIM = spec.key, spec.pressure, spec.sound_speed, spec.dim
     need_div = key.switch or key.balsara
 
-    def density(offset: int, params: SphParams, state: ParticleArrays):
-        i = wp.tid() + offset
-        # the arrays the pair loop reads, taken from their structs once (a field read inside the loop copies the
-        # array's header at every pair)
-        x = state.x
-        m = state.m
-        v_pred = state.v_pred
-        xi = state.x[i]
-        vi = state.v_pred[i]
-        hi = state.h[i]
-        rho_s = float(0.0)
-        drho_dh = float(0.0)
-        sum_div = float(0.0)
-        sum_curl = wp.vec3(0.0, 0.0, 0.0)
-        iterations = int(1)
+    @wp.func(inline=True)
+    def particle(params: SphParams, state: ParticleArrays, k: int) -> Particle:
+        s = Particle()
+        s.x = state.x[k]
+        s.v = state.v_pred[k]
+        s.m = state.m[k]
+        s.h = state.h[k]
+        return s
+
+    @wp.func(inline=True)
+    def radius(params: SphParams, a: Particle) -> float:
+        return params.support * a.h
+
+    @wp.func(inline=True)
+    def start(params: SphParams, a: Particle) -> Sums:
+        return Sums()
+
+    @wp.func(inline=True)
+    def pair(params: SphParams, state: ParticleArrays, a: Particle, b: Particle, g: Pair, d: int, s: Sums) -> Sums:
+        s.rho = s.rho + b.m * g.w
         if wp.static(key.adaptive_h):
-            iterations = MAX_H_ITERATIONS
-        for it in range(iterations):
-            radius = params.support * hi
-            rho_s = float(0.0)
-            drho_dh = float(0.0)
-            sum_div = float(0.0)
-            sum_curl = wp.vec3(0.0, 0.0, 0.0)
-            query = wp.hash_grid_query(params.grid, xi, radius)
-            j = int(0)
-            while wp.hash_grid_query_next(query, j):
-                dx = sep(xi - x[j], params.per)
-                r2 = wp.dot(dx, dx)
-                if r2 <= radius * radius:
-                    r = wp.sqrt(r2)
-                    mj = m[j]
-                    wij = W(r, hi)
-                    rho_s += mj * wij
-                    if wp.static(key.adaptive_h or need_div):
-                        fij = DWDR(r, hi)
-                        if wp.static(key.adaptive_h):
-                            drho_dh += mj * dw_dh(wij, fij, r, hi, DIM)
-                        if wp.static(need_div):
-                            if r > 0.0:
-                                g = dx * (fij / r)
-                                vij = vi - v_pred[j]
-                                sum_div += mj * wp.dot(vij, g)
-                                sum_curl += mj * wp.cross(vij, g)
-            if wp.static(key.adaptive_h):
-                h_new = grad_h_update(state.m[i], hi, rho_s, drho_dh, params.h_factor, DIM, params.h_max)
-                if wp.abs(h_new - hi) < params.h_tolerance * hi:
-                    break
-                if it < iterations - 1:
-                    hi = h_new
+            s.drho_dh = s.drho_dh + b.m * dw_dh(g.w, g.dwdr, g.r, a.h, DIM)
+        if wp.static(need_div):
+            if g.r > 0.0:
+                grad = g.dx * (g.dwdr / g.r)
+                vij = a.v - b.v
+                s.div = s.div + b.m * wp.dot(vij, grad)
+                s.curl = s.curl + b.m * wp.cross(vij, grad)
+        return s
+
+    @wp.func(inline=True)
+    def update(params: SphParams, state: ParticleArrays, a: Particle, s: Sums, it: int) -> Particle:
+        h_new = grad_h_update(a.m, a.h, s.rho, s.drho_dh, params.h_factor, DIM, params.h_max)
+        if wp.abs(h_new - a.h) < params.h_tolerance * a.h:
+            a.done = True
+        elif it < MAX_H_ITERATIONS - 1:
+            a.h = h_new
+        return a
+
+    @wp.func(inline=True)
+    def finish(params: SphParams, state: ParticleArrays, i: int, a: Particle, s: Sums):
         om = float(1.0)
         if wp.static(key.adaptive_h):
-            om = grad_h_omega(hi, rho_s, drho_dh, DIM)
-        state.h[i] = hi
-        state.rho[i] = rho_s
+            om = grad_h_omega(a.h, s.rho, s.drho_dh, DIM)
+        state.h[i] = a.h
+        state.rho[i] = s.rho
         state.omega[i] = om
         ui = float(0.0)
         if wp.static(key.energy):
             ui = state.u_pred[i]
-        pi = pressure(rho_s, ui, params.eos)
+        pi = pressure(s.rho, ui, params.eos)
         state.p[i] = pi
-        state.c[i] = sound_speed(rho_s, ui, pi, params.eos)
+        state.c[i] = sound_speed(s.rho, ui, pi, params.eos)
         if wp.static(need_div):
-            scale = -1.0 / (om * rho_s)
-            state.div_v[i] = scale * sum_div
+            scale = -1.0 / (om * s.rho)
+            state.div_v[i] = scale * s.div
             if wp.static(key.balsara):
-                state.curl_v[i] = wp.length(scale * sum_curl)
+                state.curl_v[i] = wp.length(scale * s.curl)
 
-    return spec.kernel(density, "density")
+    values = ("w", "dwdr") if key.adaptive_h or need_div else ("w",)
+    return create_pair_kernel(spec, GRID, PairPass(
+        "density", particle, radius, start, pair, finish, values=values, self_pair=True,
+        update=update if key.adaptive_h else None, iterations=MAX_H_ITERATIONS))
 
 
 def create_equation_of_state(spec: Spec):

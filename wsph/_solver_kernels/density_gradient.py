@@ -19,71 +19,97 @@ import warp as wp
 
 from ..state import ParticleArrays
 from ..terms import density_gradient_pair, renormalisation_pair, renormalised_gradient
-from .key import GRID, LISTED, MODE_NAMES, NeighbourLists, Spec, SphParams, half_chunk
+from .key import GRID, LISTED, Spec, SphParams
+from .pairs import Pair, PairPass, create_pair_kernel
 
 __all__ = ["create_density_gradient", "create_density_gradient_finish"]
 
 
+@wp.struct
+class Particle:
+    """A particle as the density gradient reads it: position [m], h [m] and 1/h, mass [kg], density [kg/m^d]."""
+
+    x: wp.vec3
+    h: float
+    inv_h: float
+    m: float
+    rho: float
+    inv_rho: float
+
+
+@wp.struct
+class Sums:
+    """A particle's sums: the renormalisation matrix ``B_a`` and the raw gradient."""
+
+    renorm: wp.mat33
+    grad: wp.vec3
+
+
+@wp.func(inline=True)
+def particle(params: SphParams, state: ParticleArrays, k: int) -> Particle:
+    a = Particle()
+    a.x = state.x[k]
+    h = state.h[k]
+    a.h = h
+    a.inv_h = 1.0 / h
+    a.m = state.m[k]
+    rho = state.rho_pred[k]
+    a.rho = rho
+    a.inv_rho = 1.0 / rho
+    return a
+
+
+@wp.func(inline=True)
+def radius(params: SphParams, a: Particle) -> float:
+    return params.support * a.h
+
+
+@wp.func(inline=True)
+def no_sums() -> Sums:
+    return Sums()
+
+
+@wp.func(inline=True)
+def start(params: SphParams, a: Particle) -> Sums:
+    return Sums()
+
+
+@wp.func(inline=True)
+def gradient_pair(params: SphParams, state: ParticleArrays, a: Particle, b: Particle, g: Pair, d: int, s: Sums) -> Sums:
+    s.renorm = s.renorm + renormalisation_pair(b.m, b.inv_rho, g.f_a, g.inv_r, g.dx)
+    s.grad = s.grad + density_gradient_pair(b.m, b.inv_rho, a.rho, b.rho, g.f_a, g.inv_r, g.dx)
+    return s
+
+
+@wp.func(inline=True)
+def add(params: SphParams, state: ParticleArrays, k: int, s: Sums):
+    state.renorm[k] = state.renorm[k] + s.renorm
+    state.grad_rho[k] = state.grad_rho[k] + s.grad
+
+
+@wp.func(inline=True)
+def clear(params: SphParams, state: ParticleArrays, k: int):
+    state.renorm[k] = wp.mat33(0.0)
+    state.grad_rho[k] = wp.vec3(0.0, 0.0, 0.0)
+
+
+@wp.func(inline=True)
+def add_own(params: SphParams, state: ParticleArrays, i: int, a: Particle, s: Sums):
+    add(params, state, i, s)  # to what earlier pairs' reactions gave i
+
+
+@wp.func(inline=True)
+def write(params: SphParams, state: ParticleArrays, i: int, a: Particle, s: Sums):
+    state.renorm[i] = s.renorm
+    state.grad_rho[i] = s.grad
+
+
 def create_density_gradient(spec: Spec, mode: int = GRID):
-    key, DWDR_INV, sep = spec.key, spec.dwdr_inv, spec.sep
-    half = mode == LISTED and key.half_list
-
-    def density_gradient(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
-        x, m, rho, h = state.x, state.m, state.rho_pred, state.h
-        renorm, grad = state.renorm, state.grad_rho
-        nbr = lists.nbr
-        first = wp.tid() + offset
-        last = first + 1
-        if wp.static(half):
-            chunk = half_chunk(first, params.n_active, lists.chunk)
-            first, last = chunk[1], chunk[2]
-            if chunk[0] % 2 == 0:  # no other thread writes this chunk or the next before the odd phase
-                for k in range(first, wp.min(first + 2 * lists.chunk, params.n_active)):
-                    renorm[k] = wp.mat33(0.0)
-                    grad[k] = wp.vec3(0.0, 0.0, 0.0)
-        for i in range(first, last):
-            xi, rhoi, mi = x[i], rho[i], m[i]
-            inv_hi, inv_rhoi = 1.0 / h[i], 1.0 / rhoi
-            radius = params.support * h[i]
-            # new values each particle: bound to another name's (a zero made once), += would change that one in
-            # place (Warp 1.20, measured: the second particle of a chunk summed onto the first one's sums)
-            b_sum, g_sum = wp.mat33(0.0), wp.vec3(0.0, 0.0, 0.0)
-            query = wp.hash_grid_query(params.grid, xi, radius)
-            j, slot, listed, base = int(0), int(0), int(0), int(0)
-            if wp.static(mode == LISTED):
-                listed = lists.nbr_count[i]
-                base = lists.nbr_start[i]
-            while True:
-                if wp.static(mode == LISTED):
-                    if slot >= listed:
-                        break
-                    j = nbr[base + slot]
-                    slot += 1
-                elif not wp.hash_grid_query_next(query, j):
-                    break
-                if j < params.n_active:
-                    dx = sep(xi - x[j], params.per)
-                    r2 = wp.dot(dx, dx)
-                    if r2 <= radius * radius and r2 > 0.0:
-                        r = wp.sqrt(r2)
-                        inv_r = 1.0 / r
-                        f = DWDR_INV(r, inv_hi)
-                        rhoj, mj = rho[j], m[j]
-                        inv_rhoj = 1.0 / rhoj
-                        b_sum += renormalisation_pair(mj, inv_rhoj, f, inv_r, dx)
-                        g_sum += density_gradient_pair(mj, inv_rhoj, rhoi, rhoj, f, inv_r, dx)
-                        if wp.static(half):
-                            if j > i and j - i <= lists.chunk:  # a near pair: j's side, r_ba = -r_ab
-                                renorm[j] = renorm[j] + renormalisation_pair(mi, inv_rhoi, f, inv_r, -dx)
-                                grad[j] = grad[j] + density_gradient_pair(mi, inv_rhoi, rhoj, rhoi, f, inv_r, -dx)
-            if wp.static(half):  # added to what earlier pairs gave i
-                renorm[i] = renorm[i] + b_sum
-                grad[i] = grad[i] + g_sum
-            else:
-                renorm[i] = b_sum
-                grad[i] = g_sum
-
-    return spec.kernel(density_gradient, "density_gradient" + MODE_NAMES[mode])
+    """``B_a`` and the raw gradient per active particle, over the active neighbours within the support."""
+    half = mode == LISTED and spec.key.half_list  # the sums are added to the reactions' (clear, add)
+    return create_pair_kernel(spec, mode, PairPass(
+        "density_gradient", particle, radius, start, gradient_pair, add_own if half else write, values=("rhat", "f"),
+        active_only=True, add=add, zero=no_sums, clear=clear))
 
 
 def create_density_gradient_finish(spec: Spec):

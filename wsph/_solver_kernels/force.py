@@ -27,287 +27,404 @@ from __future__ import annotations
 
 import warp as wp
 
+from .. import terms
 from ..state import ParticleArrays
 from ..terms import (
     balsara,
-    concentration_gradient,
-    conductivity_rate,
-    conductivity_signal_velocity,
-    continuity_rate,
     courant_dt,
     delta_sph_coefficient,
-    delta_sph_diffusion,
-    energy_rate,
     force_dt,
     full_support_factor,
     full_support_normalised,
-    hydrostatic_density_difference,
     kernel_moment,
     moment_factor,
     moment_normalised,
     momentum_pair,
-    morris_laminar,
     pair_signal_velocity,
-    renormalised_density_difference,
-    shifting_convection,
     viscous_dt,
     viscous_pressures,
 )
-from .key import GRID, LISTED, MODE_NAMES, RECORD, NeighbourLists, Spec, SphParams, half_chunk
+from .key import GRID, LISTED, ROWS, Spec, SphParams
+from .pairs import Pair, PairPass, create_pair_kernel
 
-__all__ = ["create_force", "create_force_finish"]
+__all__ = ["create_force", "create_force_finish", "create_list_record", "force_terms", "Particle", "PairData",
+           "Rates"]
+
+
+@wp.struct
+class Particle:
+    """One particle as the force pass's pair terms read it (fields a key does not use are 0).
+
+    Attributes:
+        x, v: position [m] and the predicted velocity [m/s].
+        m: mass [kg].
+        h, inv_h, big_h, ell: h [m], 1/h, the support radius H [m] and H/2.
+        rho, inv_rho: the density the pass sees [kg/m^d] and its inverse.
+        inv_orho2: ``1/(Omega rho^2)``.
+        p, pa: pressure [Pa] and ``(P + P_0)/(Omega rho^2)`` with ``P_0`` the pass's reference (the background
+            pressure; the bodies' pass: measured from ``force_reference_pressure``).
+        c: sound speed [m/s].
+        omega: the grad-h factor Omega.
+        alpha: its artificial viscosity coefficient (switched, limited).
+        u: internal energy [J/kg] (energy).
+        v_shift: shifting velocity [m/s] (shifting in the continuity equation).
+        grad_rho: renormalised density gradient [kg/m^(d+1)] (renormalised delta-SPH).
+        v_wall: a wall's mirrored velocity [m/s] (no-slip).
+        rho_h: ``rho0 / c^2`` [kg s^2/m^(d+2)], the hydrostatic density gradient per unit of g.
+        diffusion: delta-SPH's coefficient ``delta H/2 c0`` [m^2/s].
+        scale: the pressure and laminar pair sums' factors (bodies).
+        fluid: an active particle (not a wall).
+    """
+
+    x: wp.vec3
+    v: wp.vec3
+    m: float
+    h: float
+    inv_h: float
+    big_h: float
+    ell: float
+    rho: float
+    inv_rho: float
+    inv_orho2: float
+    p: float
+    pa: float
+    c: float
+    omega: float
+    alpha: float
+    u: float
+    v_shift: wp.vec3
+    grad_rho: wp.vec3
+    v_wall: wp.vec3
+    rho_h: float
+    diffusion: float
+    scale: wp.vec2
+    fluid: bool
+
+
+@wp.struct
+class PairData:
+    """What the pair terms need of both sides, computed once per pair (and turned for the other side).
+
+    Attributes:
+        vij: ``v_a - v_b`` [m/s].
+        w: ``v_ab . r_ab / |r_ab|`` [m/s].
+        w_drift: the same at the velocities the particles drift at (with shifting, ``v + v_shift``).
+        vis_v: the viscous velocity difference [m/s] (a no-slip wall's mirrored velocity).
+        viscous: the viscous terms act (between fluid particles, and with no-slip walls).
+        q: the viscous pressures ``(q_a, q_b)`` [Pa].
+    """
+
+    vij: wp.vec3
+    w: float
+    w_drift: float
+    vis_v: wp.vec3
+    viscous: bool
+    q: wp.vec2
+
+
+@wp.struct
+class Rates:
+    """One particle's pair sums.
+
+    Attributes:
+        a: the pressure (and artificial viscosity) part of dv/dt [m/s^2].
+        visc: the laminar part [m/s^2].
+        shift: ``(v_shift . grad) v`` [m/s^2] (shifting in the momentum equation).
+        du: du/dt [W/kg].
+        drho: drho/dt [kg/(m^d s)].
+        grad_c: the concentration gradient [1/m] (shifting).
+        moment: the kernel moment M_a (moment normalisation) [-].
+        v_sig: the largest signal velocity [m/s].
+    """
+
+    a: wp.vec3
+    visc: wp.vec3
+    shift: wp.vec3
+    du: float
+    drho: float
+    grad_c: wp.vec3
+    moment: float
+    v_sig: float
+
+
+@wp.func
+def _add_a(s: Rates, x: wp.vec3) -> Rates:
+    s.a = s.a + x
+    return s
+
+
+@wp.func
+def _add_visc(s: Rates, x: wp.vec3) -> Rates:
+    s.visc = s.visc + x
+    return s
+
+
+@wp.func
+def _add_shift(s: Rates, x: wp.vec3) -> Rates:
+    s.shift = s.shift + x
+    return s
+
+
+@wp.func
+def _add_du(s: Rates, x: float) -> Rates:
+    s.du = s.du + x
+    return s
+
+
+@wp.func
+def _add_drho(s: Rates, x: float) -> Rates:
+    s.drho = s.drho + x
+    return s
+
+
+@wp.func
+def _add_grad_c(s: Rates, x: wp.vec3) -> Rates:
+    s.grad_c = s.grad_c + x
+    return s
+
+
+ADD_TO = {"a": _add_a, "visc": _add_visc, "shift": _add_shift, "du": _add_du, "drho": _add_drho,
+          "grad_c": _add_grad_c}  # wsph.terms.RATES -> adds a term's value to that sum
+
+
+def _with_term(pair, add, term):
+    """``pair`` followed by ``term``, whose value ``add`` adds to the sums."""
+
+    @wp.func(inline=True)
+    def paired(params: SphParams, state: ParticleArrays, a: Particle, b: Particle, g: Pair, d: PairData,
+               s: Rates) -> Rates:
+        return add(pair(params, state, a, b, g, d, s), term(params, a, b, g, d))
+
+    return paired
+
+
+def force_terms(spec: Spec, reference):
+    """The force pass's funcs for ``spec``: ``(particle, data, turn, pair, zero)``, with the particles' pressures
+    measured from ``reference(params)`` [Pa]. ``pair(params, state, a, b, g, d, s)`` adds the pressure gradient
+    and artificial viscosity (``momentum_pair``), the signal velocity and every pair term of the options the key
+    turns on (their :class:`~wsph.terms.PairTerm` rows, in the table's order) to a's sums; the same func with the
+    roles turned (``b, a, turned(g), turn(d)``) gives b's."""
+    key = spec.key
+
+    @wp.func(inline=True)
+    def particle(params: SphParams, state: ParticleArrays, k: int) -> Particle:
+        s = Particle()
+        s.x = state.x[k]
+        s.v = state.v_pred[k]
+        s.m = state.m[k]
+        h = state.h[k]
+        s.h = h
+        s.inv_h = 1.0 / h
+        big_h = params.support * h
+        s.big_h = big_h
+        ell = 0.5 * big_h
+        s.ell = ell
+        rho = float(0.0)
+        if wp.static(key.continuity):  # predicted to the end of the step, as v_pred and u_pred
+            rho = state.rho_pred[k]
+        else:
+            rho = state.rho[k]
+        s.rho = rho
+        inv_rho = 1.0 / rho
+        s.inv_rho = inv_rho
+        inv_orho2 = inv_rho * inv_rho
+        if wp.static(key.adaptive_h):
+            inv_orho2 = inv_orho2 / state.omega[k]
+        s.inv_orho2 = inv_orho2
+        p = state.p[k]
+        s.p = p
+        s.pa = (p + reference(params)) * inv_orho2
+        c = state.c[k]
+        s.c = c
+        s.omega = state.omega[k]
+        alpha = float(params.alpha)
+        if wp.static(key.switch):
+            alpha = state.alpha[k]
+        if wp.static(key.balsara):
+            alpha = alpha * balsara(state.div_v[k], state.curl_v[k], c, ell)
+        s.alpha = alpha
+        if wp.static(key.energy):
+            s.u = state.u_pred[k]
+        if wp.static(key.shifting_continuity):
+            s.v_shift = state.v_shift[k]
+        if wp.static(key.diffusion_renormalised):
+            s.grad_rho = state.grad_rho[k]
+        if wp.static(key.no_slip):
+            s.v_wall = state.v_wall[k]
+        if wp.static(key.bodies):
+            s.scale = state.force_scale[k]
+        s.rho_h = params.eos.rho0 / (c * c)
+        s.diffusion = delta_sph_coefficient(params.delta, ell, params.eos.c0)
+        s.fluid = True
+        if wp.static(key.walls):
+            s.fluid = k < params.n_active
+        return s
+
+    @wp.func(inline=True)
+    def data(params: SphParams, a: Particle, b: Particle, g: Pair) -> PairData:
+        d = PairData()
+        vij = a.v - b.v
+        d.vij = vij
+        w = wp.dot(vij, g.rhat)
+        d.w = w
+        w_drift = w  # the velocity the particles drifted at: with shifting, v + v_shift
+        if wp.static(key.shifting_continuity):
+            w_drift = wp.dot(vij + a.v_shift - b.v_shift, g.rhat)
+        d.w_drift = w_drift
+        vis_v = vij  # walls count only with no-slip, with their mirrored velocity
+        viscous = True
+        if wp.static(key.walls):
+            if not b.fluid:
+                viscous = False
+                if wp.static(key.no_slip):
+                    viscous = True
+                    vis_v = a.v - b.v_wall
+        d.vis_v = vis_v
+        d.viscous = viscous
+        if wp.static(key.viscosity):
+            d.q = viscous_pressures(a.alpha, b.alpha, a.c, b.c, a.rho, b.rho, params.beta,
+                                    wp.where(viscous, wp.dot(vis_v, g.rhat), 0.0))
+        return d
+
+    @wp.func(inline=True)
+    def turn(d: PairData) -> PairData:
+        t = PairData()
+        t.vij = -d.vij
+        t.w = d.w
+        t.w_drift = d.w_drift
+        t.vis_v = -d.vis_v
+        t.viscous = d.viscous
+        t.q = wp.vec2(d.q[1], d.q[0])
+        return t
+
+    @wp.func(inline=True)
+    def core(params: SphParams, state: ParticleArrays, a: Particle, b: Particle, g: Pair, d: PairData,
+             s: Rates) -> Rates:
+        if wp.static(key.laminar_normalised or key.pressure_normalised):  # M_a is summed
+            s.moment = s.moment + kernel_moment(b.m, b.inv_rho, g.r, g.f_a)
+        if wp.static(key.pressure_difference):  # the seed's (P_b - P_a) / (rho_a rho_b), fixed h
+            pa = float(0.0)
+            pb = (b.p - a.p) * (a.inv_rho * b.inv_rho)
+        else:  # (A_a, A_b) without q
+            pa = float(a.pa)
+            pb = float(b.pa)
+        s.a = s.a - momentum_pair(b.m, pa + d.q[0] * a.inv_orho2, g.f_a, pb + d.q[1] * b.inv_orho2, g.f_b, g.rhat)
+        s.v_sig = wp.max(s.v_sig, pair_signal_velocity(a.c, b.c, params.beta, d.w))
+        return s
+
+    pair = core
+    for o in terms.OPTIONS:  # the pair terms of the options that are on, in the table's order
+        if o.pair is not None and getattr(key, o.flag):
+            pair = _with_term(pair, ADD_TO[o.pair.rate], o.pair.func_for(key))
+
+    @wp.func(inline=True)
+    def zero() -> Rates:
+        return Rates()
+
+    return particle, data, turn, pair, zero
+
+
+@wp.func
+def background(params: SphParams) -> float:
+    """The force pass's pressure reference: the background pressure [Pa] (a tensile remedy), 0 by default."""
+    return params.background_pressure
+
+
+def force_pass(spec: Spec, mode: int) -> PairPass:
+    """The force pass of ``spec`` in ``mode`` (with half lists in ``LISTED``, the sums added to the reactions')."""
+    key, DIM = spec.key, spec.dim
+    half = mode == LISTED and key.half_list
+    particle, data, turn, pair, zero = force_terms(spec, background)
+
+    @wp.func(inline=True)
+    def radius(params: SphParams, a: Particle) -> float:
+        if wp.static(key.adaptive_h):
+            return params.search_factor * a.big_h
+        return a.big_h
+
+    @wp.func(inline=True)
+    def accept(params: SphParams, a: Particle, b: Particle, r2: float, r: float) -> bool:
+        return (r <= wp.max(a.big_h, b.big_h)) and (r <= params.search_factor * wp.min(a.big_h, b.big_h))
+
+    @wp.func(inline=True)
+    def start(params: SphParams, a: Particle) -> Rates:
+        s = Rates()
+        s.v_sig = a.c
+        return s
+
+    @wp.func(inline=True)
+    def add(params: SphParams, state: ParticleArrays, k: int, s: Rates):
+        state.a[k] = state.a[k] + (s.a + (s.visc + s.shift))
+        state.v_sig[k] = wp.max(state.v_sig[k], s.v_sig)
+        if wp.static(key.energy):
+            state.du[k] = state.du[k] + s.du
+        if wp.static(key.continuity):
+            state.drho[k] = state.drho[k] + s.drho
+        if wp.static(key.shifting):
+            state.grad_c[k] = state.grad_c[k] + s.grad_c
+
+    @wp.func(inline=True)
+    def clear(params: SphParams, state: ParticleArrays, k: int):
+        state.a[k] = wp.vec3(0.0, 0.0, 0.0)
+        state.v_sig[k] = 0.0
+        if wp.static(key.energy):
+            state.du[k] = 0.0
+        if wp.static(key.continuity):
+            state.drho[k] = 0.0
+        if wp.static(key.shifting):
+            state.grad_c[k] = wp.vec3(0.0, 0.0, 0.0)
+
+    @wp.func(inline=True)
+    def finish(params: SphParams, state: ParticleArrays, i: int, a: Particle, s: Rates):
+        if wp.static(key.pressure_normalised):
+            pressure = full_support_normalised(s.a, s.moment, DIM)
+        else:
+            pressure = wp.vec3(s.a)
+        if wp.static(key.laminar_normalised):
+            visc = moment_normalised(s.visc, s.moment, DIM)
+        else:
+            visc = wp.vec3(s.visc)
+        if wp.static(key.bodies):  # the walls' reactions are scaled as the fluid's sums (wsph.bodies)
+            scale = wp.vec2(1.0, 1.0)
+            if wp.static(key.pressure_normalised):
+                scale[0] = full_support_factor(s.moment, DIM)
+            if wp.static(key.laminar_normalised):
+                scale[1] = moment_factor(s.moment, DIM)
+            state.force_scale[i] = scale
+        total = pressure + (visc + s.shift)
+        if wp.static(half):  # added to what earlier pairs gave i; force_finish completes the rates
+            s.a = total
+            s.visc = wp.vec3(0.0, 0.0, 0.0)
+            s.shift = wp.vec3(0.0, 0.0, 0.0)
+            add(params, state, i, s)
+        else:
+            if wp.static(key.gravity):
+                total = total + params.gravity
+            state.a[i] = total
+            if wp.static(key.energy):
+                state.du[i] = s.du
+            if wp.static(key.continuity):
+                state.drho[i] = s.drho
+            if wp.static(key.shifting):
+                state.grad_c[i] = s.grad_c
+            dt_i = courant_dt(params.courant, a.ell, s.v_sig)
+            if wp.static(key.laminar):
+                dt_i = viscous_dt(dt_i, a.ell, params.nu)
+            state.dt_p[i] = force_dt(dt_i, params.force_factor, a.ell, total)
+
+    return PairPass("force", particle, radius, start, pair, finish, values=("rhat", "f"),
+                    accept=accept if key.adaptive_h else None, data=data, turn=turn, add=add, zero=zero, clear=clear)
 
 
 def create_force(spec: Spec, mode: int = GRID):
-    key, DWDR, DWDR_INV, sep, DIM = spec.key, spec.dwdr, spec.dwdr_inv, spec.sep, spec.dim
-    half = mode == LISTED and key.half_list  # each near pair once, its reaction added to the other particle
-    record_half = mode == RECORD and key.half_list  # the gather, counting the half rows
+    """The force pass's kernel in ``mode``."""
+    return create_pair_kernel(spec, mode, force_pass(spec, mode))
 
-    def force(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
-        rho = state.rho
-        if wp.static(key.continuity):  # predicted to the end of the step, as v_pred and u_pred
-            rho = state.rho_pred
-        # the arrays the pair loop reads, from their structs once (a field read in the loop copies an array header)
-        x, v_pred, m, h, omega, p, c = state.x, state.v_pred, state.m, state.h, state.omega, state.p, state.c
-        alpha, div_v, curl_v, u_pred, v_wall = state.alpha, state.div_v, state.curl_v, state.u_pred, state.v_wall
-        acc, du, drho, grad_c, v_sig = state.a, state.du, state.drho, state.grad_c, state.v_sig
-        grad_rho, v_shift = state.grad_rho, state.v_shift
-        nbr = lists.nbr
-        first = wp.tid() + offset
-        last = first + 1
-        if wp.static(half):
-            chunk = half_chunk(first, params.n_active, lists.chunk)
-            first, last = chunk[1], chunk[2]
-            if chunk[0] % 2 == 0:  # no other thread writes this chunk or the next before the odd phase
-                for k in range(first, wp.min(first + 2 * lists.chunk, params.n_active)):
-                    acc[k] = wp.vec3(0.0, 0.0, 0.0)
-                    v_sig[k] = 0.0
-                    if wp.static(key.energy):
-                        du[k] = 0.0
-                    if wp.static(key.continuity):
-                        drho[k] = 0.0
-                    if wp.static(key.shifting):
-                        grad_c[k] = wp.vec3(0.0, 0.0, 0.0)
-        for i in range(first, last):
-            xi, vi, hi, rhoi, ci, mi = x[i], v_pred[i], h[i], rho[i], c[i], m[i]
-            big_hi = params.support * hi
-            ell = 0.5 * big_hi
-            inv_hi, inv_rhoi = 1.0 / hi, 1.0 / rhoi
-            inv_orho2_i = inv_rhoi * inv_rhoi / omega[i]  # 1 / (Omega_a rho_a^2)
-            pa = (p[i] + params.background_pressure) * inv_orho2_i
-            diffusion_i = delta_sph_coefficient(params.delta, ell, params.eos.c0)
-            rho_h_i = params.eos.rho0 / (ci * ci)
-            grad_i = wp.vec3(0.0, 0.0, 0.0)
-            if wp.static(key.diffusion_renormalised):
-                grad_i = grad_rho[i]
-            alpha_i = params.alpha
-            if wp.static(key.switch):
-                alpha_i = alpha[i]
-            if wp.static(key.balsara):
-                alpha_i = alpha_i * balsara(div_v[i], curl_v[i], ci, ell)
-            ui = float(0.0)
-            if wp.static(key.energy):
-                ui = u_pred[i]
-            vs_i = wp.vec3(0.0, 0.0, 0.0)
-            if wp.static(key.shifting_continuity):
-                vs_i = v_shift[i]
-            a_sum, gc_sum, visc_sum = wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 0.0)
-            shift_sum = wp.vec3(0.0, 0.0, 0.0)  # (v_shift . grad) v, with shifting_momentum
-            du_sum, drho_sum, moment = float(0.0), float(0.0), float(0.0)
-            v_sig_max = ci
-            radius = big_hi
-            if wp.static(key.adaptive_h):
-                radius = params.search_factor * big_hi
-            reach = radius  # the query: the interaction radius, or (1 + skin) times it where the list is recorded
-            if wp.static(mode == RECORD):
-                reach = params.list_reach * radius
-            query = wp.hash_grid_query(params.grid, xi, reach)
-            j, slot, listed, gap = int(0), int(0), int(0), int(0)
-            base = int(0)
-            if wp.static(mode == LISTED):
-                listed = lists.nbr_count[i]
-                base = lists.nbr_start[i]
-            while True:
-                if wp.static(mode == LISTED):
-                    if slot >= listed:
-                        break
-                    j = nbr[base + slot]
-                    slot += 1
-                elif not wp.hash_grid_query_next(query, j):
-                    break
-                dx = sep(xi - x[j], params.per)
-                r2 = wp.dot(dx, dx)
-                if wp.static(mode == RECORD):  # count the row list_record writes
-                    if r2 <= reach * reach:
-                        if wp.static(record_half):
-                            if j != i and not (j < i and i - j <= lists.chunk):  # not j's near pair
-                                slot += 1
-                            if j > i and j < params.n_active and j - i <= lists.max_chunk:
-                                gap = wp.max(gap, j - i)
-                        else:
-                            slot += 1
-                if r2 <= radius * radius and r2 > 0.0:  # cheap rejection first: no sqrt for non-neighbours
-                    r = wp.sqrt(r2)
-                    hj = hi
-                    if wp.static(key.adaptive_h or key.balsara):  # h_b is read
-                        hj = h[j]
-                    big_hj = params.support * hj
-                    inside = True
-                    if wp.static(key.adaptive_h):
-                        inside = (r <= wp.max(big_hi, big_hj)) and (r <= params.search_factor * wp.min(big_hi, big_hj))
-                    if inside:
-                        inv_r = 1.0 / r
-                        rhat = dx * inv_r  # r_ab / |r_ab|
-                        fi = DWDR_INV(r, inv_hi)
-                        fj = fi
-                        if wp.static(key.adaptive_h):
-                            fj = DWDR(r, hj)
-                        rhoj, cj = rho[j], c[j]
-                        inv_rhoj = 1.0 / rhoj
-                        inv_orho2_j = inv_rhoj * inv_rhoj
-                        if wp.static(key.adaptive_h):
-                            inv_orho2_j = inv_orho2_j / omega[j]
-                        mj, vij = m[j], vi - v_pred[j]
-                        w = wp.dot(vij, rhat)
-                        fluid_j = True
-                        if wp.static(key.walls):
-                            fluid_j = j < params.n_active
-                        # a near pair (half lists): its terms for j too, added to j's sums (r_ba = -r_ab, same w)
-                        near = False
-                        if wp.static(half):
-                            near = j > i and j < params.n_active and j - i <= lists.chunk
-                        a_j = wp.vec3(0.0, 0.0, 0.0)
-                        if wp.static(key.shifting):
-                            gc_sum += concentration_gradient(mj, inv_rhoj, fi, rhat)
-                            if near:
-                                grad_c[j] = grad_c[j] + concentration_gradient(mi, inv_rhoi, fj, -rhat)
-                        if wp.static(key.continuity):
-                            w_drift = w  # the velocity the particles drifted at: with shifting, v + v_shift
-                            if wp.static(key.shifting_continuity):
-                                w_drift = wp.dot(vij + vs_i - v_shift[j], rhat)
-                            drho_sum += continuity_rate(mj, w_drift, fi)
-                            drho_j = float(0.0)
-                            if near:
-                                drho_j = continuity_rate(mi, w_drift, fj)
-                            if wp.static(key.density_diffusion):
-                                if fluid_j:  # a near pair is fluid
-                                    linear = float(0.0)  # the part of rho_a - rho_b a smooth gradient explains
-                                    if wp.static(key.diffusion_renormalised):
-                                        linear = renormalised_density_difference(grad_i, grad_rho[j], dx)
-                                    else:
-                                        linear = hydrostatic_density_difference(rho_h_i, params.gravity, dx)
-                                    drho_sum += delta_sph_diffusion(diffusion_i, mj, inv_rhoj, rhoi, rhoj, linear, fi,
-                                                                    inv_r)
-                                    if near:  # fixed h: the same coefficient; rho^H_b with c_b
-                                        if wp.static(not key.diffusion_renormalised):
-                                            linear = -hydrostatic_density_difference(params.eos.rho0 / (cj * cj),
-                                                                                     params.gravity, -dx)
-                                        drho_j += delta_sph_diffusion(diffusion_i, mi, inv_rhoi, rhoj, rhoi, -linear,
-                                                                      fj, inv_r)
-                            if near:
-                                drho[j] = drho[j] + drho_j
-                        # viscous velocity difference: walls count only with no-slip, with their mirrored velocity
-                        vis_v = vij
-                        viscous = True
-                        if wp.static(key.walls):
-                            if not fluid_j:
-                                viscous = False
-                                if wp.static(key.no_slip):
-                                    viscous = True
-                                    vis_v = vi - v_wall[j]
-                        if wp.static(key.laminar):
-                            if viscous:
-                                visc_sum += morris_laminar(mj, params.nu, rhoi, rhoj, inv_rhoi, inv_rhoj, fi, inv_r,
-                                                           vis_v)
-                            if near:
-                                a_j += morris_laminar(mi, params.nu, rhoj, rhoi, inv_rhoj, inv_rhoi, fj, inv_r, -vis_v)
-                        if wp.static(key.shifting_momentum):  # walls with no-slip only, at their mirrored velocity
-                            if viscous:
-                                shift_sum += shifting_convection(mj, inv_rhoj, fi, vs_i, rhat, vis_v)
-                            if near:
-                                a_j += shifting_convection(mi, inv_rhoi, fj, v_shift[j], -rhat, -vis_v)
-                        if wp.static(key.laminar_normalised or key.pressure_normalised):  # M_a is summed
-                            moment += kernel_moment(mj, inv_rhoj, r, fi)
-                        w_visc = wp.where(viscous, wp.dot(vis_v, rhat), 0.0)
-                        q = wp.vec2(0.0, 0.0)  # the viscous pressures (q_a, q_b)
-                        alpha_j = params.alpha
-                        if wp.static(key.viscosity):
-                            if wp.static(key.switch):
-                                alpha_j = alpha[j]
-                            if wp.static(key.balsara):
-                                alpha_j = alpha_j * balsara(div_v[j], curl_v[j], cj, 0.5 * big_hj)
-                            q = viscous_pressures(alpha_i, alpha_j, ci, cj, rhoi, rhoj, params.beta, w_visc)
-                        pair = wp.vec2(pa, (p[j] + params.background_pressure) * inv_orho2_j)  # (A_a, A_b) without q
-                        if wp.static(key.pressure_difference):  # the seed's (P_b - P_a) / (rho_a rho_b), fixed h
-                            pair = wp.vec2(0.0, (p[j] - p[i]) * (inv_rhoi * inv_rhoj))
-                        ai = pair[0] + q[0] * inv_orho2_i
-                        aj = pair[1] + q[1] * inv_orho2_j
-                        a_sum -= momentum_pair(mj, ai, fi, aj, fj, rhat)
-                        if near:  # (A_b, A_a) of the pair seen from b
-                            pair_j = wp.vec2(pair[1], pair[0])
-                            if wp.static(key.pressure_difference):
-                                pair_j = wp.vec2(0.0, (p[i] - p[j]) * (inv_rhoj * inv_rhoi))
-                            aj_b = pair_j[0] + q[1] * inv_orho2_j
-                            ai_b = pair_j[1] + q[0] * inv_orho2_i
-                            a_j -= momentum_pair(mi, aj_b, fj, ai_b, fi, -rhat)
-                            acc[j] = acc[j] + a_j
-                            if wp.static(key.energy):
-                                du_j = energy_rate(mi, aj_b, fj, w)
-                                if wp.static(key.conductivity):
-                                    du_j += conductivity_rate(mi, params.alpha_u,
-                                                              conductivity_signal_velocity(p[j], p[i], rhoj, rhoi),
-                                                              u_pred[j], ui, fj, inv_rhoj, omega[j], fi, inv_rhoi,
-                                                              omega[i])
-                                du[j] = du[j] + du_j
-                            v_sig[j] = wp.max(v_sig[j], pair_signal_velocity(cj, ci, params.beta, w))
-                        if wp.static(key.energy):
-                            du_sum += energy_rate(mj, ai, fi, w)
-                            if wp.static(key.conductivity):
-                                vsu = conductivity_signal_velocity(p[i], p[j], rhoi, rhoj)
-                                du_sum += conductivity_rate(mj, params.alpha_u, vsu, ui, u_pred[j], fi, inv_rhoi,
-                                                            omega[i], fj, inv_rhoj, omega[j])
-                        v_sig_max = wp.max(v_sig_max, pair_signal_velocity(ci, cj, params.beta, w))
-            if wp.static(key.pressure_normalised):
-                a_sum = full_support_normalised(a_sum, moment, DIM)
-            if wp.static(key.laminar_normalised):
-                visc_sum = moment_normalised(visc_sum, moment, DIM)
-            if wp.static(key.bodies):  # the walls' reactions are scaled as the fluid's sums (wsph.bodies)
-                scale = wp.vec2(1.0, 1.0)
-                if wp.static(key.pressure_normalised):
-                    scale[0] = full_support_factor(moment, DIM)
-                if wp.static(key.laminar_normalised):
-                    scale[1] = moment_factor(moment, DIM)
-                state.force_scale[i] = scale
-            a_sum += visc_sum + shift_sum
-            if wp.static(half):  # added to what earlier pairs gave i; force_finish completes the rates
-                acc[i] = acc[i] + a_sum
-                v_sig[i] = wp.max(v_sig[i], v_sig_max)
-                if wp.static(key.energy):
-                    du[i] = du[i] + du_sum
-                if wp.static(key.continuity):
-                    drho[i] = drho[i] + drho_sum
-                if wp.static(key.shifting):
-                    grad_c[i] = grad_c[i] + gc_sum
-            else:
-                if wp.static(key.gravity):
-                    a_sum += params.gravity
-                acc[i] = a_sum
-                if wp.static(key.energy):
-                    du[i] = du_sum
-                if wp.static(key.continuity):
-                    drho[i] = drho_sum
-                if wp.static(key.shifting):
-                    grad_c[i] = gc_sum
-                if wp.static(mode == RECORD):
-                    lists.nbr_count[i] = slot
-                    if wp.static(record_half):
-                        lists.gap[i] = gap
-                dt_i = courant_dt(params.courant, ell, v_sig_max)
-                if wp.static(key.laminar):
-                    dt_i = viscous_dt(dt_i, ell, params.nu)
-                state.dt_p[i] = force_dt(dt_i, params.force_factor, ell, a_sum)
 
-    return spec.kernel(force, "force" + MODE_NAMES[mode])
+def create_list_record(spec: Spec):
+    """``list_record``: writes each fluid particle's row of the Verlet list, as the force pass's ``RECORD`` mode
+    counted it (every particle within ``(1 + skin) H``; with half lists, not i itself nor j's near pairs)."""
+    return create_pair_kernel(spec, ROWS, force_pass(spec, ROWS), name="list_record")
 
 
 def create_force_finish(spec: Spec):

@@ -9,17 +9,17 @@ import warp as wp
 
 from .. import eos as _eos
 from .. import kernels as _kernels
+from .. import terms as _terms
 from ..neighbours import Periodicity, separation
-from ..terms import OPTIONS, check_consistent
 
-__all__ = ["KernelKey", "SphParams", "NeighbourLists", "Spec", "half_chunk", "FLAGS", "GRID", "RECORD", "LISTED",
-           "MODE_NAMES"]
+__all__ = ["KernelKey", "SphParams", "NeighbourLists", "Spec", "FLAGS", "GRID", "RECORD", "LISTED",
+           "ROWS", "MODE_NAMES"]
 
-FLAGS = tuple(o.flag for o in OPTIONS)
-# where a pair pass finds its neighbours: a grid query, a grid query that records the Verlet list, the list.
-# A kernel is compiled per mode (the mode is no run-time branch of the pair loop).
-GRID, RECORD, LISTED = 0, 1, 2
-MODE_NAMES = {GRID: "", RECORD: "_record", LISTED: "_listed"}
+FLAGS = _terms.flags()  # the built-in options' flags (wsph.terms.register adds to the table)
+# where a pair pass finds its neighbours: a grid query, a grid query that counts the Verlet list's rows, the
+# list; and the grid query that writes the rows counted. A kernel is compiled per mode (no run-time branch).
+GRID, RECORD, LISTED, ROWS = 0, 1, 2, 3
+MODE_NAMES = {GRID: "", RECORD: "_record", LISTED: "_listed", ROWS: "_rows"}
 
 
 @dataclass(frozen=True)
@@ -45,29 +45,36 @@ class KernelKey:
         if isinstance(self.flags, str):
             raise TypeError(f"flags must be a set of flag names, got the string {self.flags!r}")
         object.__setattr__(self, "flags", frozenset(self.flags))
-        unknown = sorted(self.flags - set(FLAGS))
+        known = _terms.flags()
+        unknown = sorted(self.flags - set(known))
         if unknown:
-            raise ValueError(f"unknown flag {unknown[0]!r}; the flags are {', '.join(FLAGS)}")
-        check_consistent({f: f in self.flags for f in FLAGS})
+            raise ValueError(f"unknown flag {unknown[0]!r}; the flags are {', '.join(known)}")
+        _terms.check_consistent({f: f in self.flags for f in known})
 
     def __getattr__(self, name):
-        if name in FLAGS:
+        if _terms.is_flag(name):
             return name in self.flags
         raise AttributeError(f"KernelKey has no attribute {name!r}")
+
+    @property
+    def passes(self) -> frozenset:
+        """The pair passes the options that are on add (their ``passes``)."""
+        return frozenset(p for o in _terms.OPTIONS if o.flag in self.flags for p in o.passes)
 
     def with_flags(self, **on: bool) -> KernelKey:
         """A copy with the given flags switched on or off."""
         flags = set(self.flags)
         for name, value in on.items():
-            if name not in FLAGS:
-                raise ValueError(f"unknown flag {name!r}; the flags are {', '.join(FLAGS)}")
+            if not _terms.is_flag(name):
+                raise ValueError(f"unknown flag {name!r}; the flags are {', '.join(_terms.flags())}")
             (flags.add if value else flags.discard)(name)
         return KernelKey(self.dim, self.kernel, self.eos, frozenset(flags))
 
     @property
     def suffix(self) -> str:
         """The generated kernels' name suffix: dimension, kernel, EOS and the tag of every flag that is on."""
-        return "_".join([f"{self.dim}d", self.kernel, self.eos] + [o.tag for o in OPTIONS if o.flag in self.flags])
+        tags = [o.tag for o in _terms.OPTIONS if o.flag in self.flags]
+        return "_".join([f"{self.dim}d", self.kernel, self.eos, *tags])
 
 
 @wp.struct
@@ -146,18 +153,6 @@ class NeighbourLists:
     wall_start: wp.array(dtype=int)
     wall_count: wp.array(dtype=int)
     wall_nbr: wp.array(dtype=int)
-
-
-@wp.func
-def half_chunk(t: int, n_active: int, chunk: int) -> wp.vec3i:
-    """Thread ``t``'s chunk of a half-list pass (:class:`NeighbourLists`): ``(k, first, last)``, chunk k = 2 t, or
-    2 (t - n_even) + 1 past the even ones, and its particles ``first .. last - 1``."""
-    n_even = (n_active + 2 * chunk - 1) // (2 * chunk)
-    k = 2 * t
-    if t >= n_even:
-        k = 2 * (t - n_even) + 1
-    first = k * chunk
-    return wp.vec3i(k, first, wp.min(first + chunk, n_active))
 
 
 @dataclass(frozen=True)

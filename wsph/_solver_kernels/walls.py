@@ -17,82 +17,107 @@ import warp as wp
 from ..open_boundaries import OUTLET
 from ..state import ParticleArrays
 from ..terms import adami_wall_pressure, adami_wall_velocity
-from .key import GRID, LISTED, MODE_NAMES, RECORD, NeighbourLists, Spec, SphParams
+from .key import GRID, ROWS, Spec, SphParams
+from .pairs import WALL_ROWS, Pair, PairPass, create_pair_kernel
 
-__all__ = ["create_wall_state"]
+__all__ = ["create_wall_state", "create_wall_record"]
 
 
-def create_wall_state(spec: Spec, mode: int = GRID):
-    key = spec.key
-    W, sep, sound_speed, density_of = spec.w, spec.sep, spec.sound_speed, spec.density_of
+@wp.struct
+class Particle:
+    """A particle as the wall pass reads it: position [m], h [m] and 1/h, pressure [Pa], density [kg/m^d], velocity
+    [m/s] and (open boundaries) its kind."""
 
-    def wall_state(offset: int, params: SphParams, state: ParticleArrays, lists: NeighbourLists):
-        i = wp.tid() + offset
-        rho = state.rho
+    x: wp.vec3
+    h: float
+    inv_h: float
+    p: float
+    rho: float
+    v: wp.vec3
+    kind: int
+
+
+@wp.struct
+class Sums:
+    """A wall particle's kernel-weighted sums of its fluid: ``sum W``, ``sum P W``, ``sum rho W r`` and ``sum W v``."""
+
+    w: float
+    p: float
+    rho_r: wp.vec3
+    v: wp.vec3
+
+
+def wall_pass(spec: Spec) -> PairPass:
+    key, sound_speed, density_of = spec.key, spec.sound_speed, spec.density_of
+
+    @wp.func(inline=True)
+    def particle(params: SphParams, state: ParticleArrays, k: int) -> Particle:
+        s = Particle()
+        s.x = state.x[k]
+        h = state.h[k]
+        s.h = h
+        s.inv_h = 1.0 / h
+        s.p = state.p[k]
         if wp.static(key.continuity):  # the density the force pass sees: predicted to the end of the step
-            rho = state.rho_pred
-        # the arrays the pair loop reads, taken from their structs once (a field read inside the loop copies the
-        # array's header at every pair)
-        x = state.x
-        p = state.p
-        v = state.v
-        wall_nbr = lists.wall_nbr
-        xi = state.x[i]
-        hi = state.h[i]
-        radius = params.support * hi
-        sum_w = float(0.0)
-        sum_p = float(0.0)
-        sum_rho_r = wp.vec3(0.0, 0.0, 0.0)
-        sum_v = wp.vec3(0.0, 0.0, 0.0)
-        reach = radius
-        listed = int(0)
-        base = int(0)
-        if wp.static(mode == RECORD):
-            reach = params.list_reach * radius  # as list_record computes it
-        if wp.static(mode == LISTED):
-            listed = lists.wall_count[i - params.n_active]
-            base = lists.wall_start[i - params.n_active]
-        query = wp.hash_grid_query(params.grid, xi, reach, 0)  # group 0: the fluid particles only
-        j = int(0)
-        slot = int(0)
-        while True:
-            if wp.static(mode == LISTED):
-                if slot >= listed:
-                    break
-                j = wall_nbr[base + slot]
-                slot += 1
-            elif not wp.hash_grid_query_next(query, j):
-                break
-            if j < params.n_active:
-                dx = sep(xi - x[j], params.per)
-                r2 = wp.dot(dx, dx)
-                if wp.static(mode == RECORD):  # every particle wall_record lists
-                    if r2 <= reach * reach:
-                        slot += 1
-                gather = r2 <= radius * radius
-                if wp.static(key.open_boundaries):  # not the outflow buffer's: it holds a pressure between the
-                    if gather:  # fluid's and the outlet's while a compression leaves, and walls beside it that
-                        gather = state.kind[j] != OUTLET  # averaged it let the fluid into them (the inflow's is
-                if gather:  # the fluid's own)
-                    wij = W(wp.sqrt(r2), hi)
-                    sum_w += wij
-                    sum_p += p[j] * wij
-                    sum_rho_r += rho[j] * wij * dx
-                    if wp.static(key.no_slip):
-                        sum_v += wij * v[j]
+            s.rho = state.rho_pred[k]
+        else:
+            s.rho = state.rho[k]
+        s.v = state.v[k]
+        if wp.static(key.open_boundaries):
+            s.kind = state.kind[k]
+        return s
+
+    @wp.func(inline=True)
+    def radius(params: SphParams, a: Particle) -> float:
+        return params.support * a.h
+
+    @wp.func(inline=True)
+    def start(params: SphParams, a: Particle) -> Sums:
+        return Sums()
+
+    @wp.func(inline=True)
+    def gathered(params: SphParams, a: Particle, b: Particle, r2: float, r: float) -> bool:
+        # not the outflow buffer's: it holds a pressure between the fluid's and the outlet's while a compression
+        # leaves, and walls beside it that averaged it let the fluid into them (the inflow's is the fluid's own)
+        return b.kind != OUTLET
+
+    @wp.func(inline=True)
+    def pair(params: SphParams, state: ParticleArrays, a: Particle, b: Particle, g: Pair, d: int, s: Sums) -> Sums:
+        s.w = s.w + g.w
+        s.p = s.p + b.p * g.w
+        s.rho_r = s.rho_r + b.rho * g.w * g.dx
+        if wp.static(key.no_slip):
+            s.v = s.v + g.w * b.v
+        return s
+
+    @wp.func(inline=True)
+    def finish(params: SphParams, state: ParticleArrays, i: int, a: Particle, s: Sums):
         pw = float(0.0)
         vw = state.v[i]
-        if sum_w > 0.0:
-            pw = adami_wall_pressure(sum_p, sum_rho_r, sum_w, params.gravity, state.a[i])
+        if s.w > 0.0:
+            pw = adami_wall_pressure(s.p, s.rho_r, s.w, params.gravity, state.a[i])
             if wp.static(key.no_slip):
-                vw = adami_wall_velocity(state.v[i], sum_v, sum_w)
-        if wp.static(mode == RECORD):
-            lists.wall_count[i - params.n_active] = slot
+                vw = adami_wall_velocity(state.v[i], s.v, s.w)
         state.p[i] = pw
         rw = density_of(pw, params.eos)
-        rho[i] = rw
+        if wp.static(key.continuity):
+            state.rho_pred[i] = rw
+        else:
+            state.rho[i] = rw
         state.c[i] = sound_speed(rw, 0.0, pw, params.eos)
         if wp.static(key.no_slip):
             state.v_wall[i] = vw
 
-    return spec.kernel(wall_state, "wall_state" + MODE_NAMES[mode])
+    return PairPass("wall_state", particle, radius, start, pair, finish, values=("w",), rows=WALL_ROWS,
+                    fluid_group=True, active_only=True, self_pair=True,
+                    accept=gathered if key.open_boundaries else None)
+
+
+def create_wall_state(spec: Spec, mode: int = GRID):
+    """The wall pass's kernel in ``mode``: a thread per wall particle (``offset >= n_active``)."""
+    return create_pair_kernel(spec, mode, wall_pass(spec))
+
+
+def create_wall_record(spec: Spec):
+    """``wall_record``: writes each wall particle's row of its fluid, as the wall pass's ``RECORD`` mode counted it."""
+    return create_pair_kernel(spec, ROWS, wall_pass(spec), name="wall_record")
