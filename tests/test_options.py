@@ -13,7 +13,7 @@ from wsph import cli, eos
 from wsph._solver_kernels import FLAGS, KernelKey, build
 from wsph.solver import Solver, SolverConfig
 from wsph.state import OPTIONAL, ParticleState
-from wsph.terms import OPTIONS, option, resolve
+from wsph.terms import OPTIONS, PASSES, RATES, option, resolve
 
 
 def key_with(flag):
@@ -50,6 +50,18 @@ def test_table_in_dependency_order_with_unique_flags_and_tags():
         seen.add(o.flag)
     assert len({o.tag for o in OPTIONS}) == len(OPTIONS)
     assert FLAGS == tuple(o.flag for o in OPTIONS)
+
+
+def test_pair_terms_are_named_after_their_flag_and_add_to_a_rate():
+    with_terms = [o for o in OPTIONS if o.pair is not None]
+    assert {o.flag for o in with_terms} == {"energy", "conductivity", "continuity", "density_diffusion", "laminar",
+                                            "shifting", "shifting_momentum"}
+    for o in with_terms:
+        func = o.pair.func_for(key_with(o.flag))
+        assert func.func.__name__ == f"{o.flag}_term", o.flag  # one naming pattern: <flag>_term
+        assert o.pair.rate in RATES, o.flag
+    assert {p for o in OPTIONS for p in o.passes} <= set(PASSES)
+    assert key_with("diffusion_renormalised").passes == {"density_gradient"}
 
 
 @pytest.mark.parametrize("flag", FLAGS)

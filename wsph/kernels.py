@@ -5,16 +5,16 @@ For the compact kernels (cubic spline, quintic spline, Wendland C2/C4/C6) h is
 the **support radius**: W = 0 for r > h, as in the seed notes (Monaghan's cubic
 spline written with support h).  The Gaussian is the seed's
 ``W = (1 / (h sqrt(pi)))^d exp(-r^2 / h^2)``; it is truncated at r = 3h, so its
-support radius is 3h (:attr:`SmoothingKernel.support` = 3).  Every kernel is
+support radius is 3h (:attr:`SmoothingKernel.support` = 3).  Every kernel is::
 
     W(r, h) = sigma_d / h^d * f_d(q),        dW/dr = sigma_d / h^(d+1) * f_d'(q),
 
 with a dimensionless shape ``f_d`` and normalisation ``sigma_d`` (d = 1, 2, 3),
-and the gradient with respect to the first particle's position is
+and the gradient with respect to the first particle's position is::
 
     grad_a W(r_ab, h) = dW/dr * r_ab / |r_ab|,   r_ab = r_a - r_b,   (zero at r = 0).
 
-Each :class:`SmoothingKernel` offers, per dimension, three ``@wp.func``s usable
+Each :class:`SmoothingKernel` offers, per dimension, three Warp functions (``@wp.func``) usable
 from a user's own Warp kernels:
 
 * ``kernel.w(dim)(r: float, h: float) -> float``

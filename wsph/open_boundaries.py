@@ -108,7 +108,7 @@ def _inflow_kernel(inflow):
 
 
 class OpenFlow:
-    """The bookkeeping of a state with open boundaries, as ``wp.array``s on its device.
+    """The bookkeeping of a state with open boundaries, as Warp arrays on its device.
 
     Attributes:
         free: (capacity,) int32: the free slots (``DEAD`` particles) in ``free[:count[0]]``.

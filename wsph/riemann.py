@@ -77,7 +77,7 @@ class RiemannSolution:
         return out
 
     def max_speed(self) -> float:
-        """The largest |speed| of any wave front [m/s]."""
+        """The largest ``|speed|`` of any wave front [m/s]."""
         return max(abs(s) for s in self.wave_speeds.values())
 
     def sample(self, xi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,4 +1,4 @@
-"""Per-particle state: documented ``wp.array``s, one per quantity.
+"""Per-particle state: one documented Warp array (``wp.array``) per quantity.
 
 The first ``n_active`` particles evolve; the remaining ``n_fixed`` (ghosts that
 keep a far-field state, or wall particles) move with their given velocity and
@@ -102,7 +102,7 @@ class ParticleState:
         du: du/dt [W/kg], like ``u``.
         alpha: artificial viscosity parameters [-], (n,) with a switch, else (0,).
         div_v: velocity divergence [1/s], (n,) where a switch or limiter needs it, else (0,).
-        curl_v: |curl v| [1/s], like ``div_v`` but only with the Balsara limiter.
+        curl_v: ``|curl v|`` [1/s], like ``div_v`` but only with the Balsara limiter.
         v_pred, u_pred: velocities and energies predicted to the end of the step for the force pass.
         drho, rho_pred: drho/dt [kg/m^dim/s] and the predicted density, with the continuity equation, else (0,).
         v_wall: mirrored wall velocities [m/s] (Adami et al. 2012), with no-slip walls, else (0,).

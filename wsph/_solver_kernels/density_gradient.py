@@ -10,7 +10,7 @@ predicted density the force pass reads. ``density_gradient`` sums ``B_a`` and th
 
 Mode ``GRID`` queries the grid (also in a step whose force pass records the lists); ``LISTED`` loops over the
 lists, and with half lists evaluates a near pair once and adds its other side to the other particle, by chunks
-in two phases as the force pass does (:mod:`.force`): the same sums for any thread count.
+in two phases as every half-list pass does (:mod:`.pairs`): the same sums for any thread count.
 """
 
 from __future__ import annotations

@@ -14,13 +14,13 @@ particle has moved more than ``skin H / 2`` since it was recorded (the solver ch
 visits about 1.4 entries per neighbour where the grid scan inspects 6.4 candidates in 3D.
 
 With half lists (``key.half_list``) the ``LISTED`` kernel evaluates each near pair once and adds its reaction to
-the other particle: its pair terms are each side's term of the gather with the roles turned (``r_ba = -r_ab``,
-``v_ba . r_ba = w``), so the rates are the gather's up to the order of the additions. A thread takes a chunk of
-``lists.chunk`` consecutive particles in index order; a near pair is at most a chunk apart, so a chunk writes
-its own particles and the next chunk's only, and the even chunks (launched first: indices ``0 .. n_even - 1``)
-and then the odd ones run without two threads writing one particle. Each chunk runs in index order, so the
-sums do not depend on the thread count. The even chunks clear the accumulators first; ``force_finish`` adds
-gravity and sets the time step once both phases have run.
+the other particle: the same pair terms with the roles turned (``r_ba = -r_ab``, ``v_ba . r_ba = w``), so the
+rates are the gather's up to the order of the additions, by chunks in two phases (:mod:`.pairs`); the even chunks
+clear the accumulators first, and ``force_finish`` adds gravity and sets the time step once both phases have run.
+
+The optional pair terms are those of the :data:`wsph.terms.OPTIONS` rows that are on (their
+:class:`~wsph.terms.PairTerm`), added in the table's order after the pressure gradient and the artificial
+viscosity.
 """
 
 from __future__ import annotations
@@ -353,8 +353,9 @@ def force_pass(spec: Spec, mode: int) -> PairPass:
         return s
 
     @wp.func(inline=True)
-    def add(params: SphParams, state: ParticleArrays, k: int, s: Rates):
-        state.a[k] = state.a[k] + (s.a + (s.visc + s.shift))
+    def accumulate(state: ParticleArrays, k: int, acc: wp.vec3, s: Rates):
+        """Adds a sum's acceleration ``acc`` [m/s^2] and its other rates to particle k's."""
+        state.a[k] = state.a[k] + acc
         state.v_sig[k] = wp.max(state.v_sig[k], s.v_sig)
         if wp.static(key.energy):
             state.du[k] = state.du[k] + s.du
@@ -362,6 +363,10 @@ def force_pass(spec: Spec, mode: int) -> PairPass:
             state.drho[k] = state.drho[k] + s.drho
         if wp.static(key.shifting):
             state.grad_c[k] = state.grad_c[k] + s.grad_c
+
+    @wp.func(inline=True)
+    def add(params: SphParams, state: ParticleArrays, k: int, s: Rates):
+        accumulate(state, k, s.a + (s.visc + s.shift), s)
 
     @wp.func(inline=True)
     def clear(params: SphParams, state: ParticleArrays, k: int):
@@ -393,10 +398,7 @@ def force_pass(spec: Spec, mode: int) -> PairPass:
             state.force_scale[i] = scale
         total = pressure + (visc + s.shift)
         if wp.static(half):  # added to what earlier pairs gave i; force_finish completes the rates
-            s.a = total
-            s.visc = wp.vec3(0.0, 0.0, 0.0)
-            s.shift = wp.vec3(0.0, 0.0, 0.0)
-            add(params, state, i, s)
+            accumulate(state, i, total, s)
         else:
             if wp.static(key.gravity):
                 total = total + params.gravity

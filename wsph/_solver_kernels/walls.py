@@ -5,9 +5,9 @@ One thread per wall particle ``w = offset + tid`` (``offset >= n_active``) gathe
 group 0) within its support; with open boundaries the inflow buffer's too, not the outflow buffer's (its
 pressure lies between the fluid's and the outlet's while a compression leaves, and walls beside it that averaged
 it let the fluid into them at the outlet's corners). With a neighbour list, mode ``RECORD`` counts every active
-particle within ``(1 + skin) H`` while it gathers and ``wall_record`` (:mod:`.lists`) then lists them in compressed
-rows (a particle's kind changes between recordings: the gather checks it); mode ``LISTED`` loops over those rows
-(no grid query); each mode is a kernel of its own.
+particle within ``(1 + skin) H`` while it gathers and ``wall_record`` (the template's ``ROWS`` mode, the same
+tests) then lists them in compressed rows (a particle's kind changes between recordings: the gather checks it);
+mode ``LISTED`` loops over those rows (no grid query); each mode is a kernel of its own (:mod:`.pairs`).
 """
 
 from __future__ import annotations

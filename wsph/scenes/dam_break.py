@@ -47,7 +47,9 @@ def martin_moyce() -> dict[str, np.ndarray]:
 class DamBreak(LiquidOptions):
     """A collapsing water column (dam break) in a tank.
 
-    Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`):
+    The liquid's options (:class:`~wsph.scenes.liquid.LiquidOptions`) apply too.
+
+    Attributes:
         dim: dimension [-], 2 or 3.
         kernel: smoothing kernel [-], a name of ``wsph kernels`` (default: wendland_c4 in 2D, wendland_c2 in 3D,
             where its front converges as Wendland C4's and the cubic spline's at every resolution charted, 4394 to
@@ -203,7 +205,7 @@ class DamBreak(LiquidOptions):
         return np.stack([arr[:, 0] * self.time_scale, arr[:, 1] / self.length_scale], axis=1)
 
     def score(self, state, t) -> dict:
-        """Front errors against PySPH (max |relative error| over its points with T <= T_end) and experiment."""
+        """Front errors against PySPH (max ``|relative error|`` over its points with T <= T_end) and experiment."""
         curve = self.front_curve()
         if len(curve) < 2:
             return {}

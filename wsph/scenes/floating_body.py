@@ -36,7 +36,9 @@ SHAPES = ("box", "cylinder")
 class FloatingBody(LiquidOptions):
     """A dynamic rigid body dropped into still water in a tank.
 
-    Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`):
+    The liquid's options (:class:`~wsph.scenes.liquid.LiquidOptions`) apply too.
+
+    Attributes:
         dim: dimension [-], 2 or 3.
         particles: approximate number of fluid particles [-], >= 200 (sets the spacing).
         t_end: end time [s], > 0.

@@ -33,7 +33,9 @@ __all__ = ["Hydrostatic"]
 class Hydrostatic(LiquidOptions):
     """Water at rest in a 2D tank.
 
-    Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`):
+    The liquid's options (:class:`~wsph.scenes.liquid.LiquidOptions`) apply too.
+
+    Attributes:
         particles: approximate number of fluid particles [-], >= 50.
         t_end: end time [s], > 0.
         depth: water depth H [m], > 0; the tank is 2H wide and 1.5H high.

@@ -1,5 +1,5 @@
 """Your own liquid problem: a region of water, the containers that hold it and the obstacles in it, as
-``(SolverConfig, ParticleState)`` for the weakly compressible solver (the physics of the tank scenes).
+``(SolverConfig, ParticleState)`` for the weakly compressible solver (the physics of the tank scenes)::
 
     from wsph import geometry
     from wsph.scenes.liquid import liquid

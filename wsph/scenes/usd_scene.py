@@ -230,7 +230,9 @@ def _body(prim, shape, frame: np.ndarray) -> Body:
 class UsdScene(LiquidOptions):
     """A liquid problem read from a USD stage (see the module docstring).
 
-    Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`; gravity along -up):
+    The liquid's options (:class:`~wsph.scenes.liquid.LiquidOptions`) apply too, with gravity along -up.
+
+    Attributes:
         path: the stage file (keyword only; the scene's name on the command line).
         spacing: particle spacing [stage units], > 0 (default: the fluid prim's wsph:spacing, also in stage units).
         t_end: end time [s], > 0.

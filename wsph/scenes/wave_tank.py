@@ -82,7 +82,9 @@ class WaveTank(LiquidOptions):
 
     Two wave gauges, ``g1`` one wavelength from the piston and ``g2`` two (``--gauge`` adds more), read the surface.
 
-    Attributes (and the liquid's, :class:`~wsph.scenes.liquid.LiquidOptions`):
+    The liquid's options (:class:`~wsph.scenes.liquid.LiquidOptions`) apply too.
+
+    Attributes:
         particles: approximate number of fluid particles [-], >= 500 (sets the spacing).
         t_end: end time [s], > 0.
         water_depth: still water depth h [m], > 0.
