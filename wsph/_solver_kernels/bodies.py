@@ -27,7 +27,7 @@ from ..terms import (
 )
 from .force import Particle, force_terms
 from .key import GRID, Spec, SphParams
-from .pairs import WALL_ROWS, Pair, PairPass, create_pair_kernel, turned
+from .pairs import WALL_ROWS, Pair, PairPass, create_pair_kernel, support_radius, turned
 
 __all__ = ["create_body_drift", "create_place_walls", "create_body_force", "create_body_sum", "create_body_kick"]
 
@@ -110,10 +110,6 @@ def create_body_force(spec: Spec, mode: int = GRID):
     particle, data, _, fluid_pair, zero = force_terms(spec, gauge)
 
     @wp.func(inline=True)
-    def radius(params: SphParams, w: Particle) -> float:
-        return params.support * w.h
-
-    @wp.func(inline=True)
     def in_support(params: SphParams, w: Particle, a: Particle, r2: float, r: float) -> bool:
         return r2 <= a.big_h * a.big_h  # and in the fluid particle's
 
@@ -146,7 +142,7 @@ def create_body_force(spec: Spec, mode: int = GRID):
         state.f_shear[i] = s.f_shear
 
     return create_pair_kernel(spec, mode, PairPass(
-        "body_force", particle, radius, start, pair, finish, values=("rhat", "f_b_inv"), rows=WALL_ROWS,
+        "body_force", particle, support_radius, start, pair, finish, values=("rhat", "f_b_inv"), rows=WALL_ROWS,
         fluid_group=True, active_only=True, accept=in_support, only=of_body))
 
 

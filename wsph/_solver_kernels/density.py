@@ -13,7 +13,7 @@ import warp as wp
 from ..state import ParticleArrays
 from ..terms import dw_dh, grad_h_omega, grad_h_update
 from .key import GRID, Spec, SphParams
-from .pairs import Pair, PairPass, create_pair_kernel
+from .pairs import Pair, PairPass, create_pair_kernel, support_radius
 
 __all__ = ["create_density", "create_equation_of_state", "MAX_H_ITERATIONS"]
 
@@ -57,10 +57,6 @@ def create_density(spec: Spec):
         s.m = state.m[k]
         s.h = state.h[k]
         return s
-
-    @wp.func(inline=True)
-    def radius(params: SphParams, a: Particle) -> float:
-        return params.support * a.h
 
     @wp.func(inline=True)
     def start(params: SphParams, a: Particle) -> Sums:
@@ -110,7 +106,7 @@ def create_density(spec: Spec):
 
     values = ("w", "dwdr") if key.adaptive_h or need_div else ("w",)
     return create_pair_kernel(spec, GRID, PairPass(
-        "density", particle, radius, start, pair, finish, values=values, self_pair=True,
+        "density", particle, support_radius, start, pair, finish, values=values, self_pair=True,
         update=update if key.adaptive_h else None, iterations=MAX_H_ITERATIONS))
 
 

@@ -20,7 +20,7 @@ import warp as wp
 from ..state import ParticleArrays
 from ..terms import density_gradient_pair, renormalisation_pair, renormalised_gradient
 from .key import GRID, LISTED, Spec, SphParams
-from .pairs import Pair, PairPass, create_pair_kernel
+from .pairs import Pair, PairPass, create_pair_kernel, support_radius
 
 __all__ = ["create_density_gradient", "create_density_gradient_finish"]
 
@@ -57,11 +57,6 @@ def particle(params: SphParams, state: ParticleArrays, k: int) -> Particle:
     a.rho = rho
     a.inv_rho = 1.0 / rho
     return a
-
-
-@wp.func(inline=True)
-def radius(params: SphParams, a: Particle) -> float:
-    return params.support * a.h
 
 
 @wp.func(inline=True)
@@ -108,8 +103,8 @@ def create_density_gradient(spec: Spec, mode: int = GRID):
     """``B_a`` and the raw gradient per active particle, over the active neighbours within the support."""
     half = mode == LISTED and spec.key.half_list  # the sums are added to the reactions' (clear, add)
     return create_pair_kernel(spec, mode, PairPass(
-        "density_gradient", particle, radius, start, gradient_pair, add_own if half else write, values=("rhat", "f"),
-        active_only=True, add=add, zero=no_sums, clear=clear))
+        "density_gradient", particle, support_radius, start, gradient_pair, add_own if half else write,
+        values=("rhat", "f"), active_only=True, add=add, zero=no_sums, clear=clear))
 
 
 def create_density_gradient_finish(spec: Spec):

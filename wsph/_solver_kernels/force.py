@@ -147,53 +147,27 @@ class Rates:
     v_sig: float
 
 
-@wp.func
-def _add_a(s: Rates, x: wp.vec3) -> Rates:
-    s.a = s.a + x
-    return s
-
-
-@wp.func
-def _add_visc(s: Rates, x: wp.vec3) -> Rates:
-    s.visc = s.visc + x
-    return s
-
-
-@wp.func
-def _add_shift(s: Rates, x: wp.vec3) -> Rates:
-    s.shift = s.shift + x
-    return s
-
-
-@wp.func
-def _add_du(s: Rates, x: float) -> Rates:
-    s.du = s.du + x
-    return s
-
-
-@wp.func
-def _add_drho(s: Rates, x: float) -> Rates:
-    s.drho = s.drho + x
-    return s
-
-
-@wp.func
-def _add_grad_c(s: Rates, x: wp.vec3) -> Rates:
-    s.grad_c = s.grad_c + x
-    return s
-
-
-ADD_TO = {"a": _add_a, "visc": _add_visc, "shift": _add_shift, "du": _add_du, "drho": _add_drho,
-          "grad_c": _add_grad_c}  # wsph.terms.RATES -> adds a term's value to that sum
-
-
-def _with_term(pair, add, term):
-    """``pair`` followed by ``term``, whose value ``add`` adds to the sums."""
+def _with_term(pair, rate: str, term):
+    """``pair`` followed by ``term``, whose value is added to the sum ``rate`` (:data:`wsph.terms.RATES`)."""
 
     @wp.func(inline=True)
     def paired(params: SphParams, state: ParticleArrays, a: Particle, b: Particle, g: Pair, d: PairData,
                s: Rates) -> Rates:
-        return add(pair(params, state, a, b, g, d, s), term(params, a, b, g, d))
+        s = pair(params, state, a, b, g, d, s)
+        value = term(params, a, b, g, d)
+        if wp.static(rate == "a"):
+            s.a = s.a + value
+        elif wp.static(rate == "visc"):
+            s.visc = s.visc + value
+        elif wp.static(rate == "shift"):
+            s.shift = s.shift + value
+        elif wp.static(rate == "du"):
+            s.du = s.du + value
+        elif wp.static(rate == "drho"):
+            s.drho = s.drho + value
+        else:
+            s.grad_c = s.grad_c + value
+        return s
 
     return paired
 
@@ -315,7 +289,7 @@ def force_terms(spec: Spec, reference):
     pair = core
     for o in terms.OPTIONS:  # the pair terms of the options that are on, in the table's order
         if o.pair is not None and getattr(key, o.flag):
-            pair = _with_term(pair, ADD_TO[o.pair.rate], o.pair.func_for(key))
+            pair = _with_term(pair, o.pair.rate, o.pair.func_for(key))
 
     @wp.func(inline=True)
     def zero() -> Rates:

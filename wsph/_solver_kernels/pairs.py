@@ -31,7 +31,8 @@ import warp as wp
 from ..state import ParticleArrays
 from .key import GRID, LISTED, MODE_NAMES, RECORD, ROWS, NeighbourLists, Spec, SphParams
 
-__all__ = ["Pair", "PairPass", "create_pair_kernel", "turned", "half_chunk", "in_row", "near_pair", "FLUID_ROWS",
+__all__ = ["Pair", "PairPass", "create_pair_kernel", "turned", "half_chunk", "in_row", "near_pair", "support_radius",
+           "FLUID_ROWS",
            "WALL_ROWS", "PAIR_VALUES"]
 
 FLUID_ROWS, WALL_ROWS = "fluid", "wall"  # a thread per active particle (rows lists.nbr) or per wall particle
@@ -105,6 +106,12 @@ def near_pair(i: int, j: int, n_active: int, chunk: int) -> bool:
 def in_row(i: int, j: int, chunk: int) -> bool:
     """With half lists: row i records j (j is not i, and (i, j) is not j's near pair)."""
     return j != i and not (j < i and i - j <= chunk)
+
+
+@wp.func
+def support_radius(params: SphParams, a: Any) -> float:
+    """The support radius ``H = support h_a`` [m] about a (a pass's ``radius`` at fixed reach)."""
+    return params.support * a.h
 
 
 @wp.func

@@ -18,7 +18,7 @@ from ..open_boundaries import OUTLET
 from ..state import ParticleArrays
 from ..terms import adami_wall_pressure, adami_wall_velocity
 from .key import GRID, ROWS, Spec, SphParams
-from .pairs import WALL_ROWS, Pair, PairPass, create_pair_kernel
+from .pairs import WALL_ROWS, Pair, PairPass, create_pair_kernel, support_radius
 
 __all__ = ["create_wall_state", "create_wall_record"]
 
@@ -68,10 +68,6 @@ def wall_pass(spec: Spec) -> PairPass:
         return s
 
     @wp.func(inline=True)
-    def radius(params: SphParams, a: Particle) -> float:
-        return params.support * a.h
-
-    @wp.func(inline=True)
     def start(params: SphParams, a: Particle) -> Sums:
         return Sums()
 
@@ -108,7 +104,7 @@ def wall_pass(spec: Spec) -> PairPass:
         if wp.static(key.no_slip):
             state.v_wall[i] = vw
 
-    return PairPass("wall_state", particle, radius, start, pair, finish, values=("w",), rows=WALL_ROWS,
+    return PairPass("wall_state", particle, support_radius, start, pair, finish, values=("w",), rows=WALL_ROWS,
                     fluid_group=True, active_only=True, self_pair=True,
                     accept=gathered if key.open_boundaries else None)
 
