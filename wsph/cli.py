@@ -449,9 +449,27 @@ def _join_negative_values(argv: list) -> list:
     return out
 
 
+# what an MPI launcher (mpiexec, srun) sets in each process it starts: (size, rank) per MPI family
+_MPI_LAUNCH = (("PMI_SIZE", "PMI_RANK"), ("OMPI_COMM_WORLD_SIZE", "OMPI_COMM_WORLD_RANK"))
+
+
+def _launched_as_ranks() -> tuple[int, int]:
+    """``(size, rank)`` of the MPI launch this process belongs to, ``(1, 0)`` outside one."""
+    for size, rank in _MPI_LAUNCH:
+        if os.environ.get(size, "1").isdigit() and int(os.environ.get(size, "1")) > 1:
+            return int(os.environ[size]), int(os.environ.get(rank, "0") or 0)
+    return 1, 0
+
+
 def main(argv=None) -> int:
     """Entry point; returns the exit status (0 success, 2 bad input)."""
     argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
+    size, rank = _launched_as_ranks()
+    if size > 1:  # N copies of one run would write one output N times over: refused before any work
+        if rank == 0:
+            print(f"wsph: error: started as {size} MPI processes; wsph runs in one process (distributed runs are not "
+                  "available yet): run it without mpiexec", file=sys.stderr)
+        return 2
     # Warp is quiet (warnings and errors only) unless --verbose, from before anything can initialise it: building a
     # scene's options may (the h_factor default's help builds the scene's configuration)
     import warp as wp
