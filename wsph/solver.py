@@ -392,11 +392,19 @@ class Solver:
         config: what to model.
         state: the particles (fixed ones at the end).
         device: Warp device; must match the state's.
+        halo_exchange: ``stage -> None``, called where a run split over domains brings the copies of other
+            domains' particles (its ghosts, active particles here) up to date before the next pass reads them:
+            ``"drifted"`` after the kick-drift, ``"density"`` after the density pass (or the EOS), ``"gradient"``
+            after the density gradient, ``"forces"`` after the force pass (so that a ghost's kick, time step and
+            health are its owner's). None (the default): one domain.
     """
 
-    def __init__(self, config: SolverConfig, state: ParticleState, device=None):
+    STAGES = ("drifted", "density", "gradient", "forces")  # the halo exchange's stages, in the order of a step
+
+    def __init__(self, config: SolverConfig, state: ParticleState, device=None, halo_exchange=None):
         self.config = config
         self.state = state
+        self.halo_exchange = halo_exchange
         self.host_reads = 0  # device-to-host copies made by the stepping (what a step waits for on a GPU)
         self.device = wp.get_device(device) if device is not None else state.device
         if self.device != state.device:
@@ -629,6 +637,7 @@ class Solver:
             parallel.launch(k["density"], n, [p, s.arrays, lists], dev, work=self._visits)
         elif eos:
             parallel.launch(k["equation_of_state"], n, [p, s.arrays], dev)
+        self._exchange("density")
         if self.open is not None:  # the buffers' state, before the walls extrapolate theirs from all the liquid
             parallel.launch(k["open_state"], n, [p, self._t_rates, s.arrays, self.open.outlet], dev)
         if self.key.walls:
@@ -637,9 +646,11 @@ class Solver:
         if "density_gradient" in self.key.passes:  # the grid where the force pass records the lists
             self._pair_pass("density_gradient" + MODE_NAMES[LISTED if self.list_mode == LISTED else GRID])
             parallel.launch(k["density_gradient_finish"], n, [p, s.arrays], dev)
+            self._exchange("gradient")
         self._pair_pass("force" + mode)
         if self.list_mode == LISTED and self.key.half_list:
             parallel.launch(k["force_finish"], n, [p, s.arrays], dev)
+        self._exchange("forces")
         if self.list_mode == RECORD:
             self._list_recorded()
         if self.key.bodies:  # after the recording: with lists, the wall rows are those of this step
@@ -647,6 +658,10 @@ class Solver:
             body_force = k["body_force" + MODE_NAMES[LISTED if self.key.neighbour_list else GRID]]
             parallel.launch(body_force, s.n_fixed, [p, s.arrays, lists], dev, start=n)  # the bodies' few
             parallel.launch_plain(k["body_sum"], b.count, [p, s.n, s.arrays, b.arrays], dev)
+
+    def _exchange(self, stage: str) -> None:
+        if self.halo_exchange is not None:
+            self.halo_exchange(stage)
 
     def _pair_pass(self, name: str) -> None:
         """Launch the pair pass ``name`` over the active particles: a thread per particle, or with half lists the
@@ -745,6 +760,7 @@ class Solver:
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0
         parallel.launch(k["kick_drift"], s.n, [p, dt, s.arrays], dev)
+        self._exchange("drifted")
         if self.open is not None:
             self._transfer(self.time + dt, dt)
         self._t_rates = self.time + dt
