@@ -1,6 +1,7 @@
 """One scene split over the MPI ranks that run this script (``mpiexec -n N python tests/mpi_case.py SCENE STEPS
-REACH``, the halo in supports),
-against the one-process run of rank 0: prints ``identical`` or the largest difference, from rank 0 (tests/test_mpi.py).
+REACH MIGRATE_EVERY``: the halo in supports, the steps between migrations) against the one-process run of rank 0,
+which prints ``identical`` or ``differ`` with the largest difference, then how many particles changed rank
+(tests/test_mpi.py).
 """
 
 import dataclasses
@@ -9,7 +10,7 @@ import sys
 import numpy as np
 from mpi4py import MPI
 
-from wsph.distributed import MpiHalo, Slabs
+from wsph.distributed import DistributedRun
 from wsph.scenes import DamBreak, TaylorGreen
 from wsph.solver import Solver
 
@@ -29,7 +30,7 @@ def by_id(state, mask=None):
             for name in FIELDS}
 
 
-def main(name: str, steps: int, reach: float) -> int:
+def main(name: str, steps: int, reach: float, migrate_every: int) -> int:
     comm = MPI.COMM_WORLD
     reference = None
     if comm.rank == 0:  # the one-process run first: it compiles the kernels before the other ranks load them
@@ -40,12 +41,13 @@ def main(name: str, steps: int, reach: float) -> int:
         reference = by_id(one.state)
     comm.Barrier()
     cfg, state = build(name)
-    slabs = Slabs.balanced(cfg, state, comm.size, reach=reach * cfg.support * float(state.h.numpy().max()))
-    local = slabs.local_state(state, comm.rank)
-    solver = Solver(cfg, local, halo_exchange=MpiHalo(comm, slabs, local))
-    for _ in range(steps):
-        solver.step(comm.allreduce(solver.stable_dt(), op=MPI.MIN))
-    parts = comm.gather(by_id(local, slabs.domains[comm.rank].owned), root=0)
+    run = DistributedRun(comm, cfg, state, reach=reach * cfg.support * float(state.h.numpy().max()),
+                         migrate_every=migrate_every)
+    for step in range(steps):
+        run.step()
+        if (step + 1) % migrate_every == 0:
+            run.check()  # every fluid particle owned once
+    parts = comm.gather(by_id(run.state, run.owned), root=0)
     if comm.rank == 0:
         worst = 0.0
         owned = 0
@@ -54,9 +56,10 @@ def main(name: str, steps: int, reach: float) -> int:
                 for i, value in part[field].items():
                     worst = max(worst, float(np.abs(np.asarray(value) - reference[field][i]).max()))
         owned = sum(len(part["x"]) for part in parts)
-        print("identical" if worst == 0.0 and owned == len(reference["x"]) else f"differ {worst:.3g} {owned}")
+        same = worst == 0.0 and owned == len(reference["x"])
+        print(f"{'identical' if same else 'differ'} {worst:.3g} {owned} migrated {run.migrated}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], int(sys.argv[2]), float(sys.argv[3])))
+    sys.exit(main(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])))

@@ -8,14 +8,17 @@ grid keeps index order), so an owned particle meets its neighbours in the order 
 each stage of :data:`wsph.solver.Solver.STAGES` the ghosts take their owners' values (:class:`MpiHalo`): what a
 pair pass reads of any neighbour of an owned particle is then the owner's value, and the owned particles' results
 are the one-domain run's bit for bit, on the grid (``neighbour_skin = 0``) with one smoothing length (the grid's
-cell is the domain's median h) and without sorting (``sort_every = 0``): ``tests/test_halo.py`` (domains in one
-process) and ``tests/test_mpi.py`` (``mpiexec -n 2`` and ``-n 3``). A ghost's own results, wrong where its
-neighbourhood leaves the halo, are overwritten at the next stage; ``reach`` must hold a neighbourhood of a
-neighbourhood (2 supports, the walls' state included) and what the particles move during the run.
+cell is the domain's median h) and without re-sorting (``sort_every = 0``: the particles stay in id order):
+``tests/test_halo.py`` (domains in one process) and ``tests/test_mpi.py`` (``mpiexec -n 2`` and ``-n 3``). A
+ghost's own results, wrong where its neighbourhood leaves the halo, are overwritten at the next stage; ``reach``
+must hold a neighbourhood of a neighbourhood (2 supports, the walls' state included) and what the particles move
+between migrations.
 
 The slabs are cut at quantiles of the fluid's x (equal particle counts: the work of a liquid, whose particles all
-have about the same neighbours); particles keep their domain for the run (no migration yet), so a run must be short
-against the time a particle takes to cross the margin of ``reach``.
+have about the same neighbours). :class:`DistributedRun` steps the ranks at one time step and every
+``migrate_every`` steps moves each fluid particle to the rank whose slab holds it and takes the ghosts anew, with
+every particle owned once (:meth:`DistributedRun.check`); between migrations a particle must not move further than
+the margin of ``reach`` beyond 2 supports.
 """
 
 from __future__ import annotations
@@ -24,9 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .solver import Solver
 from .state import OPTIONAL, PER_PARTICLE, ParticleState
 
-__all__ = ["Slabs", "Domain", "MpiHalo", "per_particle_arrays"]
+__all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "per_particle_arrays"]
 
 
 def per_particle_arrays(state: ParticleState) -> list[str]:
@@ -117,22 +121,33 @@ class Slabs:
 
 
 class MpiHalo:
-    """Domain ``comm.rank``'s halo exchange over MPI: at each stage every per-particle array of its ghosts takes its
-    owner's values (one ``alltoall`` per array), a ``halo_exchange`` for :class:`wsph.solver.Solver`."""
+    """A rank's halo exchange over MPI, a ``halo_exchange`` for :class:`wsph.solver.Solver`: at each stage every
+    per-particle array of its ghosts takes their owners' values (one ``alltoall`` per array).
 
-    def __init__(self, comm, slabs: Slabs, state: ParticleState):
+    Args:
+        comm: the mpi4py communicator.
+        state: this rank's particles.
+        receive: rank -> the local indices of this rank's ghosts it owns (in the order it sends them).
+        send: rank -> the local indices of the particles it holds as ghosts (in the order it receives them).
+    """
+
+    def __init__(self, comm, state: ParticleState, receive: dict, send: dict):
+        self.comm, self.state, self.receive, self.send = comm, state, receive, send
+        self.names = per_particle_arrays(state)
+
+    @classmethod
+    def from_slabs(cls, comm, slabs: Slabs, state: ParticleState) -> MpiHalo:
+        """The exchange of rank ``comm.rank``'s domain of ``slabs`` (one rank a domain)."""
         if comm.size != len(slabs.domains):
             raise ValueError(f"{comm.size} ranks for {len(slabs.domains)} domains: one rank a domain")
-        self.comm, self.state = comm, state
-        self.names = per_particle_arrays(state)
         me = comm.rank
-        self.receive = {q: mine for q, (mine, _) in slabs.ghosts(me).items()}
-        self.send = {}  # rank -> my local indices of the particles it holds as ghosts, in its order
+        receive = {q: mine for q, (mine, _) in slabs.ghosts(me).items()}
+        send = {}
         for q in range(comm.size):
-            if q != me:
-                theirs = slabs.ghosts(q).get(me)
-                if theirs is not None:
-                    self.send[q] = theirs[1]
+            theirs = slabs.ghosts(q).get(me) if q != me else None
+            if theirs is not None:
+                send[q] = theirs[1]
+        return cls(comm, state, receive, send)
 
     def __call__(self, stage: str) -> None:
         for name in self.names:
@@ -144,3 +159,116 @@ class MpiHalo:
                 values[mine] = received[q]
             if not self.state.device.is_cpu:  # numpy() is a copy there
                 array.assign(values)
+
+
+class DistributedRun:
+    """A run split over the ranks of ``comm``: each rank steps its slab of the fluid with its ghosts, one time step
+    for all (the smallest), and every ``migrate_every`` steps the fluid particles move to the rank whose slab holds
+    them and every rank takes its ghosts anew (no particle lost or held twice: :meth:`check`).
+
+    Args:
+        comm: an mpi4py communicator; one domain per rank.
+        config: the configuration, on the grid (``neighbour_skin = 0``), without half lists or re-sorting
+            (``sort_every = 0``), bodies or open boundaries (``ValueError`` naming the setting otherwise).
+        state: the whole scene's particles, alike on every rank (each keeps its part).
+        reach: the halo [m], > 0: at least 2 supports and what a particle moves between migrations (default 2.5
+            supports).
+        migrate_every: the steps between migrations, >= 1.
+    """
+
+    def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 20):
+        for name, bad, why in (("neighbour_skin", config.neighbour_skin != 0.0, "0 (the neighbour grid)"),
+                               ("half_list", bool(config.half_list), "False"),
+                               ("sort_every", config.sort_every != 0, "0"),
+                               ("bodies", bool(config.bodies), "False"),
+                               ("inlet_x", config.inlet_x is not None, "None (no open boundaries)")):
+            if bad:
+                raise ValueError(f"a run split over ranks needs {name} = {why} for now")
+        if isinstance(migrate_every, bool) or not isinstance(migrate_every, int) or migrate_every < 1:
+            raise ValueError(f"migrate_every must be an integer >= 1, got {migrate_every!r}")
+        if reach is None:
+            reach = 2.5 * config.support * float(state.h.numpy().max())
+        self.comm, self.config, self.reach, self.migrate_every = comm, config, float(reach), migrate_every
+        self.n_fluid = state.n_active
+        slabs = Slabs.balanced(config, state, comm.size, self.reach)
+        self._slabs = slabs
+        self.steps = 0
+        self.migrated = 0  # fluid particles that changed rank, all migrations together
+        local = slabs.local_state(state, comm.rank)
+        self._start(local, slabs.domains[comm.rank].owned, MpiHalo.from_slabs(comm, slabs, local), None)
+
+    def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, time) -> None:
+        self.state, self.owned = local, owned
+        self.solver = Solver(self.config, local, halo_exchange=halo, time=time)
+
+    @property
+    def time(self) -> float:
+        """The run's time [s]."""
+        return self.solver.time
+
+    def step(self) -> float:
+        """One step at the ranks' smallest stable time step; returns it [s]."""
+        from mpi4py import MPI
+
+        dt = self.comm.allreduce(self.solver.stable_dt(), op=MPI.MIN)
+        self.solver.step(dt)
+        self.steps += 1
+        if self.steps % self.migrate_every == 0:
+            self.migrated += self.migrate()
+        return dt
+
+    def migrate(self) -> int:
+        """Fluid particles to the ranks whose slabs hold them, the ghosts anew; returns how many changed rank."""
+        s, comm, me = self.state, self.comm, self.comm.rank
+        names = per_particle_arrays(s)
+        records = {name: getattr(s, name).numpy()[: s.n_active][self.owned].copy() for name in names}
+        x = records["x"][:, 0]
+        owner = self._slab_of(x)
+        moved = int(np.count_nonzero(owner != me))
+        slabs = self._slabs
+        outgoing = []
+        for q in range(comm.size):
+            near = slabs._within(x, slabs.edges[q], slabs.edges[q + 1], self.reach)
+            outgoing.append({"owner": owner[near]} | {name: values[near] for name, values in records.items()})
+        incoming = comm.alltoall(outgoing)
+        fluid = {key: np.concatenate([part[key] for part in incoming]) for key in incoming[0]}
+        order = np.argsort(fluid["ids"], kind="stable")  # the one-process order (ids ascending, unsorted runs)
+        fluid = {key: values[order] for key, values in fluid.items()}
+        owned = fluid.pop("owner") == me
+        walls = {name: getattr(s, name).numpy()[s.n_active:] for name in names}
+        local = ParticleState(*(np.concatenate([fluid[name], walls[name]]) for name in ("x", "v", "m", "rho", "h")),
+                              n_fixed=s.n_fixed, device=s.device, arrays=[name for name in names if name in OPTIONAL])
+        for name in names:
+            getattr(local, name).assign(np.concatenate([fluid[name], walls[name]]))
+        ghost = np.flatnonzero(~owned)
+        ghost_owner = self._slab_of(fluid["x"][ghost, 0])
+        asked = comm.alltoall([fluid["ids"][ghost[ghost_owner == q]] for q in range(comm.size)])
+        mine = fluid["ids"]
+        send = {q: np.searchsorted(mine, ids) for q, ids in enumerate(asked) if q != me and len(ids)}
+        receive = {q: ghost[ghost_owner == q] for q in range(comm.size) if q != me and np.any(ghost_owner == q)}
+        self._start(local, owned, MpiHalo(comm, local, receive, send), self.solver.time)
+        return int(comm.allreduce(moved))
+
+    def _slab_of(self, x: np.ndarray) -> np.ndarray:
+        """The slab (rank) holding each x [m]."""
+        if self._slabs.period is not None:
+            lo = self._slabs.edges[0]
+            x = lo + np.mod(x - lo, self._slabs.period)
+        return np.clip(np.searchsorted(self._slabs.edges, x, side="right") - 1, 0, self.comm.size - 1)
+
+    def check(self) -> None:
+        """Raise ``RuntimeError`` unless every fluid particle is owned by exactly one rank."""
+        ids = self.comm.allgather(self.state.ids.numpy()[: self.state.n_active][self.owned])
+        every = np.sort(np.concatenate(ids))
+        if len(every) != self.n_fluid or np.any(every != np.arange(self.n_fluid)):
+            raise RuntimeError(f"{len(every)} owned fluid particles for {self.n_fluid}, or an id owned twice")
+
+    def gather(self, name: str) -> np.ndarray | None:
+        """The owned fluid's array ``name``, in id order, on rank 0 (None on the others)."""
+        s = self.state
+        parts = self.comm.gather((s.ids.numpy()[: s.n_active][self.owned],
+                                  getattr(s, name).numpy()[: s.n_active][self.owned]), root=0)
+        if parts is None:
+            return None
+        ids = np.concatenate([p[0] for p in parts])
+        return np.concatenate([p[1] for p in parts])[np.argsort(ids)]

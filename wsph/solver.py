@@ -397,11 +397,15 @@ class Solver:
             ``"drifted"`` after the kick-drift, ``"density"`` after the density pass (or the EOS), ``"gradient"``
             after the density gradient, ``"forces"`` after the force pass (so that a ghost's kick, time step and
             health are its owner's). None (the default): one domain.
+        time: None (the default) for a new run: the state is sorted (with ``sort_every``) and its rates evaluated;
+            or the time [s] at which ``state`` continues a run as it stands, its rates those of its last step (a
+            run's particles handed to a new solver, as after they moved between domains).
     """
 
     STAGES = ("drifted", "density", "gradient", "forces")  # the halo exchange's stages, in the order of a step
 
-    def __init__(self, config: SolverConfig, state: ParticleState, device=None, halo_exchange=None):
+    def __init__(self, config: SolverConfig, state: ParticleState, device=None, halo_exchange=None,
+                 time: float | None = None):
         self.config = config
         self.state = state
         self.halo_exchange = halo_exchange
@@ -506,15 +510,20 @@ class Solver:
         self._x_ref = wp.zeros(self._n_ref if key.neighbour_list else 0, dtype=wp.vec3, device=self.device)
         self._list_slack = 0.5 * config.neighbour_skin * config.support * float(h0.min())  # skin H / 2
         self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)
-        if config.sort_every:
-            self.sort()
-        self.time = 0.0
-        self._t_rates = 0.0  # the time the rates are evaluated at (the inflow's)
         self.steps = 0
-        self._predict_from_state()
-        # every particle's pressure and sound speed, ghosts included (they keep them)
-        parallel.launch(self.kernels["equation_of_state"], state.n, [self.params, state.arrays], self.device)
-        self._rates()
+        if time is None:
+            if config.sort_every:
+                self.sort()
+            self.time = 0.0
+            self._t_rates = 0.0  # the time the rates are evaluated at (the inflow's)
+            self._predict_from_state()
+            # every particle's pressure and sound speed, ghosts included (they keep them)
+            parallel.launch(self.kernels["equation_of_state"], state.n, [self.params, state.arrays], self.device)
+            self._rates()
+        else:
+            if not (isinstance(time, numbers.Real) and math.isfinite(time) and time >= 0.0):
+                raise ValueError(f"time must be a finite time >= 0 [s] or None, got {time!r}")
+            self.time = self._t_rates = float(time)
         self.stable_dt()  # loads the reduction and health kernels now, not inside a timed loop
         self.check()
 
