@@ -90,15 +90,14 @@ def test_the_cylinder_scores_only_a_window_after_the_flow_has_developed(kwargs, 
 
 
 @pytest.mark.parametrize("rank", [0, 1])
-def test_a_run_started_as_several_mpi_processes_is_refused_before_any_work(rank, tmp_path, monkeypatch):
+def test_a_command_that_does_not_split_is_refused_under_mpiexec(rank, tmp_path, monkeypatch):
     monkeypatch.setenv("PMI_SIZE", "2")  # as mpiexec (MPICH's Hydra) sets them in each process it starts
     monkeypatch.setenv("PMI_RANK", str(rank))
-    out = tmp_path / "run.usdc"
-    result = subprocess.run([sys.executable, "-m", "wsph.cli", "run", "dam-break", "--output", str(out)],
-                            capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2 and not out.exists()
+    result = subprocess.run([sys.executable, "-m", "wsph.cli", "bench", "--scene", "dam-break", "--particles", "500",
+                             "--steps", "5"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     if rank == 0:  # said once, by the first rank
-        assert len(lines) == 1 and "started as 2 MPI processes" in lines[0] and "without mpiexec" in lines[0]
+        assert len(lines) == 1 and "started as 2 MPI processes" in lines[0] and "only 'wsph run'" in lines[0]
     else:
         assert lines == []

@@ -33,3 +33,97 @@ def test_ranks_give_the_one_process_numbers_through_migrations(ranks, scene, ste
 
 def test_a_halo_too_thin_shows_in_the_numbers():
     assert _run(2, "dam-break", 30, reach=0.6)[0] == "differ"
+
+
+def _frames(path):
+    """Every time sample of every attribute of every prim of a stage: {(prim path, attribute, time): value}."""
+    import numpy as np
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(path))
+    out = {}
+    for prim in stage.Traverse():
+        for attr in prim.GetAttributes():
+            sampled = attr.GetTimeSamples()
+            for t in sampled or [None]:
+                value = attr.Get(Usd.TimeCode.Default() if t is None else t)
+                if value is not None:
+                    array = hasattr(value, "__len__") and not isinstance(value, str)
+                    out[(str(prim.GetPath()), attr.GetName(), t)] = np.asarray(value) if array else value
+    return out
+
+
+def test_wsph_run_over_two_ranks_writes_the_one_process_stage(tmp_path):
+    import numpy as np
+
+    from wsph.distributed import distributed_config
+    from wsph.scenes import DamBreak
+    from wsph.simulation import run_scene
+
+    result = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "wsph.cli", "run", "dam-break", "--particles",
+                             "1800", "--t-end", "0.05", "--out", str(tmp_path / "split.usdc")],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.count("wrote ") == 1  # the summary once
+    scene = DamBreak(particles=1800, t_end=0.05)
+    cfg, state = scene.build("cpu")
+    run_scene(scene, "dam-break", out=tmp_path / "one.usdc", built=(distributed_config(cfg), state))
+    split, one = _frames(tmp_path / "split.usdc"), _frames(tmp_path / "one.usdc")
+    assert split.keys() == one.keys() and any(key[1] == "points" for key in one)
+    for key, value in one.items():
+        if isinstance(value, np.ndarray):
+            assert np.array_equal(split[key], value), key
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["floating-body", "--particles", "400"], "bodies are not available in a run split over ranks"),
+    (["dam-break", "--probe", "p1:0.1,0.05"], "probes and gauges are not available"),
+])
+def test_what_does_not_split_yet_is_refused_once_before_any_work(argv, says, tmp_path):
+    out = tmp_path / "x.usdc"
+    result = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "wsph.cli", "run", *argv, "--out", str(out)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and not out.exists()
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and says in lines[0], result.stderr
+
+
+def _rank_process(rank: int, marker: str) -> int | None:
+    """The pid of the process of MPI rank ``rank`` whose command line holds ``marker``, or None."""
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                cmdline = f.read().decode(errors="replace")
+            with open(f"/proc/{entry}/environ", "rb") as f:
+                environ = f.read().decode(errors="replace").split("\0")
+        except OSError:
+            continue
+        if marker in cmdline and f"PMI_RANK={rank}" in environ:
+            return int(entry)
+    return None
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="finds the rank's process in /proc")
+def test_a_killed_rank_ends_the_run_without_a_hang(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "killed.usdc"
+    proc = subprocess.Popen([MPIEXEC, "-n", "2", sys.executable, "-m", "wsph.cli", "run", "dam-break", "--particles",
+                             "1800", "--t-end", "5", "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not out.exists() and time.monotonic() < deadline:  # the run has started: its first frame is written
+            time.sleep(0.2)
+        pid = _rank_process(1, str(out))
+        assert pid is not None and proc.poll() is None
+        os.kill(pid, signal.SIGKILL)
+        proc.wait(timeout=60)  # mpiexec ends the other rank
+        assert proc.returncode != 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -204,9 +204,27 @@ def _output(args) -> str:
     return check_output_path(out, missing_folder_ok=True)
 
 
+def _ranks():
+    """The MPI communicator of a run started by ``mpiexec -n N`` (N > 1), or None; UsageError without mpi4py."""
+    if _launched_as_ranks()[0] == 1:
+        return None
+    try:
+        from mpi4py import MPI
+    except ImportError:
+        raise UsageError("a run under mpiexec needs mpi4py: pip install 'wsph[mpi]'") from None
+    return MPI.COMM_WORLD
+
+
+def _abort_ranks(comm, command: str, message: str, status: int):
+    """One rank's failure ends every rank (the others would wait for it at the next exchange)."""
+    print(f"wsph {command}: {message}", file=sys.stderr, flush=True)
+    comm.Abort(status)
+
+
 def _cmd_run(args) -> int:
     from .simulation import run_scene
 
+    comm = _ranks()
     scene = _scene_and_threads(args)
     measures = _measures(args, scene)
     try:
@@ -218,18 +236,38 @@ def _cmd_run(args) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     built = _built(scene, args)
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    if comm is not None:
+        from .distributed import distributed_config
+
+        if measures:
+            raise UsageError("probes and gauges are not available in a run split over ranks yet")
+        try:
+            built = (distributed_config(built[0]), built[1])
+        except ValueError as exc:
+            raise UsageError(f"{args.scene}: {exc}") from None
+    lead = comm is None or comm.rank == 0
+    if lead:
+        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     from .solver import SimulationDiverged
 
     try:
         result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device,
-                           interrupt_between_steps=True, measures=measures,
+                           interrupt_between_steps=comm is None, measures=measures,
                            probe_fit=getattr(args, "probe_fit", "shepard"),
                            single_file=getattr(args, "single_file", False), built=built,
-                           progress_every=args.progress_every or None)
+                           progress_every=args.progress_every or None, comm=comm)
     except SimulationDiverged as exc:
+        if comm is not None:
+            _abort_ranks(comm, "run", f"{exc}; {out} holds the frames written before it", 1)
         print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
         return 1
+    except BaseException as exc:
+        if comm is None:
+            raise
+        status = 130 if isinstance(exc, KeyboardInterrupt) else 1
+        _abort_ranks(comm, "run", "interrupted" if status == 130 else f"error: {type(exc).__name__}: {exc}", status)
+    if not lead:
+        return 0
     chunks = os.path.splitext(out)[0] + ".frames"
     layers = f" (and its chunk layers in {chunks}{os.sep})" if os.path.isdir(chunks) else ""
     print(f"wrote {out}{layers}: {result.frames} frames; {result.summary()}")
@@ -465,10 +503,11 @@ def main(argv=None) -> int:
     """Entry point; returns the exit status (0 success, 2 bad input)."""
     argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
     size, rank = _launched_as_ranks()
-    if size > 1:  # N copies of one run would write one output N times over: refused before any work
+    command_word = next((arg for arg in argv if not arg.startswith("-")), None)
+    if size > 1 and command_word != "run":  # N copies would do the same work N times over: refused before any
         if rank == 0:
-            print(f"wsph: error: started as {size} MPI processes; wsph runs in one process (distributed runs are not "
-                  "available yet): run it without mpiexec", file=sys.stderr)
+            print(f"wsph: error: started as {size} MPI processes; only 'wsph run' splits over them: run "
+                  f"'wsph {command_word or ''}' without mpiexec", file=sys.stderr)
         return 2
     # Warp is quiet (warnings and errors only) unless --verbose, from before anything can initialise it: building a
     # scene's options may (the h_factor default's help builds the scene's configuration)
@@ -490,7 +529,8 @@ def main(argv=None) -> int:
                                                                    file=sys.stderr)
             return args.func(args)
     except UsageError as exc:
-        print(f"wsph {args.command}: error: {exc}", file=sys.stderr)
+        if rank == 0:  # every rank of a split run checks the same input: said once
+            print(f"wsph {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"wsph {args.command}: interrupted", file=sys.stderr)

@@ -23,6 +23,7 @@ the margin of ``reach`` beyond 2 supports.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +31,7 @@ import numpy as np
 from .solver import Solver
 from .state import OPTIONAL, PER_PARTICLE, ParticleState
 
-__all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "per_particle_arrays"]
+__all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "distributed_config", "per_particle_arrays"]
 
 
 def per_particle_arrays(state: ParticleState) -> list[str]:
@@ -46,11 +47,13 @@ class Domain:
         fluid: the fluid particles it holds (owned and ghosts), ascending.
         walls: the wall particles it holds (indices among the fixed particles), ascending.
         owned: (len(fluid),) bool: which of ``fluid`` it owns.
+        owned_walls: (len(walls),) bool: which of ``walls`` it owns (those in its slab: it writes them out).
     """
 
     fluid: np.ndarray
     walls: np.ndarray
     owned: np.ndarray
+    owned_walls: np.ndarray
 
 
 class Slabs:
@@ -74,7 +77,8 @@ class Slabs:
             fluid = np.flatnonzero(self._within(fluid_x, lo, hi, reach))
             walls = np.flatnonzero(self._within(wall_x, lo, hi, reach))
             owned = (fluid_x[fluid] >= lo) & (fluid_x[fluid] < hi)
-            self.domains.append(Domain(fluid, walls, owned))
+            owned_walls = (wall_x[walls] >= lo) & (wall_x[walls] < hi)
+            self.domains.append(Domain(fluid, walls, owned, owned_walls))
         self.owner = np.full(state.n_active, -1)  # whole-state fluid index -> its domain, and its index there
         self.local = np.full(state.n_active, -1)
         for d, dom in enumerate(self.domains):
@@ -161,6 +165,19 @@ class MpiHalo:
                 array.assign(values)
 
 
+def distributed_config(config):
+    """``config`` as a run split over ranks takes it: on the neighbour grid (``neighbour_skin = 0``), without half
+    lists or re-sorting (``sort_every = 0``); ``ValueError`` for what it cannot take (adaptive h, bodies, open
+    boundaries)."""
+    if config.adaptive_h:  # h would outgrow the halo, and each rank's grid cell follow its own h
+        raise ValueError("adaptive h is not available in a run split over ranks yet")
+    if config.bodies:
+        raise ValueError("bodies are not available in a run split over ranks yet")
+    if config.inlet_x is not None:
+        raise ValueError("open boundaries are not available in a run split over ranks yet")
+    return dataclasses.replace(config, neighbour_skin=0.0, half_list=False, sort_every=0)
+
+
 class DistributedRun:
     """A run split over the ranks of ``comm``: each rank steps its slab of the fluid with its ghosts, one time step
     for all (the smallest), and every ``migrate_every`` steps the fluid particles move to the rank whose slab holds
@@ -194,7 +211,16 @@ class DistributedRun:
         self._slabs = slabs
         self.steps = 0
         self.migrated = 0  # fluid particles that changed rank, all migrations together
+        if comm.rank == 0:  # the kernels compiled by one process, then loaded by the others (Warp's kernel cache
+            import warp as wp  # is not safe for several processes compiling one module at once)
+
+            from ._solver_kernels import build
+
+            for kernel in build(config.kernel_key()).values():
+                wp.load_module(kernel.module, device=state.device)
+        comm.Barrier()
         local = slabs.local_state(state, comm.rank)
+        self.owned_walls = slabs.domains[comm.rank].owned_walls  # the walls never move: their owners neither
         self._start(local, slabs.domains[comm.rank].owned, MpiHalo.from_slabs(comm, slabs, local), None)
 
     def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, time) -> None:
@@ -211,11 +237,14 @@ class DistributedRun:
         from mpi4py import MPI
 
         dt = self.comm.allreduce(self.solver.stable_dt(), op=MPI.MIN)
+        self._step(dt)
+        return dt
+
+    def _step(self, dt: float) -> None:
         self.solver.step(dt)
         self.steps += 1
         if self.steps % self.migrate_every == 0:
             self.migrated += self.migrate()
-        return dt
 
     def migrate(self) -> int:
         """Fluid particles to the ranks whose slabs hold them, the ghosts anew; returns how many changed rank."""
@@ -255,6 +284,48 @@ class DistributedRun:
             lo = self._slabs.edges[0]
             x = lo + np.mod(x - lo, self._slabs.period)
         return np.clip(np.searchsorted(self._slabs.edges, x, side="right") - 1, 0, self.comm.size - 1)
+
+    def advance_to(self, t_end: float, callback=None, check_every: int = 10) -> None:
+        """Step until ``time == t_end`` (the last step cut to land on it), as :meth:`wsph.solver.Solver.advance_to`:
+        ``callback(run)`` after every step, every rank's particles checked every ``check_every`` steps and at the
+        end (a rank's :class:`~wsph.solver.SimulationDiverged` is raised there; an MPI program then aborts the
+        others, as ``wsph run`` does)."""
+        from mpi4py import MPI
+
+        while self.time < t_end * (1.0 - 1e-12):
+            dt = self.comm.allreduce(self.solver.stable_dt(), op=MPI.MIN)
+            self._step(min(dt, t_end - self.time))
+            if callback is not None:
+                callback(self)
+            if check_every and self.steps % check_every == 0:
+                self.solver.check()
+        self.solver.check()
+
+    @property
+    def clamp_events(self) -> int:
+        """The energy clamp events of every rank (:attr:`wsph.solver.Solver.clamp_events`)."""
+        return int(self.comm.allreduce(self.solver.clamp_events))
+
+    @property
+    def key(self):
+        return self.solver.key
+
+    def refresh(self, whole: ParticleState) -> None:
+        """Every per-particle array of ``whole`` (the scene's particles in id order, on rank 0; None elsewhere)
+        from the particles each rank owns (its fluid, and the walls in its slab)."""
+        s = self.state
+        ids = s.ids.numpy()
+        mine = np.concatenate([np.flatnonzero(self.owned), s.n_active + np.flatnonzero(self.owned_walls)])
+        names = per_particle_arrays(s)
+        parts = self.comm.gather((ids[mine], {name: getattr(s, name).numpy()[mine] for name in names}), root=0)
+        if parts is None:
+            return
+        index = np.concatenate([p[0] for p in parts])
+        for name in names:
+            values = getattr(whole, name).numpy()
+            values[index] = np.concatenate([p[1][name] for p in parts])
+            if not whole.device.is_cpu:
+                getattr(whole, name).assign(values)
 
     def check(self) -> None:
         """Raise ``RuntimeError`` unless every fluid particle is owned by exactly one rank."""

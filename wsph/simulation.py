@@ -102,10 +102,24 @@ def bodies_csv_path(out: str) -> str:
     return os.path.splitext(out)[0] + ".bodies.csv"
 
 
+class _Whole:
+    """A split run's whole state on rank 0, as the frame writer reads a solver: ``state``, ``config``, ``open`` and
+    ``time``."""
+
+    open = None
+
+    def __init__(self, state, config, run):
+        self.state, self.config, self._run = state, config, run
+
+    @property
+    def time(self) -> float:
+        return self._run.time
+
+
 def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progress: bool | None = None,
               extra_metadata=None, interrupt_between_steps: bool = False, measures=(),
               probes_every_step: bool = False, probe_fit: str = "shepard", single_file: bool = False,
-              built=None, progress_every: float | None = None) -> RunResult:
+              built=None, progress_every: float | None = None, comm=None) -> RunResult:
     """Run ``scene`` to its ``t_end``, writing frames every 1/fps [s] of simulation time to ``out``.
 
     ``progress``: show a tqdm bar (default: when stderr is a terminal). ``progress_every``: where no bar is
@@ -129,6 +143,11 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
 
     A scene with rigid bodies (``state.bodies``) logs their pose, velocity, force and torque at every frame, in
     ``result.bodies`` and with ``out`` in ``DIR/STEM.bodies.csv`` and the stage's ``/World/bodies``.
+
+    ``comm``: an mpi4py communicator to split the run over its ranks (:class:`wsph.distributed.DistributedRun`,
+    which sets what it needs of the configuration); every rank calls this alike, rank 0 writes the frames (the
+    particles the ranks own, gathered) and scores the run, the others return the same result without the score.
+    Probes and gauges, bodies and open boundaries are refused there.
     """
     if probe_fit not in PROBE_FITS:
         raise ValueError(f"probe_fit must be one of {', '.join(PROBE_FITS)}, got {probe_fit!r}")
@@ -140,27 +159,37 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     cfg, state = scene.build(device) if built is None else built
     probes = None
     measures = list(measures) + list(scene.measures() if hasattr(scene, "measures") else [])
+    lead = comm is None or comm.rank == 0  # the process that writes, shows progress and scores
+    if comm is not None:
+        from .distributed import DistributedRun, distributed_config
+
+        if measures:
+            raise ValueError("probes and gauges are not available in a run split over ranks yet")
+        cfg = distributed_config(cfg)
     if measures:
         if not hasattr(scene, "probe_domain"):
             raise ValueError(f"scene {name!r} has no probes or gauges (only the liquid scenes with a tank do)")
         probes = Probes(state, cfg.kernel, float(np.median(state.h.numpy()[: state.n_active])), cfg.dim, measures,
                         scene.probe_domain(), gravity=cfg.gravity, fit=probe_fit, device=device)
-    solver = Solver(cfg, state)
+    solver = Solver(cfg, state) if comm is None else DistributedRun(comm, cfg, state)
+    view = solver if comm is None else _Whole(state, cfg, solver)  # what the writer and the scene read
     bodies = BodyLog(state.bodies) if state.bodies is not None else None
     writer = None
-    if out is not None:
+    if out is not None and lead:
         params = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.init}
         meta = {"wsph": {"scene": name, "parameters": params}}
         if probes is not None:
             meta["wsph"]["probe_fit"] = probe_fit
         if extra_metadata:
             meta["wsph"].update(extra_metadata)
-        writer = StageWriter(solver, out, fps, probes=probes, metadata=meta, frames_per_chunk=FRAMES_PER_CHUNK,
+        writer = StageWriter(view, out, fps, probes=probes, metadata=meta, frames_per_chunk=FRAMES_PER_CHUNK,
                              mu=getattr(scene, "mu", 1.0))
         if hasattr(scene, "add_to_stage"):  # e.g. the geometry of a scene authored in USD
             scene.add_to_stage(writer.stage, out)
 
     def write(t):
+        if comm is not None:
+            solver.refresh(state if lead else None)
         readings = None
         if probes is not None:  # with probes_every_step the step that ended at t recorded it already
             recorded = probes_every_step and probes.times and probes.times[-1] == t
@@ -174,7 +203,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     frame_times = [k / fps for k in range(1, n_frames + 1)]
     if not frame_times or frame_times[-1] < scene.t_end * (1 - 1e-9):
         frame_times.append(scene.t_end)
-    show = sys.stderr.isatty() if progress is None else progress
+    show = lead and (sys.stderr.isatty() if progress is None else progress)
     bar = None
     if show:
         from tqdm import tqdm
@@ -187,11 +216,11 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
 
     def log(so):
         now = time.perf_counter()
-        if bar is not None or progress_every is None or now - logged[0] < progress_every:
+        if bar is not None or progress_every is None or not lead or now - logged[0] < progress_every:
             return
         logged[0] = now
         left = (now - start) * (scene.t_end - so.time) / max(so.time, 1e-30)
-        print(f"{name}: t = {so.time:.4g} of {scene.t_end:g} s, {so.steps} steps, {so.state.n_active} particles, "
+        print(f"{name}: t = {so.time:.4g} of {scene.t_end:g} s, {so.steps} steps, {state.n_active} particles, "
               f"{now - start:.0f} s wall, about {left:.0f} s left", file=sys.stderr, flush=True)
     with _interrupt_between_steps(interrupt_between_steps) as between_steps:
 
@@ -199,7 +228,10 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
             between_steps()
             log(so)
             if monitor is not None:
-                monitor(so.state, so.time)
+                if comm is not None:  # the scene reads the whole state
+                    so.refresh(state if lead else None)
+                if lead:
+                    monitor(state, so.time)
             if probes is not None and probes_every_step:
                 probes.record(so.time)
 
@@ -224,11 +256,11 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
             if bar is not None:
                 bar.close()
     wall = time.perf_counter() - start
-    score = scene.score(state, solver.time) if hasattr(scene, "score") else {}
+    clamps = solver.clamp_events if solver.key.energy else None
+    score = scene.score(state, solver.time) if hasattr(scene, "score") and lead else {}
     return RunResult(solver.steps, wall, state.n_active, solver.time, score,
                      writer.frames if writer is not None else 0, probes,
                      probes_csv_path(out) if probes is not None and out is not None else None, bodies,
                      bodies_csv_path(out) if bodies is not None and out is not None else None,
-                     solver.clamp_events if solver.key.energy else None,
-                     dict(getattr(scene, "SCORE_UNITS", {})),
+                     clamps, dict(getattr(scene, "SCORE_UNITS", {})),
                      scene.score_note(solver.time) if hasattr(scene, "score_note") else None)
