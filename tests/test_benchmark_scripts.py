@@ -90,3 +90,12 @@ def test_gpu_check():
         from gpu_check import CASES
 
         assert "DIFFERENT" not in out and out.count(" ok") == len(CASES), out
+
+
+def test_ranks():
+    out = json.loads(run("ranks.py", "--particles", "3000", "--steps", "2", "--rounds", "1", "--json")
+                     .strip().splitlines()[-1])
+    rows = {row["run"]: row for row in out["rows"]}
+    split = rows["2 ranks x 1 thread"]
+    assert split["ms_per_step"] > 0 and 0 < split["ghost_fraction"] < 2 and split["exchange_ms_per_step"] > 0
+    assert rows["1 rank x 1 thread"]["speedup"] == 1.0

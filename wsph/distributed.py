@@ -24,6 +24,7 @@ the margin of ``reach`` beyond 2 supports.
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -138,6 +139,7 @@ class MpiHalo:
     def __init__(self, comm, state: ParticleState, receive: dict, send: dict):
         self.comm, self.state, self.receive, self.send = comm, state, receive, send
         self.names = per_particle_arrays(state)
+        self.seconds = 0.0  # wall time spent in the exchanges [s]
 
     @classmethod
     def from_slabs(cls, comm, slabs: Slabs, state: ParticleState) -> MpiHalo:
@@ -154,6 +156,7 @@ class MpiHalo:
         return cls(comm, state, receive, send)
 
     def __call__(self, stage: str) -> None:
+        start = time.perf_counter()
         for name in self.names:
             array = getattr(self.state, name)
             values = array.numpy()
@@ -163,6 +166,7 @@ class MpiHalo:
                 values[mine] = received[q]
             if not self.state.device.is_cpu:  # numpy() is a copy there
                 array.assign(values)
+        self.seconds += time.perf_counter() - start
 
 
 def distributed_config(config):
@@ -223,9 +227,16 @@ class DistributedRun:
         self.owned_walls = slabs.domains[comm.rank].owned_walls  # the walls never move: their owners neither
         self._start(local, slabs.domains[comm.rank].owned, MpiHalo.from_slabs(comm, slabs, local), None)
 
-    def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, time) -> None:
-        self.state, self.owned = local, owned
-        self.solver = Solver(self.config, local, halo_exchange=halo, time=time)
+    def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, at) -> None:
+        if hasattr(self, "halo"):
+            halo.seconds = self.halo.seconds
+        self.state, self.owned, self.halo = local, owned, halo
+        self.solver = Solver(self.config, local, halo_exchange=halo, time=at)
+
+    @property
+    def ghost_fraction(self) -> float:
+        """This rank's ghosts per particle it owns [-]."""
+        return float(np.count_nonzero(~self.owned)) / max(1, int(np.count_nonzero(self.owned)))
 
     @property
     def time(self) -> float:
