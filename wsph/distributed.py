@@ -127,7 +127,7 @@ class Slabs:
 
 class MpiHalo:
     """A rank's halo exchange over MPI, a ``halo_exchange`` for :class:`wsph.solver.Solver`: at each stage every
-    per-particle array of its ghosts takes their owners' values (one ``alltoall`` per array).
+    per-particle array of its ghosts takes their owners' values (one ``alltoall`` a stage).
 
     Args:
         comm: the mpi4py communicator.
@@ -157,15 +157,15 @@ class MpiHalo:
 
     def __call__(self, stage: str) -> None:
         start = time.perf_counter()
-        for name in self.names:
-            array = getattr(self.state, name)
-            values = array.numpy()
-            received = self.comm.alltoall([values[self.send[q]] if q in self.send else None
-                                           for q in range(self.comm.size)])
-            for q, mine in self.receive.items():
-                values[mine] = received[q]
-            if not self.state.device.is_cpu:  # numpy() is a copy there
-                array.assign(values)
+        values = {name: getattr(self.state, name).numpy() for name in self.names}
+        received = self.comm.alltoall([{name: v[self.send[q]] for name, v in values.items()} if q in self.send
+                                       else None for q in range(self.comm.size)])
+        for q, mine in self.receive.items():
+            for name, v in values.items():
+                v[mine] = received[q][name]
+        if not self.state.device.is_cpu:  # numpy() is a copy there
+            for name, v in values.items():
+                getattr(self.state, name).assign(v)
         self.seconds += time.perf_counter() - start
 
 
