@@ -12,7 +12,7 @@ from mpi4py import MPI
 
 from wsph.distributed import DistributedRun
 from wsph.scenes import DamBreak, TaylorGreen
-from wsph.solver import Solver
+from wsph.solver import SimulationDiverged, Solver
 
 SCENES = {"dam-break": lambda: DamBreak(particles=1800), "taylor-green": lambda: TaylorGreen(particles=1600)}
 FIELDS = ("x", "v", "rho", "p", "a")
@@ -30,7 +30,32 @@ def by_id(state, mask=None):
             for name in FIELDS}
 
 
+def diverge_on_the_last_rank(steps: int) -> int:
+    """A particle of the last rank made unhealthy after ``steps`` steps: every rank must stop, with the same
+    SimulationDiverged, at the next check (rank 0 prints it)."""
+    comm = MPI.COMM_WORLD
+    cfg, state = build("dam-break")
+    run = DistributedRun(comm, cfg, state)
+    for _ in range(steps):
+        run.step()
+    if comm.rank == comm.size - 1:
+        v = run.state.v.numpy()
+        v[int(np.flatnonzero(run.owned)[0])] = np.nan
+    try:
+        run.advance_to(run.time + 1e-4)
+    except SimulationDiverged as exc:
+        messages = comm.gather(str(exc), root=0)
+        if comm.rank == 0:
+            print("diverged" if len(set(messages)) == 1 else "different messages", messages[0])
+        return 0
+    if comm.rank == 0:
+        print("ran on")
+    return 0
+
+
 def main(name: str, steps: int, reach: float, migrate_every: int) -> int:
+    if name == "diverge":
+        return diverge_on_the_last_rank(steps)
     comm = MPI.COMM_WORLD
     reference = None
     if comm.rank == 0:  # the one-process run first: it compiles the kernels before the other ranks load them
@@ -51,12 +76,14 @@ def main(name: str, steps: int, reach: float, migrate_every: int) -> int:
     if comm.rank == 0:
         worst = 0.0
         owned = 0
+        same = True
         for field in FIELDS:
             for part in parts:
                 for i, value in part[field].items():
+                    same &= bool(np.array_equal(value, reference[field][i]) and np.all(np.isfinite(value)))
                     worst = max(worst, float(np.abs(np.asarray(value) - reference[field][i]).max()))
         owned = sum(len(part["x"]) for part in parts)
-        same = worst == 0.0 and owned == len(reference["x"])
+        same = same and owned == len(reference["x"])
         print(f"{'identical' if same else 'differ'} {worst:.3g} {owned} migrated {run.migrated}")
     return 0
 

@@ -70,9 +70,9 @@ def test_wsph_run_over_two_ranks_writes_the_one_process_stage(tmp_path):
     run_scene(scene, "dam-break", out=tmp_path / "one.usdc", built=(distributed_config(cfg), state))
     split, one = _frames(tmp_path / "split.usdc"), _frames(tmp_path / "one.usdc")
     assert split.keys() == one.keys() and any(key[1] == "points" for key in one)
-    for key, value in one.items():
-        if isinstance(value, np.ndarray):
-            assert np.array_equal(split[key], value), key
+    for key, value in one.items():  # every attribute, every time sample
+        same = np.array_equal(split[key], value) if isinstance(value, np.ndarray) else split[key] == value
+        assert same, key
 
 
 @pytest.mark.parametrize("argv, says", [
@@ -127,3 +127,8 @@ def test_a_killed_rank_ends_the_run_without_a_hang(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_one_rank_diverging_stops_every_rank_with_its_message():
+    verdict, *message = _run(2, "diverge", 5)  # the same SimulationDiverged on both ranks
+    assert verdict == "diverged" and "not finite" in " ".join(message), message

@@ -75,3 +75,8 @@ def test_register_refuses_a_flag_twice_or_an_unknown_rule(monkeypatch):
         terms.register(terms.Option("new_term", "new", "x", "x", lambda c: False, requires=("nope",)))
     with pytest.raises(ValueError, match="rate must be one of"):
         terms.PairTerm("dv", spring_term)
+    with pytest.raises(ValueError, match="'dim' cannot be a flag"):  # key.dim is the key's own
+        terms.register(terms.Option("dim", "d", "x", "x", lambda c: False))
+    with pytest.raises(ValueError, match="must require 'continuity'"):  # drho is written with continuity only
+        terms.register(terms.Option("new_term", "new", "x", "x", lambda c: False, pair=terms.PairTerm("drho",
+                                                                                                        spring_term)))

@@ -212,13 +212,15 @@ def _ranks():
         from mpi4py import MPI
     except ImportError:
         raise UsageError("a run under mpiexec needs mpi4py: pip install 'wsph[mpi]'") from None
-    return MPI.COMM_WORLD
+    return MPI.COMM_WORLD if MPI.COMM_WORLD.size > 1 else None
 
 
 def _abort_ranks(comm, command: str, message: str, status: int):
-    """One rank's failure ends every rank (the others would wait for it at the next exchange)."""
+    """One rank's unforeseen failure ends every rank (the others would wait for it at the next exchange); this
+    process ends here whether or not ``Abort`` returns."""
     print(f"wsph {command}: {message}", file=sys.stderr, flush=True)
     comm.Abort(status)
+    os._exit(status)
 
 
 def _cmd_run(args) -> int:
@@ -256,10 +258,9 @@ def _cmd_run(args) -> int:
                            probe_fit=getattr(args, "probe_fit", "shepard"),
                            single_file=getattr(args, "single_file", False), built=built,
                            progress_every=args.progress_every or None, comm=comm)
-    except SimulationDiverged as exc:
-        if comm is not None:
-            _abort_ranks(comm, "run", f"{exc}; {out} holds the frames written before it", 1)
-        print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
+    except SimulationDiverged as exc:  # raised on every rank alike (DistributedRun): the frames are saved
+        if lead:
+            print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
         return 1
     except BaseException as exc:
         if comm is None:

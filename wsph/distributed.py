@@ -24,12 +24,14 @@ the margin of ``reach`` beyond 2 supports.
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from .solver import Solver
+from .solver import SimulationDiverged, Solver
 from .state import OPTIONAL, PER_PARTICLE, ParticleState
 
 __all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "distributed_config", "per_particle_arrays"]
@@ -215,6 +217,8 @@ class DistributedRun:
         self._slabs = slabs
         self.steps = 0
         self.migrated = 0  # fluid particles that changed rank, all migrations together
+        self._clamps = 0  # energy clamp events of the solvers before the last migration, owned particles
+        self._dt0 = None
         if comm.rank == 0:  # the kernels compiled by one process, then loaded by the others (Warp's kernel cache
             import warp as wp  # is not safe for several processes compiling one module at once)
 
@@ -228,10 +232,18 @@ class DistributedRun:
         self._start(local, slabs.domains[comm.rank].owned, MpiHalo.from_slabs(comm, slabs, local), None)
 
     def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, at) -> None:
-        if hasattr(self, "halo"):
+        if hasattr(self, "halo"):  # a migration: what the last solver counted carries on
             halo.seconds = self.halo.seconds
+            self._clamps += self._owned_clamps()
         self.state, self.owned, self.halo = local, owned, halo
         self.solver = Solver(self.config, local, halo_exchange=halo, time=at)
+        self.solver.steps = self.steps
+
+    def _owned_clamps(self) -> int:
+        """The energy clamp events of the particles this rank owns (a ghost's are its owner's)."""
+        if not self.solver.key.energy:
+            return 0
+        return int(self.solver.params.clamps.numpy()[: self.state.n_active][self.owned].sum())
 
     @property
     def ghost_fraction(self) -> float:
@@ -298,24 +310,47 @@ class DistributedRun:
 
     def advance_to(self, t_end: float, callback=None, check_every: int = 10) -> None:
         """Step until ``time == t_end`` (the last step cut to land on it), as :meth:`wsph.solver.Solver.advance_to`:
-        ``callback(run)`` after every step, every rank's particles checked every ``check_every`` steps and at the
-        end (a rank's :class:`~wsph.solver.SimulationDiverged` is raised there; an MPI program then aborts the
-        others, as ``wsph run`` does)."""
+        ``callback(run)`` after every step, the particles checked every ``check_every`` steps and at the end, and
+        a time step that collapses below 1e-6 of the first one stops the run. A rank's
+        :class:`~wsph.solver.SimulationDiverged` is raised on every rank alike (so each ends as it would alone,
+        its output saved)."""
         from mpi4py import MPI
 
+        if not (isinstance(t_end, numbers.Real) and math.isfinite(t_end)):
+            raise ValueError(f"t_end must be a finite time [s], got {t_end!r}")
         while self.time < t_end * (1.0 - 1e-12):
             dt = self.comm.allreduce(self.solver.stable_dt(), op=MPI.MIN)
+            if self._dt0 is None:
+                self._dt0 = dt
+            if not (math.isfinite(dt) and dt > 1e-6 * self._dt0):
+                self._check(f"the time step collapsed to {dt:.3g} s (from {self._dt0:.3g} s)")
             self._step(min(dt, t_end - self.time))
             if callback is not None:
                 callback(self)
             if check_every and self.steps % check_every == 0:
-                self.solver.check()
-        self.solver.check()
+                self._check()
+        self._check()
+
+    def _check(self, collapsed: str | None = None) -> None:
+        """Every rank's particles checked (:meth:`wsph.solver.Solver.check`); the first rank's failure raised on
+        all (a collapsed time step, ``collapsed``, where no particle is unhealthy)."""
+        found = None
+        try:
+            self.solver.check()
+        except SimulationDiverged as exc:
+            found = (exc.time, int(self.state.ids.numpy()[exc.particle]) if exc.particle >= 0 else -1, exc.cause)
+        failures = [f for f in self.comm.allgather(found) if f is not None]
+        if failures:
+            t, particle, cause = failures[0]
+            raise SimulationDiverged(self.steps, t, particle, cause + " (particle: its id)")
+        if collapsed is not None:
+            raise SimulationDiverged(self.steps, self.time, -1, collapsed)
 
     @property
     def clamp_events(self) -> int:
-        """The energy clamp events of every rank (:attr:`wsph.solver.Solver.clamp_events`)."""
-        return int(self.comm.allreduce(self.solver.clamp_events))
+        """The energy clamp events of the run, every rank's owned particles (:attr:`wsph.solver.Solver.clamp_events`;
+        collective)."""
+        return int(self.comm.allreduce(self._clamps + self._owned_clamps()))
 
     @property
     def key(self):

@@ -672,6 +672,11 @@ OPTIONS: tuple[Option, ...] = (
 
 _BY_FLAG = {o.flag: o for o in OPTIONS}
 PASSES = ("density_gradient",)  # the pair passes an option may add (wsph._solver_kernels)
+RESERVED = ("dim", "kernel", "eos", "flags", "passes", "suffix", "with_flags")  # the kernel key's own names
+# the flag without which the force pass does not write a rate (a term adding to it would be silently lost; the
+# bodies' reaction takes the laminar part only with laminar viscosity on)
+RATE_WRITTEN_WITH = {"visc": "laminar", "shift": "shifting_momentum", "du": "energy", "drho": "continuity",
+                     "grad_c": "shifting"}
 
 
 def option(flag: str) -> Option:
@@ -697,6 +702,12 @@ def register(new: Option) -> None:
     global OPTIONS
     if new.flag in _BY_FLAG or new.tag in {o.tag for o in OPTIONS}:
         raise ValueError(f"an option with the flag {new.flag!r} or the tag {new.tag!r} is in the table already")
+    if not new.flag.isidentifier() or new.flag.startswith("_") or new.flag in RESERVED:
+        raise ValueError(f"{new.flag!r} cannot be a flag (a name the kernel key uses itself, or not an identifier)")
+    if new.pair is not None and RATE_WRITTEN_WITH.get(new.pair.rate) not in (None, *new.requires):
+        needed = RATE_WRITTEN_WITH[new.pair.rate]
+        raise ValueError(f"{new.flag}: a term adding to {new.pair.rate!r} must require {needed!r} (the pass writes "
+                         "that rate only with it)")
     unknown = sorted(set(new.requires + new.excludes) - set(_BY_FLAG))
     if unknown:
         raise ValueError(f"{new.flag}: requires or excludes the unknown flag {unknown[0]!r}")
