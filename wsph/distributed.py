@@ -219,8 +219,8 @@ class DistributedRun:
         self.migrated = 0  # fluid particles that changed rank, all migrations together
         self._clamps = 0  # energy clamp events of the solvers before the last migration, owned particles
         self._dt0 = None
-        if comm.rank == 0:  # the kernels compiled by one process, then loaded by the others (Warp's kernel cache
-            import warp as wp  # is not safe for several processes compiling one module at once)
+        if comm.rank == 0:  # the kernels compiled by one process, then loaded by the others (Warp builds a module
+            import warp as wp  # in a folder of its own and renames it into the cache: N ranks would compile N times)
 
             from ._solver_kernels import build
 
