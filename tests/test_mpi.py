@@ -11,7 +11,7 @@ import pytest
 CASE = os.path.join(os.path.dirname(__file__), "mpi_case.py")
 MPIEXEC = os.path.join(os.path.dirname(sys.executable), "mpiexec")  # the mpich wheel's, beside this Python
 
-pytestmark = pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec beside this Python (the mpi extra)")
+needs_mpiexec = pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec beside this Python (the mpi extra)")
 
 
 def _run(ranks: int, scene: str, steps: int, reach: float = 2.5, migrate_every: int = 20) -> list[str]:
@@ -21,6 +21,7 @@ def _run(ranks: int, scene: str, steps: int, reach: float = 2.5, migrate_every: 
     return result.stdout.strip().splitlines()[-1].split()
 
 
+@needs_mpiexec
 @pytest.mark.parametrize("ranks, scene, steps", [
     (2, "dam-break", 800),  # walls and the free surface across the cut
     (3, "taylor-green", 200),  # periodic: the first and last ranks are neighbours across the box
@@ -31,6 +32,7 @@ def test_ranks_give_the_one_process_numbers_through_migrations(ranks, scene, ste
     assert int(migrated) > 0  # particles changed rank on the way
 
 
+@needs_mpiexec
 def test_a_halo_too_thin_shows_in_the_numbers():
     assert _run(2, "dam-break", 30, reach=0.6)[0] == "differ"
 
@@ -53,6 +55,7 @@ def _frames(path):
     return out
 
 
+@needs_mpiexec
 def test_wsph_run_over_two_ranks_writes_the_one_process_stage(tmp_path):
     import numpy as np
 
@@ -75,6 +78,7 @@ def test_wsph_run_over_two_ranks_writes_the_one_process_stage(tmp_path):
         assert same, key
 
 
+@needs_mpiexec
 @pytest.mark.parametrize("argv, says", [
     (["floating-body", "--particles", "400"], "bodies are not available in a run split over ranks"),
     (["dam-break", "--probe", "p1:0.1,0.05"], "probes and gauges are not available"),
@@ -105,6 +109,7 @@ def _rank_process(rank: int, marker: str) -> int | None:
     return None
 
 
+@needs_mpiexec
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="finds the rank's process in /proc")
 def test_a_killed_rank_ends_the_run_without_a_hang(tmp_path):
     import signal
@@ -129,6 +134,16 @@ def test_a_killed_rank_ends_the_run_without_a_hang(tmp_path):
             proc.wait()
 
 
+@needs_mpiexec
 def test_one_rank_diverging_stops_every_rank_with_its_message():
     verdict, *message = _run(2, "diverge", 5)  # the same SimulationDiverged on both ranks
     assert verdict == "diverged" and "not finite" in " ".join(message), message
+
+
+@pytest.mark.parametrize("local_ranks", ["1", "2"])
+def test_ranks_on_one_node_share_its_cores(local_ranks):
+    code = "import os; from wsph import parallel; print(parallel.threads_for(10**9), os.cpu_count())"
+    env = dict(os.environ, MPI_LOCALNRANKS=local_ranks)  # as mpiexec (MPICH) sets it in each process it starts
+    threads, cores = map(int, subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                                             check=True).stdout.split())
+    assert threads == max(1, cores // int(local_ranks))

@@ -5,7 +5,8 @@ so launching the same kernel from K Python threads over disjoint index ranges
 uses K cores.  Every wsph per-particle kernel takes ``offset: int`` as its first
 argument and computes ``i = wp.tid() + offset``; each particle's result depends
 only on the inputs, so the output is bit-identical for any number of threads.
-By default each launch takes as many threads as its work repays (:func:`threads_for`); a forced count
+By default each launch takes as many threads as its work repays (:func:`threads_for`), of this process's share of
+the cores (all of them, or under an MPI launch the node's cores divided among its ranks there); a forced count
 (:func:`set_num_threads`) applies to every launch. On CUDA devices the launch is a single ordinary launch.
 """
 
@@ -26,8 +27,18 @@ __all__ = ["set_num_threads", "get_num_threads", "threads_for", "launch", "launc
 # time of some 10^4 visits. benchmarks/threads.py measures the choice against 1 and 2 threads on every scene.
 WORK_PER_THREAD = 16384
 
+# the processes an MPI launcher started on this node (MPICH's and Open MPI's variables): they share its cores
+_LOCAL_RANKS = ("MPI_LOCALNRANKS", "OMPI_COMM_WORLD_LOCAL_SIZE")
+
+
+def _cores() -> int:
+    """This process's share of the node's cores: all of them, or under an MPI launch their share per local rank."""
+    ranks = next((int(os.environ[v]) for v in _LOCAL_RANKS if os.environ.get(v, "").isdigit()), 1)
+    return max(1, (os.cpu_count() or 1) // max(1, ranks))
+
+
 _lock = threading.Lock()
-_state = {"cores": max(1, os.cpu_count() or 1), "forced": None, "pool": None, "loaded": set(), "launches": 0}
+_state = {"cores": _cores(), "forced": None, "pool": None, "loaded": set(), "launches": 0}
 
 
 def set_num_threads(threads: int | None) -> None:
