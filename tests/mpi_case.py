@@ -1,5 +1,6 @@
 """One scene split over the MPI ranks that run this script (``mpiexec -n N python tests/mpi_case.py SCENE STEPS
-REACH MIGRATE_EVERY``: the halo in supports, the steps between migrations) against the one-process run of rank 0,
+REACH MIGRATE_EVERY``: the halo in supports at the largest h, or ``auto`` for the run's own, and the most steps
+between migrations) against the one-process run of rank 0,
 which prints ``identical`` or ``differ`` with the largest difference, then how many particles changed rank
 (tests/test_mpi.py).
 """
@@ -11,11 +12,13 @@ import numpy as np
 from mpi4py import MPI
 
 from wsph.distributed import DistributedRun
-from wsph.scenes import DamBreak, TaylorGreen
+from wsph.scenes import DamBreak, Sedov, ShockTube, TaylorGreen
 from wsph.solver import SimulationDiverged, Solver
 
-SCENES = {"dam-break": lambda: DamBreak(particles=1800), "taylor-green": lambda: TaylorGreen(particles=1600)}
-FIELDS = ("x", "v", "rho", "p", "a")
+SCENES = {"dam-break": lambda: DamBreak(particles=1800), "taylor-green": lambda: TaylorGreen(particles=1600),
+          "dam-break-3d": lambda: DamBreak(dim=3, particles=3000), "shock-tube": lambda: ShockTube(particles=200),
+          "sedov": lambda: Sedov(particles=1600)}
+FIELDS = ("x", "v", "rho", "p", "a", "h")
 
 
 def build(name):
@@ -53,7 +56,7 @@ def diverge_on_the_last_rank(steps: int) -> int:
     return 0
 
 
-def main(name: str, steps: int, reach: float, migrate_every: int) -> int:
+def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
     if name == "diverge":
         return diverge_on_the_last_rank(steps)
     comm = MPI.COMM_WORLD
@@ -66,13 +69,15 @@ def main(name: str, steps: int, reach: float, migrate_every: int) -> int:
         reference = by_id(one.state)
     comm.Barrier()
     cfg, state = build(name)
-    run = DistributedRun(comm, cfg, state, reach=reach * cfg.support * float(state.h.numpy().max()),
-                         migrate_every=migrate_every)
-    for step in range(steps):
+    halo = None if reach == "auto" else float(reach) * cfg.support * float(state.h.numpy().max())
+    run = DistributedRun(comm, cfg, state, reach=halo, migrate_every=migrate_every)
+    migrations = 0
+    for _ in range(steps):
         run.step()
-        if (step + 1) % migrate_every == 0:
-            run.check()  # every fluid particle owned once
-    parts = comm.gather(by_id(run.state, run.owned), root=0)
+        if run.migrations > migrations:  # a migration before this step
+            run.check()  # every particle owned once
+            migrations = run.migrations
+    parts = comm.gather(by_id(run.state, run.owned[: run.state.n_active]), root=0)
     if comm.rank == 0:
         worst = 0.0
         owned = 0
@@ -84,9 +89,10 @@ def main(name: str, steps: int, reach: float, migrate_every: int) -> int:
                     worst = max(worst, float(np.abs(np.asarray(value) - reference[field][i]).max()))
         owned = sum(len(part["x"]) for part in parts)
         same = same and owned == len(reference["x"])
-        print(f"{'identical' if same else 'differ'} {worst:.3g} {owned} migrated {run.migrated}")
+        print(f"{'identical' if same else 'differ'} {worst:.3g} {owned} migrated {run.migrated} "
+              f"migrations {run.migrations}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])))
+    sys.exit(main(sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4])))

@@ -41,9 +41,9 @@ class ThreadHalo:
 
         return at
 
-    def run(self, cfg, steps: int) -> None:
+    def run(self, cfg, steps: int, cell: float) -> None:
         def start(d):
-            self.solvers[d] = Solver(cfg, self.states[d], halo_exchange=self.exchange(d))
+            self.solvers[d] = Solver(cfg, self.states[d], halo_exchange=self.exchange(d), cell=cell)
 
         self._in_threads(start)
         for _ in range(steps):
@@ -77,34 +77,36 @@ def test_domains_with_ghosts_give_the_one_domain_numbers(scene, cuts):
     steps = 30
     cfg, state = scene.build(device="cpu")
     cfg = dataclasses.replace(cfg, neighbour_skin=0.0, half_list=False, sort_every=0)
-    split = ThreadHalo(Slabs(cfg, state, cuts, reach=2.5 * cfg.support * float(state.h.numpy().max())), state)
+    # one neighbour search and a margin: the walls' state comes from its owner at the "walls" stage
+    split = ThreadHalo(Slabs(cfg, state, cuts, reach=1.5 * cfg.support * float(state.h.numpy().max())), state)
     # the one-domain run first: it loads every kernel (Warp loads a module at its first launch, which is not safe
     # from several threads at once; a distributed run's ranks are processes)
     one = Solver(cfg, state)
     for _ in range(steps):
         one.step(one.stable_dt())
-    split.run(cfg, steps)
+    split.run(cfg, steps, cell=one.grid.cell_width)
     ids = one.state.ids.numpy()[: one.state.n_active]
     for d, (local, dom) in enumerate(zip(split.states, split.slabs.domains, strict=True)):
-        assert 0 < dom.owned.sum() < local.n_active < state.n_active  # a real split: part of the fluid, and ghosts
+        owned = dom.owned[: local.n_active]
+        assert 0 < owned.sum() < local.n_active < state.n_active  # a real split: part of the fluid, and ghosts
         for name in FIELDS:
             reference = dict(zip(ids.tolist(), getattr(one.state, name).numpy()[: one.state.n_active], strict=True))
-            values = getattr(local, name).numpy()[: local.n_active][dom.owned]
-            expected = np.array([reference[i] for i in local.ids.numpy()[: local.n_active][dom.owned].tolist()])
+            values = getattr(local, name).numpy()[: local.n_active][owned]
+            expected = np.array([reference[i] for i in local.ids.numpy()[: local.n_active][owned].tolist()])
             assert np.array_equal(values, expected), (name, d, np.abs(values - expected).max())
 
 
 def test_slabs_cover_the_fluid_once_and_refuse_bad_cuts():
     cfg, state = TaylorGreen(particles=400).build(device="cpu")
     slabs = Slabs.balanced(cfg, state, 3, reach=0.1)
-    owned = np.concatenate([dom.fluid[dom.owned] for dom in slabs.domains])
-    assert np.array_equal(np.sort(owned), np.arange(state.n_active))  # each fluid particle owned once
-    counts = [int(dom.owned.sum()) for dom in slabs.domains]
+    owned = np.concatenate([dom.index[dom.owned] for dom in slabs.domains])
+    assert np.array_equal(np.sort(owned), np.arange(state.n))  # each particle owned once
+    counts = [int(dom.owned[: dom.n_fluid].sum()) for dom in slabs.domains]
     assert max(counts) - min(counts) <= 20 * 1  # equal shares, to a lattice column (20 particles)
     for d in range(3):  # every ghost's owner holds it as owned, and the ghosts lie within reach (periodic)
         for owner, (mine, theirs) in slabs.ghosts(d).items():
             assert owner != d and slabs.domains[owner].owned[theirs].all()
-            assert np.array_equal(slabs.domains[d].fluid[mine], slabs.domains[owner].fluid[theirs])
+            assert np.array_equal(slabs.domains[d].index[mine], slabs.domains[owner].index[theirs])
     with pytest.raises(ValueError, match="cuts must increase"):
         Slabs(cfg, state, (0.7, 0.3), reach=0.1)
     with pytest.raises(ValueError, match="reach must be > 0"):

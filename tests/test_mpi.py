@@ -14,7 +14,7 @@ MPIEXEC = os.path.join(os.path.dirname(sys.executable), "mpiexec")  # the mpich 
 needs_mpiexec = pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec beside this Python (the mpi extra)")
 
 
-def _run(ranks: int, scene: str, steps: int, reach: float = 2.5, migrate_every: int = 20) -> list[str]:
+def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every: int = 20) -> list[str]:
     result = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, CASE, scene, str(steps), str(reach),
                              str(migrate_every)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
@@ -25,16 +25,22 @@ def _run(ranks: int, scene: str, steps: int, reach: float = 2.5, migrate_every: 
 @pytest.mark.parametrize("ranks, scene, steps", [
     (2, "dam-break", 800),  # walls and the free surface across the cut
     (3, "taylor-green", 200),  # periodic: the first and last ranks are neighbours across the box
+    (3, "shock-tube", 450),  # adaptive h: the rarefaction crosses a cut, h grows in the halo
+    (2, "sedov", 100),  # adaptive h in 2D, a blast: the migrations the motion asks for, before the 20th step
+    (2, "dam-break-3d", 120),
 ])
 def test_ranks_give_the_one_process_numbers_through_migrations(ranks, scene, steps):
-    verdict, worst, owned, _, migrated = _run(ranks, scene, steps)
+    verdict, worst, owned, _, migrated, _, migrations = _run(ranks, scene, steps)
     assert verdict == "identical" and float(worst) == 0.0, (worst, owned)
-    assert int(migrated) > 0  # particles changed rank on the way
+    assert int(migrations) >= (steps - 1) // 20  # one every 20 steps at least
+    if scene != "dam-break-3d":  # its column stays on its side of the cut for these steps
+        assert int(migrated) > 0  # particles changed rank on the way
 
 
 @needs_mpiexec
 def test_a_halo_too_thin_shows_in_the_numbers():
-    assert _run(2, "dam-break", 30, reach=0.6)[0] == "differ"
+    # a third of the support: one lattice row of ghosts where the support holds two beyond the cut
+    assert _run(2, "dam-break", 30, reach="0.3")[0] == "differ"
 
 
 def _frames(path):

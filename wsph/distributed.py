@@ -1,24 +1,22 @@
 """Runs split over domains: a slab decomposition of the particles, each domain's state with its ghosts, and the
 halo exchange between the domains at the solver's stages, over MPI (``mpi4py``, the ``mpi`` extra).
 
-A domain owns the fluid (and the walls) in its slab of x and holds, as ordinary particles, the fluid and walls within
+A domain owns the particles, fluid and fixed, in its slab of x and holds, as ordinary particles, those within
 ``reach`` of its slab too (its ghosts: the other domains' particles, across a periodic boundary as well), all in the
-one-domain run's order: a pair sum runs in the grid's cell order, then in index order within a cell (Warp's CPU hash
-grid keeps index order), so an owned particle meets its neighbours in the order it meets them in one domain. At
-each stage of :data:`wsph.solver.Solver.STAGES` the ghosts take their owners' values (:class:`MpiHalo`): what a
-pair pass reads of any neighbour of an owned particle is then the owner's value, and the owned particles' results
-are the one-domain run's bit for bit, on the grid (``neighbour_skin = 0``) with one smoothing length (the grid's
-cell is the domain's median h) and without re-sorting (``sort_every = 0``: the particles stay in id order):
-``tests/test_halo.py`` (domains in one process) and ``tests/test_mpi.py`` (``mpiexec -n 2`` and ``-n 3``). A
-ghost's own results, wrong where its neighbourhood leaves the halo, are overwritten at the next stage; ``reach``
-must hold a neighbourhood of a neighbourhood (2 supports, the walls' state included) and what the particles move
-between migrations.
+one-domain run's order: a pair sum runs in the grid's cell order (every domain's grid has the one-domain run's cell),
+then in index order within a cell (Warp's CPU hash grid keeps index order), so an owned particle meets its
+neighbours in the order it meets them in one domain. At each stage of :data:`wsph.solver.Solver.STAGES` the ghosts
+take their owners' values (:class:`MpiHalo`): what a pair pass reads of any neighbour of an owned particle is then
+the owner's value, and the owned particles' results are the one-domain run's bit for bit, on the grid
+(``neighbour_skin = 0``), with fixed or adaptive h, and without re-sorting (``sort_every = 0``: the particles stay in
+id order): ``tests/test_halo.py`` (domains in one process) and ``tests/test_mpi.py`` (``mpiexec -n 2`` and
+``-n 3``). A ghost's own results, wrong where its neighbourhood leaves the halo, are overwritten at the next stage,
+so ``reach`` must hold one neighbour search (at the largest h) and what the particles move between migrations.
 
 The slabs are cut at quantiles of the fluid's x (equal particle counts: the work of a liquid, whose particles all
-have about the same neighbours). :class:`DistributedRun` steps the ranks at one time step and every
-``migrate_every`` steps moves each fluid particle to the rank whose slab holds it and takes the ghosts anew, with
-every particle owned once (:meth:`DistributedRun.check`); between migrations a particle must not move further than
-the margin of ``reach`` beyond 2 supports.
+have about the same neighbours). :class:`DistributedRun` steps the ranks at one time step and migrates the particles
+to the ranks whose slabs hold them, with every particle owned once (:meth:`DistributedRun.check`), every
+``migrate_every`` steps and before any step whose motion the halo would not hold.
 """
 
 from __future__ import annotations
@@ -32,9 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .solver import SimulationDiverged, Solver
-from .state import OPTIONAL, PER_PARTICLE, ParticleState
+from .state import ENERGY_ARRAYS, OPTIONAL, PER_PARTICLE, ParticleState
 
-__all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "distributed_config", "per_particle_arrays"]
+__all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "distributed_config", "per_particle_arrays", "state_of"]
 
 
 def per_particle_arrays(state: ParticleState) -> list[str]:
@@ -42,26 +40,38 @@ def per_particle_arrays(state: ParticleState) -> list[str]:
     return [name for name in PER_PARTICLE if getattr(state, name).shape[0] == state.n]
 
 
+def state_of(values: dict, n_fixed: int, device) -> ParticleState:
+    """A state holding ``values`` (name -> per-particle array, :func:`per_particle_arrays` of a state), the last
+    ``n_fixed`` particles fixed."""
+    energy = values.get("u")
+    local = ParticleState(*(values[name] for name in ("x", "v", "m", "rho", "h")), n_fixed=n_fixed, device=device,
+                          internal_energy=energy,
+                          arrays=[name for name in values if name in OPTIONAL and name not in ENERGY_ARRAYS])
+    for name, array in values.items():
+        getattr(local, name).assign(array)
+    return local
+
+
 @dataclass(frozen=True)
 class Domain:
-    """One domain of a :class:`Slabs` decomposition (indices into the whole state's fluid and walls).
+    """One domain of a :class:`Slabs` decomposition.
 
     Attributes:
-        fluid: the fluid particles it holds (owned and ghosts), ascending.
-        walls: the wall particles it holds (indices among the fixed particles), ascending.
-        owned: (len(fluid),) bool: which of ``fluid`` it owns.
-        owned_walls: (len(walls),) bool: which of ``walls`` it owns (those in its slab: it writes them out).
+        index: the whole state's particles it holds, owned ones and ghosts: its fluid, then its fixed particles,
+            each in the whole state's order.
+        n_fluid: how many of ``index`` are fluid.
+        owned: (len(index),) bool: which of them it owns (those in its slab).
     """
 
-    fluid: np.ndarray
-    walls: np.ndarray
+    index: np.ndarray
+    n_fluid: int
     owned: np.ndarray
-    owned_walls: np.ndarray
 
 
 class Slabs:
-    """The particles of ``state`` split into slabs of x at ``cuts`` [m], each domain with its ghosts within
-    ``reach`` [m] of its slab (across the box's period along x where ``config`` makes x periodic)."""
+    """The particles of ``state`` (fluid and fixed alike) split into slabs of x at ``cuts`` [m], each domain with
+    its ghosts within ``reach`` [m] of its slab (across the box's period along x where ``config`` makes x
+    periodic)."""
 
     def __init__(self, config, state: ParticleState, cuts, reach: float):
         if not reach > 0.0:
@@ -69,27 +79,19 @@ class Slabs:
         cuts = [float(c) for c in cuts]
         if cuts != sorted(cuts):
             raise ValueError(f"cuts must increase, got {cuts}")
-        x = state.x.numpy()
-        fluid_x, wall_x = x[: state.n_active, 0], x[state.n_active:, 0]
+        x = state.x.numpy()[:, 0]
         periodic = bool(config.is_periodic and config.periodic[0])
         self.period = config.box_hi[0] - config.box_lo[0] if periodic else None
         ends = (config.box_lo[0], config.box_hi[0]) if periodic else (-np.inf, np.inf)
         self.edges = [ends[0], *cuts, ends[1]]
+        self.owner = self.slab_of(x)  # whole-state particle -> its domain, and its index there
+        self.local = np.full(state.n, -1)
         self.domains = []
-        for lo, hi in zip(self.edges[:-1], self.edges[1:], strict=True):
-            fluid = np.flatnonzero(self._within(fluid_x, lo, hi, reach))
-            walls = np.flatnonzero(self._within(wall_x, lo, hi, reach))
-            owned = (fluid_x[fluid] >= lo) & (fluid_x[fluid] < hi)
-            owned_walls = (wall_x[walls] >= lo) & (wall_x[walls] < hi)
-            self.domains.append(Domain(fluid, walls, owned, owned_walls))
-        self.owner = np.full(state.n_active, -1)  # whole-state fluid index -> its domain, and its index there
-        self.local = np.full(state.n_active, -1)
-        for d, dom in enumerate(self.domains):
-            mine = dom.fluid[dom.owned]
-            self.owner[mine] = d
-            self.local[mine] = np.flatnonzero(dom.owned)
-        if np.any(self.owner < 0):
-            raise ValueError("the slabs do not cover every fluid particle (positions outside the periodic box?)")
+        for d in range(len(self.edges) - 1):
+            index = np.flatnonzero(self.within(x, d, reach))
+            owned = self.owner[index] == d
+            self.domains.append(Domain(index, int(np.count_nonzero(index < state.n_active)), owned))
+            self.local[index[owned]] = np.flatnonzero(owned)
 
     @classmethod
     def balanced(cls, config, state: ParticleState, domains: int, reach: float) -> Slabs:
@@ -100,7 +102,15 @@ class Slabs:
         cuts = [0.5 * (x[k * len(x) // domains - 1] + x[k * len(x) // domains]) for k in range(1, domains)]
         return cls(config, state, cuts, reach)
 
-    def _within(self, x, lo, hi, reach):
+    def slab_of(self, x: np.ndarray) -> np.ndarray:
+        """The slab holding each x [m] (taken into the period where x is periodic)."""
+        if self.period is not None:
+            x = self.edges[0] + np.mod(x - self.edges[0], self.period)
+        return np.clip(np.searchsorted(self.edges, x, side="right") - 1, 0, len(self.edges) - 2)
+
+    def within(self, x: np.ndarray, d: int, reach: float) -> np.ndarray:
+        """Which x [m] lie in slab d or within ``reach`` [m] of it (through the period too)."""
+        lo, hi = self.edges[d], self.edges[d + 1]
         near = (x >= lo - reach) & (x < hi + reach)
         if self.period is not None:
             for shift in (-self.period, self.period):
@@ -108,23 +118,17 @@ class Slabs:
         return near
 
     def local_state(self, state: ParticleState, d: int) -> ParticleState:
-        """Domain d's particles (its fluid, then its walls) with every per-particle array of ``state``."""
+        """Domain d's particles (its fluid, then its fixed ones) with every per-particle array of ``state``."""
         dom = self.domains[d]
-        index = np.concatenate([dom.fluid, state.n_active + dom.walls])
-        present = per_particle_arrays(state)
-        x, v, m, rho, h = (getattr(state, name).numpy()[index] for name in ("x", "v", "m", "rho", "h"))
-        local = ParticleState(x, v, m, rho, h, n_fixed=len(dom.walls), device=state.device,
-                              arrays=[name for name in present if name in OPTIONAL])
-        for name in present:
-            getattr(local, name).assign(getattr(state, name).numpy()[index])
-        return local
+        values = {name: getattr(state, name).numpy()[dom.index] for name in per_particle_arrays(state)}
+        return state_of(values, len(dom.index) - dom.n_fluid, state.device)
 
     def ghosts(self, d: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         """owner -> (local indices in domain d of the ghosts it owns, their local indices in the owner's domain)."""
         dom = self.domains[d]
         ghost = np.flatnonzero(~dom.owned)
-        owners = self.owner[dom.fluid[ghost]]
-        return {int(q): (ghost[owners == q], self.local[dom.fluid[ghost[owners == q]]]) for q in np.unique(owners)}
+        owners = self.owner[dom.index[ghost]]
+        return {int(q): (ghost[owners == q], self.local[dom.index[ghost[owners == q]]]) for q in np.unique(owners)}
 
 
 class MpiHalo:
@@ -173,10 +177,7 @@ class MpiHalo:
 
 def distributed_config(config):
     """``config`` as a run split over ranks takes it: on the neighbour grid (``neighbour_skin = 0``), without half
-    lists or re-sorting (``sort_every = 0``); ``ValueError`` for what it cannot take (adaptive h, bodies, open
-    boundaries)."""
-    if config.adaptive_h:  # h would outgrow the halo, and each rank's grid cell follow its own h
-        raise ValueError("adaptive h is not available in a run split over ranks yet")
+    lists or re-sorting (``sort_every = 0``); ``ValueError`` for what it cannot take (bodies, open boundaries)."""
     if config.bodies:
         raise ValueError("bodies are not available in a run split over ranks yet")
     if config.inlet_x is not None:
@@ -184,19 +185,29 @@ def distributed_config(config):
     return dataclasses.replace(config, neighbour_skin=0.0, half_list=False, sort_every=0)
 
 
+H_GROWTH = 1.25  # adaptive h: the largest growth of h in one step the halo allows for [-]
+MARGIN = 0.5  # the halo beyond the neighbour search at a migration, in supports at the largest h [-]
+
+
 class DistributedRun:
-    """A run split over the ranks of ``comm``: each rank steps its slab of the fluid with its ghosts, one time step
-    for all (the smallest), and every ``migrate_every`` steps the fluid particles move to the rank whose slab holds
-    them and every rank takes its ghosts anew (no particle lost or held twice: :meth:`check`).
+    """A run split over the ranks of ``comm``: each rank steps its slab of the particles with its ghosts, one time
+    step for all (the smallest), and migrates: the particles move to the rank whose slab holds them and every rank
+    takes its ghosts anew (no particle lost or held twice: :meth:`check`), every ``migrate_every`` steps and
+    before any step that could take a neighbour of an owned particle out of the halo.
+
+    The halo condition, checked before every step with the step's own bound on the motion: every particle within
+    the neighbour search of an owned particle is held, that is ``S h_max + 2 (D + dt (|v|_max + dt |a|_max / 2))
+    <= reach``, with S the search in supports (``search_factor`` times ``H_GROWTH`` with adaptive h, else 1) times
+    the support, D the largest displacement since the last migration and h_max the largest h, over all ranks.
 
     Args:
         comm: an mpi4py communicator; one domain per rank.
         config: the configuration, on the grid (``neighbour_skin = 0``), without half lists or re-sorting
             (``sort_every = 0``), bodies or open boundaries (``ValueError`` naming the setting otherwise).
         state: the whole scene's particles, alike on every rank (each keeps its part).
-        reach: the halo [m], > 0: at least 2 supports and what a particle moves between migrations (default 2.5
-            supports).
-        migrate_every: the steps between migrations, >= 1.
+        reach: the halo [m], > 0, or None (the default) for the search ``S h_max`` and a margin of ``MARGIN``
+            supports at h_max (4 steps' motion where that is more), taken anew at each migration.
+        migrate_every: the most steps between migrations, >= 1.
     """
 
     def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 20):
@@ -209,14 +220,23 @@ class DistributedRun:
                 raise ValueError(f"a run split over ranks needs {name} = {why} for now")
         if isinstance(migrate_every, bool) or not isinstance(migrate_every, int) or migrate_every < 1:
             raise ValueError(f"migrate_every must be an integer >= 1, got {migrate_every!r}")
-        if reach is None:
-            reach = 2.5 * config.support * float(state.h.numpy().max())
-        self.comm, self.config, self.reach, self.migrate_every = comm, config, float(reach), migrate_every
-        self.n_fluid = state.n_active
+        if reach is not None and not (isinstance(reach, numbers.Real) and math.isfinite(reach) and reach > 0.0):
+            raise ValueError(f"reach must be None or a positive, finite length [m], got {reach!r}")
+        self.comm, self.config, self.migrate_every = comm, config, migrate_every
+        self._given_reach = reach
+        self._search = config.support * (config.search_factor * H_GROWTH if config.adaptive_h else 1.0)
+        h = state.h.numpy()
+        self.cell = float(np.median(h)) * config.support  # the one-process run's grid cell, on every rank
+        self.reach = self._reach_for(float(h.max()), 0.0)
+        self.n_fluid, self.n = state.n_active, state.n
         slabs = Slabs.balanced(config, state, comm.size, self.reach)
         self._slabs = slabs
+        lengths = [(a, config.box_hi[a] - config.box_lo[a]) for a in range(config.dim)
+                   if config.is_periodic and config.periodic[a]]
+        self._periods = lengths  # the periodic axes and their lengths [m], for the displacements
         self.steps = 0
-        self.migrated = 0  # fluid particles that changed rank, all migrations together
+        self.migrations = 0  # migrations so far
+        self.migrated = 0  # particles that changed rank, all migrations together
         self._clamps = 0  # energy clamp events of the solvers before the last migration, owned particles
         self._dt0 = None
         if comm.rank == 0:  # the kernels compiled by one process, then loaded by the others (Warp builds a module
@@ -228,26 +248,35 @@ class DistributedRun:
                 wp.load_module(kernel.module, device=state.device)
         comm.Barrier()
         local = slabs.local_state(state, comm.rank)
-        self.owned_walls = slabs.domains[comm.rank].owned_walls  # the walls never move: their owners neither
         self._start(local, slabs.domains[comm.rank].owned, MpiHalo.from_slabs(comm, slabs, local), None)
+
+    def _reach_for(self, h_max: float, motion: float) -> float:
+        """The halo [m] at a migration: the search at the largest h [m] and a margin (``motion``: the largest
+        distance a particle moves in a step [m])."""
+        if self._given_reach is not None:
+            return float(self._given_reach)
+        return self._search * h_max + max(MARGIN * self.config.support * h_max, 4.0 * motion)
 
     def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, at) -> None:
         if hasattr(self, "halo"):  # a migration: what the last solver counted carries on
             halo.seconds = self.halo.seconds
             self._clamps += self._owned_clamps()
         self.state, self.owned, self.halo = local, owned, halo
-        self.solver = Solver(self.config, local, halo_exchange=halo, time=at)
+        self.solver = Solver(self.config, local, halo_exchange=halo, time=at, cell=self.cell)
         self.solver.steps = self.steps
+        self._x0 = local.x.numpy().copy()  # the positions at the migration
+        self._since = 0  # steps since the migration
 
     def _owned_clamps(self) -> int:
-        """The energy clamp events of the particles this rank owns (a ghost's are its owner's)."""
+        """The energy clamp events of the fluid this rank owns (a ghost's are its owner's)."""
         if not self.solver.key.energy:
             return 0
-        return int(self.solver.params.clamps.numpy()[: self.state.n_active][self.owned].sum())
+        n = self.state.n_active
+        return int(self.solver.params.clamps.numpy()[:n][self.owned[:n]].sum())
 
     @property
     def ghost_fraction(self) -> float:
-        """This rank's ghosts per particle it owns [-]."""
+        """This rank's ghosts (fluid and fixed) per particle it owns [-]."""
         return float(np.count_nonzero(~self.owned)) / max(1, int(np.count_nonzero(self.owned)))
 
     @property
@@ -255,58 +284,73 @@ class DistributedRun:
         """The run's time [s]."""
         return self.solver.time
 
-    def step(self) -> float:
-        """One step at the ranks' smallest stable time step; returns it [s]."""
+    def _bounds(self, dt: float) -> tuple[float, float]:
+        """This rank's (halo its particles need in a step of ``dt`` [s] [m], the largest distance one moves in it
+        [m])."""
+        s = self.state
+        d = s.x.numpy() - self._x0
+        for a, length in self._periods:
+            d[:, a] -= length * np.round(d[:, a] / length)
+        moved = math.sqrt(float(np.max(np.einsum("ij,ij->i", d, d))))
+        v, acc = s.v.numpy(), s.a.numpy()
+        motion = dt * (math.sqrt(float(np.max(np.einsum("ij,ij->i", v, v))))
+                       + 0.5 * dt * math.sqrt(float(np.max(np.einsum("ij,ij->i", acc, acc)))))
+        return self._search * float(s.h.numpy().max()) + 2.0 * (moved + motion), motion
+
+    def _next_dt(self) -> float:
+        """The ranks' smallest stable time step [s], the particles migrated first where the step needs it."""
         from mpi4py import MPI
 
-        dt = self.comm.allreduce(self.solver.stable_dt(), op=MPI.MIN)
+        dt = self.solver.stable_dt()
+        need, motion = self._bounds(dt if math.isfinite(dt) else 0.0)
+        both = np.array([-dt, need, motion, float(self.state.h.numpy().max())])
+        self.comm.Allreduce(MPI.IN_PLACE, both, op=MPI.MAX)
+        if self._since >= self.migrate_every or both[1] > self.reach:
+            self.reach = self._reach_for(float(both[3]), float(both[2]))
+            self.migrated += self.migrate()
+            self.migrations += 1
+        return float(-both[0])
+
+    def step(self) -> float:
+        """One step at the ranks' smallest stable time step; returns it [s]."""
+        dt = self._next_dt()
         self._step(dt)
         return dt
 
     def _step(self, dt: float) -> None:
         self.solver.step(dt)
         self.steps += 1
-        if self.steps % self.migrate_every == 0:
-            self.migrated += self.migrate()
+        self._since += 1
 
     def migrate(self) -> int:
-        """Fluid particles to the ranks whose slabs hold them, the ghosts anew; returns how many changed rank."""
+        """Every particle to the rank whose slab holds it, the ghosts anew within :attr:`reach`; returns how many
+        changed rank."""
         s, comm, me = self.state, self.comm, self.comm.rank
         names = per_particle_arrays(s)
-        records = {name: getattr(s, name).numpy()[: s.n_active][self.owned].copy() for name in names}
-        x = records["x"][:, 0]
-        owner = self._slab_of(x)
-        moved = int(np.count_nonzero(owner != me))
+        mine = np.flatnonzero(self.owned)
+        records = {name: getattr(s, name).numpy()[mine].copy() for name in names}
         slabs = self._slabs
+        x = records["x"][:, 0]
+        owner = slabs.slab_of(x)
+        moved = int(np.count_nonzero(owner != me))
         outgoing = []
         for q in range(comm.size):
-            near = slabs._within(x, slabs.edges[q], slabs.edges[q + 1], self.reach)
+            near = slabs.within(x, q, self.reach)
             outgoing.append({"owner": owner[near]} | {name: values[near] for name, values in records.items()})
         incoming = comm.alltoall(outgoing)
-        fluid = {key: np.concatenate([part[key] for part in incoming]) for key in incoming[0]}
-        order = np.argsort(fluid["ids"], kind="stable")  # the one-process order (ids ascending, unsorted runs)
-        fluid = {key: values[order] for key, values in fluid.items()}
-        owned = fluid.pop("owner") == me
-        walls = {name: getattr(s, name).numpy()[s.n_active:] for name in names}
-        local = ParticleState(*(np.concatenate([fluid[name], walls[name]]) for name in ("x", "v", "m", "rho", "h")),
-                              n_fixed=s.n_fixed, device=s.device, arrays=[name for name in names if name in OPTIONAL])
-        for name in names:
-            getattr(local, name).assign(np.concatenate([fluid[name], walls[name]]))
+        held = {key: np.concatenate([part[key] for part in incoming]) for key in incoming[0]}
+        order = np.argsort(held["ids"], kind="stable")  # the one-process order: ids ascending, fluid first
+        held = {key: values[order] for key, values in held.items()}
+        owned = held.pop("owner") == me
+        local = state_of(held, int(np.count_nonzero(held["ids"] >= self.n_fluid)), s.device)
         ghost = np.flatnonzero(~owned)
-        ghost_owner = self._slab_of(fluid["x"][ghost, 0])
-        asked = comm.alltoall([fluid["ids"][ghost[ghost_owner == q]] for q in range(comm.size)])
-        mine = fluid["ids"]
-        send = {q: np.searchsorted(mine, ids) for q, ids in enumerate(asked) if q != me and len(ids)}
+        ghost_owner = slabs.slab_of(held["x"][ghost, 0])
+        asked = comm.alltoall([held["ids"][ghost[ghost_owner == q]] for q in range(comm.size)])
+        ids = held["ids"]
+        send = {q: np.searchsorted(ids, wanted) for q, wanted in enumerate(asked) if q != me and len(wanted)}
         receive = {q: ghost[ghost_owner == q] for q in range(comm.size) if q != me and np.any(ghost_owner == q)}
         self._start(local, owned, MpiHalo(comm, local, receive, send), self.solver.time)
         return int(comm.allreduce(moved))
-
-    def _slab_of(self, x: np.ndarray) -> np.ndarray:
-        """The slab (rank) holding each x [m]."""
-        if self._slabs.period is not None:
-            lo = self._slabs.edges[0]
-            x = lo + np.mod(x - lo, self._slabs.period)
-        return np.clip(np.searchsorted(self._slabs.edges, x, side="right") - 1, 0, self.comm.size - 1)
 
     def advance_to(self, t_end: float, callback=None, check_every: int = 10) -> None:
         """Step until ``time == t_end`` (the last step cut to land on it), as :meth:`wsph.solver.Solver.advance_to`:
@@ -314,12 +358,10 @@ class DistributedRun:
         a time step that collapses below 1e-6 of the first one stops the run. A rank's
         :class:`~wsph.solver.SimulationDiverged` is raised on every rank alike (so each ends as it would alone,
         its output saved)."""
-        from mpi4py import MPI
-
         if not (isinstance(t_end, numbers.Real) and math.isfinite(t_end)):
             raise ValueError(f"t_end must be a finite time [s], got {t_end!r}")
         while self.time < t_end * (1.0 - 1e-12):
-            dt = self.comm.allreduce(self.solver.stable_dt(), op=MPI.MIN)
+            dt = self._next_dt()
             if self._dt0 is None:
                 self._dt0 = dt
             if not (math.isfinite(dt) and dt > 1e-6 * self._dt0):
@@ -358,10 +400,10 @@ class DistributedRun:
 
     def refresh(self, whole: ParticleState) -> None:
         """Every per-particle array of ``whole`` (the scene's particles in id order, on rank 0; None elsewhere)
-        from the particles each rank owns (its fluid, and the walls in its slab)."""
+        from the particles each rank owns."""
         s = self.state
         ids = s.ids.numpy()
-        mine = np.concatenate([np.flatnonzero(self.owned), s.n_active + np.flatnonzero(self.owned_walls)])
+        mine = np.flatnonzero(self.owned)
         names = per_particle_arrays(s)
         parts = self.comm.gather((ids[mine], {name: getattr(s, name).numpy()[mine] for name in names}), root=0)
         if parts is None:
@@ -374,17 +416,18 @@ class DistributedRun:
                 getattr(whole, name).assign(values)
 
     def check(self) -> None:
-        """Raise ``RuntimeError`` unless every fluid particle is owned by exactly one rank."""
-        ids = self.comm.allgather(self.state.ids.numpy()[: self.state.n_active][self.owned])
+        """Raise ``RuntimeError`` unless every particle (fluid and fixed) is owned by exactly one rank (collective)."""
+        ids = self.comm.allgather(self.state.ids.numpy()[self.owned])
         every = np.sort(np.concatenate(ids))
-        if len(every) != self.n_fluid or np.any(every != np.arange(self.n_fluid)):
-            raise RuntimeError(f"{len(every)} owned fluid particles for {self.n_fluid}, or an id owned twice")
+        if len(every) != self.n or np.any(every != np.arange(self.n)):
+            raise RuntimeError(f"{len(every)} owned particles for {self.n}, or an id owned twice")
 
     def gather(self, name: str) -> np.ndarray | None:
         """The owned fluid's array ``name``, in id order, on rank 0 (None on the others)."""
         s = self.state
-        parts = self.comm.gather((s.ids.numpy()[: s.n_active][self.owned],
-                                  getattr(s, name).numpy()[: s.n_active][self.owned]), root=0)
+        owned = self.owned[: s.n_active]
+        parts = self.comm.gather((s.ids.numpy()[: s.n_active][owned], getattr(s, name).numpy()[: s.n_active][owned]),
+                                 root=0)
         if parts is None:
             return None
         ids = np.concatenate([p[0] for p in parts])

@@ -393,19 +393,22 @@ class Solver:
         state: the particles (fixed ones at the end).
         device: Warp device; must match the state's.
         halo_exchange: ``stage -> None``, called where a run split over domains brings the copies of other
-            domains' particles (its ghosts, active particles here) up to date before the next pass reads them:
-            ``"drifted"`` after the kick-drift, ``"density"`` after the density pass (or the EOS), ``"gradient"``
-            after the density gradient, ``"forces"`` after the force pass (so that a ghost's kick, time step and
-            health are its owner's). None (the default): one domain.
+            domains' particles (its ghosts, fluid and fixed ones) up to date before the next pass reads them:
+            ``"drifted"`` after the kick-drift, ``"density"`` after the density pass (or the EOS), ``"walls"``
+            after the wall state, ``"gradient"`` after the density gradient, ``"forces"`` after the force pass
+            (so that a ghost's kick, time step and health are its owner's). None (the default): one domain.
         time: None (the default) for a new run: the state is sorted (with ``sort_every``) and its rates evaluated;
             or the time [s] at which ``state`` continues a run as it stands, its rates those of its last step (a
             run's particles handed to a new solver, as after they moved between domains).
+        cell: the neighbour grid's cell [m], > 0: None (the default) for the support radius at the median h of
+            ``state``; every domain of a split run takes the whole run's, so that its neighbour sums run in the
+            whole run's cell order.
     """
 
-    STAGES = ("drifted", "density", "gradient", "forces")  # the halo exchange's stages, in the order of a step
+    STAGES = ("drifted", "density", "walls", "gradient", "forces")  # the halo exchange's stages, in the order of a step
 
     def __init__(self, config: SolverConfig, state: ParticleState, device=None, halo_exchange=None,
-                 time: float | None = None):
+                 time: float | None = None, cell: float | None = None):
         self.config = config
         self.state = state
         self.halo_exchange = halo_exchange
@@ -425,7 +428,10 @@ class Solver:
         if key.bodies and float(h0.min()) != float(h0.max()):
             raise ValueError("bodies need one smoothing length for every particle (the walls' reactions are summed "
                              f"at the fluid's h), got h in [{h0.min():g}, {h0.max():g}] m")
-        cell = float(np.median(h0)) * config.support
+        if cell is None:
+            cell = float(np.median(h0)) * config.support
+        elif not (isinstance(cell, numbers.Real) and math.isfinite(cell) and cell > 0.0):
+            raise ValueError(f"cell must be None or a positive, finite length [m], got {cell!r}")
         boxed = config.box_lo is not None and config.box_hi is not None  # a box sizes the grid to its cells
         self.grid = NeighbourGrid(
             state.n, cell, config.dim,
@@ -652,6 +658,7 @@ class Solver:
         if self.key.walls:
             parallel.launch(k["wall_state" + mode], s.n_fixed, [p, s.arrays, lists], dev, start=n,
                             work=0.5 * self._visits)
+            self._exchange("walls")
         if "density_gradient" in self.key.passes:  # the grid where the force pass records the lists
             self._pair_pass("density_gradient" + MODE_NAMES[LISTED if self.list_mode == LISTED else GRID])
             parallel.launch(k["density_gradient_finish"], n, [p, s.arrays], dev)
