@@ -61,33 +61,53 @@ def _frames(path):
     return out
 
 
+SHIPPED = os.path.join(os.path.dirname(__file__), os.pardir, "assets", "scenes", "dam_break_obstacle.usda")
+
+
+def _validation_errors(path):
+    from pxr import Usd, UsdValidation
+
+    context = UsdValidation.ValidationContext(UsdValidation.ValidationRegistry().GetOrLoadAllValidators())
+    return [e.GetMessage() for e in context.Validate(Usd.Stage.Open(str(path)))
+            if e.GetType() == UsdValidation.ValidationErrorType.Error]
+
+
 @needs_mpiexec
-def test_wsph_run_over_two_ranks_writes_the_one_process_stage(tmp_path):
+@pytest.mark.parametrize("case", ["dam-break", "usd-scene"])
+def test_wsph_run_over_two_ranks_writes_the_one_process_stage(case, tmp_path):
     import numpy as np
 
     from wsph.distributed import distributed_config
-    from wsph.scenes import DamBreak
-    from wsph.simulation import run_scene
+    from wsph.scenes import DamBreak, UsdScene
+    from wsph.simulation import probes_csv_path, run_scene
 
-    result = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "wsph.cli", "run", "dam-break", "--particles",
-                             "1800", "--t-end", "0.05", "--out", str(tmp_path / "split.usdc")],
-                            capture_output=True, text=True, timeout=300)
+    if case == "dam-break":  # walls and the free surface across the cut, a gauge and a probe given on the line
+        argv = ["dam-break", "--particles", "1800", "--probe", "wall:3.22,0.1", "--gauge", "middle:1.5"]
+        scene, measures = DamBreak(particles=1800, t_end=0.05), [("probe", "wall", (3.22, 0.1)),
+                                                                  ("gauge", "middle", (1.5,))]
+    else:  # 3D, an obstacle, and the stage's own probe and gauge
+        argv, scene, measures = [SHIPPED], UsdScene(path=SHIPPED, t_end=0.05), []
+    result = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "wsph.cli", "run", *argv, "--t-end", "0.05",
+                             "--out", str(tmp_path / "split.usdc")], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert result.stdout.count("wrote ") == 1  # the summary once
-    scene = DamBreak(particles=1800, t_end=0.05)
+    assert result.stdout.count("wrote ") == 2  # the summary once: the stage and the probes' CSV
     cfg, state = scene.build("cpu")
-    run_scene(scene, "dam-break", out=tmp_path / "one.usdc", built=(distributed_config(cfg), state))
+    run_scene(scene, case, out=tmp_path / "one.usdc", built=(distributed_config(cfg), state), measures=measures)
     split, one = _frames(tmp_path / "split.usdc"), _frames(tmp_path / "one.usdc")
     assert split.keys() == one.keys() and any(key[1] == "points" for key in one)
+    assert any("probes" in key[0] for key in one)
     for key, value in one.items():  # every attribute, every time sample
         same = np.array_equal(split[key], value) if isinstance(value, np.ndarray) else split[key] == value
         assert same, key
+    csv = [open(probes_csv_path(str(tmp_path / f"{run}.usdc"))).read() for run in ("split", "one")]
+    assert csv[0] == csv[1]  # every reading, to the digit
+    assert not _validation_errors(tmp_path / "split.usdc")
 
 
 @needs_mpiexec
 @pytest.mark.parametrize("argv, says", [
     (["floating-body", "--particles", "400"], "bodies are not available in a run split over ranks"),
-    (["dam-break", "--probe", "p1:0.1,0.05"], "probes and gauges are not available"),
+    (["channel", "--particles", "400"], "open boundaries are not available"),
 ])
 def test_what_does_not_split_yet_is_refused_once_before_any_work(argv, says, tmp_path):
     out = tmp_path / "x.usdc"

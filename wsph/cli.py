@@ -241,8 +241,6 @@ def _cmd_run(args) -> int:
     if comm is not None:
         from .distributed import distributed_config
 
-        if measures:
-            raise UsageError("probes and gauges are not available in a run split over ranks yet")
         try:
             built = (distributed_config(built[0]), built[1])
         except ValueError as exc:

@@ -146,8 +146,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
 
     ``comm``: an mpi4py communicator to split the run over its ranks (:class:`wsph.distributed.DistributedRun`,
     which sets what it needs of the configuration); every rank calls this alike, rank 0 writes the frames (the
-    particles the ranks own, gathered) and scores the run, the others return the same result without the score.
-    Probes and gauges, bodies and open boundaries are refused there.
+    particles the ranks own, gathered), reads the probes and gauges from them and scores the run; the others
+    return the same result without the score or the probes. Bodies and open boundaries are refused there.
     """
     if probe_fit not in PROBE_FITS:
         raise ValueError(f"probe_fit must be one of {', '.join(PROBE_FITS)}, got {probe_fit!r}")
@@ -163,8 +163,6 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     if comm is not None:
         from .distributed import DistributedRun, distributed_config
 
-        if measures:
-            raise ValueError("probes and gauges are not available in a run split over ranks yet")
         cfg = distributed_config(cfg)
     if measures:
         if not hasattr(scene, "probe_domain"):
@@ -191,7 +189,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         if comm is not None:
             solver.refresh(state if lead else None)
         readings = None
-        if probes is not None:  # with probes_every_step the step that ended at t recorded it already
+        if probes is not None and lead:  # with probes_every_step the step that ended at t recorded it already
             recorded = probes_every_step and probes.times and probes.times[-1] == t
             readings = probes.rows[-1] if recorded else probes.record(t)
         if bodies is not None:
@@ -227,12 +225,12 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         def callback(so):
             between_steps()
             log(so)
-            if monitor is not None:
-                if comm is not None:  # the scene reads the whole state
-                    so.refresh(state if lead else None)
-                if lead:
-                    monitor(state, so.time)
-            if probes is not None and probes_every_step:
+            sampled = probes is not None and probes_every_step
+            if comm is not None and (monitor is not None or sampled):  # they read the whole state
+                so.refresh(state if lead else None)
+            if monitor is not None and lead:
+                monitor(state, so.time)
+            if sampled and lead:
                 probes.record(so.time)
 
         try:
@@ -249,7 +247,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                 writer.close()
                 if single_file:
                     writer.flatten()
-            if probes is not None and out is not None:
+            if probes is not None and out is not None and lead:
                 probes.write_csv(probes_csv_path(out))
             if bodies is not None and out is not None:
                 bodies.write_csv(bodies_csv_path(out))
@@ -258,6 +256,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     wall = time.perf_counter() - start
     clamps = solver.clamp_events if solver.key.energy else None
     score = scene.score(state, solver.time) if hasattr(scene, "score") and lead else {}
+    probes = probes if lead else None  # the whole state, and so the readings, are rank 0's
     return RunResult(solver.steps, wall, state.n_active, solver.time, score,
                      writer.frames if writer is not None else 0, probes,
                      probes_csv_path(out) if probes is not None and out is not None else None, bodies,
