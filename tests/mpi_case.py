@@ -5,13 +5,12 @@ which prints ``identical`` or ``differ`` with the largest difference, then how m
 (tests/test_mpi.py).
 """
 
-import dataclasses
 import sys
 
 import numpy as np
 from mpi4py import MPI
 
-from wsph.distributed import DistributedRun
+from wsph.distributed import DistributedRun, distributed_config
 from wsph.scenes import DamBreak, Sedov, ShockTube, TaylorGreen
 from wsph.solver import SimulationDiverged, Solver
 
@@ -23,7 +22,7 @@ FIELDS = ("x", "v", "rho", "p", "a", "h")
 
 def build(name):
     cfg, state = SCENES[name]().build(device="cpu")
-    return dataclasses.replace(cfg, neighbour_skin=0.0, half_list=False, sort_every=0), state
+    return distributed_config(cfg), state
 
 
 def by_id(state, mask=None):

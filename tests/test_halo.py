@@ -41,9 +41,9 @@ class ThreadHalo:
 
         return at
 
-    def run(self, cfg, steps: int, cell: float) -> None:
+    def run(self, cfg, steps: int, h_range) -> None:
         def start(d):
-            self.solvers[d] = Solver(cfg, self.states[d], halo_exchange=self.exchange(d), cell=cell)
+            self.solvers[d] = Solver(cfg, self.states[d], halo_exchange=self.exchange(d), h_range=h_range)
 
         self._in_threads(start)
         for _ in range(steps):
@@ -84,7 +84,8 @@ def test_domains_with_ghosts_give_the_one_domain_numbers(scene, cuts):
     one = Solver(cfg, state)
     for _ in range(steps):
         one.step(one.stable_dt())
-    split.run(cfg, steps, cell=one.grid.cell_width)
+    h = state.h.numpy()
+    split.run(cfg, steps, h_range=(h.min(), np.median(h), h.max()))  # the grid's cell: the whole run's
     ids = one.state.ids.numpy()[: one.state.n_active]
     for d, (local, dom) in enumerate(zip(split.states, split.slabs.domains, strict=True)):
         owned = dom.owned[: local.n_active]

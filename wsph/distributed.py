@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._solver_kernels.key import RECORD
 from .solver import SimulationDiverged, Solver
 from .state import ENERGY_ARRAYS, OPTIONAL, PER_PARTICLE, ParticleState
 
@@ -176,13 +177,13 @@ class MpiHalo:
 
 
 def distributed_config(config):
-    """``config`` as a run split over ranks takes it: on the neighbour grid (``neighbour_skin = 0``), without half
-    lists or re-sorting (``sort_every = 0``); ``ValueError`` for what it cannot take (bodies, open boundaries)."""
+    """``config`` as a run split over ranks takes it: full neighbour lists (no half lists) and no re-sorting
+    (``sort_every = 0``); ``ValueError`` for what it cannot take (bodies, open boundaries)."""
     if config.bodies:
         raise ValueError("bodies are not available in a run split over ranks yet")
     if config.inlet_x is not None:
         raise ValueError("open boundaries are not available in a run split over ranks yet")
-    return dataclasses.replace(config, neighbour_skin=0.0, half_list=False, sort_every=0)
+    return dataclasses.replace(config, half_list=False, sort_every=0)
 
 
 H_GROWTH = 1.25  # adaptive h: the largest growth of h in one step the halo allows for [-]
@@ -192,27 +193,30 @@ MARGIN = 0.5  # the halo beyond the neighbour search at a migration, in supports
 class DistributedRun:
     """A run split over the ranks of ``comm``: each rank steps its slab of the particles with its ghosts, one time
     step for all (the smallest), and migrates: the particles move to the rank whose slab holds them and every rank
-    takes its ghosts anew (no particle lost or held twice: :meth:`check`), every ``migrate_every`` steps and
-    before any step that could take a neighbour of an owned particle out of the halo.
+    takes its ghosts anew (no particle lost or held twice: :meth:`check`), every ``migrate_every`` steps or sooner
+    where the halo would not hold the next neighbour search. With Verlet lists (fixed h on the CPU) the ranks
+    re-record their lists at the steps one process would (the largest displacement over all ranks decides) and
+    migrate only at those steps, each particle taking its recorded row along.
 
     The halo condition, checked before every step with the step's own bound on the motion: every particle within
-    the neighbour search of an owned particle is held, that is ``S h_max + 2 (D + dt (|v|_max + dt |a|_max / 2))
-    <= reach``, with S the search in supports (``search_factor`` times ``H_GROWTH`` with adaptive h, else 1) times
-    the support, D the largest displacement since the last migration and h_max the largest h, over all ranks.
+    the neighbour search of an owned particle is held, ``S h_max + 2 (D + dt (|v|_max + dt |a|_max / 2)) <= reach``,
+    with S the search in lengths of h (the support, times ``search_factor`` and ``H_GROWTH`` with adaptive h), D
+    the largest displacement since the last migration and h_max the largest h, over all ranks; with lists, S is
+    the lists' reach (``1 + neighbour_skin`` supports) and D holds what the particles may move until the next
+    recording (half the skin and two steps more).
 
     Args:
         comm: an mpi4py communicator; one domain per rank.
-        config: the configuration, on the grid (``neighbour_skin = 0``), without half lists or re-sorting
-            (``sort_every = 0``), bodies or open boundaries (``ValueError`` naming the setting otherwise).
+        config: the configuration, without half lists or re-sorting (``sort_every = 0``), bodies or open boundaries
+            (``ValueError`` naming the setting otherwise: :func:`distributed_config` sets what it can).
         state: the whole scene's particles, alike on every rank (each keeps its part).
         reach: the halo [m], > 0, or None (the default) for the search ``S h_max`` and a margin of ``MARGIN``
             supports at h_max (4 steps' motion where that is more), taken anew at each migration.
-        migrate_every: the most steps between migrations, >= 1.
+        migrate_every: the most steps between migrations, >= 1 (with lists, the first recording after them).
     """
 
     def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 20):
-        for name, bad, why in (("neighbour_skin", config.neighbour_skin != 0.0, "0 (the neighbour grid)"),
-                               ("half_list", bool(config.half_list), "False"),
+        for name, bad, why in (("half_list", bool(config.half_list), "False"),
                                ("sort_every", config.sort_every != 0, "0"),
                                ("bodies", bool(config.bodies), "False"),
                                ("inlet_x", config.inlet_x is not None, "None (no open boundaries)")):
@@ -224,10 +228,16 @@ class DistributedRun:
             raise ValueError(f"reach must be None or a positive, finite length [m], got {reach!r}")
         self.comm, self.config, self.migrate_every = comm, config, migrate_every
         self._given_reach = reach
-        self._search = config.support * (config.search_factor * H_GROWTH if config.adaptive_h else 1.0)
         h = state.h.numpy()
-        self.cell = float(np.median(h)) * config.support  # the one-process run's grid cell, on every rank
-        self.reach = self._reach_for(float(h.max()), 0.0)
+        self.h_range = (float(h.min()), float(np.median(h)), float(h.max()))  # the whole run's, on every rank
+        self._lists = config.kernel_key().neighbour_list  # Verlet lists, where the solver keeps them (the CPU)
+        if self._lists:
+            self._search = (1.0 + config.neighbour_skin) * config.support
+            self._skin_slack = 0.5 * config.neighbour_skin * config.support * self.h_range[0]
+        else:
+            self._search = config.support * (config.search_factor * H_GROWTH if config.adaptive_h else 1.0)
+            self._skin_slack = 0.0
+        self.reach = self._reach_for(self.h_range[2], 0.0)
         self.n_fluid, self.n = state.n_active, state.n
         slabs = Slabs.balanced(config, state, comm.size, self.reach)
         self._slabs = slabs
@@ -249,6 +259,12 @@ class DistributedRun:
         comm.Barrier()
         local = slabs.local_state(state, comm.rank)
         self._start(local, slabs.domains[comm.rank].owned, MpiHalo.from_slabs(comm, slabs, local), None)
+        self._lists = self.solver.key.neighbour_list
+
+    def _largest(self, value: float) -> float:
+        from mpi4py import MPI
+
+        return float(self.comm.allreduce(value, op=MPI.MAX))
 
     def _reach_for(self, h_max: float, motion: float) -> float:
         """The halo [m] at a migration: the search at the largest h [m] and a margin (``motion``: the largest
@@ -257,13 +273,16 @@ class DistributedRun:
             return float(self._given_reach)
         return self._search * h_max + max(MARGIN * self.config.support * h_max, 4.0 * motion)
 
-    def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, at) -> None:
+    def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, at, lists=None) -> None:
         if hasattr(self, "halo"):  # a migration: what the last solver counted carries on
             halo.seconds = self.halo.seconds
             self._clamps += self._owned_clamps()
         self.state, self.owned, self.halo = local, owned, halo
-        self.solver = Solver(self.config, local, halo_exchange=halo, time=at, cell=self.cell)
+        self.solver = Solver(self.config, local, halo_exchange=halo, time=at, h_range=self.h_range,
+                             largest=self._largest)
         self.solver.steps = self.steps
+        if lists is not None:
+            self.solver.adopt_lists(lists)
         self._x0 = local.x.numpy().copy()  # the positions at the migration
         self._since = 0  # steps since the migration
 
@@ -295,6 +314,8 @@ class DistributedRun:
         v, acc = s.v.numpy(), s.a.numpy()
         motion = dt * (math.sqrt(float(np.max(np.einsum("ij,ij->i", v, v))))
                        + 0.5 * dt * math.sqrt(float(np.max(np.einsum("ij,ij->i", acc, acc)))))
+        if self._lists:  # until the next recording: half the skin, and two steps to see it
+            moved += self._skin_slack + motion
         return self._search * float(s.h.numpy().max()) + 2.0 * (moved + motion), motion
 
     def _next_dt(self) -> float:
@@ -305,7 +326,8 @@ class DistributedRun:
         need, motion = self._bounds(dt if math.isfinite(dt) else 0.0)
         both = np.array([-dt, need, motion, float(self.state.h.numpy().max())])
         self.comm.Allreduce(MPI.IN_PLACE, both, op=MPI.MAX)
-        if self._since >= self.migrate_every or both[1] > self.reach:
+        due = self._since >= self.migrate_every or both[1] > self.reach
+        if due and (not self._lists or self.solver.list_mode == RECORD):  # with lists, at a recording only
             self.reach = self._reach_for(float(both[3]), float(both[2]))
             self.migrated += self.migrate()
             self.migrations += 1
@@ -323,12 +345,15 @@ class DistributedRun:
         self._since += 1
 
     def migrate(self) -> int:
-        """Every particle to the rank whose slab holds it, the ghosts anew within :attr:`reach`; returns how many
-        changed rank."""
+        """Every particle to the rank whose slab holds it, the ghosts anew within :attr:`reach` (with lists just
+        recorded, each owned particle's row along); returns how many changed rank."""
         s, comm, me = self.state, self.comm, self.comm.rank
         names = per_particle_arrays(s)
         mine = np.flatnonzero(self.owned)
         records = {name: getattr(s, name).numpy()[mine].copy() for name in names}
+        rows = self._rows_by_id()
+        if rows is not None:
+            records["x_ref"] = rows[3][mine]
         slabs = self._slabs
         x = records["x"][:, 0]
         owner = slabs.slab_of(x)
@@ -336,10 +361,22 @@ class DistributedRun:
         outgoing = []
         for q in range(comm.size):
             near = slabs.within(x, q, self.reach)
-            outgoing.append({"owner": owner[near]} | {name: values[near] for name, values in records.items()})
+            part = {"owner": owner[near]} | {name: values[near] for name, values in records.items()}
+            if rows is not None:  # the rows of the particles q will own
+                counts, starts, flat = rows[0][mine[near]], rows[1][mine[near]], rows[2]
+                counts = np.where(owner[near] == q, counts, 0)
+                part["row_count"], part["rows"] = counts, flat[_ragged(starts, counts)]
+            outgoing.append(part)
         incoming = comm.alltoall(outgoing)
+        flat = np.concatenate([part.pop("rows") for part in incoming]) if rows is not None else None
         held = {key: np.concatenate([part[key] for part in incoming]) for key in incoming[0]}
         order = np.argsort(held["ids"], kind="stable")  # the one-process order: ids ascending, fluid first
+        lists = None
+        if rows is not None:
+            counts = held.pop("row_count")
+            lists = self._local_rows(held["ids"][order], counts[order],
+                                     flat[_ragged((np.cumsum(counts) - counts)[order], counts[order])],
+                                     held.pop("x_ref")[order])
         held = {key: values[order] for key, values in held.items()}
         owned = held.pop("owner") == me
         local = state_of(held, int(np.count_nonzero(held["ids"] >= self.n_fluid)), s.device)
@@ -349,8 +386,34 @@ class DistributedRun:
         ids = held["ids"]
         send = {q: np.searchsorted(ids, wanted) for q, wanted in enumerate(asked) if q != me and len(wanted)}
         receive = {q: ghost[ghost_owner == q] for q in range(comm.size) if q != me and np.any(ghost_owner == q)}
-        self._start(local, owned, MpiHalo(comm, local, receive, send), self.solver.time)
+        self._start(local, owned, MpiHalo(comm, local, receive, send), self.solver.time, lists)
         return int(comm.allreduce(moved))
+
+    def _rows_by_id(self):
+        """The lists the solver has just recorded as one row per particle of its ids (a fluid particle's
+        neighbours, a fixed one's fluid neighbours): (counts, starts, rows, x_ref), or None without lists."""
+        recorded = self.solver.recorded_lists() if self._lists else None
+        if recorded is None:
+            return None
+        s = self.state
+        ids = s.ids.numpy()
+        wall_count = recorded["wall_count"] if self.solver.key.walls else np.zeros(s.n_fixed, dtype=np.int32)
+        counts = np.concatenate([recorded["count"], wall_count]).astype(np.int64)
+        flat = ids[np.concatenate([recorded["rows"], recorded["wall_rows"]]).astype(np.int64)]
+        x_ref = np.concatenate([recorded["x_ref"], s.x.numpy()[s.n_active:]])
+        return counts, np.cumsum(counts) - counts, flat, x_ref
+
+    def _local_rows(self, ids: np.ndarray, counts: np.ndarray, flat: np.ndarray, x_ref: np.ndarray) -> dict:
+        """:meth:`wsph.solver.Solver.adopt_lists`' lists from rows of ids, for the particles ``ids`` (ascending)."""
+        where = np.searchsorted(ids, flat)
+        if np.any(where >= len(ids)) or np.any(ids[np.minimum(where, len(ids) - 1)] != flat):
+            raise RuntimeError("a recorded neighbour is not held after the migration: the halo is too thin for the "
+                               "lists (reach)")
+        n = int(np.count_nonzero(ids < self.n_fluid))
+        split = int(counts[:n].sum())
+        return {"count": counts[:n], "rows": where[:split], "wall_count": counts[n:] if self.solver.key.walls else
+                np.zeros(0, dtype=np.int64), "wall_rows": where[split:], "x_ref": x_ref[:n]}
+
 
     def advance_to(self, t_end: float, callback=None, check_every: int = 10) -> None:
         """Step until ``time == t_end`` (the last step cut to land on it), as :meth:`wsph.solver.Solver.advance_to`:
@@ -432,3 +495,9 @@ class DistributedRun:
             return None
         ids = np.concatenate([p[0] for p in parts])
         return np.concatenate([p[1] for p in parts])[np.argsort(ids)]
+
+
+def _ragged(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The positions of rows ``starts[k] : starts[k] + counts[k]`` of a flat array, one row after the other."""
+    total = int(counts.sum())
+    return np.repeat(starts - (np.cumsum(counts) - counts), counts) + np.arange(total)

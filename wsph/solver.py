@@ -400,16 +400,21 @@ class Solver:
         time: None (the default) for a new run: the state is sorted (with ``sort_every``) and its rates evaluated;
             or the time [s] at which ``state`` continues a run as it stands, its rates those of its last step (a
             run's particles handed to a new solver, as after they moved between domains).
-        cell: the neighbour grid's cell [m], > 0: None (the default) for the support radius at the median h of
-            ``state``; every domain of a split run takes the whole run's, so that its neighbour sums run in the
-            whole run's cell order.
+        h_range: ``(smallest, median, largest)`` h [m] that size the neighbour grid (its cell is the support at
+            the median) and the Verlet lists (their skin at the smallest, their reach at the largest): None (the
+            default) for ``state``'s; every domain of a split run takes the whole run's, so that its neighbour sums
+            run in the whole run's cell order and its lists are re-recorded at the whole run's steps.
+        largest: ``float -> float``, the largest of a value over the domains of a split run, which decide
+            together when to re-record the neighbour lists (from the largest displacement); None (the default):
+            one domain.
     """
 
     STAGES = ("drifted", "density", "walls", "gradient", "forces")  # the halo exchange's stages, in the order of a step
 
     def __init__(self, config: SolverConfig, state: ParticleState, device=None, halo_exchange=None,
-                 time: float | None = None, cell: float | None = None):
+                 time: float | None = None, h_range=None, largest=None):
         self.config = config
+        self.largest = largest
         self.state = state
         self.halo_exchange = halo_exchange
         self.host_reads = 0  # device-to-host copies made by the stepping (what a step waits for on a GPU)
@@ -419,6 +424,11 @@ class Solver:
         key = config.kernel_key()
         self._check_state(key, state)
         h0 = state.h.numpy()
+        if h_range is None:
+            h_range = (float(h0.min()), float(np.median(h0)), float(h0.max()))
+        h_lo, h_mid, h_hi = (float(h) for h in h_range)
+        if not (0.0 < h_lo <= h_mid <= h_hi < math.inf):
+            raise ValueError(f"h_range must be (smallest, median, largest) h, 0 < ... < inf [m], got {h_range!r}")
         self.bodies = state.bodies
         if config.force_reference_pressure != 0.0 and state.bodies is not None:
             dynamic = [b.name for b in state.bodies.bodies if b.motion == "dynamic"]
@@ -428,10 +438,7 @@ class Solver:
         if key.bodies and float(h0.min()) != float(h0.max()):
             raise ValueError("bodies need one smoothing length for every particle (the walls' reactions are summed "
                              f"at the fluid's h), got h in [{h0.min():g}, {h0.max():g}] m")
-        if cell is None:
-            cell = float(np.median(h0)) * config.support
-        elif not (isinstance(cell, numbers.Real) and math.isfinite(cell) and cell > 0.0):
-            raise ValueError(f"cell must be None or a positive, finite length [m], got {cell!r}")
+        cell = h_mid * config.support
         boxed = config.box_lo is not None and config.box_hi is not None  # a box sizes the grid to its cells
         self.grid = NeighbourGrid(
             state.n, cell, config.dim,
@@ -442,7 +449,7 @@ class Solver:
         )
         # Verlet lists where they pay: the CPU (a host check per step decides when to re-record) and fixed h,
         # in a periodic box only if the recording query, out to (1 + skin) H, stays under half the box
-        reach = (1.0 + config.neighbour_skin) * config.support * float(h0.max())
+        reach = (1.0 + config.neighbour_skin) * config.support * h_hi
         listed = key.neighbour_list and self.device.is_cpu and reach <= self.grid.max_query_radius
         # half lists: a pair's terms seen from either side are one another's only where both have one h
         fluid_h = h0[: state.n_active]
@@ -514,7 +521,7 @@ class Solver:
         self.lists.wall_count = wp.zeros(n_wall_list, dtype=int, device=self.device)
         self.lists.wall_nbr = wp.zeros(0, dtype=int, device=self.device)
         self._x_ref = wp.zeros(self._n_ref if key.neighbour_list else 0, dtype=wp.vec3, device=self.device)
-        self._list_slack = 0.5 * config.neighbour_skin * config.support * float(h0.min())  # skin H / 2
+        self._list_slack = 0.5 * config.neighbour_skin * config.support * h_lo  # skin H / 2
         self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)
         self.steps = 0
         if time is None:
@@ -640,7 +647,10 @@ class Solver:
         step (``eos=False``) the continuity equation's EOS has run in the kick-drift pass."""
         s, k, p, dev, lists = self.state, self.kernels, self.params, self.device, self.lists
         if self.key.neighbour_list:
-            self.list_mode = LISTED if self._list_valid and self._list_moved() <= self._list_slack else RECORD
+            moved = self._list_moved()
+            if self.largest is not None:  # every domain alike
+                moved = self.largest(moved)
+            self.list_mode = LISTED if self._list_valid and moved <= self._list_slack else RECORD
             if self.list_mode == RECORD:
                 self.lists.chunk = self._next_chunk  # the near pairs' largest gap, for this list's lifetime
         if not (self.list_mode == LISTED and self.key.continuity) or self.open is not None:
@@ -734,6 +744,41 @@ class Solver:
         n = self.state.n_active
         chunks = HALF_CHUNKS * max(1, n // (HALF_CHUNKS * max(1, gap)))
         return max(1, -(-n // chunks))
+
+    def recorded_lists(self) -> dict[str, np.ndarray] | None:
+        """The neighbour lists as the last recording left them (host copies), or None without valid lists:
+        ``count`` and ``rows`` (each fluid particle's neighbours, indices into the state, one row after the
+        other), ``wall_count`` and ``wall_rows`` (each fixed particle's fluid neighbours) and ``x_ref`` (the
+        positions they were recorded at [m], the fluid's)."""
+        if not (self.key.neighbour_list and self._list_valid) or self.key.half_list:
+            return None
+        lists = self.lists
+        count, wall_count = lists.nbr_count.numpy().copy(), lists.wall_count.numpy().copy()
+        return {"count": count, "rows": lists.nbr.numpy()[: count.sum()].copy(), "wall_count": wall_count,
+                "wall_rows": lists.wall_nbr.numpy()[: wall_count.sum()].copy(),
+                "x_ref": self._x_ref.numpy()[: self.state.n_active].copy()}
+
+    def adopt_lists(self, recorded: dict[str, np.ndarray]) -> None:
+        """Take neighbour lists as :meth:`recorded_lists` gives them (indices into this solver's state) as this
+        solver's, recorded at their ``x_ref``: the passes loop over them until a particle moves half the skin
+        from there. Full lists only (``ValueError`` with half lists or where the solver keeps none)."""
+        s, lists = self.state, self.lists
+        if not self.key.neighbour_list or self.key.half_list or self._n_ref != s.n_active:
+            raise ValueError("adopt_lists takes full neighbour lists, for a solver that keeps them (fixed h, CPU, "
+                             "no half lists, no moving bodies)")
+        for name, rows, n in (("count", "rows", s.n_active), ("wall_count", "wall_rows", lists.wall_count.shape[0])):
+            if recorded[name].shape != (n,) or recorded[rows].shape != (int(recorded[name].sum()),):
+                raise ValueError(f"recorded lists: {name} must have {n} entries and {rows} their sum")
+        for counts, rows, count_array, start_array, flat in (
+                (recorded["count"], recorded["rows"], lists.nbr_count, lists.nbr_start, "nbr"),
+                (recorded["wall_count"], recorded["wall_rows"], lists.wall_count, lists.wall_start, "wall_nbr")):
+            counts = counts.astype(np.int32)
+            count_array.assign(counts)
+            start_array.assign(np.cumsum(counts, dtype=np.int32) - counts)
+            rows = np.concatenate([rows, [0]]).astype(np.int32)  # never empty
+            setattr(lists, flat, wp.array(rows, dtype=int, device=self.device))
+        self._x_ref.assign(recorded["x_ref"])
+        self._list_valid = True
 
     def _rows(self, count: wp.array, start: wp.array, rows: wp.array) -> wp.array:
         """Row starts from the counts (compressed rows), and the rows' array, grown if it is too short."""
