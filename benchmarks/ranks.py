@@ -1,10 +1,11 @@
 """The 3D dam break split over MPI ranks against one process: 1 rank x 1 thread, 1 rank x 2 threads and 2 ranks x 1
-thread (``mpiexec -n 2``), alternately, medians of the rounds; each on the settings a split run takes (the
-neighbour grid, full sums, no re-sorting: :func:`wsph.distributed.distributed_config`), and one process with the
-default settings (Verlet and half lists) for what a one-process run does today. Prints ms per step, the speed-up
-against 1 rank x 1 thread, and for the split run the ghosts per owned particle and the exchange's time per step.
+thread (``mpiexec -n 2``), alternately, medians of the rounds; each on the settings a split run takes (full Verlet
+lists, no re-sorting: :func:`wsph.distributed.distributed_config`), and one process with the default settings (half
+lists, re-sorting) for what a one-process run does. A round times ``--steps`` steps after two of warm-up, list
+recordings and migrations included. Prints ms per step, the speed-up against 1 rank x 1 thread, and for the split
+run the ghosts per owned particle and the exchange's time per step.
 
-Usage:  python benchmarks/ranks.py [--particles 60000] [--steps 10] [--rounds 3] [--json]
+Usage:  python benchmarks/ranks.py [--particles 60000] [--steps 30] [--rounds 3] [--json]
 """
 
 from __future__ import annotations
@@ -51,15 +52,14 @@ def worker(particles: int, steps: int, threads: int, split_settings: bool) -> No
     for _ in range(2):  # warm-up
         step()
     exchange0 = run.halo.seconds if run is not None else 0.0
-    times = []
+    t0 = time.perf_counter()
     for _ in range(steps):
-        t0 = time.perf_counter()
         step()
-        times.append(time.perf_counter() - t0)
-    out = {"ms_per_step": 1e3 * statistics.median(times), "fluid_particles": state.n_active}
+    out = {"ms_per_step": 1e3 * (time.perf_counter() - t0) / steps, "fluid_particles": state.n_active}
     if run is not None:
         out["ghost_fraction"] = run.ghost_fraction
         out["exchange_ms_per_step"] = 1e3 * (run.halo.seconds - exchange0) / steps
+        out["migrations"] = run.migrations
     if rank == 0:
         print(json.dumps(out), flush=True)
 
@@ -67,7 +67,7 @@ def worker(particles: int, steps: int, threads: int, split_settings: bool) -> No
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--particles", type=int, default=60000)
-    parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--worker", nargs=2, metavar=("THREADS", "SPLIT_SETTINGS"), help=argparse.SUPPRESS)

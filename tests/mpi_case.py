@@ -1,20 +1,25 @@
 """One scene split over the MPI ranks that run this script (``mpiexec -n N python tests/mpi_case.py SCENE STEPS
 REACH MIGRATE_EVERY``: the halo in supports at the largest h, or ``auto`` for the run's own, and the most steps
-between migrations) against the one-process run of rank 0,
+between migrations; ``WSPH_TEST_DROP=STAGE:ARRAY`` leaves an array out of a stage's exchange) against the
+one-process run of rank 0,
 which prints ``identical`` or ``differ`` with the largest difference, then how many particles changed rank
 (tests/test_mpi.py).
 """
 
+import dataclasses
+import os
 import sys
 
 import numpy as np
 from mpi4py import MPI
 
+from wsph import distributed
 from wsph.distributed import DistributedRun, distributed_config
 from wsph.scenes import DamBreak, Sedov, ShockTube, TaylorGreen
 from wsph.solver import SimulationDiverged, Solver
 
-SCENES = {"dam-break": lambda: DamBreak(particles=1800), "taylor-green": lambda: TaylorGreen(particles=1600),
+SCENES = {"dam-break": lambda: DamBreak(particles=1800), "dam-break-grid": lambda: DamBreak(particles=1800),
+          "taylor-green": lambda: TaylorGreen(particles=1600),
           "dam-break-3d": lambda: DamBreak(dim=3, particles=3000), "shock-tube": lambda: ShockTube(particles=200),
           "sedov": lambda: Sedov(particles=1600)}
 FIELDS = ("x", "v", "rho", "p", "a", "h")
@@ -22,7 +27,8 @@ FIELDS = ("x", "v", "rho", "p", "a", "h")
 
 def build(name):
     cfg, state = SCENES[name]().build(device="cpu")
-    return distributed_config(cfg), state
+    cfg = distributed_config(cfg)
+    return (dataclasses.replace(cfg, neighbour_skin=0.0) if name.endswith("-grid") else cfg), state
 
 
 def by_id(state, mask=None):
@@ -69,13 +75,22 @@ def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
     comm.Barrier()
     cfg, state = build(name)
     halo = None if reach == "auto" else float(reach) * cfg.support * float(state.h.numpy().max())
-    run = DistributedRun(comm, cfg, state, reach=halo, migrate_every=migrate_every)
-    migrations = 0
-    for _ in range(steps):
-        run.step()
-        if run.migrations > migrations:  # a migration before this step
-            run.check()  # every particle owned once
-            migrations = run.migrations
+    if os.environ.get("WSPH_TEST_DROP"):  # STAGE:ARRAY: leave one array out of one stage's exchange
+        stage, array = os.environ["WSPH_TEST_DROP"].split(":")
+        which, fields = distributed.STAGE_FIELDS[stage]
+        distributed.STAGE_FIELDS[stage] = (which, tuple(f for f in fields if f != array))
+    try:
+        run = DistributedRun(comm, cfg, state, reach=halo, migrate_every=migrate_every)
+        migrations = 0
+        for _ in range(steps):
+            run.step()
+            if run.migrations > migrations:  # a migration before this step
+                run.check()  # every particle owned once
+                migrations = run.migrations
+    except (RuntimeError, ValueError) as exc:  # raised on every rank alike
+        if comm.rank == 0:
+            print("refused", exc)
+        return 0
     parts = comm.gather(by_id(run.state, run.owned[: run.state.n_active]), root=0)
     if comm.rank == 0:
         worst = 0.0

@@ -112,3 +112,44 @@ def test_slabs_cover_the_fluid_once_and_refuse_bad_cuts():
         Slabs(cfg, state, (0.7, 0.3), reach=0.1)
     with pytest.raises(ValueError, match="reach must be > 0"):
         Slabs(cfg, state, (0.5,), reach=0.0)
+
+
+SMALL = [("dam-break", {"particles": 400}), ("dam-break", {"particles": 1000, "dim": 3}),
+         ("hydrostatic", {"particles": 400}), ("shock-tube", {"particles": 100}), ("sedov", {"particles": 400}),
+         ("gresho", {"particles": 400}), ("kelvin-helmholtz", {"particles": 800}), ("taylor-green", {"particles": 400})]
+
+
+@pytest.mark.parametrize("name, options", SMALL)
+def test_each_stage_exchanges_every_array_its_passes_change(name, options):
+    """``STAGE_FIELDS`` against what each stage of a step changes, in every scene a split run takes: an array a
+    stage's passes write, or a particle kind it writes, that the table leaves out would leave ghosts stale."""
+    from wsph.distributed import STAGE_FIELDS, distributed_config
+    from wsph.scenes import get
+
+    cfg, state = get(name)(**options).build(device="cpu")
+    cfg = distributed_config(cfg)
+    names = per_particle_arrays(state)
+    last = {}
+    changed = []
+
+    def snapshot():
+        return {n: getattr(state, n).numpy().copy() for n in names}
+
+    def at(stage):
+        now = snapshot()
+        for n in names:
+            rows = np.flatnonzero(np.any((now[n] != last[n]).reshape(state.n, -1), axis=1))
+            if rows.size:
+                changed.append((stage, n, bool(np.any(rows < state.n_active)), bool(np.any(rows >= state.n_active))))
+        last.update(now)
+
+    solver = Solver(cfg, state, halo_exchange=None)
+    last.update(snapshot())
+    solver.halo_exchange = at
+    for _ in range(3):
+        solver.step(solver.stable_dt())
+    assert {stage for stage, *_ in changed} >= {"drifted", "forces"}
+    for stage, array, fluid, fixed in changed:
+        which, fields = STAGE_FIELDS[stage]
+        assert array in fields, (stage, array)
+        assert (not fluid or which in ("all", "fluid")) and (not fixed or which in ("all", "fixed")), (stage, array)

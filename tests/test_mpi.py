@@ -1,6 +1,7 @@
 """Runs split over MPI ranks (``mpiexec -n 2`` and ``-n 3``, :class:`wsph.distributed.DistributedRun`) give the
 one-process run's numbers bit for bit, through migrations of particles between ranks, with every particle owned
-once after each; with a halo too thin for the pair passes they do not (the check can fail)."""
+once after each; with an array left out of a stage's exchange they do not (the check can fail), and a halo thinner
+than the neighbour search is refused."""
 
 import os
 import subprocess
@@ -14,11 +15,16 @@ MPIEXEC = os.path.join(os.path.dirname(sys.executable), "mpiexec")  # the mpich 
 needs_mpiexec = pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec beside this Python (the mpi extra)")
 
 
-def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every: int = 20) -> list[str]:
-    result = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, CASE, scene, str(steps), str(reach),
-                             str(migrate_every)], capture_output=True, text=True, timeout=300)
+def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every: int = 20, drop: str = "") -> list[str]:
+    # python -m mpi4py: an exception on one rank aborts them all (no rank left waiting at a collective)
+    result = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, "-m", "mpi4py", CASE, scene, str(steps),
+                             reach, str(migrate_every)], capture_output=True, text=True, timeout=300,
+                            env=dict(os.environ, WSPH_TEST_DROP=drop))
     assert result.returncode == 0, result.stderr[-2000:]
-    return result.stdout.strip().splitlines()[-1].split()
+    verdicts = [line.split() for line in result.stdout.splitlines() if line.split()[:1] and line.split()[0] in
+                ("identical", "differ", "refused", "diverged", "different", "ran")]
+    assert verdicts, result.stdout[-2000:]
+    return verdicts[-1]
 
 
 @needs_mpiexec
@@ -38,9 +44,19 @@ def test_ranks_give_the_one_process_numbers_through_migrations(ranks, scene, ste
 
 
 @needs_mpiexec
-def test_a_halo_too_thin_shows_in_the_numbers():
-    # a third of the support: one lattice row of ghosts where the support holds two beyond the cut
-    assert _run(2, "dam-break", 30, reach="0.3")[0] == "differ"
+@pytest.mark.parametrize("scene, drop", [("dam-break", "walls:p"), ("shock-tube", "density:rho"),
+                                         ("shock-tube", "density:h")])
+def test_an_array_left_out_of_a_stage_shows_in_the_numbers(scene, drop):
+    # (a ghost that integrates its owner's rates reproduces its owner's kick-drift: the drifted stage's x and v,
+    # and the force stage's a, are each redundant with the other)
+    assert _run(2, scene, 30, drop=drop)[0] == "differ"
+
+
+@needs_mpiexec
+@pytest.mark.parametrize("scene", ["dam-break", "dam-break-grid"])
+def test_a_halo_thinner_than_the_neighbour_search_is_refused(scene):
+    verdict, *message = _run(2, scene, 5, reach="0.9")  # in supports at the largest h
+    assert verdict == "refused" and "reach must be at least" in " ".join(message), message
 
 
 def _frames(path):

@@ -13,8 +13,9 @@ id order): ``tests/test_halo.py`` (domains in one process) and ``tests/test_mpi.
 ``-n 3``). A ghost's own results, wrong where its neighbourhood leaves the halo, are overwritten at the next stage,
 so ``reach`` must hold one neighbour search (at the largest h) and what the particles move between migrations.
 
-The slabs are cut at quantiles of the fluid's x (equal particle counts: the work of a liquid, whose particles all
-have about the same neighbours). :class:`DistributedRun` steps the ranks at one time step and migrates the particles
+The slabs are cut at quantiles of x weighted by each particle's work (:func:`pair_work`: its neighbour visits in a
+step and its passes over particles), so that a domain with the walls of a long tank holds less fluid.
+:class:`DistributedRun` steps the ranks at one time step and migrates the particles
 to the ranks whose slabs hold them, with every particle owned once (:meth:`DistributedRun.check`), every
 ``migrate_every`` steps and before any step whose motion the halo would not hold.
 """
@@ -33,7 +34,8 @@ from ._solver_kernels.key import RECORD
 from .solver import SimulationDiverged, Solver
 from .state import ENERGY_ARRAYS, OPTIONAL, PER_PARTICLE, ParticleState
 
-__all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "distributed_config", "per_particle_arrays", "state_of"]
+__all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "distributed_config", "pair_work", "per_particle_arrays",
+           "state_of", "PARTICLE_WORK"]
 
 
 def per_particle_arrays(state: ParticleState) -> list[str]:
@@ -51,6 +53,34 @@ def state_of(values: dict, n_fixed: int, device) -> ParticleState:
     for name, array in values.items():
         getattr(local, name).assign(array)
     return local
+
+
+PARTICLE_WORK = 6.0  # a particle's passes of a step that visit no neighbour (kick-drift, kick, EOS, grid, time step,
+# health), in neighbour visits [-]
+
+
+def pair_work(config, state: ParticleState) -> np.ndarray:
+    """The work of each particle of ``state`` in a step, in neighbour visits: ``PARTICLE_WORK`` and its neighbours
+    within the support (a fluid particle's pair passes visit all of them, a fixed particle's wall pass the fluid
+    ones)."""
+    import warp as wp
+
+    from .neighbours import NeighbourGrid, count_neighbours
+
+    h = state.h.numpy()
+    boxed = config.box_lo is not None and config.box_hi is not None
+    grid = NeighbourGrid(state.n, float(np.median(h)) * config.support, config.dim,
+                         box_lo=config.box_lo if boxed else None, box_hi=config.box_hi if boxed else None,
+                         periodic=config.periodic if config.is_periodic else None, device=state.device)
+    groups = np.zeros(state.n, dtype=np.int32)
+    groups[state.n_active:] = 1
+    grid.build(state.x, wp.array(groups, dtype=wp.int32, device=state.device))
+    radius = wp.array((config.support * h).astype(np.float32), dtype=float, device=state.device)
+    visits = count_neighbours(grid, state.x, radius, n=state.n_active).astype(np.float64)
+    if state.n_fixed:
+        fixed = count_neighbours(grid, state.x, radius, n=state.n_fixed, start=state.n_active, group=0)
+        visits = np.concatenate([visits, fixed.astype(np.float64)])
+    return PARTICLE_WORK + visits
 
 
 @dataclass(frozen=True)
@@ -95,12 +125,22 @@ class Slabs:
             self.local[index[owned]] = np.flatnonzero(owned)
 
     @classmethod
-    def balanced(cls, config, state: ParticleState, domains: int, reach: float) -> Slabs:
-        """``domains`` slabs with equal shares of the fluid, cut at the quantiles of its x."""
+    def balanced(cls, config, state: ParticleState, domains: int, reach: float,
+                 work: np.ndarray | None = None) -> Slabs:
+        """``domains`` slabs with equal shares of the work, cut at the weighted quantiles of x: ``work`` per
+        particle (every one of ``state``), None for :func:`pair_work`'s; all ones balance the particle counts."""
         if isinstance(domains, bool) or not isinstance(domains, int) or domains < 1:
             raise ValueError(f"domains must be an integer >= 1, got {domains!r}")
-        x = np.sort(state.x.numpy()[: state.n_active, 0].astype(np.float64))
-        cuts = [0.5 * (x[k * len(x) // domains - 1] + x[k * len(x) // domains]) for k in range(1, domains)]
+        work = pair_work(config, state) if work is None else np.asarray(work, dtype=np.float64)
+        if work.shape != (state.n,) or not np.all(np.isfinite(work) & (work >= 0.0)) or not work.sum() > 0.0:
+            raise ValueError(f"work must be {state.n} finite values >= 0, not all 0")
+        x = state.x.numpy()[:, 0].astype(np.float64)
+        order = np.argsort(x, kind="stable")
+        share = np.cumsum(work[order]) / work.sum()
+        cuts = []
+        for k in range(1, domains):
+            at = min(int(np.searchsorted(share, k / domains)), len(x) - 2)  # the first particle past the share
+            cuts.append(0.5 * (x[order[at]] + x[order[at + 1]]))
         return cls(config, state, cuts, reach)
 
     def slab_of(self, x: np.ndarray) -> np.ndarray:
@@ -132,9 +172,24 @@ class Slabs:
         return {int(q): (ghost[owners == q], self.local[dom.index[ghost[owners == q]]]) for q in np.unique(owners)}
 
 
+# what each halo-exchange stage brings up to date (Solver.STAGES): the arrays the passes before it write, and which
+# ghosts (the fluid, the fixed particles or all). "drifted" follows the kick of the last step and the kick-drift
+# (integrate.py), "density" the density pass or the EOS, "walls" the wall state, "gradient" the density gradient,
+# "forces" the force pass; what no pass writes (m, ids, the bodies' and open boundaries' bookkeeping) is never
+# exchanged. tests/test_halo.py checks the table against what each stage changes in every scene.
+STAGE_FIELDS = {
+    "drifted": ("all", ("x", "v", "v_pred", "u", "u_pred", "rho", "rho_pred", "alpha", "v_shift", "p", "c")),
+    "density": ("fluid", ("rho", "h", "omega", "p", "c", "div_v", "curl_v")),
+    "walls": ("fixed", ("rho", "rho_pred", "p", "c", "v_wall")),
+    "gradient": ("fluid", ("grad_rho", "renorm")),
+    "forces": ("fluid", ("a", "drho", "dt_p", "du", "force_scale", "grad_c", "v_sig")),
+}
+
+
 class MpiHalo:
-    """A rank's halo exchange over MPI, a ``halo_exchange`` for :class:`wsph.solver.Solver`: at each stage every
-    per-particle array of its ghosts takes their owners' values (one ``alltoall`` a stage).
+    """A rank's halo exchange over MPI, a ``halo_exchange`` for :class:`wsph.solver.Solver`: at each stage the
+    arrays that stage's passes wrote (:data:`STAGE_FIELDS`) take their owners' values in its ghosts, packed in one
+    byte buffer per rank and sent in one ``Alltoallv``.
 
     Args:
         comm: the mpi4py communicator.
@@ -145,8 +200,26 @@ class MpiHalo:
 
     def __init__(self, comm, state: ParticleState, receive: dict, send: dict):
         self.comm, self.state, self.receive, self.send = comm, state, receive, send
-        self.names = per_particle_arrays(state)
+        present = set(per_particle_arrays(state))
         self.seconds = 0.0  # wall time spent in the exchanges [s]
+        self._plans = {}
+        for stage, (which, fields) in STAGE_FIELDS.items():
+            names = [name for name in fields if name in present]
+            width = sum(self._row_bytes(name) for name in names)
+            pick = {"all": lambda i: np.ones(len(i), dtype=bool), "fluid": lambda i: i < state.n_active,
+                    "fixed": lambda i: i >= state.n_active}[which]
+            out = [send.get(q, np.zeros(0, dtype=np.int64)) for q in range(comm.size)]
+            into = [receive.get(q, np.zeros(0, dtype=np.int64)) for q in range(comm.size)]
+            out, into = [i[pick(i)] for i in out], [i[pick(i)] for i in into]
+            self._plans[stage] = ([(name, self._row_bytes(name)) for name in names], width,
+                                  np.concatenate(out).astype(np.int64),
+                                  np.concatenate(into).astype(np.int64), [len(i) * width for i in out],
+                                  [len(i) * width for i in into])
+
+    def _row_bytes(self, name: str) -> int:
+        import warp as wp
+
+        return int(wp.types.type_size_in_bytes(getattr(self.state, name).dtype))
 
     @classmethod
     def from_slabs(cls, comm, slabs: Slabs, state: ParticleState) -> MpiHalo:
@@ -163,16 +236,27 @@ class MpiHalo:
         return cls(comm, state, receive, send)
 
     def __call__(self, stage: str) -> None:
+        from mpi4py import MPI
+
         start = time.perf_counter()
-        values = {name: getattr(self.state, name).numpy() for name in self.names}
-        received = self.comm.alltoall([{name: v[self.send[q]] for name, v in values.items()} if q in self.send
-                                       else None for q in range(self.comm.size)])
-        for q, mine in self.receive.items():
-            for name, v in values.items():
-                v[mine] = received[q][name]
-        if not self.state.device.is_cpu:  # numpy() is a copy there
-            for name, v in values.items():
-                getattr(self.state, name).assign(v)
+        names, width, out, into, out_bytes, into_bytes = self._plans[stage]
+        if names:
+            values = [getattr(self.state, name).numpy() for name, _ in names]
+            packed = np.empty((len(out), width), dtype=np.uint8)
+            column = 0
+            for v, (_, size) in zip(values, names, strict=True):
+                packed[:, column:column + size] = v[out].view(np.uint8).reshape(len(out), size)
+                column += size
+            unpacked = np.empty((len(into), width), dtype=np.uint8)
+            self.comm.Alltoallv([packed, (out_bytes, np.cumsum(out_bytes) - out_bytes), MPI.BYTE],
+                                [unpacked, (into_bytes, np.cumsum(into_bytes) - into_bytes), MPI.BYTE])
+            column = 0
+            for v, (name, size) in zip(values, names, strict=True):
+                v[into] = np.ascontiguousarray(unpacked[:, column:column + size]).view(v.dtype).reshape(
+                    (len(into), *v.shape[1:]))
+                column += size
+                if not self.state.device.is_cpu:  # numpy() is a copy there
+                    getattr(self.state, name).assign(v)
         self.seconds += time.perf_counter() - start
 
 
@@ -237,6 +321,10 @@ class DistributedRun:
         else:
             self._search = config.support * (config.search_factor * H_GROWTH if config.adaptive_h else 1.0)
             self._skin_slack = 0.0
+        least = self._search * self.h_range[2] + 2.0 * self._skin_slack
+        if reach is not None and reach < least:
+            raise ValueError(f"reach must be at least {least:.4g} m (the neighbour search at the largest h"
+                             f"{' and the lists skin' if self._lists else ''}), got {reach!r}")
         self.reach = self._reach_for(self.h_range[2], 0.0)
         self.n_fluid, self.n = state.n_active, state.n
         slabs = Slabs.balanced(config, state, comm.size, self.reach)
@@ -279,7 +367,7 @@ class DistributedRun:
             self._clamps += self._owned_clamps()
         self.state, self.owned, self.halo = local, owned, halo
         self.solver = Solver(self.config, local, halo_exchange=halo, time=at, h_range=self.h_range,
-                             largest=self._largest)
+                             largest=self._largest, ghosts=~owned)
         self.solver.steps = self.steps
         if lists is not None:
             self.solver.adopt_lists(lists)
@@ -320,18 +408,27 @@ class DistributedRun:
 
     def _next_dt(self) -> float:
         """The ranks' smallest stable time step [s], the particles migrated first where the step needs it."""
-        from mpi4py import MPI
-
         dt = self.solver.stable_dt()
-        need, motion = self._bounds(dt if math.isfinite(dt) else 0.0)
-        both = np.array([-dt, need, motion, float(self.state.h.numpy().max())])
-        self.comm.Allreduce(MPI.IN_PLACE, both, op=MPI.MAX)
+        both = self._need(dt)
         due = self._since >= self.migrate_every or both[1] > self.reach
         if due and (not self._lists or self.solver.list_mode == RECORD):  # with lists, at a recording only
             self.reach = self._reach_for(float(both[3]), float(both[2]))
             self.migrated += self.migrate()
             self.migrations += 1
+            if self._need(dt)[1] > self.reach:  # every rank alike
+                raise RuntimeError(f"a step of {-both[0]:.3g} s moves the particles further than the halo (reach "
+                                   f"{self.reach:.4g} m) holds: give a larger reach")
         return float(-both[0])
+
+    def _need(self, dt: float) -> np.ndarray:
+        """(-dt [s], the halo the next step needs [m], a step's largest motion [m], the largest h [m]), the
+        largest over the ranks."""
+        from mpi4py import MPI
+
+        need, motion = self._bounds(dt if math.isfinite(dt) else 0.0)
+        both = np.array([-dt, need, motion, float(self.state.h.numpy().max())])
+        self.comm.Allreduce(MPI.IN_PLACE, both, op=MPI.MAX)
+        return both
 
     def step(self) -> float:
         """One step at the ranks' smallest stable time step; returns it [s]."""
@@ -377,6 +474,9 @@ class DistributedRun:
             lists = self._local_rows(held["ids"][order], counts[order],
                                      flat[_ragged((np.cumsum(counts) - counts)[order], counts[order])],
                                      held.pop("x_ref")[order])
+            if self._largest(float(lists is None)) > 0.0:  # on every rank alike
+                raise RuntimeError("a recorded neighbour is not held after the migration: the halo (reach "
+                                   f"{self.reach:.4g} m) is too thin for the neighbour lists")
         held = {key: values[order] for key, values in held.items()}
         owned = held.pop("owner") == me
         local = state_of(held, int(np.count_nonzero(held["ids"] >= self.n_fluid)), s.device)
@@ -403,12 +503,12 @@ class DistributedRun:
         x_ref = np.concatenate([recorded["x_ref"], s.x.numpy()[s.n_active:]])
         return counts, np.cumsum(counts) - counts, flat, x_ref
 
-    def _local_rows(self, ids: np.ndarray, counts: np.ndarray, flat: np.ndarray, x_ref: np.ndarray) -> dict:
-        """:meth:`wsph.solver.Solver.adopt_lists`' lists from rows of ids, for the particles ``ids`` (ascending)."""
+    def _local_rows(self, ids: np.ndarray, counts: np.ndarray, flat: np.ndarray, x_ref: np.ndarray) -> dict | None:
+        """:meth:`wsph.solver.Solver.adopt_lists`' lists from rows of ids, for the particles ``ids`` (ascending);
+        None where a row names a particle not among them."""
         where = np.searchsorted(ids, flat)
         if np.any(where >= len(ids)) or np.any(ids[np.minimum(where, len(ids) - 1)] != flat):
-            raise RuntimeError("a recorded neighbour is not held after the migration: the halo is too thin for the "
-                               "lists (reach)")
+            return None
         n = int(np.count_nonzero(ids < self.n_fluid))
         split = int(counts[:n].sum())
         return {"count": counts[:n], "rows": where[:split], "wall_count": counts[n:] if self.solver.key.walls else

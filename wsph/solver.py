@@ -407,12 +407,14 @@ class Solver:
         largest: ``float -> float``, the largest of a value over the domains of a split run, which decide
             together when to re-record the neighbour lists (from the largest displacement); None (the default):
             one domain.
+        ghosts: (n,) bool, the particles whose pair sums no pass computes (a split run's ghosts: ``halo_exchange``
+            gives them their owners' values), or None (the default): none.
     """
 
     STAGES = ("drifted", "density", "walls", "gradient", "forces")  # the halo exchange's stages, in the order of a step
 
     def __init__(self, config: SolverConfig, state: ParticleState, device=None, halo_exchange=None,
-                 time: float | None = None, h_range=None, largest=None):
+                 time: float | None = None, h_range=None, largest=None, ghosts=None):
         self.config = config
         self.largest = largest
         self.state = state
@@ -520,6 +522,12 @@ class Solver:
         self.lists.wall_start = wp.zeros(n_wall_list, dtype=int, device=self.device)
         self.lists.wall_count = wp.zeros(n_wall_list, dtype=int, device=self.device)
         self.lists.wall_nbr = wp.zeros(0, dtype=int, device=self.device)
+        if ghosts is not None and np.shape(ghosts) != (state.n,):
+            raise ValueError(f"ghosts must be None or one flag per particle ({state.n}), got shape {np.shape(ghosts)}")
+        skip = np.zeros(0 if ghosts is None else state.n, dtype=np.int32)
+        if ghosts is not None:
+            skip[np.asarray(ghosts, dtype=bool)] = 1
+        self.lists.skip = wp.array(skip, dtype=wp.int32, device=self.device)
         self._x_ref = wp.zeros(self._n_ref if key.neighbour_list else 0, dtype=wp.vec3, device=self.device)
         self._list_slack = 0.5 * config.neighbour_skin * config.support * h_lo  # skin H / 2
         self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)

@@ -142,6 +142,8 @@ class NeighbourLists:
         wall_start, wall_count: (n_fixed,) wall particle w's fluid neighbours in compressed rows
             ``wall_nbr[wall_start[w] : wall_start[w] + wall_count[w]]``.
         wall_nbr: the rows.
+        skip: (n,) or empty: 1 for a particle whose pair sums no pass computes (a ghost of a run split over
+            domains, whose owner's values replace its own at the next halo exchange), else 0.
     """
 
     nbr_start: wp.array(dtype=int)
@@ -153,6 +155,7 @@ class NeighbourLists:
     wall_start: wp.array(dtype=int)
     wall_count: wp.array(dtype=int)
     wall_nbr: wp.array(dtype=int)
+    skip: wp.array(dtype=wp.int32)
 
 
 @dataclass(frozen=True)

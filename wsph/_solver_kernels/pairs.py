@@ -8,7 +8,8 @@ captured in the kernel's closure and inlined, so the generated code is what a ha
 
 The template owns what every pass shares:
 
-- which particles a thread takes: one (``offset + tid``), or with half lists a chunk of ``lists.chunk``
+- which particles a thread takes: one (``offset + tid``; none where ``lists.skip`` marks it a ghost whose sums
+  are its owner's), or with half lists a chunk of ``lists.chunk``
   consecutive particles in index order, the even chunks first and then the odd ones (:func:`half_chunk`; a near
   pair is at most a chunk apart, so no two threads of a phase write one particle), the even chunks clearing the
   accumulators of their own particles and the next chunk's first;
@@ -253,7 +254,11 @@ def create_pair_kernel(spec: Spec, mode: int, pp: PairPass, name: str | None = N
             if chunk[0] % 2 == 0:  # no other thread writes this chunk or the next before the odd phase
                 for k in range(first, wp.min(first + 2 * lists.chunk, params.n_active)):
                     CLEAR(params, state, k)
+        skipping = lists.skip.shape[0] > 0
         for i in range(first, last):
+            if skipping:
+                if lists.skip[i] != 0:
+                    continue
             if wp.static(ONLY is not None):
                 if not ONLY(params, state, i):
                     continue
