@@ -24,6 +24,7 @@ RUNS = (("1 rank x 1 thread", 1, 1, True), ("1 rank x 2 threads", 1, 2, True), (
 
 
 def worker(particles: int, steps: int, threads: int, split_settings: bool) -> None:
+    import numpy as np
     import warp as wp
 
     wp.config.quiet = True
@@ -52,6 +53,7 @@ def worker(particles: int, steps: int, threads: int, split_settings: bool) -> No
     for _ in range(2):  # warm-up
         step()
     exchange0 = run.halo.seconds if run is not None else 0.0
+    sent0 = run.halo.sent if run is not None else 0
     t0 = time.perf_counter()
     for _ in range(steps):
         step()
@@ -59,6 +61,9 @@ def worker(particles: int, steps: int, threads: int, split_settings: bool) -> No
     if run is not None:
         out["ghost_fraction"] = run.ghost_fraction
         out["exchange_ms_per_step"] = 1e3 * (run.halo.seconds - exchange0) / steps
+        out["kb_sent_per_step"] = (run.halo.sent - sent0) / steps / 1e3
+        out["ghosts"] = int(np.count_nonzero(~run.owned))
+        out["owned"] = int(np.count_nonzero(run.owned))
         out["migrations"] = run.migrations
     if rank == 0:
         print(json.dumps(out), flush=True)
@@ -92,7 +97,8 @@ def main(argv=None) -> int:
         row["speedup"] = base / row["ms_per_step"]
         if "ghost_fraction" in rows[0]:
             row["ghost_fraction"] = statistics.median(r["ghost_fraction"] for r in rows)
-            row["exchange_ms_per_step"] = statistics.median(r["exchange_ms_per_step"] for r in rows)
+            for name in ("exchange_ms_per_step", "kb_sent_per_step", "ghosts", "owned"):
+                row[name] = statistics.median(r[name] for r in rows)
         table.append(row)
     if args.json:
         print(json.dumps({"fluid_particles": results[RUNS[0][0]][0]["fluid_particles"], "rows": table}))
@@ -101,7 +107,7 @@ def main(argv=None) -> int:
           f"{args.steps} steps (medians)")
     for row in table:
         extra = (f", ghosts {row['ghost_fraction']:.2f} per owned, exchange {row['exchange_ms_per_step']:.1f} "
-                 "ms/step" if "ghost_fraction" in row else "")
+                 f"ms/step, {row['kb_sent_per_step']:.0f} kB/step sent (rank 0)" if "ghost_fraction" in row else "")
         print(f"  {row['run']:<38} {row['ms_per_step']:8.1f} ms/step  x{row['speedup']:.2f}{extra}")
     return 0
 

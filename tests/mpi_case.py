@@ -1,9 +1,9 @@
 """One scene split over the MPI ranks that run this script (``mpiexec -n N python tests/mpi_case.py SCENE STEPS
 REACH MIGRATE_EVERY``: the halo in supports at the largest h, or ``auto`` for the run's own, and the most steps
-between migrations; ``WSPH_TEST_DROP=STAGE:ARRAY`` leaves an array out of a stage's exchange) against the
-one-process run of rank 0,
-which prints ``identical`` or ``differ`` with the largest difference, then how many particles changed rank
-(tests/test_mpi.py).
+between migrations; ``WSPH_TEST_DROP=STAGE:ARRAY`` leaves an array, or every one with ``*``, out of a stage's
+exchange) against the one-process run of rank 0, which prints ``identical`` or ``differ`` with the largest
+difference, then how many particles changed rank and the migrations (tests/test_mpi.py); ``refused`` and the
+message where the run refuses.
 """
 
 import dataclasses
@@ -78,7 +78,7 @@ def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
     if os.environ.get("WSPH_TEST_DROP"):  # STAGE:ARRAY: leave one array out of one stage's exchange
         stage, array = os.environ["WSPH_TEST_DROP"].split(":")
         which, fields = distributed.STAGE_FIELDS[stage]
-        distributed.STAGE_FIELDS[stage] = (which, tuple(f for f in fields if f != array))
+        distributed.STAGE_FIELDS[stage] = (which, tuple(f for f in fields if f != array and array != "*"))
     try:
         run = DistributedRun(comm, cfg, state, reach=halo, migrate_every=migrate_every)
         migrations = 0

@@ -122,8 +122,9 @@ SMALL = [("dam-break", {"particles": 400}), ("dam-break", {"particles": 1000, "d
 @pytest.mark.parametrize("name, options", SMALL)
 def test_each_stage_exchanges_every_array_its_passes_change(name, options):
     """``STAGE_FIELDS`` against what each stage of a step changes, in every scene a split run takes: an array a
-    stage's passes write, or a particle kind it writes, that the table leaves out would leave ghosts stale."""
-    from wsph.distributed import STAGE_FIELDS, distributed_config
+    stage's passes write, or a particle kind it writes, that the table leaves out would leave ghosts stale (at
+    "drifted", what the kicks integrate, which a ghost reproduces)."""
+    from wsph.distributed import INTEGRATED, STAGE_FIELDS, distributed_config
     from wsph.scenes import get
 
     cfg, state = get(name)(**options).build(device="cpu")
@@ -150,6 +151,6 @@ def test_each_stage_exchanges_every_array_its_passes_change(name, options):
         solver.step(solver.stable_dt())
     assert {stage for stage, *_ in changed} >= {"drifted", "forces"}
     for stage, array, fluid, fixed in changed:
-        which, fields = STAGE_FIELDS[stage]
+        which, fields = ("all", INTEGRATED) if stage == "drifted" else STAGE_FIELDS[stage]
         assert array in fields, (stage, array)
         assert (not fluid or which in ("all", "fluid")) and (not fixed or which in ("all", "fixed")), (stage, array)

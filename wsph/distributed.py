@@ -35,7 +35,7 @@ from .solver import SimulationDiverged, Solver
 from .state import ENERGY_ARRAYS, OPTIONAL, PER_PARTICLE, ParticleState
 
 __all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "distributed_config", "pair_work", "per_particle_arrays",
-           "state_of", "PARTICLE_WORK"]
+           "state_of", "PARTICLE_WORK", "STAGE_FIELDS", "INTEGRATED"]
 
 
 def per_particle_arrays(state: ParticleState) -> list[str]:
@@ -173,17 +173,21 @@ class Slabs:
 
 
 # what each halo-exchange stage brings up to date (Solver.STAGES): the arrays the passes before it write, and which
-# ghosts (the fluid, the fixed particles or all). "drifted" follows the kick of the last step and the kick-drift
-# (integrate.py), "density" the density pass or the EOS, "walls" the wall state, "gradient" the density gradient,
-# "forces" the force pass; what no pass writes (m, ids, the bodies' and open boundaries' bookkeeping) is never
-# exchanged. tests/test_halo.py checks the table against what each stage changes in every scene.
+# ghosts (the fluid, the fixed particles or all): "density" follows the density pass or the EOS, "walls" the wall
+# state, "gradient" the density gradient, "forces" the force pass. Nothing at "drifted": a ghost's own kick and
+# kick-drift (INTEGRATED), from its owner's state and the rates exchanged at the other stages, give its owner's
+# numbers bit for bit. What no pass writes (m, ids, the bodies' and open boundaries' bookkeeping) is never
+# exchanged. tests/test_halo.py checks the table against what each stage changes in every scene a split run takes,
+# tests/test_mpi.py that leaving an array out shows in the numbers.
 STAGE_FIELDS = {
-    "drifted": ("all", ("x", "v", "v_pred", "u", "u_pred", "rho", "rho_pred", "alpha", "v_shift", "p", "c")),
+    "drifted": ("all", ()),
     "density": ("fluid", ("rho", "h", "omega", "p", "c", "div_v", "curl_v")),
     "walls": ("fixed", ("rho", "rho_pred", "p", "c", "v_wall")),
     "gradient": ("fluid", ("grad_rho", "renorm")),
     "forces": ("fluid", ("a", "drho", "dt_p", "du", "force_scale", "grad_c", "v_sig")),
 }
+INTEGRATED = ("x", "v", "v_pred", "u", "u_pred", "rho", "rho_pred", "alpha", "v_shift", "p", "c")  # what the kicks
+# write (integrate.py)
 
 
 class MpiHalo:
@@ -202,6 +206,7 @@ class MpiHalo:
         self.comm, self.state, self.receive, self.send = comm, state, receive, send
         present = set(per_particle_arrays(state))
         self.seconds = 0.0  # wall time spent in the exchanges [s]
+        self.sent = 0  # bytes sent to the other ranks in the exchanges
         self._plans = {}
         for stage, (which, fields) in STAGE_FIELDS.items():
             names = [name for name in fields if name in present]
@@ -247,6 +252,7 @@ class MpiHalo:
             for v, (_, size) in zip(values, names, strict=True):
                 packed[:, column:column + size] = v[out].view(np.uint8).reshape(len(out), size)
                 column += size
+            self.sent += packed.nbytes
             unpacked = np.empty((len(into), width), dtype=np.uint8)
             self.comm.Alltoallv([packed, (out_bytes, np.cumsum(out_bytes) - out_bytes), MPI.BYTE],
                                 [unpacked, (into_bytes, np.cumsum(into_bytes) - into_bytes), MPI.BYTE])
@@ -363,7 +369,7 @@ class DistributedRun:
 
     def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, at, lists=None) -> None:
         if hasattr(self, "halo"):  # a migration: what the last solver counted carries on
-            halo.seconds = self.halo.seconds
+            halo.seconds, halo.sent = self.halo.seconds, self.halo.sent
             self._clamps += self._owned_clamps()
         self.state, self.owned, self.halo = local, owned, halo
         self.solver = Solver(self.config, local, halo_exchange=halo, time=at, h_range=self.h_range,
