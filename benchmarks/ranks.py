@@ -3,7 +3,8 @@ thread (``mpiexec -n 2``), alternately, medians of the rounds; each on the setti
 lists, no re-sorting: :func:`wsph.distributed.distributed_config`), and one process with the default settings (half
 lists, re-sorting) for what a one-process run does. A round times ``--steps`` steps after two of warm-up, list
 recordings and migrations included. Prints ms per step, the speed-up against 1 rank x 1 thread, and for the split
-run the ghosts per owned particle and the exchange's time per step.
+run (rank 0) the ghosts per owned particle, the exchange's time per step (and of it the time in ``Alltoallv``:
+the transfer and the wait for the slower rank; the rest packs and unpacks) and the bytes it sends.
 
 Usage:  python benchmarks/ranks.py [--particles 60000] [--steps 30] [--rounds 3] [--json]
 """
@@ -54,6 +55,7 @@ def worker(particles: int, steps: int, threads: int, split_settings: bool) -> No
         step()
     exchange0 = run.halo.seconds if run is not None else 0.0
     sent0 = run.halo.sent if run is not None else 0
+    waited0 = run.halo.waited if run is not None else 0.0
     t0 = time.perf_counter()
     for _ in range(steps):
         step()
@@ -62,6 +64,7 @@ def worker(particles: int, steps: int, threads: int, split_settings: bool) -> No
         out["ghost_fraction"] = run.ghost_fraction
         out["exchange_ms_per_step"] = 1e3 * (run.halo.seconds - exchange0) / steps
         out["kb_sent_per_step"] = (run.halo.sent - sent0) / steps / 1e3
+        out["alltoallv_ms_per_step"] = 1e3 * (run.halo.waited - waited0) / steps
         out["ghosts"] = int(np.count_nonzero(~run.owned))
         out["owned"] = int(np.count_nonzero(run.owned))
         out["migrations"] = run.migrations
@@ -97,7 +100,7 @@ def main(argv=None) -> int:
         row["speedup"] = base / row["ms_per_step"]
         if "ghost_fraction" in rows[0]:
             row["ghost_fraction"] = statistics.median(r["ghost_fraction"] for r in rows)
-            for name in ("exchange_ms_per_step", "kb_sent_per_step", "ghosts", "owned"):
+            for name in ("exchange_ms_per_step", "alltoallv_ms_per_step", "kb_sent_per_step", "ghosts", "owned"):
                 row[name] = statistics.median(r[name] for r in rows)
         table.append(row)
     if args.json:
@@ -107,7 +110,8 @@ def main(argv=None) -> int:
           f"{args.steps} steps (medians)")
     for row in table:
         extra = (f", ghosts {row['ghost_fraction']:.2f} per owned, exchange {row['exchange_ms_per_step']:.1f} "
-                 f"ms/step, {row['kb_sent_per_step']:.0f} kB/step sent (rank 0)" if "ghost_fraction" in row else "")
+                 f"ms/step ({row['alltoallv_ms_per_step']:.1f} in Alltoallv), {row['kb_sent_per_step']:.0f} kB/step "
+                 "sent (rank 0)" if "ghost_fraction" in row else "")
         print(f"  {row['run']:<38} {row['ms_per_step']:8.1f} ms/step  x{row['speedup']:.2f}{extra}")
     return 0
 

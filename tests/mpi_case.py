@@ -104,7 +104,7 @@ def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
         owned = sum(len(part["x"]) for part in parts)
         same = same and owned == len(reference["x"])
         print(f"{'identical' if same else 'differ'} {worst:.3g} {owned} migrated {run.migrated} "
-              f"migrations {run.migrations}")
+              f"migrations {run.migrations} rebalances {run.rebalances}")
     return 0
 
 

@@ -143,6 +143,14 @@ class Slabs:
             cuts.append(0.5 * (x[order[at]] + x[order[at + 1]]))
         return cls(config, state, cuts, reach)
 
+    def move_cuts(self, cuts) -> None:
+        """New cuts [m], as many as before and increasing, for :meth:`slab_of` and :meth:`within` (the domains
+        listed at construction stay as they were)."""
+        cuts = [float(c) for c in cuts]
+        if len(cuts) != len(self.edges) - 2 or cuts != sorted(cuts):
+            raise ValueError(f"cuts must be {len(self.edges) - 2} increasing positions [m], got {cuts}")
+        self.edges = [self.edges[0], *cuts, self.edges[-1]]
+
     def slab_of(self, x: np.ndarray) -> np.ndarray:
         """The slab holding each x [m] (taken into the period where x is periodic)."""
         if self.period is not None:
@@ -207,6 +215,7 @@ class MpiHalo:
         present = set(per_particle_arrays(state))
         self.seconds = 0.0  # wall time spent in the exchanges [s]
         self.sent = 0  # bytes sent to the other ranks in the exchanges
+        self.waited = 0.0  # of seconds, the time in Alltoallv: the transfer, and waiting for the slowest rank [s]
         self._plans = {}
         for stage, (which, fields) in STAGE_FIELDS.items():
             names = [name for name in fields if name in present]
@@ -254,8 +263,10 @@ class MpiHalo:
                 column += size
             self.sent += packed.nbytes
             unpacked = np.empty((len(into), width), dtype=np.uint8)
+            sending = time.perf_counter()
             self.comm.Alltoallv([packed, (out_bytes, np.cumsum(out_bytes) - out_bytes), MPI.BYTE],
                                 [unpacked, (into_bytes, np.cumsum(into_bytes) - into_bytes), MPI.BYTE])
+            self.waited += time.perf_counter() - sending
             column = 0
             for v, (name, size) in zip(values, names, strict=True):
                 v[into] = np.ascontiguousarray(unpacked[:, column:column + size]).view(v.dtype).reshape(
@@ -277,6 +288,8 @@ def distributed_config(config):
 
 
 H_GROWTH = 1.25  # adaptive h: the largest growth of h in one step the halo allows for [-]
+REBALANCE = 1.05  # at a migration, the slowest rank's busy time over the mean above which the cuts move [-]
+BINS_PER_RANK = 64  # the resolution of the work histogram the cuts are moved by [-]
 MARGIN = 0.5  # the halo beyond the neighbour search at a migration, in supports at the largest h [-]
 
 
@@ -340,6 +353,7 @@ class DistributedRun:
         self._periods = lengths  # the periodic axes and their lengths [m], for the displacements
         self.steps = 0
         self.migrations = 0  # migrations so far
+        self.rebalances = 0  # migrations at which the cuts moved
         self.migrated = 0  # particles that changed rank, all migrations together
         self._clamps = 0  # energy clamp events of the solvers before the last migration, owned particles
         self._dt0 = None
@@ -358,7 +372,10 @@ class DistributedRun:
     def _largest(self, value: float) -> float:
         from mpi4py import MPI
 
-        return float(self.comm.allreduce(value, op=MPI.MAX))
+        start = time.perf_counter()
+        value = float(self.comm.allreduce(value, op=MPI.MAX))
+        self._waited += time.perf_counter() - start
+        return value
 
     def _reach_for(self, h_max: float, motion: float) -> float:
         """The halo [m] at a migration: the search at the largest h [m] and a margin (``motion``: the largest
@@ -369,9 +386,12 @@ class DistributedRun:
 
     def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, at, lists=None) -> None:
         if hasattr(self, "halo"):  # a migration: what the last solver counted carries on
-            halo.seconds, halo.sent = self.halo.seconds, self.halo.sent
+            halo.seconds, halo.sent, halo.waited = self.halo.seconds, self.halo.sent, self.halo.waited
             self._clamps += self._owned_clamps()
         self.state, self.owned, self.halo = local, owned, halo
+        self._busy_from = time.perf_counter()  # this rank's time since the migration, less its waits at collectives
+        self._waited = 0.0
+        self._halo_waited = halo.waited
         self.solver = Solver(self.config, local, halo_exchange=halo, time=at, h_range=self.h_range,
                              largest=self._largest, ghosts=~owned)
         self.solver.steps = self.steps
@@ -419,12 +439,49 @@ class DistributedRun:
         due = self._since >= self.migrate_every or both[1] > self.reach
         if due and (not self._lists or self.solver.list_mode == RECORD):  # with lists, at a recording only
             self.reach = self._reach_for(float(both[3]), float(both[2]))
+            self._rebalance()
             self.migrated += self.migrate()
             self.migrations += 1
             if self._need(dt)[1] > self.reach:  # every rank alike
                 raise RuntimeError(f"a step of {-both[0]:.3g} s moves the particles further than the halo (reach "
                                    f"{self.reach:.4g} m) holds: give a larger reach")
         return float(-both[0])
+
+    def _rebalance(self) -> None:
+        """Move the cuts (collective) where the slowest rank's busy time since the last migration exceeds the mean
+        by ``REBALANCE``: each rank's time spread over its owned particles by their work (``PARTICLE_WORK`` and
+        their recorded neighbours, with lists), summed in a histogram of x over all ranks, the cuts at its
+        quantiles."""
+        from mpi4py import MPI
+
+        comm = self.comm
+        busy = time.perf_counter() - self._busy_from - self._waited - (self.halo.waited - self._halo_waited)
+        times = np.array(comm.allgather(max(busy, 0.0)))
+        if comm.size == 1 or not times.max() > REBALANCE * times.mean():
+            return
+        s, mine = self.state, np.flatnonzero(self.owned)
+        work = np.full(s.n, PARTICLE_WORK)
+        if self._lists:
+            lists = self.solver.lists
+            work[: s.n_active] += lists.nbr_count.numpy()
+            if self.solver.key.walls:
+                work[s.n_active:] += lists.wall_count.numpy()
+        work = work[mine] * (times[comm.rank] / max(float(work[mine].sum()), 1e-300))
+        x = s.x.numpy()[mine, 0].astype(np.float64)
+        slabs = self._slabs
+        if slabs.period is not None:
+            lo, hi = slabs.edges[0], slabs.edges[0] + slabs.period
+            x = lo + np.mod(x - lo, slabs.period)
+        else:
+            lo = -comm.allreduce(-float(x.min()) if len(x) else -np.inf, op=MPI.MAX)
+            hi = comm.allreduce(float(x.max()) if len(x) else -np.inf, op=MPI.MAX)
+        bins = BINS_PER_RANK * comm.size
+        histogram = np.histogram(x, bins, range=(lo, hi), weights=work)[0]
+        comm.Allreduce(MPI.IN_PLACE, histogram, op=MPI.SUM)
+        share = np.concatenate([[0.0], np.cumsum(histogram)]) / histogram.sum()
+        cuts = np.interp(np.arange(1, comm.size) / comm.size, share, np.linspace(lo, hi, bins + 1))
+        slabs.move_cuts(np.maximum.accumulate(cuts))
+        self.rebalances += 1
 
     def _need(self, dt: float) -> np.ndarray:
         """(-dt [s], the halo the next step needs [m], a step's largest motion [m], the largest h [m]), the
@@ -433,7 +490,9 @@ class DistributedRun:
 
         need, motion = self._bounds(dt if math.isfinite(dt) else 0.0)
         both = np.array([-dt, need, motion, float(self.state.h.numpy().max())])
+        start = time.perf_counter()
         self.comm.Allreduce(MPI.IN_PLACE, both, op=MPI.MAX)
+        self._waited += time.perf_counter() - start
         return both
 
     def step(self) -> float:
