@@ -75,6 +75,7 @@ def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
     comm.Barrier()
     cfg, state = build(name)
     halo = None if reach == "auto" else float(reach) * cfg.support * float(state.h.numpy().max())
+    distributed.REBALANCE = 0.0  # the cuts move at every migration, whatever the ranks' times
     if os.environ.get("WSPH_TEST_DROP"):  # STAGE:ARRAY: leave one array out of one stage's exchange
         stage, array = os.environ["WSPH_TEST_DROP"].split(":")
         which, fields = distributed.STAGE_FIELDS[stage]

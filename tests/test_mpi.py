@@ -36,11 +36,10 @@ def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every:
     (2, "dam-break-3d", 120),
 ])
 def test_ranks_give_the_one_process_numbers_through_migrations(ranks, scene, steps):
-    verdict, worst, owned, _, migrated, _, migrations = _run(ranks, scene, steps)
+    verdict, worst, owned, _, migrated, _, migrations, _, rebalances = _run(ranks, scene, steps)
     assert verdict == "identical" and float(worst) == 0.0, (worst, owned)
     assert int(migrations) >= 2  # every 20 steps (with lists, at the first recording after them) or sooner
-    if scene != "dam-break-3d":  # its column stays on its side of the cut for these steps
-        assert int(migrated) > 0  # particles changed rank on the way
+    assert int(rebalances) >= 1 and int(migrated) > 0  # the cuts moved (at every migration here), particles with them
 
 
 @needs_mpiexec
