@@ -188,3 +188,24 @@ def test_ranks_on_one_node_share_its_cores(local_ranks):
     threads, cores = map(int, subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
                                              check=True).stdout.split())
     assert threads == max(1, cores // int(local_ranks))
+
+
+def test_a_split_run_refuses_what_it_cannot_take_before_any_step():
+    import numpy as np
+    import warp as wp
+    from mpi4py import MPI
+
+    from wsph.distributed import DistributedRun, distributed_config
+    from wsph.scenes import DamBreak
+
+    cfg, state = DamBreak(particles=400).build("cpu")
+    with pytest.raises(ValueError, match="half_list = False"):
+        DistributedRun(MPI.COMM_SELF, cfg, state)
+    cfg = distributed_config(cfg)
+    with pytest.raises(ValueError, match="reach must be at least"):
+        DistributedRun(MPI.COMM_SELF, cfg, state, reach=0.01)
+    with pytest.raises(ValueError, match="migrate_every must be an integer >= 1"):
+        DistributedRun(MPI.COMM_SELF, cfg, state, migrate_every=0)
+    state.permute(wp.array(np.roll(np.arange(state.n, dtype=np.int32), 1), dtype=wp.int32, device="cpu"))
+    with pytest.raises(ValueError, match="in id order"):  # as a solver's re-sorting leaves them
+        DistributedRun(MPI.COMM_SELF, cfg, state)

@@ -17,7 +17,8 @@ The slabs are cut at quantiles of x weighted by each particle's work (:func:`pai
 step and its passes over particles), so that a domain with the walls of a long tank holds less fluid.
 :class:`DistributedRun` steps the ranks at one time step and migrates the particles
 to the ranks whose slabs hold them, with every particle owned once (:meth:`DistributedRun.check`), every
-``migrate_every`` steps and before any step whose motion the halo would not hold.
+``migrate_every`` steps and before any step whose motion the halo would not hold (with Verlet lists, at the
+recordings, which one process's schedule sets).
 """
 
 from __future__ import annotations
@@ -289,6 +290,7 @@ def distributed_config(config):
 
 H_GROWTH = 1.25  # adaptive h: the largest growth of h in one step the halo allows for [-]
 REBALANCE = 1.05  # at a migration, the slowest rank's busy time over the mean above which the cuts move [-]
+BALANCE_AFTER = 5  # the steps after which the first recording may migrate to move the cuts (before migrate_every)
 BINS_PER_RANK = 64  # the resolution of the work histogram the cuts are moved by [-]
 MARGIN = 0.5  # the halo beyond the neighbour search at a migration, in supports at the largest h [-]
 
@@ -297,16 +299,21 @@ class DistributedRun:
     """A run split over the ranks of ``comm``: each rank steps its slab of the particles with its ghosts, one time
     step for all (the smallest), and migrates: the particles move to the rank whose slab holds them and every rank
     takes its ghosts anew (no particle lost or held twice: :meth:`check`), every ``migrate_every`` steps or sooner
-    where the halo would not hold the next neighbour search. With Verlet lists (fixed h on the CPU) the ranks
-    re-record their lists at the steps one process would (the largest displacement over all ranks decides) and
-    migrate only at those steps, each particle taking its recorded row along.
+    where the halo would not hold the next neighbour search, the cuts moving where the ranks' busy times differ
+    (``REBALANCE``). With Verlet lists (fixed h on the CPU) the ranks re-record their lists at the steps one
+    process would (the largest displacement over all ranks decides) and migrate only at those steps, each particle
+    taking its recorded row along.
 
     The halo condition, checked before every step with the step's own bound on the motion: every particle within
     the neighbour search of an owned particle is held, ``S h_max + 2 (D + dt (|v|_max + dt |a|_max / 2)) <= reach``,
     with S the search in lengths of h (the support, times ``search_factor`` and ``H_GROWTH`` with adaptive h), D
     the largest displacement since the last migration and h_max the largest h, over all ranks; with lists, S is
     the lists' reach (``1 + neighbour_skin`` supports) and D holds what the particles may move until the next
-    recording (half the skin and two steps more).
+    recording (half the skin and two steps more). It rests on the step's velocity and acceleration, and on h
+    growing less than ``H_GROWTH`` times in a step (checked: ``RuntimeError`` past it). Where the lists'
+    lookahead finds the halo short between recordings, the lists are recorded at the next step
+    (:attr:`forced_recordings`): from there the run equals one process's to round-off, no longer bit for bit.
+    A failure on one rank while the particles migrate is raised on every rank.
 
     Args:
         comm: an mpi4py communicator; one domain per rank.
@@ -329,6 +336,10 @@ class DistributedRun:
             raise ValueError(f"migrate_every must be an integer >= 1, got {migrate_every!r}")
         if reach is not None and not (isinstance(reach, numbers.Real) and math.isfinite(reach) and reach > 0.0):
             raise ValueError(f"reach must be None or a positive, finite length [m], got {reach!r}")
+        ids = state.ids.numpy()
+        if not np.array_equal(ids, np.arange(state.n)):
+            raise ValueError("state: the particles must be in id order, as a scene builds them (not re-sorted by a "
+                             "solver)")
         self.comm, self.config, self.migrate_every = comm, config, migrate_every
         self._given_reach = reach
         h = state.h.numpy()
@@ -354,6 +365,9 @@ class DistributedRun:
         self.steps = 0
         self.migrations = 0  # migrations so far
         self.rebalances = 0  # migrations at which the cuts moved
+        self.forced_recordings = 0  # list recordings at steps one process would not record at (see the class doc)
+        self._h_max = None  # the largest h at the last step [m]
+        self._balanced_once = False
         self.migrated = 0  # particles that changed rank, all migrations together
         self._clamps = 0  # energy clamp events of the solvers before the last migration, owned particles
         self._dt0 = None
@@ -382,18 +396,19 @@ class DistributedRun:
         distance a particle moves in a step [m])."""
         if self._given_reach is not None:
             return float(self._given_reach)
-        return self._search * h_max + max(MARGIN * self.config.support * h_max, 4.0 * motion)
+        return self._search * h_max + 2.0 * self._skin_slack + max(MARGIN * self.config.support * h_max, 8.0 * motion)
 
     def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, at, lists=None) -> None:
         if hasattr(self, "halo"):  # a migration: what the last solver counted carries on
             halo.seconds, halo.sent, halo.waited = self.halo.seconds, self.halo.sent, self.halo.waited
             self._clamps += self._owned_clamps()
         self.state, self.owned, self.halo = local, owned, halo
-        self._busy_from = time.perf_counter()  # this rank's time since the migration, less its waits at collectives
-        self._waited = 0.0
-        self._halo_waited = halo.waited
+        self._waited = 0.0  # this rank's waits at collectives since the migration [s]
         self.solver = Solver(self.config, local, halo_exchange=halo, time=at, h_range=self.h_range,
                              largest=self._largest, ghosts=~owned)
+        self._busy_from = time.perf_counter()  # this rank's time since the migration, less its waits
+        self._waited = 0.0
+        self._halo_waited = halo.waited
         self.solver.steps = self.steps
         if lists is not None:
             self.solver.adopt_lists(lists)
@@ -428,6 +443,8 @@ class DistributedRun:
         v, acc = s.v.numpy(), s.a.numpy()
         motion = dt * (math.sqrt(float(np.max(np.einsum("ij,ij->i", v, v))))
                        + 0.5 * dt * math.sqrt(float(np.max(np.einsum("ij,ij->i", acc, acc)))))
+        if s.v_shift.shape[0] == s.n:  # the shifting's drift
+            motion += dt * math.sqrt(float(np.max(np.einsum("ij,ij->i", s.v_shift.numpy(), s.v_shift.numpy()))))
         if self._lists:  # until the next recording: half the skin, and two steps to see it
             moved += self._skin_slack + motion
         return self._search * float(s.h.numpy().max()) + 2.0 * (moved + motion), motion
@@ -436,8 +453,16 @@ class DistributedRun:
         """The ranks' smallest stable time step [s], the particles migrated first where the step needs it."""
         dt = self.solver.stable_dt()
         both = self._need(dt)
+        if self._h_max is not None and both[3] > H_GROWTH * self._h_max:  # every rank alike
+            raise RuntimeError(f"h grew from {self._h_max:.4g} to {both[3]:.4g} m in a step, past the {H_GROWTH:g} "
+                               "times the halo allows for: give a larger reach")
+        self._h_max = float(both[3])
         due = self._since >= self.migrate_every or both[1] > self.reach
-        if due and (not self._lists or self.solver.list_mode == RECORD):  # with lists, at a recording only
+        recorded = not self._lists or self.solver.list_mode == RECORD
+        if recorded and not due and self._since >= BALANCE_AFTER and not self._balanced_once:
+            self._balanced_once = True  # the first cuts from measured times, as soon as there are some
+            due = self._imbalance() > REBALANCE
+        if due and recorded:  # with lists, at a recording only: each particle takes its row along
             self.reach = self._reach_for(float(both[3]), float(both[2]))
             self._rebalance()
             self.migrated += self.migrate()
@@ -445,19 +470,28 @@ class DistributedRun:
             if self._need(dt)[1] > self.reach:  # every rank alike
                 raise RuntimeError(f"a step of {-both[0]:.3g} s moves the particles further than the halo (reach "
                                    f"{self.reach:.4g} m) holds: give a larger reach")
+        elif due and both[1] > self.reach:  # lists the halo may not hold at their next recording: record now
+            self.solver.invalidate_lists()
+            self.forced_recordings += 1
         return float(-both[0])
+
+    def _imbalance(self) -> float:
+        """The slowest rank's busy time since the last migration (outside the collectives) over the mean [-]
+        (collective); this rank's busy time is kept in ``_busy``."""
+        self._busy = max(0.0, time.perf_counter() - self._busy_from - self._waited
+                         - (self.halo.waited - self._halo_waited))
+        self._times = np.array(self.comm.allgather(self._busy))
+        return float(self._times.max() / max(self._times.mean(), 1e-300))
 
     def _rebalance(self) -> None:
         """Move the cuts (collective) where the slowest rank's busy time since the last migration exceeds the mean
         by ``REBALANCE``: each rank's time spread over its owned particles by their work (``PARTICLE_WORK`` and
         their recorded neighbours, with lists), summed in a histogram of x over all ranks, the cuts at its
-        quantiles."""
+        quantiles (rank 0's, sent to all), where every slab keeps fluid."""
         from mpi4py import MPI
 
         comm = self.comm
-        busy = time.perf_counter() - self._busy_from - self._waited - (self.halo.waited - self._halo_waited)
-        times = np.array(comm.allgather(max(busy, 0.0)))
-        if comm.size == 1 or not times.max() > REBALANCE * times.mean():
+        if comm.size == 1 or not self._imbalance() > REBALANCE:
             return
         s, mine = self.state, np.flatnonzero(self.owned)
         work = np.full(s.n, PARTICLE_WORK)
@@ -466,7 +500,7 @@ class DistributedRun:
             work[: s.n_active] += lists.nbr_count.numpy()
             if self.solver.key.walls:
                 work[s.n_active:] += lists.wall_count.numpy()
-        work = work[mine] * (times[comm.rank] / max(float(work[mine].sum()), 1e-300))
+        work = work[mine] * (self._busy / max(float(work[mine].sum()), 1e-300))
         x = s.x.numpy()[mine, 0].astype(np.float64)
         slabs = self._slabs
         if slabs.period is not None:
@@ -476,12 +510,23 @@ class DistributedRun:
             lo = -comm.allreduce(-float(x.min()) if len(x) else -np.inf, op=MPI.MAX)
             hi = comm.allreduce(float(x.max()) if len(x) else -np.inf, op=MPI.MAX)
         bins = BINS_PER_RANK * comm.size
-        histogram = np.histogram(x, bins, range=(lo, hi), weights=work)[0]
-        comm.Allreduce(MPI.IN_PLACE, histogram, op=MPI.SUM)
-        share = np.concatenate([[0.0], np.cumsum(histogram)]) / histogram.sum()
-        cuts = np.interp(np.arange(1, comm.size) / comm.size, share, np.linspace(lo, hi, bins + 1))
-        slabs.move_cuts(np.maximum.accumulate(cuts))
-        self.rebalances += 1
+        fluid = mine < s.n_active
+        histogram = np.stack([np.histogram(x, bins, range=(lo, hi), weights=work)[0],
+                              np.histogram(x[fluid], bins, range=(lo, hi))[0].astype(np.float64)])
+        histogram = comm.reduce(histogram, op=MPI.SUM, root=0)
+        cuts = None
+        if comm.rank == 0 and hi > lo and histogram[0].sum() > 0.0:
+            edges = np.linspace(lo, hi, bins + 1)
+            share = np.concatenate([[0.0], np.cumsum(histogram[0])]) / histogram[0].sum()
+            cuts = np.interp(np.arange(1, comm.size) / comm.size, share, edges)
+            fluid_share = np.concatenate([[0.0], np.cumsum(histogram[1])])
+            bounds = np.interp(np.concatenate([[lo], cuts, [hi]]), edges, fluid_share)
+            if not (np.all(np.isfinite(cuts)) and np.all(np.diff(cuts) > 0.0) and np.all(np.diff(bounds) >= 1.0)):
+                cuts = None  # a slab without fluid, or cuts that do not increase: keep the old ones
+        cuts = comm.bcast(cuts, root=0)
+        if cuts is not None:
+            slabs.move_cuts(cuts)
+            self.rebalances += 1
 
     def _need(self, dt: float) -> np.ndarray:
         """(-dt [s], the halo the next step needs [m], a step's largest motion [m], the largest h [m]), the
@@ -490,6 +535,7 @@ class DistributedRun:
 
         need, motion = self._bounds(dt if math.isfinite(dt) else 0.0)
         both = np.array([-dt, need, motion, float(self.state.h.numpy().max())])
+        both[~np.isfinite(both)] = np.inf  # every rank reduces the same numbers (a NaN's MAX is not defined)
         start = time.perf_counter()
         self.comm.Allreduce(MPI.IN_PLACE, both, op=MPI.MAX)
         self._waited += time.perf_counter() - start
@@ -509,6 +555,7 @@ class DistributedRun:
     def migrate(self) -> int:
         """Every particle to the rank whose slab holds it, the ghosts anew within :attr:`reach` (with lists just
         recorded, each owned particle's row along); returns how many changed rank."""
+        self._check()  # a particle with no finite position would belong to no slab
         s, comm, me = self.state, self.comm, self.comm.rank
         names = per_particle_arrays(s)
         mine = np.flatnonzero(self.owned)
@@ -544,15 +591,37 @@ class DistributedRun:
                                    f"{self.reach:.4g} m) is too thin for the neighbour lists")
         held = {key: values[order] for key, values in held.items()}
         owned = held.pop("owner") == me
-        local = state_of(held, int(np.count_nonzero(held["ids"] >= self.n_fluid)), s.device)
+        local = self._collectively(lambda: state_of(held, int(np.count_nonzero(held["ids"] >= self.n_fluid)),
+                                                     s.device))
         ghost = np.flatnonzero(~owned)
         ghost_owner = slabs.slab_of(held["x"][ghost, 0])
         asked = comm.alltoall([held["ids"][ghost[ghost_owner == q]] for q in range(comm.size)])
         ids = held["ids"]
         send = {q: np.searchsorted(ids, wanted) for q, wanted in enumerate(asked) if q != me and len(wanted)}
         receive = {q: ghost[ghost_owner == q] for q in range(comm.size) if q != me and np.any(ghost_owner == q)}
-        self._start(local, owned, MpiHalo(comm, local, receive, send), self.solver.time, lists)
+        self._collectively(lambda: self._start(local, owned, MpiHalo(comm, local, receive, send), self.solver.time,
+                                               lists))
         return int(comm.allreduce(moved))
+
+    def _collectively(self, make):
+        """``make()``, its exception raised on every rank alike (the others would wait for the failing one at the
+        next collective): :class:`~wsph.solver.SimulationDiverged` as such, anything else as ``RuntimeError``
+        naming the rank."""
+        failure, made = None, None
+        try:
+            made = make()
+        except SimulationDiverged as exc:
+            failure = ("diverged", exc.time, int(self.state.ids.numpy()[exc.particle]) if 0 <= exc.particle <
+                       self.state.n else -1, exc.cause)
+        except Exception as exc:  # noqa: BLE001 - raised again on every rank below
+            failure = ("error", f"{type(exc).__name__}: {exc}")
+        failures = [(q, f) for q, f in enumerate(self.comm.allgather(failure)) if f is not None]
+        if failures:
+            q, f = failures[0]
+            if f[0] == "diverged":
+                raise SimulationDiverged(self.steps, f[1], f[2], f[3] + " (particle: its id)")
+            raise RuntimeError(f"rank {q}: {f[1]}")
+        return made
 
     def _rows_by_id(self):
         """The lists the solver has just recorded as one row per particle of its ids (a fluid particle's
@@ -609,7 +678,9 @@ class DistributedRun:
             self.solver.check()
         except SimulationDiverged as exc:
             found = (exc.time, int(self.state.ids.numpy()[exc.particle]) if exc.particle >= 0 else -1, exc.cause)
+        start = time.perf_counter()
         failures = [f for f in self.comm.allgather(found) if f is not None]
+        self._waited += time.perf_counter() - start
         if failures:
             t, particle, cause = failures[0]
             raise SimulationDiverged(self.steps, t, particle, cause + " (particle: its id)")
