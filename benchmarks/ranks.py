@@ -1,12 +1,13 @@
 """The 3D dam break split over MPI ranks against one process: 1 rank x 1 thread, 1 rank x 2 threads and 2 ranks x 1
 thread (``mpiexec -n 2``), alternately, medians of the rounds; each on the settings a split run takes (full Verlet
 lists, no re-sorting: :func:`wsph.distributed.distributed_config`), and one process with the default settings (half
-lists, re-sorting) for what a one-process run does. A round times ``--steps`` steps after two of warm-up, list
-recordings and migrations included. Prints ms per step, the speed-up against 1 rank x 1 thread, and for the split
-run (rank 0) the ghosts per owned particle, the exchange's time per step (and of it the time in ``Alltoallv``:
-the transfer and the wait for the slower rank; the rest packs and unpacks) and the bytes it sends.
+lists, re-sorting) for what a one-process run does. A round times ``--steps`` steps after ``--warmup`` (in which a
+split run takes its first cuts from measured times), list recordings and migrations included. Prints ms per step,
+the speed-up against 1 rank x 1 thread, and for the split run (rank 0) the ghosts per owned particle, the
+exchange's time per step (and of it the time in ``Alltoallv``: the transfer and the wait for the slower rank; the
+rest packs and unpacks) and the bytes it sends.
 
-Usage:  python benchmarks/ranks.py [--particles 60000] [--steps 30] [--rounds 3] [--json]
+Usage:  python benchmarks/ranks.py [--particles 60000] [--steps 30] [--rounds 3] [--warmup 25] [--json]
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ RUNS = (("1 rank x 1 thread", 1, 1, True), ("1 rank x 2 threads", 1, 2, True), (
         ("1 rank x 2 threads, default settings", 1, 2, False))
 
 
-def worker(particles: int, steps: int, threads: int, split_settings: bool) -> None:
+def worker(particles: int, steps: int, threads: int, split_settings: bool, warmup: int) -> None:
     import numpy as np
     import warp as wp
 
@@ -51,7 +52,7 @@ def worker(particles: int, steps: int, threads: int, split_settings: bool) -> No
         def step():
             solver.step(solver.stable_dt())
 
-    for _ in range(2):  # warm-up
+    for _ in range(warmup):  # the kernels loaded, and a split run's first cuts from measured times
         step()
     exchange0 = run.halo.seconds if run is not None else 0.0
     sent0 = run.halo.sent if run is not None else 0
@@ -68,6 +69,7 @@ def worker(particles: int, steps: int, threads: int, split_settings: bool) -> No
         out["ghosts"] = int(np.count_nonzero(~run.owned))
         out["owned"] = int(np.count_nonzero(run.owned))
         out["migrations"] = run.migrations
+        out["rebalances"] = run.rebalances
     if rank == 0:
         print(json.dumps(out), flush=True)
 
@@ -77,17 +79,18 @@ def main(argv=None) -> int:
     parser.add_argument("--particles", type=int, default=60000)
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--warmup", type=int, default=25, help="steps before the timed ones (default 25)")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--worker", nargs=2, metavar=("THREADS", "SPLIT_SETTINGS"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        worker(args.particles, args.steps, int(args.worker[0]), args.worker[1] == "1")
+        worker(args.particles, args.steps, int(args.worker[0]), args.worker[1] == "1", args.warmup)
         return 0
     results = {label: [] for label, *_ in RUNS}
     for _ in range(args.rounds):
         for label, ranks, threads, split in RUNS:
             command = [sys.executable, os.path.abspath(__file__), "--particles", str(args.particles), "--steps",
-                       str(args.steps), "--worker", str(threads), "1" if split else "0"]
+                       str(args.steps), "--warmup", str(args.warmup), "--worker", str(threads), "1" if split else "0"]
             if ranks > 1:
                 command = [MPIEXEC, "-n", str(ranks), *command]
             done = subprocess.run(command, capture_output=True, text=True, check=True)

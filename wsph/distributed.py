@@ -17,8 +17,8 @@ The slabs are cut at quantiles of x weighted by each particle's work (:func:`pai
 step and its passes over particles), so that a domain with the walls of a long tank holds less fluid.
 :class:`DistributedRun` steps the ranks at one time step and migrates the particles
 to the ranks whose slabs hold them, with every particle owned once (:meth:`DistributedRun.check`), every
-``migrate_every`` steps and before any step whose motion the halo would not hold (with Verlet lists, at the
-recordings, which one process's schedule sets).
+``migrate_every`` steps and before any step whose motion the halo would not hold, the Verlet lists' rows going
+with their particles.
 """
 
 from __future__ import annotations
@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._solver_kernels.key import RECORD
 from .solver import SimulationDiverged, Solver
 from .state import ENERGY_ARRAYS, OPTIONAL, PER_PARTICLE, ParticleState
 
@@ -300,9 +299,10 @@ class DistributedRun:
     step for all (the smallest), and migrates: the particles move to the rank whose slab holds them and every rank
     takes its ghosts anew (no particle lost or held twice: :meth:`check`), every ``migrate_every`` steps or sooner
     where the halo would not hold the next neighbour search, the cuts moving where the ranks' busy times differ
-    (``REBALANCE``). With Verlet lists (fixed h on the CPU) the ranks re-record their lists at the steps one
-    process would (the largest displacement over all ranks decides) and migrate only at those steps, each particle
-    taking its recorded row along.
+    (``REBALANCE``; first after ``BALANCE_AFTER`` steps). With Verlet lists (fixed h on the CPU) the ranks
+    re-record their lists at the steps one process would (the largest displacement over all ranks decides), and a
+    migrating particle takes its list row along (its neighbours by id: within the lists' reach and twice half the
+    skin of it, so held by its new rank).
 
     The halo condition, checked before every step with the step's own bound on the motion: every particle within
     the neighbour search of an owned particle is held, ``S h_max + 2 (D + dt (|v|_max + dt |a|_max / 2)) <= reach``,
@@ -310,10 +310,8 @@ class DistributedRun:
     the largest displacement since the last migration and h_max the largest h, over all ranks; with lists, S is
     the lists' reach (``1 + neighbour_skin`` supports) and D holds what the particles may move until the next
     recording (half the skin and two steps more). It rests on the step's velocity and acceleration, and on h
-    growing less than ``H_GROWTH`` times in a step (checked: ``RuntimeError`` past it). Where the lists'
-    lookahead finds the halo short between recordings, the lists are recorded at the next step
-    (:attr:`forced_recordings`): from there the run equals one process's to round-off, no longer bit for bit.
-    A failure on one rank while the particles migrate is raised on every rank.
+    growing less than ``H_GROWTH`` times in a step (checked: ``RuntimeError`` past it). A failure on one rank
+    while the particles migrate is raised on every rank.
 
     Args:
         comm: an mpi4py communicator; one domain per rank.
@@ -322,7 +320,7 @@ class DistributedRun:
         state: the whole scene's particles, alike on every rank (each keeps its part).
         reach: the halo [m], > 0, or None (the default) for the search ``S h_max`` and a margin of ``MARGIN``
             supports at h_max (4 steps' motion where that is more), taken anew at each migration.
-        migrate_every: the most steps between migrations, >= 1 (with lists, the first recording after them).
+        migrate_every: the most steps between migrations, >= 1.
     """
 
     def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 20):
@@ -365,7 +363,6 @@ class DistributedRun:
         self.steps = 0
         self.migrations = 0  # migrations so far
         self.rebalances = 0  # migrations at which the cuts moved
-        self.forced_recordings = 0  # list recordings at steps one process would not record at (see the class doc)
         self._h_max = None  # the largest h at the last step [m]
         self._balanced_once = False
         self.migrated = 0  # particles that changed rank, all migrations together
@@ -458,11 +455,10 @@ class DistributedRun:
                                "times the halo allows for: give a larger reach")
         self._h_max = float(both[3])
         due = self._since >= self.migrate_every or both[1] > self.reach
-        recorded = not self._lists or self.solver.list_mode == RECORD
-        if recorded and not due and self._since >= BALANCE_AFTER and not self._balanced_once:
+        if not due and self._since >= BALANCE_AFTER and not self._balanced_once:
             self._balanced_once = True  # the first cuts from measured times, as soon as there are some
             due = self._imbalance() > REBALANCE
-        if due and recorded:  # with lists, at a recording only: each particle takes its row along
+        if due:  # with lists, each particle takes its row along
             self.reach = self._reach_for(float(both[3]), float(both[2]))
             self._rebalance()
             self.migrated += self.migrate()
@@ -470,9 +466,6 @@ class DistributedRun:
             if self._need(dt)[1] > self.reach:  # every rank alike
                 raise RuntimeError(f"a step of {-both[0]:.3g} s moves the particles further than the halo (reach "
                                    f"{self.reach:.4g} m) holds: give a larger reach")
-        elif due and both[1] > self.reach:  # lists the halo may not hold at their next recording: record now
-            self.solver.invalidate_lists()
-            self.forced_recordings += 1
         return float(-both[0])
 
     def _imbalance(self) -> float:
@@ -553,8 +546,8 @@ class DistributedRun:
         self._since += 1
 
     def migrate(self) -> int:
-        """Every particle to the rank whose slab holds it, the ghosts anew within :attr:`reach` (with lists just
-        recorded, each owned particle's row along); returns how many changed rank."""
+        """Every particle to the rank whose slab holds it, the ghosts anew within :attr:`reach` (with lists, each
+        owned particle's row along); returns how many changed rank."""
         self._check()  # a particle with no finite position would belong to no slab
         s, comm, me = self.state, self.comm, self.comm.rank
         names = per_particle_arrays(s)
@@ -624,7 +617,7 @@ class DistributedRun:
         return made
 
     def _rows_by_id(self):
-        """The lists the solver has just recorded as one row per particle of its ids (a fluid particle's
+        """The solver's lists as one row per particle of its ids (a fluid particle's
         neighbours, a fixed one's fluid neighbours): (counts, starts, rows, x_ref), or None without lists."""
         recorded = self.solver.recorded_lists() if self._lists else None
         if recorded is None:

@@ -766,10 +766,6 @@ class Solver:
                 "wall_rows": lists.wall_nbr.numpy()[: wall_count.sum()].copy(),
                 "x_ref": self._x_ref.numpy()[: self.state.n_active].copy()}
 
-    def invalidate_lists(self) -> None:
-        """Have the next evaluation of the rates re-record the neighbour lists (whatever the particles moved)."""
-        self._list_valid = False
-
     def adopt_lists(self, recorded: dict[str, np.ndarray]) -> None:
         """Take neighbour lists as :meth:`recorded_lists` gives them (indices into this solver's state) as this
         solver's, recorded at their ``x_ref``: the passes loop over them until a particle moves half the skin
