@@ -43,7 +43,7 @@ def worker(particles: int, steps: int, threads: int, split_settings: bool, warmu
     if size > 1:
         from mpi4py import MPI
 
-        run = DistributedRun(MPI.COMM_WORLD, cfg, state, migrate_every=20)
+        run = DistributedRun(MPI.COMM_WORLD, cfg, state)
         step, rank = run.step, MPI.COMM_WORLD.rank
     else:
         solver = Solver(cfg, state)

@@ -324,7 +324,7 @@ class DistributedRun:
         migrate_every: the most steps between migrations, >= 1.
     """
 
-    def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 20):
+    def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 50):
         for name, bad, why in (("half_list", bool(config.half_list), "False"),
                                ("sort_every", config.sort_every != 0, "0"),
                                ("bodies", bool(config.bodies), "False"),
@@ -570,7 +570,10 @@ class DistributedRun:
                 counts = np.where(owner[near] == q, counts, 0)
                 part["row_count"], part["rows"] = counts, flat[_ragged(starts, counts)]
             outgoing.append(part)
+        kept = outgoing[me]  # this rank's own part stays here, unpickled
+        outgoing[me] = None
         incoming = comm.alltoall(outgoing)
+        incoming[me] = kept
         flat = np.concatenate([part.pop("rows") for part in incoming]) if rows is not None else None
         held = {key: np.concatenate([part[key] for part in incoming]) for key in incoming[0]}
         order = np.argsort(held["ids"], kind="stable")  # the one-process order: ids ascending, fluid first
@@ -634,8 +637,10 @@ class DistributedRun:
     def _local_rows(self, ids: np.ndarray, counts: np.ndarray, flat: np.ndarray, x_ref: np.ndarray) -> dict | None:
         """:meth:`wsph.solver.Solver.adopt_lists`' lists from rows of ids, for the particles ``ids`` (ascending);
         None where a row names a particle not among them."""
-        where = np.searchsorted(ids, flat)
-        if np.any(where >= len(ids)) or np.any(ids[np.minimum(where, len(ids) - 1)] != flat):
+        lookup = np.full(self.n, -1, dtype=np.int64)  # whole-run id -> its index here (ids are 0 .. n - 1)
+        lookup[ids] = np.arange(len(ids))
+        where = lookup[flat]
+        if np.any(where < 0):
             return None
         n = int(np.count_nonzero(ids < self.n_fluid))
         split = int(counts[:n].sum())
