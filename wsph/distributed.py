@@ -290,7 +290,7 @@ def distributed_config(config):
 H_GROWTH = 1.25  # adaptive h: the largest growth of h in one step the halo allows for [-]
 REBALANCE = 1.10  # at a migration, the slowest rank's busy time over the mean above which the cuts move [-]
 # (above the timing noise of shared machines, some 5%)
-BALANCE_AFTER = 5  # the steps after which the first recording may migrate to move the cuts (before migrate_every)
+BALANCE_AFTER = 5  # the steps after which the ranks first compare their busy times (and migrate where they differ)
 BINS_PER_RANK = 64  # the resolution of the work histogram the cuts are moved by [-]
 MARGIN = 0.5  # the halo beyond the neighbour search at a migration, in supports at the largest h [-]
 
