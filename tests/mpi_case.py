@@ -2,8 +2,8 @@
 REACH MIGRATE_EVERY``: the halo in supports at the largest h, or ``auto`` for the run's own, and the most steps
 between migrations; ``WSPH_TEST_DROP=STAGE:ARRAY`` leaves an array, or every one with ``*``, out of a stage's
 exchange) against the one-process run of rank 0, which prints ``identical`` or ``differ`` with the largest
-difference, then how many particles changed rank and the migrations (tests/test_mpi.py); ``refused`` and the
-message where the run refuses.
+difference, then how many particles changed rank, the migrations and the moves of the cuts (tests/test_mpi.py);
+``refused`` and the message where the run refuses.
 """
 
 import dataclasses

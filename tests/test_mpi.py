@@ -38,7 +38,7 @@ def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every:
 def test_ranks_give_the_one_process_numbers_through_migrations(ranks, scene, steps):
     verdict, worst, owned, _, migrated, _, migrations, _, rebalances = _run(ranks, scene, steps)
     assert verdict == "identical" and float(worst) == 0.0, (worst, owned)
-    assert int(migrations) >= 2  # every 20 steps (with lists, at the first recording after them) or sooner
+    assert int(migrations) >= 2  # every 20 steps here, or sooner where the halo or the balance asks
     assert int(rebalances) >= 1 and int(migrated) > 0  # the cuts moved (at every migration here), particles with them
 
 

@@ -7,11 +7,12 @@ one-domain run's order: a pair sum runs in the grid's cell order (every domain's
 then in index order within a cell (Warp's CPU hash grid keeps index order), so an owned particle meets its
 neighbours in the order it meets them in one domain. At each stage of :data:`wsph.solver.Solver.STAGES` the ghosts
 take their owners' values (:class:`MpiHalo`): what a pair pass reads of any neighbour of an owned particle is then
-the owner's value, and the owned particles' results are the one-domain run's bit for bit, on the grid
-(``neighbour_skin = 0``), with fixed or adaptive h, and without re-sorting (``sort_every = 0``: the particles stay in
-id order): ``tests/test_halo.py`` (domains in one process) and ``tests/test_mpi.py`` (``mpiexec -n 2`` and
-``-n 3``). A ghost's own results, wrong where its neighbourhood leaves the halo, are overwritten at the next stage,
-so ``reach`` must hold one neighbour search (at the largest h) and what the particles move between migrations.
+the owner's value, and the owned particles' results are the one-domain run's bit for bit, with fixed h on full
+Verlet lists (recorded at the one-domain run's steps) or on the grid, with adaptive h on the grid, and without
+re-sorting (``sort_every = 0``: the particles stay in id order): ``tests/test_halo.py`` (domains in one process)
+and ``tests/test_mpi.py`` (``mpiexec -n 2`` and ``-n 3``). A ghost's own results, wrong where its neighbourhood
+leaves the halo, are overwritten at the next stage, so ``reach`` must hold one neighbour search (at the largest h)
+and what the particles move between migrations.
 
 The slabs are cut at quantiles of x weighted by each particle's work (:func:`pair_work`: its neighbour visits in a
 step and its passes over particles), so that a domain with the walls of a long tank holds less fluid.
@@ -319,8 +320,9 @@ class DistributedRun:
         config: the configuration, without half lists or re-sorting (``sort_every = 0``), bodies or open boundaries
             (``ValueError`` naming the setting otherwise: :func:`distributed_config` sets what it can).
         state: the whole scene's particles, alike on every rank (each keeps its part).
-        reach: the halo [m], > 0, or None (the default) for the search ``S h_max`` and a margin of ``MARGIN``
-            supports at h_max (4 steps' motion where that is more), taken anew at each migration.
+        reach: the halo [m], > 0, or None (the default) for the search ``S h_max``, with lists twice half the skin,
+            and a margin of ``MARGIN`` supports at h_max (8 steps' motion where that is more), taken anew at each
+            migration; a given reach below the search (and skin) is refused.
         migrate_every: the most steps between migrations, >= 1.
     """
 
@@ -621,8 +623,8 @@ class DistributedRun:
         return made
 
     def _rows_by_id(self):
-        """The solver's lists as one row per particle of its ids (a fluid particle's
-        neighbours, a fixed one's fluid neighbours): (counts, starts, rows, x_ref), or None without lists."""
+        """The solver's lists as one row of ids per particle (a fluid particle's neighbours, a fixed one's fluid
+        neighbours): (counts, starts, rows, x_ref), or None without lists."""
         recorded = self.solver.recorded_lists() if self._lists else None
         if recorded is None:
             return None
@@ -646,7 +648,6 @@ class DistributedRun:
         split = int(counts[:n].sum())
         return {"count": counts[:n], "rows": where[:split], "wall_count": counts[n:] if self.solver.key.walls else
                 np.zeros(0, dtype=np.int64), "wall_rows": where[split:], "x_ref": x_ref[:n]}
-
 
     def advance_to(self, t_end: float, callback=None, check_every: int = 10) -> None:
         """Step until ``time == t_end`` (the last step cut to land on it), as :meth:`wsph.solver.Solver.advance_to`:
