@@ -41,7 +41,7 @@ def test_no_warp_banner_or_compile_lines(argv, tmp_path):
 def test_progress_lines_when_stderr_is_no_terminal(tmp_path):
     """A run logged to a file reports its progress at a steady interval: simulated time, steps, particles, wall
     time, time left."""
-    proc = wsph("run", "hydrostatic", "--particles", "400", "--t-end", "0.3", "--progress-every", "0.2",
+    proc = wsph("run", "hydrostatic", "--particles", "400", "--t-end", "0.3", "--progress-every", "0.02",
                 "--out", str(tmp_path / "h.usdc"))
     assert proc.returncode == 0, proc.stderr[-2000:]
     lines = proc.stderr.splitlines()

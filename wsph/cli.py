@@ -223,6 +223,55 @@ def _abort_ranks(comm, command: str, message: str, status: int):
     os._exit(status)
 
 
+# a restart's own choices (--out: where the run's stage is now, where it was moved); the rest is the checkpoint's
+RESTART_OWN = ("--threads", "--device", "--progress-every", "--out")
+
+
+def _options(argv: list[str], names) -> tuple[list[str], list[str]]:
+    """``argv`` split into the options ``names`` with their values (``--name value``, ``--name=value`` as the
+    two), and the rest."""
+    picked, rest, k = [], [], 0
+    while k < len(argv):
+        name, eq, value = argv[k].partition("=")
+        if name not in names:
+            rest.append(argv[k])
+            k += 1
+        elif eq:
+            picked += [name, value]
+            k += 1
+        else:
+            picked += argv[k: k + 2]
+            k += 2
+    return picked, rest
+
+
+def _restart_argv(argv: list[str]) -> list[str]:
+    """``wsph run --restart CHECKPOINT [own options]`` as the command line of the run the checkpoint holds, with the
+    restart's own options (RESTART_OWN) in place of its; UsageError where other options come with it."""
+    from .checkpoint import CheckpointError, read_meta
+
+    k = argv.index("run")
+    restart, rest = _options(argv[k + 1:], ("--restart",))
+    own, other = _options(rest, RESTART_OWN)
+    if len(restart) != 2:
+        raise UsageError("--restart takes one checkpoint: --restart CHECKPOINT")
+    if other:
+        raise UsageError(f"--restart continues the checkpoint's run with its scene, options and output: give only "
+                         f"{', '.join(RESTART_OWN)} with it, got {other[0]}")
+    try:
+        meta = read_meta(restart[1], fall_back=True)  # run_scene says so where it falls back
+    except CheckpointError as exc:
+        raise UsageError(str(exc)) from None
+    command = meta.get("extra", {}).get("command")
+    if not isinstance(command, list):
+        raise UsageError(f"checkpoint {restart[1]} was not written by wsph run: continue it from Python, "
+                         "wsph.simulation.run_scene(..., restart=CHECKPOINT)")
+    kept = _options(command, RESTART_OWN[:-1])[1]  # the run's --out, unless the restart gives its own
+    if "--out" in own:
+        kept = _options(kept, ("--out",))[1]
+    return argv[:k] + ["run", *kept, *own, *restart]
+
+
 def _cmd_run(args) -> int:
     from .simulation import run_scene
 
@@ -235,6 +284,9 @@ def _cmd_run(args) -> int:
             raise ValueError(f"--fps must be positive and finite, got {args.fps}")
         if not args.progress_every >= 0:
             raise ValueError(f"--progress-every must be >= 0 [s], got {args.progress_every}")
+        if args.checkpoint_every is not None and not (math.isfinite(args.checkpoint_every)
+                                                      and args.checkpoint_every > 0):
+            raise ValueError(f"--checkpoint-every must be a positive, finite time [s], got {args.checkpoint_every}")
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     built = _built(scene, args)
@@ -246,8 +298,8 @@ def _cmd_run(args) -> int:
         except ValueError as exc:
             raise UsageError(f"{args.scene}: {exc}") from None
     lead = comm is None or comm.rank == 0
-    if lead:
-        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)  # every rank: each checks the path
+    from .checkpoint import CheckpointError
     from .solver import SimulationDiverged
 
     try:
@@ -255,7 +307,13 @@ def _cmd_run(args) -> int:
                            interrupt_between_steps=comm is None, measures=measures,
                            probe_fit=getattr(args, "probe_fit", "shepard"),
                            single_file=getattr(args, "single_file", False), built=built,
-                           progress_every=args.progress_every or None, comm=comm)
+                           progress_every=args.progress_every or None, comm=comm,
+                           checkpoint_every=args.checkpoint_every, restart=args.restart,
+                           extra_metadata={"command": _command(args.argv, out)})
+    except CheckpointError as exc:  # refused on every rank alike, before any step
+        if lead:
+            print(f"wsph run: error: {exc}", file=sys.stderr)
+        return 2
     except SimulationDiverged as exc:  # raised on every rank alike (DistributedRun): the frames are saved
         if lead:
             print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
@@ -277,6 +335,13 @@ def _cmd_run(args) -> int:
         print(f"wrote {result.bodies_csv}: the pose, velocity, force and torque of {names} at "
               f"{len(result.bodies.times)} times")
     return 0
+
+
+def _command(argv: list[str], out: str) -> list[str]:
+    """The options of ``wsph run`` as given, the output as an absolute path and no ``--restart``: what a restart
+    from the run's checkpoint runs again."""
+    k = argv.index("run")
+    return [*_options(argv[k + 1:], ("--out", "--restart"))[1], "--out", os.path.abspath(out)]
 
 
 def _cmd_bench(args) -> int:
@@ -374,6 +439,16 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--progress-every", type=float, default=30.0, metavar="SECONDS",
                    help="where stderr is no terminal (a log file, a cluster job), a progress line every SECONDS of "
                         "wall time (default 30; 0 for none); on a terminal a progress bar")
+    p.add_argument("--checkpoint-every", type=float, metavar="SECONDS",
+                   help="write the run's complete state to STEM.checkpoint.npz beside --out at the first frame at "
+                        "or after every SECONDS of simulation time (atomically; the one before kept as "
+                        "STEM.checkpoint.previous.npz)")
+    p.add_argument("--restart", metavar="CHECKPOINT",
+                   help="continue the run a checkpoint holds, with its scene, options and output (given alone, or "
+                        f"with {', '.join(RESTART_OWN)}, --out where the stage was moved): the stage goes on after the "
+                        "checkpoint's frame, every later "
+                        "frame as the uninterrupted run's, on any number of threads (and of ranks, for a run split "
+                        "over ranks)")
     _add_scene_options(p, scene_name)
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("bench", help="time a scene's steps and report throughput",
@@ -517,8 +592,16 @@ def main(argv=None) -> int:
         wp.config.log_level = wp.LOG_WARNING  # the command line is an application: its choice, not the library's
     if command < len(argv):  # a command
         _init_warp()
+    if command_word == "run" and any(arg.partition("=")[0] == "--restart" for arg in argv):
+        try:
+            argv = _restart_argv(argv)
+        except UsageError as exc:
+            if rank == 0:
+                print(f"wsph run: error: {exc}", file=sys.stderr)
+            return 2
     parser = build_parser(_scene_name(argv))
     args = parser.parse_args(argv)
+    args.argv = argv
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0

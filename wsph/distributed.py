@@ -324,9 +324,15 @@ class DistributedRun:
             and a margin of ``MARGIN`` supports at h_max (8 steps' motion where that is more), taken anew at each
             migration; a given reach below the search (and skin) is refused.
         migrate_every: the most steps between migrations, >= 1.
+        resume: ``(values, arrays)`` of a checkpoint (:meth:`snapshot`, or a one-domain solver's
+            :meth:`wsph.solver.Solver.snapshot` of a state in id order) whose particles ``state`` holds: the run goes
+            on from its time, steps and first time step with its h range, and takes its full Verlet lists (rows of
+            ids) where it has them, so that it steps as the run that wrote it would have, on any number of ranks.
+            None (the default): a new run.
     """
 
-    def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 50):
+    def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 50,
+                 resume=None):
         for name, bad, why in (("half_list", bool(config.half_list), "False"),
                                ("sort_every", config.sort_every != 0, "0"),
                                ("bodies", bool(config.bodies), "False"),
@@ -345,6 +351,10 @@ class DistributedRun:
         self._given_reach = reach
         h = state.h.numpy()
         self.h_range = (float(h.min()), float(np.median(h)), float(h.max()))  # the whole run's, on every rank
+        values, arrays = resume if resume is not None else ({}, {})
+        if resume is not None:
+            self.h_range = tuple(float(v) for v in values["h_range"])
+        self._walls = config.kernel_key().walls
         self._lists = config.kernel_key().neighbour_list  # Verlet lists, where the solver keeps them (the CPU)
         if self._lists:
             self._search = (1.0 + config.neighbour_skin) * config.support
@@ -363,14 +373,15 @@ class DistributedRun:
         lengths = [(a, config.box_hi[a] - config.box_lo[a]) for a in range(config.dim)
                    if config.is_periodic and config.periodic[a]]
         self._periods = lengths  # the periodic axes and their lengths [m], for the displacements
-        self.steps = 0
+        self.steps = int(values.get("steps", 0))
         self.migrations = 0  # migrations so far
         self.rebalances = 0  # migrations at which the cuts moved
         self._h_max = None  # the largest h at the last step [m]
         self._balanced_once = False
         self.migrated = 0  # particles that changed rank, all migrations together
-        self._clamps = 0  # energy clamp events of the solvers before the last migration, owned particles
-        self._dt0 = None
+        # energy clamp events of the solvers before the last migration, owned particles (a restart's on rank 0)
+        self._clamps = int(values.get("clamp_events", 0)) if comm.rank == 0 else 0
+        self._dt0 = values.get("dt0")
         if comm.rank == 0:  # the kernels compiled by one process, then loaded by the others (Warp builds a module
             import warp as wp  # in a folder of its own and renames it into the cache: N ranks would compile N times)
 
@@ -380,7 +391,11 @@ class DistributedRun:
                 wp.load_module(kernel.module, device=state.device)
         comm.Barrier()
         local = slabs.local_state(state, comm.rank)
-        self._start(local, slabs.domains[comm.rank].owned, MpiHalo.from_slabs(comm, slabs, local), None)
+        owned = slabs.domains[comm.rank].owned
+        lists = None
+        if values.get("lists") == "full" and self._lists:  # the whole run's rows, to the ids this rank holds
+            lists = self._local_rows(*_held_rows(arrays, state, local.ids.numpy(), owned))
+        self._start(local, owned, MpiHalo.from_slabs(comm, slabs, local), values.get("time"), lists)
         self._lists = self.solver.key.neighbour_list
 
     def _largest(self, value: float) -> float:
@@ -410,7 +425,7 @@ class DistributedRun:
         self._waited = 0.0
         self._halo_waited = halo.waited
         self.solver.steps = self.steps
-        if lists is not None:
+        if lists is not None and self.solver.key.neighbour_list:
             self.solver.adopt_lists(lists)
         self._x0 = local.x.numpy().copy()  # the positions at the migration
         self._since = 0  # steps since the migration
@@ -646,7 +661,7 @@ class DistributedRun:
             return None
         n = int(np.count_nonzero(ids < self.n_fluid))
         split = int(counts[:n].sum())
-        return {"count": counts[:n], "rows": where[:split], "wall_count": counts[n:] if self.solver.key.walls else
+        return {"count": counts[:n], "rows": where[:split], "wall_count": counts[n:] if self._walls else
                 np.zeros(0, dtype=np.int64), "wall_rows": where[split:], "x_ref": x_ref[:n]}
 
     def advance_to(self, t_end: float, callback=None, check_every: int = 10) -> None:
@@ -697,6 +712,36 @@ class DistributedRun:
     def key(self):
         return self.solver.key
 
+    def snapshot(self) -> tuple[dict, dict[str, np.ndarray]] | None:
+        """The run's own state beyond the particles, as :meth:`wsph.solver.Solver.snapshot` gives a one-domain
+        solver's, for the whole run in id order (the lists' rows are ids), on rank 0 (None on the others;
+        collective): with :meth:`refresh`'s whole state, a checkpoint that ``resume`` continues on any number of
+        ranks."""
+        values = {"time": self.time, "t_rates": self.time, "steps": self.steps, "dt0": self._dt0,
+                  "h_range": list(self.h_range), "clamp_events": self.clamp_events, "lists": None}
+        rows = self._rows_by_id() if self._lists else None
+        mine = np.flatnonzero(self.owned)
+        part = None
+        if rows is not None:
+            counts, starts, flat, x_ref = rows
+            part = (self.state.ids.numpy()[mine], counts[mine], flat[_ragged(starts[mine], counts[mine])], x_ref[mine])
+        parts = self.comm.gather(part, root=0)
+        if parts is None:
+            return None
+        if rows is None:
+            return values, {}
+        ids = np.concatenate([p[0] for p in parts])
+        counts = np.concatenate([p[1] for p in parts])
+        flat = np.concatenate([p[2] for p in parts])
+        x_ref = np.concatenate([p[3] for p in parts])
+        order = np.argsort(ids)
+        counts, flat = counts[order], flat[_ragged((np.cumsum(counts) - counts)[order], counts[order])]
+        n, split = self.n_fluid, int(counts[: self.n_fluid].sum())
+        values["lists"] = "full"
+        return values, {"lists/count": counts[:n], "lists/rows": flat[:split],
+                        "lists/wall_count": counts[n:] if self._walls else np.zeros(0, dtype=counts.dtype),
+                        "lists/wall_rows": flat[split:], "lists/x_ref": x_ref[order][:n]}
+
     def refresh(self, whole: ParticleState) -> None:
         """Every per-particle array of ``whole`` (the scene's particles in id order, on rank 0; None elsewhere)
         from the particles each rank owns."""
@@ -731,6 +776,18 @@ class DistributedRun:
             return None
         ids = np.concatenate([p[0] for p in parts])
         return np.concatenate([p[1] for p in parts])[np.argsort(ids)]
+
+
+def _held_rows(arrays: dict, whole: ParticleState, ids: np.ndarray, owned: np.ndarray):
+    """(ids, counts, rows, x_ref) of the particles ``ids`` a rank holds, from a checkpoint's whole-run lists (rows
+    of ids, the state in id order): an owned particle's row, none for a ghost; the fixed particles' x_ref their
+    positions."""
+    counts = np.concatenate([arrays["lists/count"], arrays["lists/wall_count"]]).astype(np.int64)
+    counts = np.pad(counts, (0, whole.n - len(counts)))  # no wall rows without walls
+    flat = np.concatenate([arrays["lists/rows"], arrays["lists/wall_rows"]]).astype(np.int64)
+    x_ref = np.concatenate([arrays["lists/x_ref"], whole.x.numpy()[whole.n_active:]])
+    held = np.where(owned, counts[ids], 0)
+    return ids, held, flat[_ragged((np.cumsum(counts) - counts)[ids], held)], x_ref[ids]
 
 
 def _ragged(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:

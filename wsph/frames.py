@@ -55,6 +55,8 @@ class StageWriter:
         mu: the mean molecular weight [-] for the ``temperature`` primvar (with an energy equation;
             :func:`wsph.eos.temperature`).
         flush_seconds: save the stage at least this often [s of wall time].
+        resume: ``(frames, t)``: continue the stage at ``path`` after its first ``frames`` frames, the last at time
+            ``t`` [s] (a run restarted from a checkpoint, :class:`wsph.usd.UsdWriter`'s ``resume``), or None.
 
     Attributes:
         solver, probes: as given.
@@ -62,7 +64,8 @@ class StageWriter:
     """
 
     def __init__(self, solver, path, fps: float, probes=None, metadata=None,
-                 frames_per_chunk: int | None = FRAMES_PER_CHUNK, mu: float = 1.0, flush_seconds: float = 5.0):
+                 frames_per_chunk: int | None = FRAMES_PER_CHUNK, mu: float = 1.0, flush_seconds: float = 5.0,
+                 resume=None):
         state = solver.state
         if probes is not None and probes.state is not state:
             raise ValueError("probes must be over the solver's state (Probes(solver.state, ...))")
@@ -86,7 +89,7 @@ class StageWriter:
                                 boundary_masses=m[boundary] if len(boundary) else None, boundary_ids=ids[boundary],
                                 metadata=meta, flush_seconds=flush_seconds, frames_per_chunk=frames_per_chunk,
                                 probes=probes.names if probes is not None else None, bodies=shapes,
-                                varying=self._varying)
+                                varying=self._varying, resume=resume)
 
     @property
     def stage(self):

@@ -14,18 +14,21 @@ import time
 import numpy as np
 
 from .bodies import BodyLog
+from .checkpoint import CheckpointError, as_json, checkpoint_path, load
+from .checkpoint import write as write_checkpoint
 from .frames import FRAMES_PER_CHUNK, StageWriter
 from .probes import PROBE_FITS, Probes
 from .solver import Solver
 from .usd import check_output_path
 
-__all__ = ["run_scene", "RunResult", "FRAMES_PER_CHUNK", "probes_csv_path", "bodies_csv_path"]
+__all__ = ["run_scene", "RunResult", "FRAMES_PER_CHUNK", "probes_csv_path", "bodies_csv_path", "checkpoint_path"]
 
 
 @dataclasses.dataclass
 class RunResult:
-    """What a run did: steps, wall time [s], particles, final time [s], score, frames written, and the probes
-    (:class:`wsph.probes.Probes` with their recorded rows) and the CSV they went to, where the run had any, and
+    """What a run did: steps (after a restart: those since), wall time [s], particles, final time [s], score, frames
+    written, and the probes (:class:`wsph.probes.Probes` with their recorded rows) and the CSV they went to, where
+    the run had any, and
     the bodies' log (:class:`wsph.bodies.BodyLog`, a row per frame) and its CSV, where it had bodies; with an energy
     equation the energy clamp events (:attr:`wsph.solver.Solver.clamp_events`), else None. ``score_units``: the
     unit of each score that has one (the scene's ``SCORE_UNITS``); ``score_note``: why the score means nothing
@@ -116,10 +119,119 @@ class _Whole:
         return self._run.time
 
 
+def _collective(comm, make):
+    """``make()`` on every rank (``comm``, or one process where None); a failure on any rank raised on all alike, a
+    :class:`~wsph.checkpoint.CheckpointError` as such (one line on the command line)."""
+    if comm is None:
+        return make()
+    failure, made = None, None
+    try:
+        made = make()
+    except Exception as exc:  # noqa: BLE001 - raised again on every rank below
+        failure = (isinstance(exc, CheckpointError), f"{exc}" if isinstance(exc, CheckpointError) else
+                   f"{type(exc).__name__}: {exc}")
+    failures = [(q, f) for q, f in enumerate(comm.allgather(failure)) if f is not None]
+    if failures:
+        q, (checkpoint, message) = failures[0]
+        raise CheckpointError(message) if checkpoint else RuntimeError(f"rank {q}: {message}")
+    return made
+
+
+def _read_restart(path, name: str, params: dict, options: dict, out) -> tuple[str, dict, dict]:
+    """(the path read, meta, arrays) of the checkpoint to restart from, refused (CheckpointError, one line) where
+    it is of another scene, other parameters or other run options, or where the stage it continues is missing."""
+    read, meta, arrays = load(path)
+    if meta.get("scene") != name:
+        raise CheckpointError(f"checkpoint {read} is of scene {meta.get('scene')!r}, not {name!r}")
+    for what, theirs, ours in (("parameter", meta.get("parameters", {}), as_json(params)),
+                               ("run option", meta.get("options", {}), options)):
+        for key in sorted(set(theirs) | set(ours)):
+            if theirs.get(key) != ours.get(key):
+                raise CheckpointError(f"checkpoint {read} is of another run of {name}: its {what} {key} is "
+                                      f"{theirs.get(key)!r}, this run's {ours.get(key)!r}")
+    if out is not None and meta.get("frames", 0) and not os.path.isfile(out):
+        raise CheckpointError(f"checkpoint {read}: the stage it continues, {out}, is not there")
+    return read, meta, arrays
+
+
+def _restore_state(state, resumed, in_id_order: bool) -> None:
+    """The checkpoint's particles into ``state`` (in id order where ``in_id_order``: a run split over ranks takes
+    them so); CheckpointError where they do not fit the scene's."""
+    import warp as wp
+
+    from .distributed import per_particle_arrays
+    from .state import OPTIONAL
+
+    read, meta, arrays = resumed
+    names = per_particle_arrays(state)
+    stored = {key[len("state/"):]: values for key, values in arrays.items() if key.startswith("state/")}
+    fits = set(names) <= set(stored) <= set(names) | set(OPTIONAL)  # a solver's scratch arrays as well
+    if not fits or any(stored[n].shape != getattr(state, n).numpy().shape for n in names):
+        raise CheckpointError(f"checkpoint {read}: its particles do not fit the scene's ({len(stored.get('x', []))} "
+                              f"for {state.n}, or other arrays)")
+    for n in set(stored) - set(names):  # allocated by the solver that wrote it (e.g. the half lists' scratch)
+        setattr(state, n, wp.zeros(state.n, dtype=OPTIONAL[n], device=state.device))
+    names = sorted(stored)
+    order = np.argsort(stored["ids"], kind="stable")
+    if not in_id_order or np.array_equal(order, np.arange(state.n)):
+        order = None
+    elif meta["solver"].get("lists"):  # the rows are indices of the stored order
+        meta["solver"]["lists"] = None
+    if in_id_order and not meta.get("split"):
+        import warnings
+
+        warnings.warn(f"checkpoint {read} is of a one-process run (half lists, re-sorting): split over ranks it "
+                      "continues to round-off, not bit for bit", stacklevel=3)
+    for n in names:
+        getattr(state, n).assign(stored[n] if order is None else stored[n][order])
+
+
+def _records(scene) -> dict:
+    """What a scene's ``monitor`` has recorded for its score: its lists that are no parameter (``front``,
+    ``history``, ...)."""
+    return {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene)
+            if not f.init and not f.name.startswith("_") and isinstance(getattr(scene, f.name), list)}
+
+
+def _restore_logs(resumed, probes, bodies, scene) -> None:
+    """The probes' readings, the bodies' rows and the scene's records up to the checkpoint."""
+    meta, arrays = resumed[1], resumed[2]
+    for name, rows in _records(scene).items():
+        rows[:] = [tuple(row) if isinstance(row, list) else row for row in meta.get("records", {}).get(name, [])]
+    if probes is not None and "log/probe_times" in arrays:
+        probes.times = [float(t) for t in arrays["log/probe_times"]]
+        probes.rows = list(arrays["log/probe_rows"])
+    if bodies is not None and "bodies_log" in meta:
+        bodies.times = [float(t) for t in meta["bodies_log"]["times"]]
+        bodies.rows = [dict(row) for row in meta["bodies_log"]["rows"]]
+
+
+def _checkpoint_of(solver, state, comm, scene, name, params, options, writer, probes, bodies, extra, cfg):
+    """(meta, arrays) of a checkpoint of the run as it stands, on the process that writes (None, None on the
+    other ranks; collective). A split run's ``state`` is its whole state, just refreshed."""
+    from .distributed import per_particle_arrays
+
+    snap = solver.snapshot()
+    if snap is None:
+        return None, None
+    values, arrays = snap
+    arrays.update({f"state/{n}": getattr(state, n).numpy() for n in per_particle_arrays(state)})
+    meta = {"scene": name, "parameters": as_json(params), "options": options, "time": solver.time,
+            "steps": solver.steps, "frames": writer.frames if writer is not None else 0, "solver": values,
+            "split": not cfg.half_list and cfg.sort_every == 0, "ranks": 1 if comm is None else comm.size,
+            "extra": as_json(extra or {}), "records": as_json(_records(scene))}
+    if probes is not None:
+        arrays["log/probe_times"], arrays["log/probe_rows"] = probes.table()
+    if bodies is not None:
+        meta["bodies_log"] = {"times": bodies.times, "rows": bodies.rows}
+    return meta, arrays
+
+
 def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progress: bool | None = None,
               extra_metadata=None, interrupt_between_steps: bool = False, measures=(),
               probes_every_step: bool = False, probe_fit: str = "shepard", single_file: bool = False,
-              built=None, progress_every: float | None = None, comm=None) -> RunResult:
+              built=None, progress_every: float | None = None, comm=None, checkpoint_every: float | None = None,
+              checkpoint=None, restart=None) -> RunResult:
     """Run ``scene`` to its ``t_end``, writing frames every 1/fps [s] of simulation time to ``out``.
 
     ``progress``: show a tqdm bar (default: when stderr is a terminal). ``progress_every``: where no bar is
@@ -148,6 +260,17 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     which sets what it needs of the configuration); every rank calls this alike, rank 0 writes the frames (the
     particles the ranks own, gathered), reads the probes and gauges from them and scores the run; the others
     return the same result without the score or the probes. Bodies and open boundaries are refused there.
+
+    ``checkpoint_every``: write a checkpoint (:mod:`wsph.checkpoint`: the run's complete state, atomically, the one
+    before kept) at the first frame at or after every multiple of this many seconds [s] of simulation time, to
+    ``checkpoint`` (default ``DIR/STEM.checkpoint.npz`` beside ``out``); None: none. ``restart``: a checkpoint to
+    continue from, written by a run of the same scene, parameters, frame rate and probes (refused in one line
+    otherwise, and where it is of another wsph version; a corrupt or truncated one gives way to the one before it,
+    with a warning): the run goes on from its time, the stage at ``out`` continues after the checkpoint's frame
+    (the frames before it are not rewritten), and every later frame, probe reading and body row equals the
+    uninterrupted run's bit for bit on the CPU — with any number of threads, and on any number of ranks where the
+    checkpoint's run was split over ranks (their configuration: full lists, no re-sorting; a one-process run's
+    checkpoint continues on ranks to round-off).
     """
     if probe_fit not in PROBE_FITS:
         raise ValueError(f"probe_fit must be one of {', '.join(PROBE_FITS)}, got {probe_fit!r}")
@@ -156,33 +279,62 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         raise ValueError(f"fps must be positive and finite, got {fps!r}")
     if out is not None:
         out = check_output_path(out)
+    if checkpoint_every is not None:
+        checkpoint_every = float(checkpoint_every)
+        if not (math.isfinite(checkpoint_every) and checkpoint_every > 0.0):
+            raise ValueError(f"checkpoint_every must be a positive, finite time [s], got {checkpoint_every!r}")
+        if checkpoint is None and out is None:
+            raise ValueError("checkpoint_every needs a checkpoint path or an out to put it beside")
+    checkpoint = None if checkpoint_every is None else os.fspath(checkpoint or checkpoint_path(out))
+    lead = comm is None or comm.rank == 0  # the process that writes, shows progress and scores
+    params = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.init}
+    measures = list(measures) + list(scene.measures() if hasattr(scene, "measures") else [])
+    options = as_json({"fps": fps, "measures": measures, "probe_fit": probe_fit,
+                       "probes_every_step": probes_every_step})
+    resumed = None
+    if restart is not None:  # read (rank 0) and checked before anything is built or written
+        resumed = _collective(comm, lambda: _read_restart(restart, name, params, options, out) if lead else None)
+        if comm is not None:
+            resumed = comm.bcast(resumed, root=0)
     cfg, state = scene.build(device) if built is None else built
     probes = None
-    measures = list(measures) + list(scene.measures() if hasattr(scene, "measures") else [])
-    lead = comm is None or comm.rank == 0  # the process that writes, shows progress and scores
     if comm is not None:
         from .distributed import DistributedRun, distributed_config
 
         cfg = distributed_config(cfg)
+    elif resumed is not None and resumed[1]["split"]:  # the ranks' configuration, as the run that wrote it
+        cfg = dataclasses.replace(cfg, half_list=False, sort_every=0)
+    if resumed is not None:
+        _restore_state(state, resumed, in_id_order=comm is not None)
     if measures:
         if not hasattr(scene, "probe_domain"):
             raise ValueError(f"scene {name!r} has no probes or gauges (only the liquid scenes with a tank do)")
         probes = Probes(state, cfg.kernel, float(np.median(state.h.numpy()[: state.n_active])), cfg.dim, measures,
                         scene.probe_domain(), gravity=cfg.gravity, fit=probe_fit, device=device)
-    solver = Solver(cfg, state) if comm is None else DistributedRun(comm, cfg, state)
+    if resumed is None:
+        solver = Solver(cfg, state) if comm is None else DistributedRun(comm, cfg, state)
+    else:
+        values = resumed[1]["solver"]
+        if comm is None:
+            solver = Solver(cfg, state, time=values["time"], h_range=values["h_range"])
+            solver.restore(values, resumed[2])
+        else:
+            solver = DistributedRun(comm, cfg, state, resume=(values, resumed[2]))
     view = solver if comm is None else _Whole(state, cfg, solver)  # what the writer and the scene read
     bodies = BodyLog(state.bodies) if state.bodies is not None else None
     writer = None
+    if resumed is not None:
+        _restore_logs(resumed, probes, bodies, scene)
     if out is not None and lead:
-        params = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.init}
         meta = {"wsph": {"scene": name, "parameters": params}}
         if probes is not None:
             meta["wsph"]["probe_fit"] = probe_fit
         if extra_metadata:
             meta["wsph"].update(extra_metadata)
+        resume = None if resumed is None else (resumed[1]["frames"], resumed[1]["solver"]["time"])
         writer = StageWriter(view, out, fps, probes=probes, metadata=meta, frames_per_chunk=FRAMES_PER_CHUNK,
-                             mu=getattr(scene, "mu", 1.0))
-        if hasattr(scene, "add_to_stage"):  # e.g. the geometry of a scene authored in USD
+                             mu=getattr(scene, "mu", 1.0), resume=resume)
+        if hasattr(scene, "add_to_stage") and resume is None:  # e.g. the geometry of a scene authored in USD
             scene.add_to_stage(writer.stage, out)
 
     def write(t):
@@ -201,12 +353,29 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     frame_times = [k / fps for k in range(1, n_frames + 1)]
     if not frame_times or frame_times[-1] < scene.t_end * (1 - 1e-9):
         frame_times.append(scene.t_end)
+    t0, steps0 = solver.time, solver.steps  # a restart's
+    frame_times = [t for t in frame_times if t > t0 * (1 + 1e-12)]  # a restart goes on after its frame
+    next_checkpoint = [math.inf if checkpoint_every is None else checkpoint_every * (math.floor(t0 / checkpoint_every
+                                                                                                + 1e-9) + 1)]
+
+    def take_checkpoint(t):
+        if t < next_checkpoint[0] * (1 - 1e-12) or t >= scene.t_end * (1 - 1e-12):
+            return
+        next_checkpoint[0] = checkpoint_every * (math.floor(t / checkpoint_every + 1e-9) + 1)
+        if writer is not None:
+            writer.writer.save()  # the frames up to the checkpoint on the disk first
+        meta, arrays = _checkpoint_of(solver, state, comm, scene, name, params, options, writer, probes, bodies,
+                                      extra_metadata, cfg)
+        if lead:
+            _collective(comm, lambda: write_checkpoint(checkpoint, meta, arrays))
+        else:
+            _collective(comm, lambda: None)
     show = lead and (sys.stderr.isatty() if progress is None else progress)
     bar = None
     if show:
         from tqdm import tqdm
 
-        bar = tqdm(total=scene.t_end, unit="s(sim)", bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s "
+        bar = tqdm(total=scene.t_end, initial=t0, unit="s(sim)", bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s "
                    "[{elapsed}<{remaining}] {postfix}", file=sys.stderr)
     start = time.perf_counter()
     monitor = getattr(scene, "monitor", None)
@@ -217,7 +386,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         if bar is not None or progress_every is None or not lead or now - logged[0] < progress_every:
             return
         logged[0] = now
-        left = (now - start) * (scene.t_end - so.time) / max(so.time, 1e-30)
+        left = (now - start) * (scene.t_end - so.time) / max(so.time - t0, 1e-30)
         print(f"{name}: t = {so.time:.4g} of {scene.t_end:g} s, {so.steps} steps, {state.n_active} particles, "
               f"{now - start:.0f} s wall, about {left:.0f} s left", file=sys.stderr, flush=True)
     with _interrupt_between_steps(interrupt_between_steps) as between_steps:
@@ -234,13 +403,15 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                 probes.record(so.time)
 
         try:
-            write(0.0)
+            if resumed is None:
+                write(0.0)
             for k, t_frame in enumerate(frame_times):
                 solver.advance_to(t_frame, callback=callback)
                 write(solver.time)
+                take_checkpoint(solver.time)
                 if bar is not None:
                     bar.update(solver.time - bar.n)
-                    rate = solver.steps / max(time.perf_counter() - start, 1e-9)
+                    rate = (solver.steps - steps0) / max(time.perf_counter() - start, 1e-9)
                     bar.set_postfix_str(f"frames {k + 2}, {rate:.0f} steps/s")
         finally:  # the frames so far are saved on an error or an interrupt too
             if writer is not None:
@@ -257,7 +428,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     clamps = solver.clamp_events if solver.key.energy else None
     score = scene.score(state, solver.time) if hasattr(scene, "score") and lead else {}
     probes = probes if lead else None  # the whole state, and so the readings, are rank 0's
-    return RunResult(solver.steps, wall, state.n_active, solver.time, score,
+    return RunResult(solver.steps - steps0, wall, state.n_active, solver.time, score,
                      writer.frames if writer is not None else 0, probes,
                      probes_csv_path(out) if probes is not None and out is not None else None, bodies,
                      bodies_csv_path(out) if bodies is not None and out is not None else None,

@@ -431,6 +431,7 @@ class Solver:
         h_lo, h_mid, h_hi = (float(h) for h in h_range)
         if not (0.0 < h_lo <= h_mid <= h_hi < math.inf):
             raise ValueError(f"h_range must be (smallest, median, largest) h, 0 < ... < inf [m], got {h_range!r}")
+        self.h_range = (h_lo, h_mid, h_hi)
         self.bodies = state.bodies
         if config.force_reference_pressure != 0.0 and state.bodies is not None:
             dynamic = [b.name for b in state.bodies.bodies if b.motion == "dynamic"]
@@ -532,6 +533,7 @@ class Solver:
         self._list_slack = 0.5 * config.neighbour_skin * config.support * h_lo  # skin H / 2
         self._cell_order = wp.empty(state.n, dtype=wp.int32, device=self.device)
         self.steps = 0
+        self._clamps_before = 0  # energy clamp events before a restart (restore)
         if time is None:
             if config.sort_every:
                 self.sort()
@@ -770,13 +772,19 @@ class Solver:
         """Take neighbour lists as :meth:`recorded_lists` gives them (indices into this solver's state) as this
         solver's, recorded at their ``x_ref``: the passes loop over them until a particle moves half the skin
         from there. Full lists only (``ValueError`` with half lists or where the solver keeps none)."""
-        s, lists = self.state, self.lists
-        if not self.key.neighbour_list or self.key.half_list or self._n_ref != s.n_active:
+        if not self.key.neighbour_list or self.key.half_list or self._n_ref != self.state.n_active:
             raise ValueError("adopt_lists takes full neighbour lists, for a solver that keeps them (fixed h, CPU, "
                              "no half lists, no moving bodies)")
-        for name, rows, n in (("count", "rows", s.n_active), ("wall_count", "wall_rows", lists.wall_count.shape[0])):
-            if recorded[name].shape != (n,) or recorded[rows].shape != (int(recorded[name].sum()),):
-                raise ValueError(f"recorded lists: {name} must have {n} entries and {rows} their sum")
+        self._adopt(recorded)
+
+    def _adopt(self, recorded: dict[str, np.ndarray]) -> None:
+        """Lists from their rows (``count``, ``rows``, ``wall_count``, ``wall_rows``, ``x_ref``), valid from now."""
+        lists = self.lists
+        for name, rows, n in (("count", "rows", lists.nbr_count.shape[0]),
+                              ("wall_count", "wall_rows", lists.wall_count.shape[0]), ("x_ref", None, self._n_ref)):
+            if recorded[name].shape[0] != n or (rows and recorded[rows].shape != (int(recorded[name].sum()),)):
+                raise ValueError(f"recorded lists: {name} must have {n} entries" + (f" and {rows} their sum" if rows
+                                                                                     else ""))
         for counts, rows, count_array, start_array, flat in (
                 (recorded["count"], recorded["rows"], lists.nbr_count, lists.nbr_start, "nbr"),
                 (recorded["wall_count"], recorded["wall_rows"], lists.wall_count, lists.wall_start, "wall_nbr")):
@@ -785,8 +793,71 @@ class Solver:
             start_array.assign(np.cumsum(counts, dtype=np.int32) - counts)
             rows = np.concatenate([rows, [0]]).astype(np.int32)  # never empty
             setattr(lists, flat, wp.array(rows, dtype=int, device=self.device))
-        self._x_ref.assign(recorded["x_ref"])
+        self._x_ref.assign(np.asarray(recorded["x_ref"], dtype=np.float32))
         self._list_valid = True
+
+    # the bodies' arrays that change as a run goes on (the rest is the bodies' description)
+    BODY_STATE = ("position", "orientation", "velocity", "angular_velocity", "velocity_pred", "angular_velocity_pred",
+                  "acceleration", "angular_acceleration", "force", "shear_force", "torque")
+    OPEN_STATE = ("free", "count", "flow", "outlet")  # the open boundaries' bookkeeping
+
+    def snapshot(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """What the solver carries beyond the particles, for a checkpoint (:mod:`wsph.checkpoint`): ``(values,
+        arrays)`` — the time [s], the steps, the first time step [s], the smoothing lengths that size the grid and
+        the lists (``h_range``), the energy clamp events, and, where the lists are valid, the lists' rows (indices
+        into the state as it stands) and reference positions [m]; the bodies' and the open boundaries' arrays.
+        :meth:`restore` takes them back into a solver over the same particles."""
+        values = {"time": self.time, "t_rates": self._t_rates, "steps": self.steps, "dt0": self._dt0,
+                  "h_range": list(self.h_range), "clamp_events": self.clamp_events, "lists": None}
+        arrays = {}
+        lists = self.lists
+        if self.key.neighbour_list and self._list_valid:
+            count, wall_count = lists.nbr_count.numpy(), lists.wall_count.numpy()
+            arrays = {"lists/count": count, "lists/rows": lists.nbr.numpy()[: int(count.sum())],
+                      "lists/wall_count": wall_count,
+                      "lists/wall_rows": lists.wall_nbr.numpy()[: int(wall_count.sum())],
+                      "lists/x_ref": self._x_ref.numpy()}
+            values["lists"] = "half" if self.key.half_list else "full"
+            if self.key.half_list:
+                arrays["lists/gap"] = lists.gap.numpy()
+                values.update(chunk=lists.chunk, next_chunk=self._next_chunk, list_gap=self._list_gap)
+        if self.bodies is not None:
+            arrays.update({f"bodies/{name}": getattr(self.bodies, name).numpy() for name in self.BODY_STATE})
+        if self.open is not None:
+            arrays.update({f"open/{name}": getattr(self.open, name).numpy() for name in self.OPEN_STATE})
+        return values, {name: np.array(a, copy=True) for name, a in arrays.items()}
+
+    def restore(self, values: dict, arrays: dict[str, np.ndarray]) -> None:
+        """Take back what :meth:`snapshot` gave, into a solver built over the same particles (their arrays as the
+        snapshot's state held them) with ``time=values["time"]`` and ``h_range=values["h_range"]``: it then steps
+        as the snapshot's solver would have, bit for bit. Lists of the other kind than this solver's (half or full)
+        are left out: the first step records them anew (round-off apart, the same run). ``ValueError`` where an
+        array does not fit."""
+        if [float(v) for v in values["h_range"]] != list(self.h_range):
+            raise ValueError(f"restore: the solver must be built with h_range={values['h_range']}, got "
+                             f"{list(self.h_range)}")
+        self.time, self._t_rates, self.steps = float(values["time"]), float(values["t_rates"]), int(values["steps"])
+        self._dt0 = None if values["dt0"] is None else float(values["dt0"])
+        self.params.clamps.zero_()
+        self._clamps_before = int(values["clamp_events"])
+        for prefix, owner, names in (("bodies", self.bodies, self.BODY_STATE), ("open", self.open, self.OPEN_STATE)):
+            for name in names if owner is not None else ():
+                target = getattr(owner, name)
+                given = arrays.get(f"{prefix}/{name}")
+                if given is None or len(given) != target.shape[0]:
+                    raise ValueError(f"restore: {prefix}/{name} must have shape {target.shape}, got "
+                                     f"{None if given is None else given.shape}")
+                target.assign(given)
+        kind = values.get("lists")
+        self._list_valid = False
+        if kind is None or not self.key.neighbour_list or (kind == "half") != self.key.half_list:
+            return
+        recorded = {name: arrays[f"lists/{name}"] for name in ("count", "rows", "wall_count", "wall_rows", "x_ref")}
+        self._adopt(recorded)
+        if kind == "half":
+            self.lists.gap.assign(arrays["lists/gap"])
+            self.lists.chunk, self._next_chunk = int(values["chunk"]), int(values["next_chunk"])
+            self._list_gap = int(values["list_gap"])
 
     def _rows(self, count: wp.array, start: wp.array, rows: wp.array) -> wp.array:
         """Row starts from the counts (compressed rows), and the rows' array, grown if it is too short."""
@@ -863,7 +934,7 @@ class Solver:
     def clamp_events(self) -> int:
         """How many times an internal energy went below 0 and was set to 0 in the kicks since the start (0 without
         an energy equation): the energy the clamps added is not the scheme's (one host read)."""
-        return int(self.params.clamps.numpy().sum())
+        return self._clamps_before + int(self.params.clamps.numpy().sum())
 
     def stable_dt(self) -> float:
         """The largest stable time step [s] (Courant and force criteria) at the current state."""

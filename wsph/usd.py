@@ -154,10 +154,16 @@ class UsdWriter:
         flush_seconds: save the stage at least this often [s of wall time].
         frames_per_chunk: None to keep every sample in the root layer; else the number of frames per
             chunk layer (bounded memory, see the module docstring).
+        resume: ``(frames, t)``: continue the stage at ``path`` that a writer with the same arguments wrote, whose
+            first ``frames`` frames end at time ``t`` [s] (a run restarted from a checkpoint): the frames up to t
+            stay as they are, what the file holds after t is dropped (a later chunk no longer listed, a body's later
+            samples cleared) and the next frame goes to a new chunk. Needs ``frames_per_chunk``; None (the
+            default): a new stage.
     """
 
     def __init__(self, path, fps, masses, fields=(), ids=None, boundary_masses=None, boundary_ids=None,
-                 metadata=None, flush_seconds=5.0, frames_per_chunk=None, probes=None, bodies=None, varying=False):
+                 metadata=None, flush_seconds=5.0, frames_per_chunk=None, probes=None, bodies=None, varying=False,
+                 resume=None):
         self.path = check_output_path(path)
         fps = float(fps)
         if not (np.isfinite(fps) and fps > 0.0):
@@ -167,16 +173,24 @@ class UsdWriter:
         self.fps = fps
         masses = None if varying else _host(masses)
         self.fields = list(fields)
-        self.stage = Usd.Stage.CreateNew(self.path)
+        if resume is not None and frames_per_chunk is None:
+            raise ValueError("resume needs frames_per_chunk (a stage of chunk layers)")
+        if resume is not None and not os.path.isfile(self.path):
+            raise ValueError(f"resume: {self.path} is not there to continue")
+        self.stage = Usd.Stage.Open(self.path) if resume is not None else Usd.Stage.CreateNew(self.path)
         stage = self.stage
-        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-        UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-        stage.SetTimeCodesPerSecond(fps)
-        stage.SetFramesPerSecond(fps)
-        world = UsdGeom.Xform.Define(stage, "/World")
-        stage.SetDefaultPrim(world.GetPrim())
-        if metadata:
-            stage.GetRootLayer().customLayerData = _to_custom(metadata)
+        if resume is not None and stage.GetTimeCodesPerSecond() != fps:
+            raise ValueError(f"resume: {self.path} has {stage.GetTimeCodesPerSecond():g} frames per second, not "
+                             f"{fps:g}")
+        if resume is None:
+            UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+            UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+            stage.SetTimeCodesPerSecond(fps)
+            stage.SetFramesPerSecond(fps)
+            world = UsdGeom.Xform.Define(stage, "/World")
+            stage.SetDefaultPrim(world.GetPrim())
+            if metadata:
+                stage.GetRootLayer().customLayerData = _to_custom(metadata)
         self._ids = {"/World/fluid": None if varying else np.arange(len(masses)) if ids is None else ids}
         self._masses = {"/World/fluid": masses}
         if boundary_masses is not None and len(boundary_masses):
@@ -199,7 +213,8 @@ class UsdWriter:
             UsdGeom.Xform.Define(stage, "/World/bodies")
         for name, (points, widths) in (bodies or {}).items():
             xform = UsdGeom.Xform.Define(stage, f"/World/bodies/{name}")
-            ops = (xform.AddTranslateOp(), xform.AddOrientOp())
+            ops = tuple(xform.GetOrderedXformOps()) if resume is not None else (xform.AddTranslateOp(),
+                                                                                 xform.AddOrientOp())
             shape = UsdGeom.Points.Define(stage, f"/World/bodies/{name}/geometry")
             shape.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(_host(points)))
             shape.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(_host(widths)))
@@ -221,6 +236,25 @@ class UsdWriter:
         self._last = None
         self.flush_seconds = float(flush_seconds)
         self._last_save = _time.monotonic()
+        if resume is not None:
+            self._resume(int(resume[0]), self.time_code(resume[1]))
+
+    def _resume(self, frames: int, last: float) -> None:
+        """Continue after the stage's frames up to time code ``last``: its chunks that start after it unlisted,
+        every later sample of a body's pose cleared, the next frame in a new chunk."""
+        clips = Usd.ClipsAPI(self.root_prims["/World/fluid"].prim.GetPrim())
+        assets, active = clips.GetClipAssetPaths(), clips.GetClipActive()
+        kept = [(float(code), int(k)) for code, k in active if float(code) <= last]
+        if not kept or [k for _, k in kept] != list(range(len(kept))):
+            raise ValueError(f"resume: {self.path} holds no frame at time code {last:g} to continue from")
+        self._clip_assets = [a.path for a in assets][: len(kept)]
+        self._clip_active = kept
+        self._first, self._last, self.frames = float(self.stage.GetStartTimeCode()), last, frames
+        for ops in self._bodies.values():
+            for op in ops:
+                for code in op.GetAttr().GetTimeSamples():
+                    if code > last:
+                        op.GetAttr().ClearAtTime(code)
 
     @property
     def has_boundary(self) -> bool:
@@ -241,7 +275,10 @@ class UsdWriter:
         if self._chunk is None or self._chunk[2] >= self.frames_per_chunk:
             self._finish_chunk()
             name = f"chunk.{len(self._clip_assets):05d}.usdc"
-            chunk = Usd.Stage.CreateNew(os.path.join(self.chunk_dir, name))
+            file = os.path.join(self.chunk_dir, name)
+            if os.path.exists(file):  # a chunk after the frame a resumed stage continues from: its frames go
+                os.remove(file)
+            chunk = Usd.Stage.CreateNew(file)
             prims = {p: _PointsPrim(chunk, p, self._fields[p], self._ids[p]) for p in self._ids}
             self._chunk = [chunk, prims, 0]
             self._clip_assets.append(f"./{os.path.basename(self.chunk_dir)}/{name}")
