@@ -2,7 +2,8 @@
 REACH MIGRATE_EVERY``: the halo in supports at the largest h, or ``auto`` for the run's own, and the most steps
 between migrations; ``WSPH_TEST_DROP=STAGE:ARRAY`` leaves an array, or every one with ``*``, out of a stage's
 exchange) against the one-process run of rank 0, which prints ``identical`` or ``differ`` with the largest
-difference, then how many particles changed rank, the migrations and the moves of the cuts (tests/test_mpi.py);
+difference, then how many particles changed rank, the migrations, the moves of the cuts and the most ranks that owned a
+body's wall particles at once (tests/test_mpi.py);
 ``refused`` and the message where the run refuses.
 """
 
@@ -15,13 +16,16 @@ from mpi4py import MPI
 
 from wsph import distributed
 from wsph.distributed import DistributedRun, distributed_config
-from wsph.scenes import DamBreak, Sedov, ShockTube, TaylorGreen
+from wsph.scenes import DamBreak, FloatingBody, Sedov, ShockTube, TaylorGreen, WaveTank
 from wsph.solver import SimulationDiverged, Solver
 
 SCENES = {"dam-break": lambda: DamBreak(particles=1800), "dam-break-grid": lambda: DamBreak(particles=1800),
           "taylor-green": lambda: TaylorGreen(particles=1600),
           "dam-break-3d": lambda: DamBreak(dim=3, particles=3000), "shock-tube": lambda: ShockTube(particles=200),
-          "sedov": lambda: Sedov(particles=1600)}
+          "sedov": lambda: Sedov(particles=1600),
+          "floating-body": lambda: FloatingBody(particles=1600, release_height=0.05),  # dynamic, its walls cut
+          "wave-tank": lambda: WaveTank(particles=1200)}  # a kinematic piston (a trajectory on every rank)
+BODIES = ("position", "orientation", "velocity", "angular_velocity", "force", "torque")
 FIELDS = ("x", "v", "rho", "p", "a", "h")
 
 
@@ -61,6 +65,13 @@ def diverge_on_the_last_rank(steps: int) -> int:
     return 0
 
 
+def _body_spans(run) -> int:
+    """How many ranks own wall particles of a body now (collective; 0 without bodies)."""
+    if run.solver.bodies is None:
+        return 0
+    return run.comm.allreduce(int(np.any(run.owned & (run.state.body.numpy() >= 0))))
+
+
 def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
     if name == "diverge":
         return diverge_on_the_last_rank(steps)
@@ -72,6 +83,8 @@ def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
         for _ in range(steps):
             one.step(one.stable_dt())
         reference = by_id(one.state)
+        if one.bodies is not None:
+            reference["bodies"] = {name: getattr(one.bodies, name).numpy() for name in BODIES}
     comm.Barrier()
     cfg, state = build(name)
     halo = None if reach == "auto" else float(reach) * cfg.support * float(state.h.numpy().max())
@@ -83,16 +96,20 @@ def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
     try:
         run = DistributedRun(comm, cfg, state, reach=halo, migrate_every=migrate_every)
         migrations = 0
+        spans = _body_spans(run)
         for _ in range(steps):
             run.step()
             if run.migrations > migrations:  # a migration before this step
                 run.check()  # every particle owned once
                 migrations = run.migrations
+                spans = max(spans, _body_spans(run))
     except (RuntimeError, ValueError) as exc:  # raised on every rank alike
         if comm.rank == 0:
             print("refused", exc)
         return 0
     parts = comm.gather(by_id(run.state, run.owned[: run.state.n_active]), root=0)
+    bodies = run.solver.bodies
+    motions = comm.gather(None if bodies is None else {name: getattr(bodies, name).numpy() for name in BODIES}, root=0)
     if comm.rank == 0:
         worst = 0.0
         owned = 0
@@ -104,8 +121,12 @@ def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
                     worst = max(worst, float(np.abs(np.asarray(value) - reference[field][i]).max()))
         owned = sum(len(part["x"]) for part in parts)
         same = same and owned == len(reference["x"])
+        for motion in motions if "bodies" in reference else ():  # every rank's, the one-process motion
+            for name, values in reference["bodies"].items():
+                same &= bool(np.array_equal(motion[name], values))
+                worst = max(worst, float(np.abs(motion[name] - values).max()))
         print(f"{'identical' if same else 'differ'} {worst:.3g} {owned} migrated {run.migrated} "
-              f"migrations {run.migrations} rebalances {run.rebalances}")
+              f"migrations {run.migrations} rebalances {run.rebalances} body-walls-on {spans}")
     return 0
 
 

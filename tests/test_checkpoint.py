@@ -199,8 +199,9 @@ def test_the_command_line_restarts_from_the_checkpoint_alone(checkpoints, capsys
 
 
 @needs_mpiexec
-def test_a_run_killed_on_two_ranks_restarts_on_one_two_or_three_bit_for_bit(tmp_path):
-    argv = ["dam-break", "--particles", "1800", "--t-end", "0.2", "--checkpoint-every", "0.04"]
+@pytest.mark.parametrize("scene", [["dam-break", "--particles", "1800"], ["floating-body", "--particles", "1600"]])
+def test_a_run_killed_on_two_ranks_restarts_on_one_two_or_three_bit_for_bit(scene, tmp_path):
+    argv = [*scene, "--t-end", "0.2", "--checkpoint-every", "0.04"]
 
     def wsph(ranks, *args, wait=True):
         command = [MPIEXEC, "-n", str(ranks), sys.executable, "-m", "mpi4py"] if ranks > 1 else [sys.executable]
@@ -229,5 +230,8 @@ def test_a_run_killed_on_two_ranks_restarts_on_one_two_or_three_bit_for_bit(tmp_
         moved = tmp_path / f"on{ranks}" / "x.usdc"
         shutil.copytree(killed.parent, moved.parent)
         out = wsph(ranks, "--restart", checkpoint_path(moved), "--out", str(moved)).stdout
-        assert out.count("wrote ") == 1 and str(moved) in out
+        assert out.startswith(f"wrote {moved} ") and out.count(f"wrote {moved} ") == 1  # said once
         _same_frames(tmp_path / "whole" / "x.usdc", moved)
+        for csv in (probes_csv_path, bodies_csv_path):  # the bodies' rows before the checkpoint and after
+            if os.path.exists(csv(str(tmp_path / "whole" / "x.usdc"))):
+                assert open(csv(str(tmp_path / "whole" / "x.usdc"))).read() == open(csv(str(moved))).read()

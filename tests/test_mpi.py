@@ -34,10 +34,15 @@ def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every:
     (3, "shock-tube", 450),  # adaptive h: the rarefaction crosses a cut, h grows in the halo
     (2, "sedov", 100),  # adaptive h in 2D, a blast: the migrations the motion asks for, before the 20th step
     (2, "dam-break-3d", 120),
+    (2, "floating-body", 200),  # a dynamic body whose wall particles two ranks own: its force and motion too
+    (3, "floating-body", 100),
+    (2, "wave-tank", 200),  # a kinematic piston, driven by its trajectory on every rank
 ])
 def test_ranks_give_the_one_process_numbers_through_migrations(ranks, scene, steps):
-    verdict, worst, owned, _, migrated, _, migrations, _, rebalances = _run(ranks, scene, steps)
+    verdict, worst, owned, _, migrated, _, migrations, _, rebalances, _, spans = _run(ranks, scene, steps)
     assert verdict == "identical" and float(worst) == 0.0, (worst, owned)
+    if scene == "floating-body" and ranks == 2:  # (3 ranks' first cuts leave it in the middle slab)
+        assert int(spans) == 2  # the body's wall particles on both ranks
     assert int(migrations) >= 2  # every 20 steps here, or sooner where the halo or the balance asks
     assert int(rebalances) >= 1 and int(migrated) > 0  # the cuts moved (at every migration here), particles with them
 
@@ -88,40 +93,43 @@ def _validation_errors(path):
 
 
 @needs_mpiexec
-@pytest.mark.parametrize("case", ["dam-break", "usd-scene"])
+@pytest.mark.parametrize("case", ["dam-break", "usd-scene", "floating-body"])
 def test_wsph_run_over_two_ranks_writes_the_one_process_stage(case, tmp_path):
     import numpy as np
 
     from wsph.distributed import distributed_config
-    from wsph.scenes import DamBreak, UsdScene
-    from wsph.simulation import probes_csv_path, run_scene
+    from wsph.scenes import DamBreak, FloatingBody, UsdScene
+    from wsph.simulation import bodies_csv_path, probes_csv_path, run_scene
 
     if case == "dam-break":  # walls and the free surface across the cut, a gauge and a probe given on the line
         argv = ["dam-break", "--particles", "1800", "--probe", "wall:3.22,0.1", "--gauge", "middle:1.5"]
         scene, measures = DamBreak(particles=1800, t_end=0.05), [("probe", "wall", (3.22, 0.1)),
                                                                   ("gauge", "middle", (1.5,))]
+    elif case == "floating-body":  # a dynamic body across the cut: its Xform and STEM.bodies.csv written once
+        argv, scene = ["floating-body", "--particles", "1600"], FloatingBody(particles=1600, t_end=0.05)
+        measures = []
     else:  # 3D, an obstacle, and the stage's own probe and gauge
         argv, scene, measures = [SHIPPED], UsdScene(path=SHIPPED, t_end=0.05), []
     result = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "wsph.cli", "run", *argv, "--t-end", "0.05",
                              "--out", str(tmp_path / "split.usdc")], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert result.stdout.count("wrote ") == 2  # the summary once: the stage and the probes' CSV
+    assert result.stdout.count("wrote ") == 2  # the summary once: the stage and the probes' (bodies') CSV
     cfg, state = scene.build("cpu")
     run_scene(scene, case, out=tmp_path / "one.usdc", built=(distributed_config(cfg), state), measures=measures)
     split, one = _frames(tmp_path / "split.usdc"), _frames(tmp_path / "one.usdc")
     assert split.keys() == one.keys() and any(key[1] == "points" for key in one)
-    assert any("probes" in key[0] for key in one)
+    assert any(("bodies" if case == "floating-body" else "probes") in key[0] for key in one)
     for key, value in one.items():  # every attribute, every time sample
         same = np.array_equal(split[key], value) if isinstance(value, np.ndarray) else split[key] == value
         assert same, key
-    csv = [open(probes_csv_path(str(tmp_path / f"{run}.usdc"))).read() for run in ("split", "one")]
+    table = bodies_csv_path if case == "floating-body" else probes_csv_path
+    csv = [open(table(str(tmp_path / f"{run}.usdc"))).read() for run in ("split", "one")]
     assert csv[0] == csv[1]  # every reading, to the digit
     assert not _validation_errors(tmp_path / "split.usdc")
 
 
 @needs_mpiexec
 @pytest.mark.parametrize("argv, says", [
-    (["floating-body", "--particles", "400"], "bodies are not available in a run split over ranks"),
     (["channel", "--particles", "400"], "open boundaries are not available"),
 ])
 def test_what_does_not_split_yet_is_refused_once_before_any_work(argv, says, tmp_path):

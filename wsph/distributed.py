@@ -44,15 +44,17 @@ def per_particle_arrays(state: ParticleState) -> list[str]:
     return [name for name in PER_PARTICLE if getattr(state, name).shape[0] == state.n]
 
 
-def state_of(values: dict, n_fixed: int, device) -> ParticleState:
+def state_of(values: dict, n_fixed: int, device, bodies=None) -> ParticleState:
     """A state holding ``values`` (name -> per-particle array, :func:`per_particle_arrays` of a state), the last
-    ``n_fixed`` particles fixed."""
+    ``n_fixed`` particles fixed, with ``bodies`` (:class:`wsph.bodies.Bodies`: a split run's domains share the
+    whole run's) where it has any."""
     energy = values.get("u")
     local = ParticleState(*(values[name] for name in ("x", "v", "m", "rho", "h")), n_fixed=n_fixed, device=device,
                           internal_energy=energy,
                           arrays=[name for name in values if name in OPTIONAL and name not in ENERGY_ARRAYS])
     for name, array in values.items():
         getattr(local, name).assign(array)
+    local.bodies = bodies
     return local
 
 
@@ -171,7 +173,7 @@ class Slabs:
         """Domain d's particles (its fluid, then its fixed ones) with every per-particle array of ``state``."""
         dom = self.domains[d]
         values = {name: getattr(state, name).numpy()[dom.index] for name in per_particle_arrays(state)}
-        return state_of(values, len(dom.index) - dom.n_fluid, state.device)
+        return state_of(values, len(dom.index) - dom.n_fluid, state.device, state.bodies)
 
     def ghosts(self, d: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         """owner -> (local indices in domain d of the ghosts it owns, their local indices in the owner's domain)."""
@@ -280,9 +282,7 @@ class MpiHalo:
 
 def distributed_config(config):
     """``config`` as a run split over ranks takes it: full neighbour lists (no half lists) and no re-sorting
-    (``sort_every = 0``); ``ValueError`` for what it cannot take (bodies, open boundaries)."""
-    if config.bodies:
-        raise ValueError("bodies are not available in a run split over ranks yet")
+    (``sort_every = 0``); ``ValueError`` for what it cannot take (open boundaries)."""
     if config.inlet_x is not None:
         raise ValueError("open boundaries are not available in a run split over ranks yet")
     return dataclasses.replace(config, half_list=False, sort_every=0)
@@ -317,7 +317,7 @@ class DistributedRun:
 
     Args:
         comm: an mpi4py communicator; one domain per rank.
-        config: the configuration, without half lists or re-sorting (``sort_every = 0``), bodies or open boundaries
+        config: the configuration, without half lists or re-sorting (``sort_every = 0``) or open boundaries
             (``ValueError`` naming the setting otherwise: :func:`distributed_config` sets what it can).
         state: the whole scene's particles, alike on every rank (each keeps its part).
         reach: the halo [m], > 0, or None (the default) for the search ``S h_max``, with lists twice half the skin,
@@ -335,7 +335,6 @@ class DistributedRun:
                  resume=None):
         for name, bad, why in (("half_list", bool(config.half_list), "False"),
                                ("sort_every", config.sort_every != 0, "0"),
-                               ("bodies", bool(config.bodies), "False"),
                                ("inlet_x", config.inlet_x is not None, "None (no open boundaries)")):
             if bad:
                 raise ValueError(f"a run split over ranks needs {name} = {why} for now")
@@ -354,7 +353,11 @@ class DistributedRun:
         values, arrays = resume if resume is not None else ({}, {})
         if resume is not None:
             self.h_range = tuple(float(v) for v in values["h_range"])
+            for name in Solver.BODY_STATE if state.bodies is not None else ():  # alike on every rank
+                getattr(state.bodies, name).assign(arrays[f"bodies/{name}"])
         self._walls = config.kernel_key().walls
+        self._moving = state.bodies is not None and state.bodies.moving  # the lists follow the walls too
+        self._whole_walls = _WholeWalls(comm, state) if state.bodies is not None else None
         self._lists = config.kernel_key().neighbour_list  # Verlet lists, where the solver keeps them (the CPU)
         if self._lists:
             self._search = (1.0 + config.neighbour_skin) * config.support
@@ -419,8 +422,12 @@ class DistributedRun:
             self._clamps += self._owned_clamps()
         self.state, self.owned, self.halo = local, owned, halo
         self._waited = 0.0  # this rank's waits at collectives since the migration [s]
+        walls = None
+        if self._whole_walls is not None:
+            self._whole_walls.hold(local, owned)
+            walls = self._whole_walls
         self.solver = Solver(self.config, local, halo_exchange=halo, time=at, h_range=self.h_range,
-                             largest=self._largest, ghosts=~owned)
+                             largest=self._largest, ghosts=~owned, body_walls=walls)
         self._busy_from = time.perf_counter()  # this rank's time since the migration, less its waits
         self._waited = 0.0
         self._halo_waited = halo.waited
@@ -606,7 +613,7 @@ class DistributedRun:
         held = {key: values[order] for key, values in held.items()}
         owned = held.pop("owner") == me
         local = self._collectively(lambda: state_of(held, int(np.count_nonzero(held["ids"] >= self.n_fluid)),
-                                                     s.device))
+                                                     s.device, s.bodies))
         ghost = np.flatnonzero(~owned)
         ghost_owner = slabs.slab_of(held["x"][ghost, 0])
         asked = comm.alltoall([held["ids"][ghost[ghost_owner == q]] for q in range(comm.size)])
@@ -648,7 +655,9 @@ class DistributedRun:
         wall_count = recorded["wall_count"] if self.solver.key.walls else np.zeros(s.n_fixed, dtype=np.int32)
         counts = np.concatenate([recorded["count"], wall_count]).astype(np.int64)
         flat = ids[np.concatenate([recorded["rows"], recorded["wall_rows"]]).astype(np.int64)]
-        x_ref = np.concatenate([recorded["x_ref"], s.x.numpy()[s.n_active:]])
+        x_ref = recorded["x_ref"]  # the walls' too where bodies move them, else their positions
+        if len(x_ref) != s.n:
+            x_ref = np.concatenate([x_ref, s.x.numpy()[s.n_active:]])
         return counts, np.cumsum(counts) - counts, flat, x_ref
 
     def _local_rows(self, ids: np.ndarray, counts: np.ndarray, flat: np.ndarray, x_ref: np.ndarray) -> dict | None:
@@ -662,7 +671,7 @@ class DistributedRun:
         n = int(np.count_nonzero(ids < self.n_fluid))
         split = int(counts[:n].sum())
         return {"count": counts[:n], "rows": where[:split], "wall_count": counts[n:] if self._walls else
-                np.zeros(0, dtype=np.int64), "wall_rows": where[split:], "x_ref": x_ref[:n]}
+                np.zeros(0, dtype=np.int64), "wall_rows": where[split:], "x_ref": x_ref if self._moving else x_ref[:n]}
 
     def advance_to(self, t_end: float, callback=None, check_every: int = 10) -> None:
         """Step until ``time == t_end`` (the last step cut to land on it), as :meth:`wsph.solver.Solver.advance_to`:
@@ -729,7 +738,7 @@ class DistributedRun:
         if parts is None:
             return None
         if rows is None:
-            return values, {}
+            return values, self._body_arrays()
         ids = np.concatenate([p[0] for p in parts])
         counts = np.concatenate([p[1] for p in parts])
         flat = np.concatenate([p[2] for p in parts])
@@ -738,9 +747,17 @@ class DistributedRun:
         counts, flat = counts[order], flat[_ragged((np.cumsum(counts) - counts)[order], counts[order])]
         n, split = self.n_fluid, int(counts[: self.n_fluid].sum())
         values["lists"] = "full"
-        return values, {"lists/count": counts[:n], "lists/rows": flat[:split],
-                        "lists/wall_count": counts[n:] if self._walls else np.zeros(0, dtype=counts.dtype),
-                        "lists/wall_rows": flat[split:], "lists/x_ref": x_ref[order][:n]}
+        arrays = {"lists/count": counts[:n], "lists/rows": flat[:split],
+                  "lists/wall_count": counts[n:] if self._walls else np.zeros(0, dtype=counts.dtype),
+                  "lists/wall_rows": flat[split:], "lists/x_ref": x_ref[order] if self._moving else x_ref[order][:n]}
+        return values, arrays | self._body_arrays()
+
+    def _body_arrays(self) -> dict[str, np.ndarray]:
+        """The bodies' arrays a checkpoint holds (alike on every rank)."""
+        bodies = self.solver.bodies
+        if bodies is None:
+            return {}
+        return {f"bodies/{name}": getattr(bodies, name).numpy().copy() for name in Solver.BODY_STATE}
 
     def refresh(self, whole: ParticleState) -> None:
         """Every per-particle array of ``whole`` (the scene's particles in id order, on rank 0; None elsewhere)
@@ -778,6 +795,48 @@ class DistributedRun:
         return np.concatenate([p[1] for p in parts])[np.argsort(ids)]
 
 
+class _WholeWalls:
+    """The whole run's body wall particles, in id order (one process's order), on every rank: each step each rank
+    writes the positions and fluid forces of the wall particles it owns into its rows, zero elsewhere, and one
+    ``Allreduce`` sums them (a sum with zeros is exact), so that every rank sums the bodies' force and torque over
+    the same particles in the same order as one process does (:class:`wsph.solver.Solver`'s ``body_walls``): the
+    bodies' motion, alike on every rank, is the one-process run's bit for bit."""
+
+    def __init__(self, comm, state: ParticleState):
+        import warp as wp
+
+        from .state import ParticleArrays
+
+        self.comm, self.device = comm, state.device
+        self.ids = np.flatnonzero(state.body.numpy() >= 0)  # ids are indices in the whole state
+        n = len(self.ids)
+        self.x = wp.zeros(n, dtype=wp.vec3, device=state.device)
+        self.f_wall = wp.zeros(n, dtype=wp.vec3, device=state.device)
+        self.f_shear = wp.zeros(n, dtype=wp.vec3, device=state.device)
+        self.arrays = ParticleArrays()
+        self.arrays.x, self.arrays.f_wall, self.arrays.f_shear = self.x, self.f_wall, self.f_shear
+        self.arrays.body = wp.array(state.body.numpy()[self.ids], dtype=wp.int32, device=state.device)
+        self._rows = np.zeros((n, 9), dtype=np.float32)
+
+    def hold(self, local: ParticleState, owned: np.ndarray) -> None:
+        """The domain's state after a migration: its owned wall particles and their rows."""
+        self.local = local
+        self.mine = np.flatnonzero(owned & (local.body.numpy() >= 0))
+        self.slots = np.searchsorted(self.ids, local.ids.numpy()[self.mine])
+
+    def __call__(self):
+        from mpi4py import MPI
+
+        s, rows = self.local, self._rows
+        rows[:] = 0.0
+        for k, array in enumerate((s.f_wall, s.f_shear, s.x)):
+            rows[self.slots, 3 * k: 3 * k + 3] = array.numpy()[self.mine]
+        self.comm.Allreduce(MPI.IN_PLACE, rows, op=MPI.SUM)
+        for k, array in enumerate((self.f_wall, self.f_shear, self.x)):
+            array.assign(rows[:, 3 * k: 3 * k + 3])
+        return self.arrays, 0, len(self.ids)
+
+
 def _held_rows(arrays: dict, whole: ParticleState, ids: np.ndarray, owned: np.ndarray):
     """(ids, counts, rows, x_ref) of the particles ``ids`` a rank holds, from a checkpoint's whole-run lists (rows
     of ids, the state in id order): an owned particle's row, none for a ghost; the fixed particles' x_ref their
@@ -785,7 +844,9 @@ def _held_rows(arrays: dict, whole: ParticleState, ids: np.ndarray, owned: np.nd
     counts = np.concatenate([arrays["lists/count"], arrays["lists/wall_count"]]).astype(np.int64)
     counts = np.pad(counts, (0, whole.n - len(counts)))  # no wall rows without walls
     flat = np.concatenate([arrays["lists/rows"], arrays["lists/wall_rows"]]).astype(np.int64)
-    x_ref = np.concatenate([arrays["lists/x_ref"], whole.x.numpy()[whole.n_active:]])
+    x_ref = arrays["lists/x_ref"]  # the walls' too where bodies move them
+    if len(x_ref) != whole.n:
+        x_ref = np.concatenate([x_ref, whole.x.numpy()[whole.n_active:]])
     held = np.where(owned, counts[ids], 0)
     return ids, held, flat[_ragged((np.cumsum(counts) - counts)[ids], held)], x_ref[ids]
 

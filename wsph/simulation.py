@@ -420,7 +420,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                     writer.flatten()
             if probes is not None and out is not None and lead:
                 probes.write_csv(probes_csv_path(out))
-            if bodies is not None and out is not None:
+            if bodies is not None and out is not None and lead:
                 bodies.write_csv(bodies_csv_path(out))
             if bar is not None:
                 bar.close()

@@ -409,14 +409,19 @@ class Solver:
             one domain.
         ghosts: (n,) bool, the particles whose pair sums no pass computes (a split run's ghosts: ``halo_exchange``
             gives them their owners' values), or None (the default): none.
+        body_walls: ``() -> (arrays, first, n)``, the wall particles the bodies' force and torque are summed over
+            after each force pass: a :class:`~wsph.state.ParticleArrays` whose ``x``, ``body``, ``f_wall`` and
+            ``f_shear`` hold them at ``first .. n - 1`` in the one-domain order (a split run's, gathered from every
+            domain), or None (the default): the state's own fixed particles.
     """
 
     STAGES = ("drifted", "density", "walls", "gradient", "forces")  # the halo exchange's stages, in the order of a step
 
     def __init__(self, config: SolverConfig, state: ParticleState, device=None, halo_exchange=None,
-                 time: float | None = None, h_range=None, largest=None, ghosts=None):
+                 time: float | None = None, h_range=None, largest=None, ghosts=None, body_walls=None):
         self.config = config
         self.largest = largest
+        self.body_walls = body_walls
         self.state = state
         self.halo_exchange = halo_exchange
         self.host_reads = 0  # device-to-host copies made by the stepping (what a step waits for on a GPU)
@@ -693,7 +698,8 @@ class Solver:
             b = self.bodies
             body_force = k["body_force" + MODE_NAMES[LISTED if self.key.neighbour_list else GRID]]
             parallel.launch(body_force, s.n_fixed, [p, s.arrays, lists], dev, start=n)  # the bodies' few
-            parallel.launch_plain(k["body_sum"], b.count, [p, s.n, s.arrays, b.arrays], dev)
+            walls, first, last = (s.arrays, n, s.n) if self.body_walls is None else self.body_walls()
+            parallel.launch_plain(k["body_sum"], b.count, [p, first, last, walls, b.arrays], dev)
 
     def _exchange(self, stage: str) -> None:
         if self.halo_exchange is not None:
@@ -759,22 +765,22 @@ class Solver:
         """The neighbour lists as the last recording left them (host copies), or None without valid lists:
         ``count`` and ``rows`` (each fluid particle's neighbours, indices into the state, one row after the
         other), ``wall_count`` and ``wall_rows`` (each fixed particle's fluid neighbours) and ``x_ref`` (the
-        positions they were recorded at [m], the fluid's)."""
+        positions they were recorded at [m]: the fluid's, and the walls' too where bodies move them)."""
         if not (self.key.neighbour_list and self._list_valid) or self.key.half_list:
             return None
         lists = self.lists
         count, wall_count = lists.nbr_count.numpy().copy(), lists.wall_count.numpy().copy()
         return {"count": count, "rows": lists.nbr.numpy()[: count.sum()].copy(), "wall_count": wall_count,
                 "wall_rows": lists.wall_nbr.numpy()[: wall_count.sum()].copy(),
-                "x_ref": self._x_ref.numpy()[: self.state.n_active].copy()}
+                "x_ref": self._x_ref.numpy().copy()}
 
     def adopt_lists(self, recorded: dict[str, np.ndarray]) -> None:
         """Take neighbour lists as :meth:`recorded_lists` gives them (indices into this solver's state) as this
         solver's, recorded at their ``x_ref``: the passes loop over them until a particle moves half the skin
         from there. Full lists only (``ValueError`` with half lists or where the solver keeps none)."""
-        if not self.key.neighbour_list or self.key.half_list or self._n_ref != self.state.n_active:
+        if not self.key.neighbour_list or self.key.half_list:
             raise ValueError("adopt_lists takes full neighbour lists, for a solver that keeps them (fixed h, CPU, "
-                             "no half lists, no moving bodies)")
+                             "no half lists)")
         self._adopt(recorded)
 
     def _adopt(self, recorded: dict[str, np.ndarray]) -> None:

@@ -8,8 +8,9 @@ particle of a moving body at ``X + R(q) r`` with velocity ``V + W x R r`` and th
 pressure needs. After the force pass, ``body_force`` (one thread a wall particle of a body) sums the fluid's pair
 forces on it — the force pass's own pair terms with the roles turned, scaled by the fluid particle's
 ``force_scale`` — so each is the exact reaction of what the wall does to the fluid; ``body_sum`` (one thread a
-body, over the wall particles in index order, so the result does not depend on the thread count) gives the
-force and torque, and a dynamic body's accelerations; ``body_kick`` closes the step.
+body, over the wall particles ``first .. n - 1`` in index order, so the result does not depend on the thread count;
+a run split over ranks sums the whole run's wall particles, gathered in id order) gives the force and torque, and
+a dynamic body's accelerations; ``body_kick`` closes the step.
 """
 
 from __future__ import annotations
@@ -149,12 +150,12 @@ def create_body_force(spec: Spec, mode: int = GRID):
 def create_body_sum(spec: Spec):
     key, sep, DIM = spec.key, spec.sep, spec.key.dim
 
-    def body_sum(params: SphParams, n: int, state: ParticleArrays, bodies: BodyArrays):
+    def body_sum(params: SphParams, first: int, n: int, state: ParticleArrays, bodies: BodyArrays):
         b = wp.tid()
         xb = bodies.position[b]
         f, f_shear = wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 0.0)
         t = wp.vec3(0.0, 0.0, 0.0)
-        for i in range(params.n_active, n):
+        for i in range(first, n):
             if state.body[i] == b:
                 fw = state.f_wall[i]
                 f += fw
