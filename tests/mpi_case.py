@@ -1,10 +1,10 @@
 """One scene split over the MPI ranks that run this script (``mpiexec -n N python tests/mpi_case.py SCENE STEPS
-REACH MIGRATE_EVERY``: the halo in supports at the largest h, or ``auto`` for the run's own, and the most steps
-between migrations; ``WSPH_TEST_DROP=STAGE:ARRAY`` leaves an array, or every one with ``*``, out of a stage's
-exchange) against the one-process run of rank 0, which prints ``identical`` or ``differ`` with the largest
-difference, then how many particles changed rank, the migrations, the moves of the cuts and the most ranks that owned a
-body's wall particles at once (tests/test_mpi.py);
-``refused`` and the message where the run refuses.
+REACH MIGRATE_EVERY [BALANCE]``: the halo in supports at the largest h, or ``auto`` for the run's own, the most
+steps between migrations, and what the re-balancing evens out (``work``, the default, or ``time``);
+``WSPH_TEST_DROP=STAGE:ARRAY`` leaves an array, or every one with ``*``, out of a stage's exchange) against the
+one-process run of rank 0, which prints ``identical`` or ``differ`` with the largest difference, then how many
+particles changed rank, the migrations, the moves of the cuts and the most ranks that owned a body's wall particles
+at once (tests/test_mpi.py); ``refused`` and the message where the run refuses.
 """
 
 import dataclasses
@@ -72,7 +72,7 @@ def _body_spans(run) -> int:
     return run.comm.allreduce(int(np.any(run.owned & (run.state.body.numpy() >= 0))))
 
 
-def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
+def main(name: str, steps: int, reach: str, migrate_every: int, balance: str = "work") -> int:
     if name == "diverge":
         return diverge_on_the_last_rank(steps)
     comm = MPI.COMM_WORLD
@@ -94,7 +94,7 @@ def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
         which, fields = distributed.STAGE_FIELDS[stage]
         distributed.STAGE_FIELDS[stage] = (which, tuple(f for f in fields if f != array and array != "*"))
     try:
-        run = DistributedRun(comm, cfg, state, reach=halo, migrate_every=migrate_every)
+        run = DistributedRun(comm, cfg, state, reach=halo, migrate_every=migrate_every, balance=balance)
         migrations = 0
         spans = _body_spans(run)
         for _ in range(steps):
@@ -131,4 +131,4 @@ def main(name: str, steps: int, reach: str, migrate_every: int) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4])))
+    sys.exit(main(sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4]), *sys.argv[5:]))

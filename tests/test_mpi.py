@@ -15,10 +15,11 @@ MPIEXEC = os.path.join(os.path.dirname(sys.executable), "mpiexec")  # the mpich 
 needs_mpiexec = pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec beside this Python (the mpi extra)")
 
 
-def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every: int = 20, drop: str = "") -> list[str]:
+def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every: int = 20, drop: str = "",
+         balance: str = "work") -> list[str]:
     # python -m mpi4py: an exception on one rank aborts them all (no rank left waiting at a collective)
     result = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, "-m", "mpi4py", CASE, scene, str(steps),
-                             reach, str(migrate_every)], capture_output=True, text=True, timeout=300,
+                             reach, str(migrate_every), balance], capture_output=True, text=True, timeout=300,
                             env=dict(os.environ, WSPH_TEST_DROP=drop))
     assert result.returncode == 0, result.stderr[-2000:]
     verdicts = [line.split() for line in result.stdout.splitlines() if line.split()[:1] and line.split()[0] in
@@ -28,23 +29,24 @@ def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every:
 
 
 @needs_mpiexec
-@pytest.mark.parametrize("ranks, scene, steps", [
-    (2, "dam-break", 800),  # walls and the free surface across the cut
-    (3, "taylor-green", 200),  # periodic: the first and last ranks are neighbours across the box
-    (3, "shock-tube", 450),  # adaptive h: the rarefaction crosses a cut, h grows in the halo
-    (2, "sedov", 100),  # adaptive h in 2D, a blast: the migrations the motion asks for, before the 20th step
-    (2, "dam-break-3d", 120),
-    (2, "floating-body", 200),  # a dynamic body whose wall particles two ranks own: its force and motion too
-    (3, "floating-body", 100),
-    (2, "wave-tank", 200),  # a kinematic piston, driven by its trajectory on every rank
+@pytest.mark.parametrize("ranks, scene, steps, balance", [
+    (2, "dam-break", 800, "work"),  # walls and the free surface across the cut
+    (3, "taylor-green", 200, "work"),  # periodic: the first and last ranks are neighbours across the box
+    (3, "shock-tube", 450, "work"),  # adaptive h: the rarefaction crosses a cut, h grows in the halo
+    (2, "sedov", 100, "work"),  # adaptive h in 2D, a blast: the migrations the motion asks for, before the 20th step
+    (2, "dam-break-3d", 120, "time"),  # cuts from the ranks' busy times
+    (2, "floating-body", 200, "time"),  # a dynamic body whose wall particles two ranks own: its force and motion too
+    (3, "floating-body", 100, "work"),
+    (2, "wave-tank", 200, "work"),  # a kinematic piston, driven by its trajectory on every rank
 ])
-def test_ranks_give_the_one_process_numbers_through_migrations(ranks, scene, steps):
-    verdict, worst, owned, _, migrated, _, migrations, _, rebalances, _, spans = _run(ranks, scene, steps)
+def test_ranks_give_the_one_process_numbers_through_migrations(ranks, scene, steps, balance):
+    verdict, worst, owned, _, migrated, _, migrations, _, rebalances, _, spans = _run(ranks, scene, steps,
+                                                                                     balance=balance)
     assert verdict == "identical" and float(worst) == 0.0, (worst, owned)
     if scene == "floating-body" and ranks == 2:  # (3 ranks' first cuts leave it in the middle slab)
         assert int(spans) == 2  # the body's wall particles on both ranks
     assert int(migrations) >= 2  # every 20 steps here, or sooner where the halo or the balance asks
-    assert int(rebalances) >= 1 and int(migrated) > 0  # the cuts moved (at every migration here), particles with them
+    assert int(rebalances) >= 2 and int(migrated) > 0  # the cuts moved (at every migration here), particles with them
 
 
 @needs_mpiexec

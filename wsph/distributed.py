@@ -289,9 +289,10 @@ def distributed_config(config):
 
 
 H_GROWTH = 1.25  # adaptive h: the largest growth of h in one step the halo allows for [-]
-REBALANCE = 1.10  # at a migration, the slowest rank's busy time over the mean above which the cuts move [-]
-# (above the timing noise of shared machines, some 5%)
-BALANCE_AFTER = 5  # the steps after which the ranks first compare their busy times (and migrate where they differ)
+REBALANCE = 1.10  # at a migration, the busiest rank's load over the mean above which the cuts move [-] (with
+# balance="time", above the timing noise of shared machines, some 5%)
+BALANCE_AFTER = 5  # the steps after which the ranks first compare their loads (and migrate where they differ)
+BALANCES = ("work", "time")  # what the re-balancing evens out (DistributedRun's balance)
 BINS_PER_RANK = 64  # the resolution of the work histogram the cuts are moved by [-]
 MARGIN = 0.5  # the halo beyond the neighbour search at a migration, in supports at the largest h [-]
 
@@ -300,11 +301,11 @@ class DistributedRun:
     """A run split over the ranks of ``comm``: each rank steps its slab of the particles with its ghosts, one time
     step for all (the smallest), and migrates: the particles move to the rank whose slab holds them and every rank
     takes its ghosts anew (no particle lost or held twice: :meth:`check`), every ``migrate_every`` steps or sooner
-    where the halo would not hold the next neighbour search, the cuts moving where the ranks' busy times differ
-    (``REBALANCE``; first after ``BALANCE_AFTER`` steps). With Verlet lists (fixed h on the CPU) the ranks
-    re-record their lists at the steps one process would (the largest displacement over all ranks decides), and a
-    migrating particle takes its list row along (its neighbours by id: within the lists' reach and twice half the
-    skin of it, so held by its new rank).
+    where the halo would not hold the next neighbour search, the cuts moving where the ranks' loads differ by more
+    than ``REBALANCE`` (their work, or their busy times: ``balance``; first after ``BALANCE_AFTER`` steps). With
+    Verlet lists (fixed h on the CPU) the ranks re-record their lists at the steps one process would (the largest
+    displacement over all ranks decides), and a migrating particle takes its list row along (its neighbours by id:
+    within the lists' reach and twice half the skin of it, so held by its new rank).
 
     The halo condition, checked before every step with the step's own bound on the motion: every particle within
     the neighbour search of an owned particle is held, ``S h_max + 2 (D + dt (|v|_max + dt |a|_max / 2)) <= reach``,
@@ -324,6 +325,10 @@ class DistributedRun:
             and a margin of ``MARGIN`` supports at h_max (8 steps' motion where that is more), taken anew at each
             migration; a given reach below the search (and skin) is refused.
         migrate_every: the most steps between migrations, >= 1.
+        balance: what the re-balancing evens out: ``"work"`` (the default) — each rank's owned particles' work in a
+            step in neighbour visits (:func:`pair_work`: particles times neighbours, the same on any machine, so the
+            cuts are reproducible) — or ``"time"``, each rank's measured busy time since the last migration (what
+            the work misses too: the walls' passes, the ghosts' integration, a slower node).
         resume: ``(values, arrays)`` of a checkpoint (:meth:`snapshot`, or a one-domain solver's
             :meth:`wsph.solver.Solver.snapshot` of a state in id order) whose particles ``state`` holds: the run goes
             on from its time, steps and first time step with its h range, and takes its full Verlet lists (rows of
@@ -332,12 +337,15 @@ class DistributedRun:
     """
 
     def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 50,
-                 resume=None):
+                 resume=None, balance: str = "work"):
         for name, bad, why in (("half_list", bool(config.half_list), "False"),
                                ("sort_every", config.sort_every != 0, "0"),
                                ("inlet_x", config.inlet_x is not None, "None (no open boundaries)")):
             if bad:
                 raise ValueError(f"a run split over ranks needs {name} = {why} for now")
+        if balance not in BALANCES:
+            raise ValueError(f"balance must be one of {', '.join(BALANCES)}, got {balance!r}")
+        self.balance = balance
         if isinstance(migrate_every, bool) or not isinstance(migrate_every, int) or migrate_every < 1:
             raise ValueError(f"migrate_every must be an integer >= 1, got {migrate_every!r}")
         if reach is not None and not (isinstance(reach, numbers.Real) and math.isfinite(reach) and reach > 0.0):
@@ -494,31 +502,51 @@ class DistributedRun:
         return float(-both[0])
 
     def _imbalance(self) -> float:
-        """The slowest rank's busy time since the last migration (outside the collectives) over the mean [-]
-        (collective); this rank's busy time is kept in ``_busy``."""
-        self._busy = max(0.0, time.perf_counter() - self._busy_from - self._waited
-                         - (self.halo.waited - self._halo_waited))
-        self._times = np.array(self.comm.allgather(self._busy))
-        return float(self._times.max() / max(self._times.mean(), 1e-300))
+        """The busiest rank's load over the mean [-] (collective), in ``balance``'s measure: its owned particles'
+        work (kept per particle in ``_weights``) or its busy time since the last migration, outside the collectives
+        (``_busy``)."""
+        if self.balance == "work":
+            self._weights = self.work()
+            load = float(self._weights.sum())
+        else:
+            self._busy = max(0.0, time.perf_counter() - self._busy_from - self._waited
+                             - (self.halo.waited - self._halo_waited))
+            load = self._busy
+        loads = np.array(self.comm.allgather(load))
+        return float(loads.max() / max(loads.mean(), 1e-300))
+
+    def work(self) -> np.ndarray:
+        """The work of each particle this rank owns in a step, in neighbour visits (:func:`pair_work`), in index
+        order."""
+        return pair_work(self.config, self.state)[self.owned]
+
+    def work_imbalance(self) -> float:
+        """The busiest rank's work (particles times neighbours, :meth:`work`) over the mean [-] (collective)."""
+        loads = np.array(self.comm.allgather(float(self.work().sum())))
+        return float(loads.max() / max(loads.mean(), 1e-300))
 
     def _rebalance(self) -> None:
-        """Move the cuts (collective) where the slowest rank's busy time since the last migration exceeds the mean
-        by ``REBALANCE``: each rank's time spread over its owned particles by their work (``PARTICLE_WORK`` and
-        their recorded neighbours, with lists), summed in a histogram of x over all ranks, the cuts at its
-        quantiles (rank 0's, sent to all), where every slab keeps fluid."""
+        """Move the cuts (collective) where the busiest rank's load exceeds the mean by ``REBALANCE``
+        (:meth:`_imbalance`): each rank's owned particles weighted by their work (or with ``balance="time"`` its
+        busy time spread over them by their work: ``PARTICLE_WORK`` and their recorded neighbours, with lists),
+        summed in a histogram of x over all ranks, the cuts at its quantiles (rank 0's, sent to all), where every
+        slab keeps fluid."""
         from mpi4py import MPI
 
         comm = self.comm
         if comm.size == 1 or not self._imbalance() > REBALANCE:
             return
         s, mine = self.state, np.flatnonzero(self.owned)
-        work = np.full(s.n, PARTICLE_WORK)
-        if self._lists:
-            lists = self.solver.lists
-            work[: s.n_active] += lists.nbr_count.numpy()
-            if self.solver.key.walls:
-                work[s.n_active:] += lists.wall_count.numpy()
-        work = work[mine] * (self._busy / max(float(work[mine].sum()), 1e-300))
+        if self.balance == "work":
+            work = self._weights
+        else:
+            work = np.full(s.n, PARTICLE_WORK)
+            if self._lists:
+                lists = self.solver.lists
+                work[: s.n_active] += lists.nbr_count.numpy()
+                if self.solver.key.walls:
+                    work[s.n_active:] += lists.wall_count.numpy()
+            work = work[mine] * (self._busy / max(float(work[mine].sum()), 1e-300))
         x = s.x.numpy()[mine, 0].astype(np.float64)
         slabs = self._slabs
         if slabs.period is not None:

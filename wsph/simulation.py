@@ -33,7 +33,9 @@ class RunResult:
     equation the energy clamp events (:attr:`wsph.solver.Solver.clamp_events`), else None. ``score_units``: the
     unit of each score that has one (the scene's ``SCORE_UNITS``); ``score_note``: why the score means nothing
     yet, where the run was too short for it (the scene's ``score_note(t)``; the summary then gives no score), else
-    None.
+    None. A run split over ranks: ``ranks``, ``imbalance`` (the busiest rank's work over the mean at the end,
+    :meth:`wsph.distributed.DistributedRun.work_imbalance`) and ``rebalances`` (the migrations that moved the
+    cuts); None (one process).
     """
 
     steps: int
@@ -49,12 +51,18 @@ class RunResult:
     clamp_events: int | None = None
     score_units: dict = dataclasses.field(default_factory=dict)
     score_note: str | None = None
+    ranks: int | None = None
+    imbalance: float | None = None
+    rebalances: int | None = None
 
     def summary(self) -> str:
         """Steps, wall time, particles and throughput, then the score with units (or why there is none)."""
         rate = self.particles * self.steps / max(self.wall_time, 1e-12)
         parts = [f"{self.steps} steps", f"{self.wall_time:.2f} s wall", f"{self.particles} particles",
                  f"{rate:.3g} particle-steps/s"]
+        if self.ranks is not None:
+            parts.append(f"{self.ranks} ranks, work imbalance {self.imbalance:.3f} (busiest over mean), "
+                         f"{self.rebalances} re-balances")
         if self.clamp_events is not None:
             parts.append(f"energy clamps {self.clamp_events}")
         if self.score and self.score_note:
@@ -433,4 +441,5 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                      probes_csv_path(out) if probes is not None and out is not None else None, bodies,
                      bodies_csv_path(out) if bodies is not None and out is not None else None,
                      clamps, dict(getattr(scene, "SCORE_UNITS", {})),
-                     scene.score_note(solver.time) if hasattr(scene, "score_note") else None)
+                     scene.score_note(solver.time) if hasattr(scene, "score_note") else None,
+                     *((comm.size, solver.work_imbalance(), solver.rebalances) if comm is not None else ()))
