@@ -173,6 +173,8 @@ def _scene_and_threads(args):
         if args.threads is not None:
             parallel.set_num_threads(args.threads)
         devices = [str(d) for d in wp.get_devices()]
+        if wp.get_cuda_device_count():
+            devices.append("cuda")  # the default GPU; split over ranks, each rank's (distributed.rank_device)
         if args.device not in devices:
             raise ValueError(f"--device must be one of {', '.join(devices)}, got {args.device!r}")
     except (ValueError, TypeError) as exc:
@@ -277,6 +279,10 @@ def _cmd_run(args) -> int:
 
     comm = _ranks()
     scene = _scene_and_threads(args)
+    if comm is not None:  # --device cuda: a GPU per rank
+        from .distributed import rank_device
+
+        args.device = rank_device(comm, args.device)
     measures = _measures(args, scene)
     try:
         out = _output(args)
@@ -435,7 +441,8 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
                         "ignore value clips)")
     p.add_argument("--threads", type=int, help="CPU threads for every launch (default: each launch on as many "
                    "cores as its work repays)")
-    p.add_argument("--device", default="cpu", help="Warp device (default cpu)")
+    p.add_argument("--device", default="cpu", help="Warp device (default cpu; cuda:N, or cuda: under mpiexec a GPU "
+                   "per rank, cuda:<local rank mod the node's GPUs>)")
     p.add_argument("--progress-every", type=float, default=30.0, metavar="SECONDS",
                    help="where stderr is no terminal (a log file, a cluster job), a progress line every SECONDS of "
                         "wall time (default 30; 0 for none); on a terminal a progress bar")

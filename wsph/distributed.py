@@ -35,8 +35,8 @@ import numpy as np
 from .solver import SimulationDiverged, Solver
 from .state import ENERGY_ARRAYS, OPTIONAL, PER_PARTICLE, ParticleState
 
-__all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "distributed_config", "pair_work", "per_particle_arrays",
-           "state_of", "PARTICLE_WORK", "STAGE_FIELDS", "INTEGRATED"]
+__all__ = ["Slabs", "Domain", "MpiHalo", "DistributedRun", "distributed_config", "rank_device", "pair_work",
+           "per_particle_arrays", "state_of", "PARTICLE_WORK", "STAGE_FIELDS", "INTEGRATED"]
 
 
 def per_particle_arrays(state: ParticleState) -> list[str]:
@@ -278,6 +278,24 @@ class MpiHalo:
                 if not self.state.device.is_cpu:  # numpy() is a copy there
                     getattr(self.state, name).assign(v)
         self.seconds += time.perf_counter() - start
+
+
+def rank_device(comm, device: str) -> str:
+    """The Warp device of this rank for a run split over ``comm``'s ranks: ``"cuda"`` (no ordinal) gives each rank
+    a GPU of its node, ``cuda:<local rank mod the node's visible GPUs>`` (the local rank among the ranks that share
+    the node's memory, ``MPI_COMM_TYPE_SHARED``), so that the ranks of a node spread over its GPUs; any other device
+    is every rank's as given. ``ValueError`` for ``"cuda"`` where this node has no CUDA device. The halo goes
+    through host memory (:class:`MpiHalo` copies each stage's rows to NumPy and back)."""
+    if device != "cuda":
+        return device
+    import warp as wp
+    from mpi4py import MPI
+
+    visible = wp.get_cuda_device_count()
+    if visible == 0:
+        raise ValueError("device 'cuda' (a GPU per rank): this node has no CUDA device")
+    local = comm.Split_type(MPI.COMM_TYPE_SHARED).Get_rank()
+    return f"cuda:{local % visible}"
 
 
 def distributed_config(config):
