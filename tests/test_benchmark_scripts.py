@@ -93,9 +93,16 @@ def test_gpu_check():
 
 
 def test_ranks():
-    out = json.loads(run("ranks.py", "--particles", "3000", "--steps", "2", "--rounds", "1", "--json")
-                     .strip().splitlines()[-1])
+    out = json.loads(run("ranks.py", "--particles", "3000", "--steps", "2", "--rounds", "1", "--balance-particles",
+                         "1500", "--balance-seconds", "0.03", "--json").strip().splitlines()[-1])
     rows = {row["run"]: row for row in out["rows"]}
     split = rows["2 ranks x 1 thread"]
     assert split["ms_per_step"] > 0 and 0 < split["ghost_fraction"] < 2 and split["exchange_ms_per_step"] > 0
     assert rows["1 rank x 1 thread"]["speedup"] == 1.0
+    balance = {(row["ranks"], row["rebalancing"]): row for row in out["balance"]}
+    assert set(balance) == {(2, "on"), (2, "off"), (4, "on"), (4, "off")}
+    for row in balance.values():  # the busiest rank's work at least the mean's
+        assert 1.0 <= row["imbalance_mean"] <= row["imbalance_max"] and row["steps"] > 0
+    assert balance[(2, "off")]["rebalances"] == 0
+    cost = out["checkpoint"]
+    assert cost["mb_per_million"] > 50 and cost["write_s_per_million"] > 0  # some 30 float32 arrays a particle
