@@ -145,8 +145,10 @@ def checkpoint_cost(particles: int) -> dict:
             load(path)
             read.append(time.perf_counter() - t0)
     million = state.n / 1e6
-    return {"particles": state.n, "write_s_per_million": statistics.median(taken) / million,
-            "read_s_per_million": statistics.median(read) / million, "mb_per_million": size / 1e6 / million}
+    return {"particles": state.n, "fluid_particles": state.n_active,
+            "write_s_per_million": statistics.median(taken) / million,
+            "read_s_per_million": statistics.median(read) / million, "mb_per_million": size / 1e6 / million,
+            "bytes_per_fluid_particle": size / state.n_active}
 
 
 def main(argv=None) -> int:
@@ -217,9 +219,10 @@ def main(argv=None) -> int:
               f"largest {row['imbalance_max']:.3f}  at the end {row['imbalance_end']:.3f}  "
               f"{row['rebalances']} re-balances, {row['migrations']} migrations, {row['steps']} steps, "
               f"{row['ms_per_step']:.1f} ms/step")
-    print(f"checkpoint: {cost['particles']} particles, {cost['write_s_per_million']:.2f} s to write and "
-          f"{cost['read_s_per_million']:.2f} s to read per million particles, {cost['mb_per_million']:.0f} MB per "
-          "million")
+    print(f"checkpoint: {cost['particles']} particles ({cost['fluid_particles']} fluid), "
+          f"{cost['write_s_per_million']:.2f} s to write and {cost['read_s_per_million']:.2f} s to read per million "
+          f"particles, {cost['mb_per_million']:.0f} MB per million ({cost['bytes_per_fluid_particle']:.0f} bytes per "
+          "fluid particle)")
     return 0
 
 

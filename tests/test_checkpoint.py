@@ -20,7 +20,7 @@ from test_mpi import MPIEXEC, _frames, _validation_errors, needs_mpiexec
 
 from wsph import parallel
 from wsph.checkpoint import CheckpointError, checkpoint_path, load, previous_path, read_meta, write
-from wsph.scenes import Channel, DamBreak, FloatingBody, ShockTube
+from wsph.scenes import Channel, DamBreak, FloatingBody, ShockTube, WaveTank
 from wsph.simulation import bodies_csv_path, probes_csv_path, run_scene
 
 CASES = {  # small runs of each kind of state a checkpoint holds, with checkpoints at two frames at least
@@ -29,6 +29,9 @@ CASES = {  # small runs of each kind of state a checkpoint holds, with checkpoin
     "floating-body": (FloatingBody(particles=400, t_end=0.1), 0.04, []),
     "channel": (Channel(channel=(0.4, 0.1), particles=400, t_end=0.1), 0.04, []),
     "shock-tube": (ShockTube(particles=200, t_end=0.06), 0.02, []),
+    # the scene's own gauges (its score's series) and a kinematic piston; a gauge of the line on few particles
+    "wave-tank": (WaveTank(particles=500, t_end=0.6), 0.25, []),
+    "dam-break-gauge": (DamBreak(particles=400, t_end=0.3), 0.1, [("gauge", "middle", (1.5,))]),
 }
 
 
@@ -44,7 +47,8 @@ def _uninterrupted(tmp_path, name):
     scene, every, measures = CASES[name]
     run = tmp_path / "run"
     run.mkdir()
-    result = run_scene(scene, name, out=run / "x.usdc", checkpoint_every=every, measures=measures)
+    result = run_scene(scene, name.removesuffix("-gauge"), out=run / "x.usdc", checkpoint_every=every,
+                       measures=measures)
     return scene, measures, result, run
 
 
@@ -62,7 +66,8 @@ def test_a_restart_writes_the_uninterrupted_runs_frames(name, tmp_path):
     threads = parallel.get_num_threads()
     parallel.set_num_threads(1)  # another thread count than the uninterrupted run's
     try:
-        again = run_scene(scene, name, out=killed / "x.usdc", restart=earlier, measures=measures)
+        again = run_scene(scene, name.removesuffix("-gauge"), out=killed / "x.usdc", restart=earlier,
+                          measures=measures)
     finally:
         parallel.set_num_threads(threads)
     assert again.time == whole.time and again.steps < whole.steps
@@ -73,8 +78,38 @@ def test_a_restart_writes_the_uninterrupted_runs_frames(name, tmp_path):
     for csv in (probes_csv_path, bodies_csv_path):
         if os.path.exists(csv(str(run / "x.usdc"))):
             assert open(csv(str(run / "x.usdc"))).read() == open(csv(str(killed / "x.usdc"))).read()
-    if name == "channel":  # the mass ledger and the ids the inflow hands out go on as they did
-        assert whole.score == again.score
+    assert whole.score == again.score  # from the scene's records before the restart and after
+
+
+@pytest.mark.parametrize("at", [49, 50])  # 50: just re-sorted (sort_every 25), the half lists to be recorded anew
+def test_a_solver_restored_from_its_snapshot_steps_as_it_would_have(at):
+    import warp as wp
+
+    from wsph.distributed import per_particle_arrays
+    from wsph.solver import Solver
+
+    cfg, state = DamBreak(particles=1800).build("cpu")
+    solver = Solver(cfg, state)
+    assert solver.key.half_list and cfg.sort_every == 25
+    for _ in range(at):
+        solver.step(solver.stable_dt())
+    values, arrays = solver.snapshot()
+    saved = {name: getattr(state, name).numpy().copy() for name in per_particle_arrays(state)}
+    cfg2, state2 = DamBreak(particles=1800).build("cpu")
+    for name, array in saved.items():
+        if getattr(state2, name).shape[0] != state2.n:  # the half lists' scratch, allocated by the solver
+            setattr(state2, name, wp.zeros(state2.n, dtype=getattr(state, name).dtype, device="cpu"))
+        getattr(state2, name).assign(array)
+    again = Solver(cfg2, state2, time=values["time"], h_range=values["h_range"])
+    again.restore(values, arrays)
+    for _ in range(40):
+        for s in (solver, again):
+            s.step(s.stable_dt())
+            if s.steps % cfg.sort_every == 0:
+                s.sort()
+    for name in ("x", "v", "rho", "ids"):
+        assert np.array_equal(getattr(state, name).numpy(), getattr(state2, name).numpy()), name
+    assert again.time == solver.time and again.steps == solver.steps
 
 
 def test_a_checkpoint_of_the_python_api_without_output(tmp_path):
@@ -117,6 +152,16 @@ def test_a_truncated_or_corrupt_checkpoint_gives_way_to_the_one_before(checkpoin
         load(path)
 
 
+def test_a_restart_past_a_broken_checkpoint_keeps_the_good_one(checkpoints):
+    scene, folder, path = checkpoints
+    open(path, "r+b").truncate(100)
+    with pytest.warns(UserWarning, match="restarting from the previous checkpoint"):
+        run_scene(scene, "dam-break", out=folder / "x.usdc", restart=path, checkpoint_every=0.02)
+    assert os.path.exists(f"{path}.broken")  # set aside, so that the checkpoints the restart wrote rotate past it
+    for written in (path, previous_path(path)):
+        load(written, fall_back=False)
+
+
 def _rewritten(path, **changes):
     """The checkpoint at ``path`` with its meta changed."""
     with np.load(path) as archive:
@@ -145,6 +190,22 @@ def test_a_checkpoint_of_another_run_or_version_is_refused_in_one_line(checkpoin
     with pytest.raises(CheckpointError, match=says) as caught:
         run_scene(scene, "dam-break", out=folder / "x.usdc", restart=path)
     assert "\n" not in str(caught.value)
+
+
+def test_a_stage_that_cannot_be_continued_is_refused_in_one_line(checkpoints, tmp_path):
+    scene, folder, path = checkpoints
+    other = tmp_path / "flat" / "x.usdc"
+    other.parent.mkdir()
+    run_scene(scene, "dam-break", out=other, single_file=True)  # one layer, no value clips to go on from
+    with pytest.raises(CheckpointError, match="holds no frame at time code") as caught:
+        run_scene(scene, "dam-break", out=other, restart=path)
+    assert "\n" not in str(caught.value)
+    with pytest.raises(CheckpointError, match="is of a run that wrote a stage: restart it with out"):
+        run_scene(scene, "dam-break", restart=path)
+    staged = tmp_path / "none.npz"
+    run_scene(scene, "dam-break", checkpoint_every=0.02, checkpoint=staged)
+    with pytest.raises(CheckpointError, match="is of a run without a stage: restart it without out"):
+        run_scene(scene, "dam-break", out=folder / "x.usdc", restart=staged)
 
 
 def test_a_checkpoint_of_other_particles_is_refused(checkpoints):

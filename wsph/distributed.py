@@ -424,6 +424,13 @@ class DistributedRun:
         lists = None
         if values.get("lists") == "full" and self._lists:  # the whole run's rows, to the ids this rank holds
             lists = self._local_rows(*_held_rows(arrays, state, local.ids.numpy(), owned))
+            if comm.allreduce(lists is None):  # a row names a particle no halo holds: every rank records anew
+                lists = None
+                if comm.rank == 0:
+                    import warnings
+
+                    warnings.warn("resume: the checkpoint's neighbour lists reach past this run's halo; they are "
+                                  "recorded anew (the run goes on to round-off, not bit for bit)", stacklevel=2)
         self._start(local, owned, MpiHalo.from_slabs(comm, slabs, local), values.get("time"), lists)
         self._lists = self.solver.key.neighbour_list
 

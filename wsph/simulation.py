@@ -157,8 +157,12 @@ def _read_restart(path, name: str, params: dict, options: dict, out) -> tuple[st
             if theirs.get(key) != ours.get(key):
                 raise CheckpointError(f"checkpoint {read} is of another run of {name}: its {what} {key} is "
                                       f"{theirs.get(key)!r}, this run's {ours.get(key)!r}")
-    if out is not None and meta.get("frames", 0) and not os.path.isfile(out):
+    if out is not None and not meta.get("frames", 0):
+        raise CheckpointError(f"checkpoint {read} is of a run without a stage: restart it without out")
+    if out is not None and not os.path.isfile(out):
         raise CheckpointError(f"checkpoint {read}: the stage it continues, {out}, is not there")
+    if out is None and meta.get("frames", 0):
+        raise CheckpointError(f"checkpoint {read} is of a run that wrote a stage: restart it with out, the stage")
     return read, meta, arrays
 
 
@@ -196,16 +200,31 @@ def _restore_state(state, resumed, in_id_order: bool) -> None:
 
 def _records(scene) -> dict:
     """What a scene's ``monitor`` has recorded for its score: its lists that are no parameter (``front``,
-    ``history``, ...)."""
-    return {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene)
-            if not f.init and not f.name.startswith("_") and isinstance(getattr(scene, f.name), list)}
+    ``history``, ...), and the readings of the probes it keeps (``{"times": ..., "rows": ...}`` for each)."""
+    out = {}
+    for f in dataclasses.fields(scene):
+        value = getattr(scene, f.name)
+        if f.init or not isinstance(value, list):
+            continue
+        if value and all(isinstance(v, Probes) for v in value):
+            out[f.name] = [{"times": list(p.times), "rows": [[float(v) for v in row] for row in p.rows]}
+                           for p in value]
+        elif not f.name.startswith("_"):
+            out[f.name] = value
+    return out
 
 
 def _restore_logs(resumed, probes, bodies, scene) -> None:
     """The probes' readings, the bodies' rows and the scene's records up to the checkpoint."""
     meta, arrays = resumed[1], resumed[2]
+    saved = meta.get("records", {})
     for name, rows in _records(scene).items():
-        rows[:] = [tuple(row) if isinstance(row, list) else row for row in meta.get("records", {}).get(name, [])]
+        if rows and isinstance(rows[0], dict):  # the scene's probes
+            for kept, record in zip(getattr(scene, name), saved.get(name, []), strict=False):
+                kept.times = [float(t) for t in record["times"]]
+                kept.rows = [np.array(row, dtype=np.float64) for row in record["rows"]]
+            continue
+        rows[:] = [tuple(row) if isinstance(row, list) else row for row in saved.get(name, [])]
     if probes is not None and "log/probe_times" in arrays:
         probes.times = [float(t) for t in arrays["log/probe_times"]]
         probes.rows = list(arrays["log/probe_rows"])
@@ -214,16 +233,13 @@ def _restore_logs(resumed, probes, bodies, scene) -> None:
         bodies.rows = [dict(row) for row in meta["bodies_log"]["rows"]]
 
 
-def _checkpoint_of(solver, state, comm, scene, name, params, options, writer, probes, bodies, extra, cfg):
-    """(meta, arrays) of a checkpoint of the run as it stands, on the process that writes (None, None on the
-    other ranks; collective). A split run's ``state`` is its whole state, just refreshed."""
+def _checkpoint_of(snap, solver, state, comm, scene, name, params, options, writer, probes, bodies, extra, cfg):
+    """(meta, arrays) of a checkpoint of the run as it stands from the solver's ``snap`` (:meth:`Solver.snapshot`,
+    or a split run's on the process that writes). A split run's ``state`` is its whole state, just refreshed."""
     from .distributed import per_particle_arrays
 
-    snap = solver.snapshot()
-    if snap is None:
-        return None, None
     values, arrays = snap
-    arrays.update({f"state/{n}": getattr(state, n).numpy() for n in per_particle_arrays(state)})
+    arrays = dict(arrays) | {f"state/{n}": getattr(state, n).numpy() for n in per_particle_arrays(state)}
     meta = {"scene": name, "parameters": as_json(params), "options": options, "time": solver.time,
             "steps": solver.steps, "frames": writer.frames if writer is not None else 0, "solver": values,
             "split": not cfg.half_list and cfg.sort_every == 0, "ranks": 1 if comm is None else comm.size,
@@ -256,7 +272,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     probe outside the tank, or an unknown fit, is refused before anything is written.
 
     ``single_file``: at the end (or on an error), rewrite ``out`` as one flattened layer holding every frame, for
-    USD readers that ignore value clips (:meth:`wsph.usd.UsdWriter.flatten`).
+    USD readers that ignore value clips (:meth:`wsph.usd.UsdWriter.flatten`); with checkpoints, only at the end
+    (a run stopped before it keeps its chunks, for a restart to continue).
 
     ``built``: the scene's ``(config, state)`` where the caller has built it already (the command line does, to
     refuse a geometry that cannot be sampled before anything is written), else built here.
@@ -300,10 +317,14 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     options = as_json({"fps": fps, "measures": measures, "probe_fit": probe_fit,
                        "probes_every_step": probes_every_step})
     resumed = None
-    if restart is not None:  # read (rank 0) and checked before anything is built or written
+    if restart is not None:  # read and checked (rank 0) before anything is built or written; the others read the
         resumed = _collective(comm, lambda: _read_restart(restart, name, params, options, out) if lead else None)
-        if comm is not None:
-            resumed = comm.bcast(resumed, root=0)
+        if comm is not None:  # file it chose
+            chosen, mine = comm.bcast(resumed[0] if lead else None, root=0), resumed
+            resumed = _collective(comm, lambda: mine if lead else load(chosen, fall_back=False))
+        fell_back = resumed[0] != os.fspath(restart)
+        if lead and fell_back and checkpoint and os.path.abspath(restart) == os.path.abspath(checkpoint):
+            os.replace(restart, f"{restart}.broken")  # the next checkpoint keeps the good one before it
     cfg, state = scene.build(device) if built is None else built
     probes = None
     if comm is not None:
@@ -312,13 +333,13 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         cfg = distributed_config(cfg)
     elif resumed is not None and resumed[1]["split"]:  # the ranks' configuration, as the run that wrote it
         cfg = dataclasses.replace(cfg, half_list=False, sort_every=0)
-    if resumed is not None:
-        _restore_state(state, resumed, in_id_order=comm is not None)
-    if measures:
+    if measures:  # (from the scene's first state, as the run that wrote a checkpoint built them)
         if not hasattr(scene, "probe_domain"):
             raise ValueError(f"scene {name!r} has no probes or gauges (only the liquid scenes with a tank do)")
         probes = Probes(state, cfg.kernel, float(np.median(state.h.numpy()[: state.n_active])), cfg.dim, measures,
                         scene.probe_domain(), gravity=cfg.gravity, fit=probe_fit, device=device)
+    if resumed is not None:
+        _restore_state(state, resumed, in_id_order=comm is not None)
     if resumed is None:
         solver = Solver(cfg, state) if comm is None else DistributedRun(comm, cfg, state)
     else:
@@ -333,17 +354,27 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     writer = None
     if resumed is not None:
         _restore_logs(resumed, probes, bodies, scene)
-    if out is not None and lead:
+
+    def open_stage():
         meta = {"wsph": {"scene": name, "parameters": params}}
         if probes is not None:
             meta["wsph"]["probe_fit"] = probe_fit
         if extra_metadata:
             meta["wsph"].update(extra_metadata)
         resume = None if resumed is None else (resumed[1]["frames"], resumed[1]["solver"]["time"])
-        writer = StageWriter(view, out, fps, probes=probes, metadata=meta, frames_per_chunk=FRAMES_PER_CHUNK,
-                             mu=getattr(scene, "mu", 1.0), resume=resume)
+        try:
+            made = StageWriter(view, out, fps, probes=probes, metadata=meta, frames_per_chunk=FRAMES_PER_CHUNK,
+                               mu=getattr(scene, "mu", 1.0), resume=resume)
+        except ValueError as exc:
+            if resume is None:
+                raise
+            raise CheckpointError(f"checkpoint {resumed[0]}: {exc}") from None
         if hasattr(scene, "add_to_stage") and resume is None:  # e.g. the geometry of a scene authored in USD
-            scene.add_to_stage(writer.stage, out)
+            scene.add_to_stage(made.stage, out)
+        return made
+
+    if out is not None:  # a stage that cannot be continued refused on every rank alike
+        writer = _collective(comm if resumed is not None else None, open_stage if lead else lambda: None)
 
     def write(t):
         if comm is not None:
@@ -370,14 +401,15 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         if t < next_checkpoint[0] * (1 - 1e-12) or t >= scene.t_end * (1 - 1e-12):
             return
         next_checkpoint[0] = checkpoint_every * (math.floor(t / checkpoint_every + 1e-9) + 1)
-        if writer is not None:
-            writer.writer.save()  # the frames up to the checkpoint on the disk first
-        meta, arrays = _checkpoint_of(solver, state, comm, scene, name, params, options, writer, probes, bodies,
-                                      extra_metadata, cfg)
-        if lead:
-            _collective(comm, lambda: write_checkpoint(checkpoint, meta, arrays))
-        else:
-            _collective(comm, lambda: None)
+        snap = solver.snapshot()  # (collective: None on the ranks that do not write)
+
+        def save():
+            if writer is not None:
+                writer.writer.save()  # the frames up to the checkpoint on the disk first
+            write_checkpoint(checkpoint, *_checkpoint_of(snap, solver, state, comm, scene, name, params, options,
+                                                         writer, probes, bodies, extra_metadata, cfg))
+
+        _collective(comm, save if lead else lambda: None)
     show = lead and (sys.stderr.isatty() if progress is None else progress)
     bar = None
     if show:
@@ -410,6 +442,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
             if sampled and lead:
                 probes.record(so.time)
 
+        finished = False
         try:
             if resumed is None:
                 write(0.0)
@@ -421,10 +454,11 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
                     bar.update(solver.time - bar.n)
                     rate = (solver.steps - steps0) / max(time.perf_counter() - start, 1e-9)
                     bar.set_postfix_str(f"frames {k + 2}, {rate:.0f} steps/s")
+            finished = True
         finally:  # the frames so far are saved on an error or an interrupt too
             if writer is not None:
                 writer.close()
-                if single_file:
+                if single_file and (finished or checkpoint is None):  # (a stage of chunks a restart continues)
                     writer.flatten()
             if probes is not None and out is not None and lead:
                 probes.write_csv(probes_csv_path(out))

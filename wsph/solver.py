@@ -525,6 +525,7 @@ class Solver:
         self.lists.max_chunk = max(1, -(-state.n_active // HALF_CHUNKS))
         self.lists.chunk = self.lists.max_chunk
         self._next_chunk = self.lists.max_chunk
+        self._list_gap = 0  # the largest index gap of a listed pair at the last recording
         self.lists.wall_start = wp.zeros(n_wall_list, dtype=int, device=self.device)
         self.lists.wall_count = wp.zeros(n_wall_list, dtype=int, device=self.device)
         self.lists.wall_nbr = wp.zeros(0, dtype=int, device=self.device)
@@ -826,7 +827,8 @@ class Solver:
             values["lists"] = "half" if self.key.half_list else "full"
             if self.key.half_list:
                 arrays["lists/gap"] = lists.gap.numpy()
-                values.update(chunk=lists.chunk, next_chunk=self._next_chunk, list_gap=self._list_gap)
+        if self.key.half_list:  # the chunks of the lists as recorded and of the next recording, valid lists or not
+            values.update(chunk=lists.chunk, next_chunk=self._next_chunk, list_gap=self._list_gap)
         if self.bodies is not None:
             arrays.update({f"bodies/{name}": getattr(self.bodies, name).numpy() for name in self.BODY_STATE})
         if self.open is not None:
@@ -856,14 +858,15 @@ class Solver:
                 target.assign(given)
         kind = values.get("lists")
         self._list_valid = False
+        if self.key.half_list and "next_chunk" in values:
+            self.lists.chunk, self._next_chunk = int(values["chunk"]), int(values["next_chunk"])
+            self._list_gap = int(values["list_gap"])
         if kind is None or not self.key.neighbour_list or (kind == "half") != self.key.half_list:
             return
         recorded = {name: arrays[f"lists/{name}"] for name in ("count", "rows", "wall_count", "wall_rows", "x_ref")}
         self._adopt(recorded)
         if kind == "half":
             self.lists.gap.assign(arrays["lists/gap"])
-            self.lists.chunk, self._next_chunk = int(values["chunk"]), int(values["next_chunk"])
-            self._list_gap = int(values["list_gap"])
 
     def _rows(self, count: wp.array, start: wp.array, rows: wp.array) -> wp.array:
         """Row starts from the counts (compressed rows), and the rows' array, grown if it is too short."""
