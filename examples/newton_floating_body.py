@@ -18,9 +18,14 @@ newton's 3D body carries unchanged (its motion stays in the plane: no out-of-pla
 
     pip install "wsph[newton]"
     python examples/newton_floating_body.py --spacing 0.02 --t-end 2
+
+Split over MPI ranks (``mpiexec -n 2 python -m mpi4py examples/newton_floating_body.py``) the fluid goes to
+:class:`wsph.distributed.DistributedRun`, whose bodies' force and torque are alike on every rank: each rank runs
+the same newton step on them and sets the same pose, and rank 0 prints the comparison.
 """
 
 import argparse
+import os
 
 import numpy as np
 import warp as wp
@@ -66,11 +71,20 @@ def scene(spacing: float, motion: str, device: str):
                   bodies=[body], rho0=rho0, device=device), body
 
 
-def run(spacing: float, t_end: float, coupled: bool, device: str):
+def fluid_solver(cfg, state, comm):
+    """One process's solver, or with ``comm`` (more than one rank) the run split over its ranks."""
+    if comm is None:
+        return Solver(cfg, state)
+    from wsph.distributed import DistributedRun, distributed_config
+
+    return DistributedRun(comm, distributed_config(cfg), state)
+
+
+def run(spacing: float, t_end: float, coupled: bool, device: str, comm=None):
     """History ``(times, centre heights [m], roll angles [rad])`` of the box, integrated by newton (coupled) or by
-    wsph."""
+    wsph; split over the ranks of ``comm`` where given."""
     (cfg, state), body = scene(spacing, "kinematic" if coupled else "dynamic", device)
-    solver = Solver(cfg, state)
+    solver = fluid_solver(cfg, state, comm)
     bodies = solver.bodies
     if coupled:
         import newton
@@ -107,8 +121,15 @@ def main(argv=None):
     parser.add_argument("--t-end", type=float, default=1.0, help="end time [s]")
     parser.add_argument("--device", default="cpu", help="Warp device (default cpu)")
     args = parser.parse_args(argv)
-    t_newton, y_newton, a_newton = run(args.spacing, args.t_end, True, args.device)
-    t_wsph, y_wsph, a_wsph = run(args.spacing, args.t_end, False, args.device)
+    comm = None
+    if any(os.environ.get(size, "1") != "1" for size in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE")):  # under mpiexec
+        from mpi4py import MPI
+
+        comm = MPI.COMM_WORLD
+    t_newton, y_newton, a_newton = run(args.spacing, args.t_end, True, args.device, comm)
+    t_wsph, y_wsph, a_wsph = run(args.spacing, args.t_end, False, args.device, comm)
+    if comm is not None and comm.rank != 0:
+        return 0
     gaps = []
     for name, ours, theirs, unit in (("heave", y_wsph, y_newton, "m"), ("roll", a_wsph, a_newton, "rad")):
         gap = float(np.max(np.abs(theirs - np.interp(t_newton, t_wsph, ours))))

@@ -30,3 +30,18 @@ def test_example_runs(script, args, tmp_path):
         assert (tmp_path / "tube.usdc").exists()
     if script == "write_frames.py":
         assert (tmp_path / "frames.usdc").exists() and "wrote frames.usdc: 4 frames" in proc.stdout
+
+
+MPIEXEC = Path(sys.executable).parent / "mpiexec"  # the mpich wheel's (the mpi extra)
+
+
+@pytest.mark.skipif(not MPIEXEC.exists(), reason="no mpiexec beside this Python (the mpi extra)")
+def test_the_newton_coupling_runs_split_over_two_ranks(tmp_path):
+    """The body's wrench alike on both ranks, each runs the same newton step: the example's own check (newton's
+    path within 2% of wsph's integrator's) holds, and rank 0 alone reports it."""
+    args = ["--spacing", "0.04", "--t-end", "0.3", "--device", "cpu"]
+    proc = subprocess.run([str(MPIEXEC), "-n", "2", sys.executable, "-m", "mpi4py",
+                           str(EXAMPLES / "newton_floating_body.py"), *args], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.count("heave: ") == 1 and proc.stdout.count("roll: ") == 1, proc.stdout

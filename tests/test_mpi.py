@@ -216,6 +216,15 @@ def test_a_split_run_refuses_what_it_cannot_take_before_any_step():
         DistributedRun(MPI.COMM_SELF, cfg, state, reach=0.01)
     with pytest.raises(ValueError, match="migrate_every must be an integer >= 1"):
         DistributedRun(MPI.COMM_SELF, cfg, state, migrate_every=0)
+    with pytest.raises(ValueError, match="balance must be one of work, time"):
+        DistributedRun(MPI.COMM_SELF, cfg, state, balance="particles")
+    run = DistributedRun(MPI.COMM_SELF, cfg, state)
+    with pytest.raises(ValueError, match=r"dt must be in \(0, stable_dt\(\)\]"):  # the halo's bound not checked
+        run.step(1e-4)
+    bound = run.stable_dt()
+    with pytest.raises(ValueError, match=r"dt must be in \(0, stable_dt\(\)\]"):
+        run.step(2.0 * bound)
+    assert run.step(0.5 * bound) == 0.5 * bound and run.time == 0.5 * bound
     state.permute(wp.array(np.roll(np.arange(state.n, dtype=np.int32), 1), dtype=wp.int32, device="cpu"))
     with pytest.raises(ValueError, match="in id order"):  # as a solver's re-sorting leaves them
         DistributedRun(MPI.COMM_SELF, cfg, state)

@@ -612,11 +612,28 @@ class DistributedRun:
         self._waited += time.perf_counter() - start
         return both
 
-    def step(self) -> float:
-        """One step at the ranks' smallest stable time step; returns it [s]."""
-        dt = self._next_dt()
-        self._step(dt)
-        return dt
+    def stable_dt(self) -> float:
+        """The ranks' smallest stable time step [s] (collective), the particles migrated first where the halo
+        needs it: the bound a following :meth:`step` may take, or less (a coupled integrator's step)."""
+        self._checked = self._next_dt()
+        return self._checked
+
+    def step(self, dt: float | None = None) -> float:
+        """One step of ``dt`` [s], at most the last :meth:`stable_dt` (``ValueError`` past it: the halo holds that
+        step's motion), or by default at the ranks' smallest stable time step; returns it [s]."""
+        if dt is None:
+            dt = self.stable_dt()
+        elif not (isinstance(dt, numbers.Real) and 0.0 < dt <= getattr(self, "_checked", 0.0)):
+            raise ValueError(f"dt must be in (0, stable_dt()] = (0, {getattr(self, '_checked', 0.0):.4g}] s (call "
+                             f"stable_dt() first), got {dt!r}")
+        self._checked = 0.0
+        self._step(float(dt))
+        return float(dt)
+
+    @property
+    def bodies(self):
+        """The rigid bodies (:class:`wsph.bodies.Bodies`, alike on every rank), or None."""
+        return self.solver.bodies
 
     def _step(self, dt: float) -> None:
         self.solver.step(dt)
