@@ -452,8 +452,8 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
                         "STEM.checkpoint.previous.npz)")
     p.add_argument("--restart", metavar="CHECKPOINT",
                    help="continue the run a checkpoint holds, with its scene, options and output (given alone, or "
-                        f"with {', '.join(RESTART_OWN)}, --out where the stage was moved): the stage goes on after the "
-                        "checkpoint's frame, every later "
+                        f"with {', '.join(RESTART_OWN[:-1])}, and --out where the stage was moved): the stage goes on "
+                        "after the checkpoint's frame, every later "
                         "frame as the uninterrupted run's, on any number of threads (and of ranks, for a run split "
                         "over ranks)")
     _add_scene_options(p, scene_name)
