@@ -16,7 +16,8 @@ from mpi4py import MPI
 
 from wsph import distributed
 from wsph.distributed import DistributedRun, distributed_config
-from wsph.scenes import DamBreak, FloatingBody, Sedov, ShockTube, TaylorGreen, WaveTank
+from wsph.open_boundaries import DEAD
+from wsph.scenes import Channel, Cylinder, DamBreak, FloatingBody, Sedov, ShockTube, TaylorGreen, WaveTank
 from wsph.solver import SimulationDiverged, Solver
 
 SCENES = {"dam-break": lambda: DamBreak(particles=1800), "dam-break-grid": lambda: DamBreak(particles=1800),
@@ -24,7 +25,9 @@ SCENES = {"dam-break": lambda: DamBreak(particles=1800), "dam-break-grid": lambd
           "dam-break-3d": lambda: DamBreak(dim=3, particles=3000), "shock-tube": lambda: ShockTube(particles=200),
           "sedov": lambda: Sedov(particles=1600),
           "floating-body": lambda: FloatingBody(particles=1600, release_height=0.05),  # dynamic, its walls cut
-          "wave-tank": lambda: WaveTank(particles=1200)}  # a kinematic piston (a trajectory on every rank)
+          "wave-tank": lambda: WaveTank(particles=1200),  # a kinematic piston (a trajectory on every rank)
+          "channel": lambda: Channel(particles=1200),  # open boundaries: the inlet on one rank, the outlet on another
+          "cylinder": lambda: Cylinder(particles=1500)}  # open boundaries and a fixed body, its forces
 BODIES = ("position", "orientation", "velocity", "angular_velocity", "force", "torque")
 FIELDS = ("x", "v", "rho", "p", "a", "h")
 
@@ -36,8 +39,11 @@ def build(name):
 
 
 def by_id(state, mask=None):
+    """The FIELDS of the live active particles (the free slots of open boundaries apart), by id."""
     ids = state.ids.numpy()[: state.n_active]
-    keep = slice(None) if mask is None else mask
+    keep = np.ones(state.n_active, dtype=bool) if mask is None else mask.copy()
+    if state.kind.shape[0] == state.n:
+        keep &= state.kind.numpy()[: state.n_active] != DEAD
     return {name: dict(zip(ids[keep].tolist(), getattr(state, name).numpy()[: state.n_active][keep], strict=True))
             for name in FIELDS}
 
@@ -72,9 +78,35 @@ def _body_spans(run) -> int:
     return run.comm.allreduce(int(np.any(run.owned & (run.state.body.numpy() >= 0))))
 
 
+def exhaust_the_free_slots() -> int:
+    """The channel with no free slot and its outflow held: the first inflow particle finds no slot, and every rank
+    stops with the same CapacityExhausted (rank 0 prints it)."""
+    from wsph.open_boundaries import OUTLET, CapacityExhausted
+    from wsph.scenes.channel import open_channel
+
+    comm = MPI.COMM_WORLD
+    cfg, state = open_channel(0.4, 0.1, 0.01, 0.2, 1e-3, spare=0)
+    kind, v = state.kind.numpy(), state.v.numpy()
+    v[: state.n_active][kind[: state.n_active] == OUTLET] = 0.0  # no slot frees
+    state.v.assign(v)
+    run = DistributedRun(comm, distributed_config(cfg), state)
+    try:
+        run.advance_to(0.2)
+    except CapacityExhausted as exc:
+        messages = comm.gather(str(exc), root=0)
+        if comm.rank == 0:
+            print("exhausted" if len(set(messages)) == 1 else "different messages", messages[0])
+        return 0
+    if comm.rank == 0:
+        print("ran on")
+    return 0
+
+
 def main(name: str, steps: int, reach: str, migrate_every: int, balance: str = "work") -> int:
     if name == "diverge":
         return diverge_on_the_last_rank(steps)
+    if name == "exhaust":
+        return exhaust_the_free_slots()
     comm = MPI.COMM_WORLD
     reference = None
     if comm.rank == 0:  # the one-process run first: it compiles the kernels before the other ranks load them
@@ -83,6 +115,8 @@ def main(name: str, steps: int, reach: str, migrate_every: int, balance: str = "
         for _ in range(steps):
             one.step(one.stable_dt())
         reference = by_id(one.state)
+        if one.open is not None:  # the mass ledger and the free slots, the next id
+            reference["open"] = {"flow": one.open.flow.numpy(), "count": one.open.count.numpy()[:2]}
         if one.bodies is not None:
             reference["bodies"] = {name: getattr(one.bodies, name).numpy() for name in BODIES}
     comm.Barrier()
@@ -108,6 +142,8 @@ def main(name: str, steps: int, reach: str, migrate_every: int, balance: str = "
             print("refused", exc)
         return 0
     parts = comm.gather(by_id(run.state, run.owned[: run.state.n_active]), root=0)
+    ledger = None if run.open_flow is None else {"flow": run.open_flow.flow.numpy(),
+                                                 "count": run.open_flow.count.numpy()[:2]}
     bodies = run.solver.bodies
     motions = comm.gather(None if bodies is None else {name: getattr(bodies, name).numpy() for name in BODIES}, root=0)
     if comm.rank == 0:
@@ -121,6 +157,9 @@ def main(name: str, steps: int, reach: str, migrate_every: int, balance: str = "
                     worst = max(worst, float(np.abs(np.asarray(value) - reference[field][i]).max()))
         owned = sum(len(part["x"]) for part in parts)
         same = same and owned == len(reference["x"])
+        if "open" in reference:
+            same &= bool(np.array_equal(ledger["flow"], reference["open"]["flow"])
+                         and np.array_equal(ledger["count"], reference["open"]["count"]))
         for motion in motions if "bodies" in reference else ():  # every rank's, the one-process motion
             for name, values in reference["bodies"].items():
                 same &= bool(np.array_equal(motion[name], values))

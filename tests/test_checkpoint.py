@@ -260,7 +260,8 @@ def test_the_command_line_restarts_from_the_checkpoint_alone(checkpoints, capsys
 
 
 @needs_mpiexec
-@pytest.mark.parametrize("scene", [["dam-break", "--particles", "1800"], ["floating-body", "--particles", "1600"]])
+@pytest.mark.parametrize("scene", [["dam-break", "--particles", "1800"], ["floating-body", "--particles", "1600"],
+                                   ["channel", "--particles", "1200"]])
 def test_a_run_killed_on_two_ranks_restarts_on_one_two_or_three_bit_for_bit(scene, tmp_path):
     argv = [*scene, "--t-end", "0.2", "--checkpoint-every", "0.04"]
 

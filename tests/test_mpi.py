@@ -23,7 +23,7 @@ def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every:
                             env=dict(os.environ, WSPH_TEST_DROP=drop))
     assert result.returncode == 0, result.stderr[-2000:]
     verdicts = [line.split() for line in result.stdout.splitlines() if line.split()[:1] and line.split()[0] in
-                ("identical", "differ", "refused", "diverged", "different", "ran")]
+                ("identical", "differ", "refused", "diverged", "different", "ran", "exhausted")]
     assert verdicts, result.stdout[-2000:]
     return verdicts[-1]
 
@@ -38,6 +38,9 @@ def _run(ranks: int, scene: str, steps: int, reach: str = "auto", migrate_every:
     (2, "floating-body", 200, "time"),  # a dynamic body whose wall particles two ranks own: its force and motion too
     (3, "floating-body", 100, "work"),
     (2, "wave-tank", 200, "work"),  # a kinematic piston, driven by its trajectory on every rank
+    (2, "channel", 300, "work"),  # open boundaries, the inlet on one rank and the outlet on the other: the mass
+    (3, "channel", 300, "work"),  # ledger, the free slots and the ids handed out too
+    (2, "cylinder", 200, "work"),  # open boundaries and a fixed body, its forces summed across the cut
 ])
 def test_ranks_give_the_one_process_numbers_through_migrations(ranks, scene, steps, balance):
     verdict, worst, owned, _, migrated, _, migrations, _, rebalances, _, spans = _run(ranks, scene, steps,
@@ -95,12 +98,12 @@ def _validation_errors(path):
 
 
 @needs_mpiexec
-@pytest.mark.parametrize("case", ["dam-break", "usd-scene", "floating-body"])
+@pytest.mark.parametrize("case", ["dam-break", "usd-scene", "floating-body", "channel"])
 def test_wsph_run_over_two_ranks_writes_the_one_process_stage(case, tmp_path):
     import numpy as np
 
     from wsph.distributed import distributed_config
-    from wsph.scenes import DamBreak, FloatingBody, UsdScene
+    from wsph.scenes import Channel, DamBreak, FloatingBody, UsdScene
     from wsph.simulation import bodies_csv_path, probes_csv_path, run_scene
 
     if case == "dam-break":  # walls and the free surface across the cut, a gauge and a probe given on the line
@@ -110,37 +113,29 @@ def test_wsph_run_over_two_ranks_writes_the_one_process_stage(case, tmp_path):
     elif case == "floating-body":  # a dynamic body across the cut: its Xform and STEM.bodies.csv written once
         argv, scene = ["floating-body", "--particles", "1600"], FloatingBody(particles=1600, t_end=0.05)
         measures = []
+    elif case == "channel":  # open boundaries: the particles each frame holds (their ids), the score from the ledger
+        argv, scene, measures = ["channel", "--particles", "1200"], Channel(particles=1200, t_end=0.05), []
     else:  # 3D, an obstacle, and the stage's own probe and gauge
         argv, scene, measures = [SHIPPED], UsdScene(path=SHIPPED, t_end=0.05), []
     result = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "wsph.cli", "run", *argv, "--t-end", "0.05",
                              "--out", str(tmp_path / "split.usdc")], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert result.stdout.count("wrote ") == 2  # the summary once: the stage and the probes' (bodies') CSV
+    assert result.stdout.count("wrote ") == (1 if case == "channel" else 2)  # the stage and the probes' (bodies')
+    # CSV, said once
     cfg, state = scene.build("cpu")
     run_scene(scene, case, out=tmp_path / "one.usdc", built=(distributed_config(cfg), state), measures=measures)
     split, one = _frames(tmp_path / "split.usdc"), _frames(tmp_path / "one.usdc")
     assert split.keys() == one.keys() and any(key[1] == "points" for key in one)
-    assert any(("bodies" if case == "floating-body" else "probes") in key[0] for key in one)
+    if case != "channel":
+        assert any(("bodies" if case == "floating-body" else "probes") in key[0] for key in one)
     for key, value in one.items():  # every attribute, every time sample
         same = np.array_equal(split[key], value) if isinstance(value, np.ndarray) else split[key] == value
         assert same, key
     table = bodies_csv_path if case == "floating-body" else probes_csv_path
-    csv = [open(table(str(tmp_path / f"{run}.usdc"))).read() for run in ("split", "one")]
-    assert csv[0] == csv[1]  # every reading, to the digit
+    if case != "channel":
+        csv = [open(table(str(tmp_path / f"{run}.usdc"))).read() for run in ("split", "one")]
+        assert csv[0] == csv[1]  # every reading, to the digit
     assert not _validation_errors(tmp_path / "split.usdc")
-
-
-@needs_mpiexec
-@pytest.mark.parametrize("argv, says", [
-    (["channel", "--particles", "400"], "open boundaries are not available"),
-])
-def test_what_does_not_split_yet_is_refused_once_before_any_work(argv, says, tmp_path):
-    out = tmp_path / "x.usdc"
-    result = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "wsph.cli", "run", *argv, "--out", str(out)],
-                            capture_output=True, text=True, timeout=120)
-    assert result.returncode == 2 and not out.exists()
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and says in lines[0], result.stderr
 
 
 def _rank_process(rank: int, marker: str) -> int | None:
@@ -191,6 +186,13 @@ def test_one_rank_diverging_stops_every_rank_with_its_message():
     assert verdict == "diverged" and "not finite" in " ".join(message), message
 
 
+@needs_mpiexec
+def test_an_inflow_without_a_free_slot_stops_every_rank_with_one_message():
+    verdict, *message = _run(2, "exhaust", 1)  # the whole run's capacity, the same on both ranks
+    assert verdict == "exhausted" and "no free slot for an inflow particle" in " ".join(message), message
+    assert "(capacity 460 active slots" in " ".join(message)  # the whole run's, as one process says it
+
+
 @pytest.mark.parametrize("local_ranks", ["1", "2"])
 def test_ranks_on_one_node_share_its_cores(local_ranks):
     code = "import os; from wsph import parallel; print(parallel.threads_for(10**9), os.cpu_count())"
@@ -201,8 +203,6 @@ def test_ranks_on_one_node_share_its_cores(local_ranks):
 
 
 def test_a_split_run_refuses_what_it_cannot_take_before_any_step():
-    import numpy as np
-    import warp as wp
     from mpi4py import MPI
 
     from wsph.distributed import DistributedRun, distributed_config
@@ -225,6 +225,4 @@ def test_a_split_run_refuses_what_it_cannot_take_before_any_step():
     with pytest.raises(ValueError, match=r"dt must be in \(0, stable_dt\(\)\]"):
         run.step(2.0 * bound)
     assert run.step(0.5 * bound) == 0.5 * bound and run.time == 0.5 * bound
-    state.permute(wp.array(np.roll(np.arange(state.n, dtype=np.int32), 1), dtype=wp.int32, device="cpu"))
-    with pytest.raises(ValueError, match="in id order"):  # as a solver's re-sorting leaves them
-        DistributedRun(MPI.COMM_SELF, cfg, state)
+

@@ -306,6 +306,7 @@ def _cmd_run(args) -> int:
     lead = comm is None or comm.rank == 0
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)  # every rank: each checks the path
     from .checkpoint import CheckpointError
+    from .open_boundaries import CapacityExhausted
     from .solver import SimulationDiverged
 
     try:
@@ -320,8 +321,8 @@ def _cmd_run(args) -> int:
         if lead:
             print(f"wsph run: error: {exc}", file=sys.stderr)
         return 2
-    except SimulationDiverged as exc:  # raised on every rank alike (DistributedRun): the frames are saved
-        if lead:
+    except (SimulationDiverged, CapacityExhausted) as exc:  # raised on every rank alike (DistributedRun): the frames
+        if lead:  # are saved, and it is said once
             print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
         return 1
     except BaseException as exc:

@@ -110,7 +110,7 @@ class Slabs:
     def __init__(self, config, state: ParticleState, cuts, reach: float):
         if not reach > 0.0:
             raise ValueError(f"reach must be > 0 m, got {reach!r}")
-        cuts = [float(c) for c in cuts]
+        cuts = clear_of_buffers(config, [float(c) for c in cuts], reach, float(state.h.numpy().max()))
         if cuts != sorted(cuts):
             raise ValueError(f"cuts must increase, got {cuts}")
         x = state.x.numpy()[:, 0]
@@ -118,11 +118,13 @@ class Slabs:
         self.period = config.box_hi[0] - config.box_lo[0] if periodic else None
         ends = (config.box_lo[0], config.box_hi[0]) if periodic else (-np.inf, np.inf)
         self.edges = [ends[0], *cuts, ends[1]]
-        self.owner = self.slab_of(x)  # whole-state particle -> its domain, and its index there
+        self.home = None if config.inlet_x is None else float(config.inlet_x)  # whose slab holds the free slots
+        dead = free_slots(state)
+        self.owner = self.owner_of(x, dead)  # whole-state particle -> its domain, and its index there
         self.local = np.full(state.n, -1)
         self.domains = []
         for d in range(len(self.edges) - 1):
-            index = np.flatnonzero(self.within(x, d, reach))
+            index = np.flatnonzero(self.held(x, dead, self.owner, d, reach))
             owned = self.owner[index] == d
             self.domains.append(Domain(index, int(np.count_nonzero(index < state.n_active)), owned))
             self.local[index[owned]] = np.flatnonzero(owned)
@@ -135,6 +137,7 @@ class Slabs:
         if isinstance(domains, bool) or not isinstance(domains, int) or domains < 1:
             raise ValueError(f"domains must be an integer >= 1, got {domains!r}")
         work = pair_work(config, state) if work is None else np.asarray(work, dtype=np.float64)
+        work = np.where(free_slots(state), 0.0, work)  # a free slot is parked outside: no share of the cuts
         if work.shape != (state.n,) or not np.all(np.isfinite(work) & (work >= 0.0)) or not work.sum() > 0.0:
             raise ValueError(f"work must be {state.n} finite values >= 0, not all 0")
         x = state.x.numpy()[:, 0].astype(np.float64)
@@ -145,6 +148,17 @@ class Slabs:
             at = min(int(np.searchsorted(share, k / domains)), len(x) - 2)  # the first particle past the share
             cuts.append(0.5 * (x[order[at]] + x[order[at + 1]]))
         return cls(config, state, cuts, reach)
+
+    def owner_of(self, x: np.ndarray, dead: np.ndarray) -> np.ndarray:
+        """The slab owning each particle at x [m]: its position's, a free slot (``dead``) the inlet's."""
+        owner = self.slab_of(x)
+        if self.home is not None:
+            owner[dead] = self.slab_of(np.array([self.home]))[0]
+        return owner
+
+    def held(self, x: np.ndarray, dead: np.ndarray, owner: np.ndarray, d: int, reach: float) -> np.ndarray:
+        """Which particles domain d holds: those it owns, and the live ones within ``reach`` [m] of its slab."""
+        return (owner == d) | (self.within(x, d, reach) & ~dead)
 
     def move_cuts(self, cuts) -> None:
         """New cuts [m], as many as before and increasing, for :meth:`slab_of` and :meth:`within` (the domains
@@ -298,11 +312,43 @@ def rank_device(comm, device: str) -> str:
     return f"cuda:{local % visible}"
 
 
+def free_slots(state: ParticleState) -> np.ndarray:
+    """(n,) bool: the open boundaries' free slots (``DEAD``) among a state's particles (none without)."""
+    from .open_boundaries import DEAD
+
+    dead = np.zeros(state.n, dtype=bool)
+    if state.kind.shape[0] == state.n:
+        dead[: state.n_active] = state.kind.numpy()[: state.n_active] == DEAD
+    return dead
+
+
+def clear_of_buffers(config, cuts: list[float], reach: float, h_max: float) -> list[float]:
+    """``cuts`` [m] moved out of the open boundaries' zones (none without): each buffer with the fluid its particles
+    read across their plane (their mirror points' supports) and ``reach`` about it, wholly inside one slab, so that
+    a buffer particle and all it reads are one rank's and no rank holds another's buffer particles as ghosts;
+    ``ValueError`` where the slabs cannot keep them clear."""
+    if config.inlet_x is None or not cuts:
+        return cuts
+    length, support = config.buffer_length, config.support * h_max
+    zones = ((config.inlet_x - length - reach, config.inlet_x + length + support + reach),
+             (config.outlet_x - length - support - reach, config.outlet_x + length + reach))
+    moved = []
+    for cut in cuts:
+        for lo, hi in zones:
+            if lo < cut < hi:
+                cut = lo if cut - lo < hi - cut else hi
+        moved.append(cut)
+    if any(b <= a for a, b in zip(moved, moved[1:], strict=False)) or any(lo < c < hi for c in moved
+                                                                         for lo, hi in zones):
+        raise ValueError(f"{len(cuts) + 1} slabs cannot keep the open boundaries' buffers and the fluid they read "
+                         f"({zones[0][0]:.3g}..{zones[0][1]:.3g} m, {zones[1][0]:.3g}..{zones[1][1]:.3g} m) each in "
+                         "one slab: split the run over fewer ranks")
+    return moved
+
+
 def distributed_config(config):
     """``config`` as a run split over ranks takes it: full neighbour lists (no half lists) and no re-sorting
-    (``sort_every = 0``); ``ValueError`` for what it cannot take (open boundaries)."""
-    if config.inlet_x is not None:
-        raise ValueError("open boundaries are not available in a run split over ranks yet")
+    (``sort_every = 0``)."""
     return dataclasses.replace(config, half_list=False, sort_every=0)
 
 
@@ -334,11 +380,19 @@ class DistributedRun:
     growing less than ``H_GROWTH`` times in a step (checked: ``RuntimeError`` past it). A failure on one rank
     while the particles migrate is raised on every rank.
 
+    The particles are keyed by their index in the whole run's state (``slot``): the one-process order, which open
+    boundaries keep while they hand a freed slot a new id. Their transfer runs over the whole run's slots in that
+    order on every rank alike (:meth:`_open_transfer`: the free slots, the next id and the mass ledger in
+    :attr:`open_flow`, alike on every rank); a free slot belongs to the inlet's rank, the cuts keep each buffer and
+    the fluid it reads in one slab (:func:`clear_of_buffers`), and a new particle in a slot another rank held
+    migrates to the inlet's rank within its step, before the rates.
+
     Args:
         comm: an mpi4py communicator; one domain per rank.
-        config: the configuration, without half lists or re-sorting (``sort_every = 0``) or open boundaries
-            (``ValueError`` naming the setting otherwise: :func:`distributed_config` sets what it can).
-        state: the whole scene's particles, alike on every rank (each keeps its part).
+        config: the configuration, without half lists or re-sorting (``sort_every = 0``; ``ValueError`` naming the
+            setting otherwise: :func:`distributed_config` sets them).
+        state: the whole scene's particles, alike on every rank (each keeps its part), in the order one process
+            steps them.
         reach: the halo [m], > 0, or None (the default) for the search ``S h_max``, with lists twice half the skin,
             and a margin of ``MARGIN`` supports at h_max (8 steps' motion where that is more), taken anew at each
             migration; a given reach below the search (and skin) is refused.
@@ -357,8 +411,7 @@ class DistributedRun:
     def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 50,
                  resume=None, balance: str = "work"):
         for name, bad, why in (("half_list", bool(config.half_list), "False"),
-                               ("sort_every", config.sort_every != 0, "0"),
-                               ("inlet_x", config.inlet_x is not None, "None (no open boundaries)")):
+                               ("sort_every", config.sort_every != 0, "0")):
             if bad:
                 raise ValueError(f"a run split over ranks needs {name} = {why} for now")
         if balance not in BALANCES:
@@ -368,10 +421,6 @@ class DistributedRun:
             raise ValueError(f"migrate_every must be an integer >= 1, got {migrate_every!r}")
         if reach is not None and not (isinstance(reach, numbers.Real) and math.isfinite(reach) and reach > 0.0):
             raise ValueError(f"reach must be None or a positive, finite length [m], got {reach!r}")
-        ids = state.ids.numpy()
-        if not np.array_equal(ids, np.arange(state.n)):
-            raise ValueError("state: the particles must be in id order, as a scene builds them (not re-sorted by a "
-                             "solver)")
         self.comm, self.config, self.migrate_every = comm, config, migrate_every
         self._given_reach = reach
         h = state.h.numpy()
@@ -419,11 +468,22 @@ class DistributedRun:
             for kernel in build(config.kernel_key()).values():
                 wp.load_module(kernel.module, device=state.device)
         comm.Barrier()
+        self.open_flow = None  # the open boundaries' bookkeeping over the whole run, alike on every rank
+        if config.inlet_x is not None:
+            from .open_boundaries import OpenFlow
+
+            self.open_flow = state.open = OpenFlow(state)
+            for name in Solver.OPEN_STATE if resume is not None else ():
+                getattr(self.open_flow, name).assign(arrays[f"open/{name}"])
+            names = per_particle_arrays(state)
+            self._scratch = state_of({name: getattr(state, name).numpy()[: state.n_active] for name in names}, 0,
+                                     state.device)
+            self._scratch_host = {name: getattr(self._scratch, name).numpy().copy() for name in names}
         local = slabs.local_state(state, comm.rank)
         owned = slabs.domains[comm.rank].owned
         lists = None
         if values.get("lists") == "full" and self._lists:  # the whole run's rows, to the ids this rank holds
-            lists = self._local_rows(*_held_rows(arrays, state, local.ids.numpy(), owned))
+            lists = self._local_rows(*_held_rows(arrays, state, slabs.domains[comm.rank].index, owned))
             if comm.allreduce(lists is None):  # a row names a particle no halo holds: every rank records anew
                 lists = None
                 if comm.rank == 0:
@@ -431,8 +491,63 @@ class DistributedRun:
 
                     warnings.warn("resume: the checkpoint's neighbour lists reach past this run's halo; they are "
                                   "recorded anew (the run goes on to round-off, not bit for bit)", stacklevel=2)
-        self._start(local, owned, MpiHalo.from_slabs(comm, slabs, local), values.get("time"), lists)
+        self._start(local, owned, MpiHalo.from_slabs(comm, slabs, local), values.get("time"), lists,
+                    slabs.domains[comm.rank].index)
         self._lists = self.solver.key.neighbour_list
+
+    def _open_transfer(self, t: float, dt: float) -> tuple[int, int]:
+        """The particles across the open boundaries in a step of ``dt`` [s] to ``t``, over the whole run's slots in
+        their order as one process does it (the solver's ``open_transfer``; collective): every rank gathers the
+        buffer particles and the fluid by the planes that the ranks own into a whole-run scratch state, runs the
+        one-thread ``open_transfer`` pass on it with the whole run's free slots, ids and mass ledger (alike on every
+        rank), and takes back what it changed into the particles it holds; a new particle takes a free slot of the
+        inlet's rank. Returns (created, an inflow that found no slot: 1) as the whole run counts them."""
+        from . import parallel
+        from .open_boundaries import DEAD, FLUID, INLET, OUTLET, CapacityExhausted
+
+        cfg, s, of, n = self.config, self.state, self.open_flow, self.state.n_active
+        kind, x = s.kind.numpy()[:n], s.x.numpy()[:n, 0]
+        near = (kind == INLET) | (kind == OUTLET) | ((kind == FLUID) & (
+            (x >= cfg.outlet_x - cfg.buffer_length) | (x < cfg.inlet_x - cfg.buffer_length)))
+        mine = np.flatnonzero(near & self.owned[:n])
+        names = list(self._scratch_host)
+        start = time.perf_counter()
+        parts = self.comm.allgather((self.slot[mine], {name: getattr(s, name).numpy()[mine] for name in names}))
+        self._waited += time.perf_counter() - start
+        host, scratch = self._scratch_host, self._scratch
+        host["kind"][:] = FLUID  # every other slot: fluid that crosses nothing, outside the outlet's section
+        host["x"][:] = (cfg.inlet_x, 0.0, 0.0)
+        counts = of.count.numpy()
+        free = of.free.numpy()[: counts[0]].copy()
+        host["kind"][free] = DEAD
+        slots = np.concatenate([p[0] for p in parts]).astype(np.int64)
+        for name in names:
+            host[name][slots] = np.concatenate([p[1][name] for p in parts])
+            getattr(scratch, name).assign(host[name])
+        inputs = [self._whole_params, t, dt, scratch.arrays, scratch.ids, of.free, of.count, of.flow, of.outlet]
+        parallel.launch_plain(self.solver.kernels["open_transfer"], 1, inputs, s.device)
+        _, _, created, exhausted = (int(v) for v in of.count.numpy())
+        if exhausted:  # on every rank alike
+            raise CapacityExhausted(f"open boundaries: no free slot for an inflow particle at t = {t:.6g} s "
+                                    f"(capacity {of.capacity} active slots, all live): build the state with more "
+                                    "free slots")
+        kinds = scratch.kind.numpy()
+        changed = np.union1d(slots, free[kinds[free] != DEAD])
+        where = np.minimum(np.searchsorted(self.slot, changed), len(self.slot) - 1)
+        held = self.slot[where] == changed
+        local, whole = where[held], changed[held]
+        for name in names:  # every copy this rank holds
+            values = getattr(s, name).numpy()
+            values[local] = getattr(scratch, name).numpy()[whole]
+            if not s.device.is_cpu:
+                getattr(s, name).assign(values)
+        self._x0[local] = s.x.numpy()[local]  # a slot filled or freed moved by the transfer, not by the flow
+        self.solver.open.outlet.assign(of.outlet)
+        live = s.kind.numpy()[local] != DEAD
+        moved = local[live & self.owned[local]]
+        misplaced = np.any(self._slabs.slab_of(s.x.numpy()[moved, 0]) != self.comm.rank) if len(moved) else False
+        self._misplaced = bool(self.comm.allreduce(bool(misplaced)))
+        return created, exhausted
 
     def _largest(self, value: float) -> float:
         from mpi4py import MPI
@@ -449,18 +564,28 @@ class DistributedRun:
             return float(self._given_reach)
         return self._search * h_max + 2.0 * self._skin_slack + max(MARGIN * self.config.support * h_max, 8.0 * motion)
 
-    def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, at, lists=None) -> None:
+    def _start(self, local: ParticleState, owned: np.ndarray, halo: MpiHalo, at, lists, slot: np.ndarray) -> None:
         if hasattr(self, "halo"):  # a migration: what the last solver counted carries on
             halo.seconds, halo.sent, halo.waited = self.halo.seconds, self.halo.sent, self.halo.waited
             self._clamps += self._owned_clamps()
         self.state, self.owned, self.halo = local, owned, halo
+        self.slot = np.asarray(slot, dtype=np.int64)  # each particle's index in the whole run (ascending)
         self._waited = 0.0  # this rank's waits at collectives since the migration [s]
         walls = None
         if self._whole_walls is not None:
-            self._whole_walls.hold(local, owned)
+            self._whole_walls.hold(local, owned, self.slot)
             walls = self._whole_walls
         self.solver = Solver(self.config, local, halo_exchange=halo, time=at, h_range=self.h_range,
-                             largest=self._largest, ghosts=~owned, body_walls=walls)
+                             largest=self._largest, ghosts=~owned, body_walls=walls,
+                             open_transfer=self._open_transfer if self.open_flow is not None else None)
+        if self.open_flow is not None:  # the transfer over the whole run's slots: its n_active the whole run's
+            from ._solver_kernels import SphParams
+
+            self._whole_params = SphParams()
+            for name in SphParams.vars:
+                setattr(self._whole_params, name, getattr(self.solver.params, name))
+            self._whole_params.n_active = self.n_fluid
+            self.solver.open.outlet.assign(self.open_flow.outlet)
         self._busy_from = time.perf_counter()  # this rank's time since the migration, less its waits
         self._waited = 0.0
         self._halo_waited = halo.waited
@@ -572,6 +697,8 @@ class DistributedRun:
                 if self.solver.key.walls:
                     work[s.n_active:] += lists.wall_count.numpy()
             work = work[mine] * (self._busy / max(float(work[mine].sum()), 1e-300))
+        live = ~free_slots(s)[mine]  # (parked outside: no part of the histogram)
+        mine, work = mine[live], work[live]
         x = s.x.numpy()[mine, 0].astype(np.float64)
         slabs = self._slabs
         if slabs.period is not None:
@@ -594,6 +721,11 @@ class DistributedRun:
             bounds = np.interp(np.concatenate([[lo], cuts, [hi]]), edges, fluid_share)
             if not (np.all(np.isfinite(cuts)) and np.all(np.diff(cuts) > 0.0) and np.all(np.diff(bounds) >= 1.0)):
                 cuts = None  # a slab without fluid, or cuts that do not increase: keep the old ones
+            try:
+                cuts = None if cuts is None else clear_of_buffers(self.config, list(cuts), self.reach, self._h_max
+                                                                  or self.h_range[2])
+            except ValueError:
+                cuts = None
         cuts = comm.bcast(cuts, root=0)
         if cuts is not None:
             slabs.move_cuts(cuts)
@@ -636,7 +768,13 @@ class DistributedRun:
         return self.solver.bodies
 
     def _step(self, dt: float) -> None:
-        self.solver.step(dt)
+        self._misplaced = False
+        self.solver.drift(dt)
+        if self._misplaced:  # a new particle in a free slot another rank held: to the inlet's rank before the rates
+            self.migrated += self.migrate()
+            self.migrations += 1
+            self.solver.invalidate_lists()  # as one process records them anew after a new particle
+        self.solver.finish(dt)
         self.steps += 1
         self._since += 1
 
@@ -647,21 +785,26 @@ class DistributedRun:
         s, comm, me = self.state, self.comm, self.comm.rank
         names = per_particle_arrays(s)
         mine = np.flatnonzero(self.owned)
-        records = {name: getattr(s, name).numpy()[mine].copy() for name in names}
+        records = {name: getattr(s, name).numpy()[mine].copy() for name in names} | {"slot": self.slot[mine]}
         rows = self._rows_by_id()
         if rows is not None:
             records["x_ref"] = rows[3][mine]
         slabs = self._slabs
         x = records["x"][:, 0]
-        owner = slabs.slab_of(x)
+        dead = np.zeros(len(x), dtype=bool)
+        if "kind" in records:  # the free slots stay with the inlet's rank
+            from .open_boundaries import DEAD
+
+            dead = (records["kind"] == DEAD) & (mine < s.n_active)
+        owner = slabs.owner_of(x, dead)
         moved = int(np.count_nonzero(owner != me))
         outgoing = []
         for q in range(comm.size):
-            near = slabs.within(x, q, self.reach)
+            near = slabs.held(x, dead, owner, q, self.reach)
             part = {"owner": owner[near]} | {name: values[near] for name, values in records.items()}
             if rows is not None:  # the rows of the particles q will own
                 counts, starts, flat = rows[0][mine[near]], rows[1][mine[near]], rows[2]
-                counts = np.where(owner[near] == q, counts, 0)
+                counts = np.where((owner[near] == q) & ~dead[near], counts, 0)  # a free slot's row: none
                 part["row_count"], part["rows"] = counts, flat[_ragged(starts, counts)]
             outgoing.append(part)
         kept = outgoing[me]  # this rank's own part stays here, unpickled
@@ -670,11 +813,11 @@ class DistributedRun:
         incoming[me] = kept
         flat = np.concatenate([part.pop("rows") for part in incoming]) if rows is not None else None
         held = {key: np.concatenate([part[key] for part in incoming]) for key in incoming[0]}
-        order = np.argsort(held["ids"], kind="stable")  # the one-process order: ids ascending, fluid first
+        order = np.argsort(held["slot"], kind="stable")  # the one-process order: slots ascending, fluid first
         lists = None
         if rows is not None:
             counts = held.pop("row_count")
-            lists = self._local_rows(held["ids"][order], counts[order],
+            lists = self._local_rows(held["slot"][order], counts[order],
                                      flat[_ragged((np.cumsum(counts) - counts)[order], counts[order])],
                                      held.pop("x_ref")[order])
             if self._largest(float(lists is None)) > 0.0:  # on every rank alike
@@ -682,16 +825,16 @@ class DistributedRun:
                                    f"{self.reach:.4g} m) is too thin for the neighbour lists")
         held = {key: values[order] for key, values in held.items()}
         owned = held.pop("owner") == me
-        local = self._collectively(lambda: state_of(held, int(np.count_nonzero(held["ids"] >= self.n_fluid)),
-                                                     s.device, s.bodies))
+        slot = held.pop("slot")
+        local = self._collectively(lambda: state_of(held, int(np.count_nonzero(slot >= self.n_fluid)), s.device,
+                                                     s.bodies))
         ghost = np.flatnonzero(~owned)
         ghost_owner = slabs.slab_of(held["x"][ghost, 0])
-        asked = comm.alltoall([held["ids"][ghost[ghost_owner == q]] for q in range(comm.size)])
-        ids = held["ids"]
-        send = {q: np.searchsorted(ids, wanted) for q, wanted in enumerate(asked) if q != me and len(wanted)}
+        asked = comm.alltoall([slot[ghost[ghost_owner == q]] for q in range(comm.size)])
+        send = {q: np.searchsorted(slot, wanted) for q, wanted in enumerate(asked) if q != me and len(wanted)}
         receive = {q: ghost[ghost_owner == q] for q in range(comm.size) if q != me and np.any(ghost_owner == q)}
         self._collectively(lambda: self._start(local, owned, MpiHalo(comm, local, receive, send), self.solver.time,
-                                               lists))
+                                               lists, slot))
         return int(comm.allreduce(moved))
 
     def _collectively(self, make):
@@ -721,7 +864,7 @@ class DistributedRun:
         if recorded is None:
             return None
         s = self.state
-        ids = s.ids.numpy()
+        ids = self.slot
         wall_count = recorded["wall_count"] if self.solver.key.walls else np.zeros(s.n_fixed, dtype=np.int32)
         counts = np.concatenate([recorded["count"], wall_count]).astype(np.int64)
         flat = ids[np.concatenate([recorded["rows"], recorded["wall_rows"]]).astype(np.int64)]
@@ -731,12 +874,22 @@ class DistributedRun:
         return counts, np.cumsum(counts) - counts, flat, x_ref
 
     def _local_rows(self, ids: np.ndarray, counts: np.ndarray, flat: np.ndarray, x_ref: np.ndarray) -> dict | None:
-        """:meth:`wsph.solver.Solver.adopt_lists`' lists from rows of ids, for the particles ``ids`` (ascending);
-        None where a row names a particle not among them."""
-        lookup = np.full(self.n, -1, dtype=np.int64)  # whole-run id -> its index here (ids are 0 .. n - 1)
+        """:meth:`wsph.solver.Solver.adopt_lists`' lists from rows of slots (whole-run indices), for the particles
+        ``ids`` (their slots, ascending); None where a row names a particle not among them. An entry of a slot
+        freed since the recording is left out (parked far away, it adds nothing to a sum; a new particle there
+        has the lists recorded anew)."""
+        lookup = np.full(self.n, -1, dtype=np.int64)  # whole-run slot -> its index here
         lookup[ids] = np.arange(len(ids))
         where = lookup[flat]
-        if np.any(where < 0):
+        missing = where < 0
+        if np.any(missing) and self.open_flow is not None:
+            counts_now = self.open_flow.count.numpy()
+            freed = np.isin(flat, self.open_flow.free.numpy()[: counts_now[0]]) & missing
+            if np.any(freed):
+                row = np.repeat(np.arange(len(counts)), counts)
+                counts = counts - np.bincount(row[freed], minlength=len(counts))
+                where, missing = where[~freed], missing[~freed]
+        if np.any(missing):
             return None
         n = int(np.count_nonzero(ids < self.n_fluid))
         split = int(counts[:n].sum())
@@ -803,7 +956,7 @@ class DistributedRun:
         part = None
         if rows is not None:
             counts, starts, flat, x_ref = rows
-            part = (self.state.ids.numpy()[mine], counts[mine], flat[_ragged(starts[mine], counts[mine])], x_ref[mine])
+            part = (self.slot[mine], counts[mine], flat[_ragged(starts[mine], counts[mine])], x_ref[mine])
         parts = self.comm.gather(part, root=0)
         if parts is None:
             return None
@@ -823,20 +976,21 @@ class DistributedRun:
         return values, arrays | self._body_arrays()
 
     def _body_arrays(self) -> dict[str, np.ndarray]:
-        """The bodies' arrays a checkpoint holds (alike on every rank)."""
-        bodies = self.solver.bodies
-        if bodies is None:
-            return {}
-        return {f"bodies/{name}": getattr(bodies, name).numpy().copy() for name in Solver.BODY_STATE}
+        """The bodies' and the open boundaries' arrays a checkpoint holds (alike on every rank)."""
+        out = {}
+        if self.solver.bodies is not None:
+            out |= {f"bodies/{name}": getattr(self.solver.bodies, name).numpy().copy() for name in Solver.BODY_STATE}
+        if self.open_flow is not None:
+            out |= {f"open/{name}": getattr(self.open_flow, name).numpy().copy() for name in Solver.OPEN_STATE}
+        return out
 
     def refresh(self, whole: ParticleState) -> None:
         """Every per-particle array of ``whole`` (the scene's particles in id order, on rank 0; None elsewhere)
         from the particles each rank owns."""
         s = self.state
-        ids = s.ids.numpy()
         mine = np.flatnonzero(self.owned)
         names = per_particle_arrays(s)
-        parts = self.comm.gather((ids[mine], {name: getattr(s, name).numpy()[mine] for name in names}), root=0)
+        parts = self.comm.gather((self.slot[mine], {name: getattr(s, name).numpy()[mine] for name in names}), root=0)
         if parts is None:
             return
         index = np.concatenate([p[0] for p in parts])
@@ -848,7 +1002,7 @@ class DistributedRun:
 
     def check(self) -> None:
         """Raise ``RuntimeError`` unless every particle (fluid and fixed) is owned by exactly one rank (collective)."""
-        ids = self.comm.allgather(self.state.ids.numpy()[self.owned])
+        ids = self.comm.allgather(self.slot[self.owned])
         every = np.sort(np.concatenate(ids))
         if len(every) != self.n or np.any(every != np.arange(self.n)):
             raise RuntimeError(f"{len(every)} owned particles for {self.n}, or an id owned twice")
@@ -857,7 +1011,7 @@ class DistributedRun:
         """The owned fluid's array ``name``, in id order, on rank 0 (None on the others)."""
         s = self.state
         owned = self.owned[: s.n_active]
-        parts = self.comm.gather((s.ids.numpy()[: s.n_active][owned], getattr(s, name).numpy()[: s.n_active][owned]),
+        parts = self.comm.gather((self.slot[: s.n_active][owned], getattr(s, name).numpy()[: s.n_active][owned]),
                                  root=0)
         if parts is None:
             return None
@@ -888,11 +1042,12 @@ class _WholeWalls:
         self.arrays.body = wp.array(state.body.numpy()[self.ids], dtype=wp.int32, device=state.device)
         self._rows = np.zeros((n, 9), dtype=np.float32)
 
-    def hold(self, local: ParticleState, owned: np.ndarray) -> None:
-        """The domain's state after a migration: its owned wall particles and their rows."""
+    def hold(self, local: ParticleState, owned: np.ndarray, slot: np.ndarray) -> None:
+        """The domain's state after a migration (``slot``: each particle's index in the whole run): its owned wall
+        particles and their rows."""
         self.local = local
         self.mine = np.flatnonzero(owned & (local.body.numpy() >= 0))
-        self.slots = np.searchsorted(self.ids, local.ids.numpy()[self.mine])
+        self.slots = np.searchsorted(self.ids, slot[self.mine])
 
     def __call__(self):
         from mpi4py import MPI

@@ -166,9 +166,9 @@ def _read_restart(path, name: str, params: dict, options: dict, out) -> tuple[st
     return read, meta, arrays
 
 
-def _restore_state(state, resumed, in_id_order: bool) -> None:
-    """The checkpoint's particles into ``state`` (in id order where ``in_id_order``: a run split over ranks takes
-    them so); CheckpointError where they do not fit the scene's."""
+def _restore_state(state, resumed, split: bool) -> None:
+    """The checkpoint's particles into ``state``, in their order (``split``: for a run split over ranks, which warns
+    where the checkpoint's run was not); CheckpointError where they do not fit the scene's."""
     import warp as wp
 
     from .distributed import per_particle_arrays
@@ -183,19 +183,13 @@ def _restore_state(state, resumed, in_id_order: bool) -> None:
                               f"for {state.n}, or other arrays)")
     for n in set(stored) - set(names):  # allocated by the solver that wrote it (e.g. the half lists' scratch)
         setattr(state, n, wp.zeros(state.n, dtype=OPTIONAL[n], device=state.device))
-    names = sorted(stored)
-    order = np.argsort(stored["ids"], kind="stable")
-    if not in_id_order or np.array_equal(order, np.arange(state.n)):
-        order = None
-    elif meta["solver"].get("lists"):  # the rows are indices of the stored order
-        meta["solver"]["lists"] = None
-    if in_id_order and not meta.get("split"):
+    if split and not meta.get("split"):
         import warnings
 
         warnings.warn(f"checkpoint {read} is of a one-process run (half lists, re-sorting): split over ranks it "
                       "continues to round-off, not bit for bit", stacklevel=3)
-    for n in names:
-        getattr(state, n).assign(stored[n] if order is None else stored[n][order])
+    for n in sorted(stored):  # in the order it was stored: a split run's slots are the one-process run's indices
+        getattr(state, n).assign(stored[n])
 
 
 def _records(scene) -> dict:
@@ -284,7 +278,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     ``comm``: an mpi4py communicator to split the run over its ranks (:class:`wsph.distributed.DistributedRun`,
     which sets what it needs of the configuration); every rank calls this alike, rank 0 writes the frames (the
     particles the ranks own, gathered), reads the probes and gauges from them and scores the run; the others
-    return the same result without the score or the probes. Bodies and open boundaries are refused there.
+    return the same result without the score or the probes.
 
     ``checkpoint_every``: write a checkpoint (:mod:`wsph.checkpoint`: the run's complete state, atomically, the one
     before kept) at the first frame at or after every multiple of this many seconds [s] of simulation time, to
@@ -339,7 +333,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         probes = Probes(state, cfg.kernel, float(np.median(state.h.numpy()[: state.n_active])), cfg.dim, measures,
                         scene.probe_domain(), gravity=cfg.gravity, fit=probe_fit, device=device)
     if resumed is not None:
-        _restore_state(state, resumed, in_id_order=comm is not None)
+        _restore_state(state, resumed, split=comm is not None)
     if resumed is None:
         solver = Solver(cfg, state) if comm is None else DistributedRun(comm, cfg, state)
     else:
@@ -350,6 +344,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         else:
             solver = DistributedRun(comm, cfg, state, resume=(values, resumed[2]))
     view = solver if comm is None else _Whole(state, cfg, solver)  # what the writer and the scene read
+    if comm is not None:
+        view.open = solver.open_flow  # the whole run's open boundaries, or None
     bodies = BodyLog(state.bodies) if state.bodies is not None else None
     writer = None
     if resumed is not None:

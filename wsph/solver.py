@@ -413,13 +413,18 @@ class Solver:
             after each force pass: a :class:`~wsph.state.ParticleArrays` whose ``x``, ``body``, ``f_wall`` and
             ``f_shear`` hold them at ``first .. n - 1`` in the one-domain order (a split run's, gathered from every
             domain), or None (the default): the state's own fixed particles.
+        open_transfer: ``(t, dt) -> (created, exhausted)``, the particles across the open boundaries in a step (a
+            split run's, over the whole run: :class:`wsph.distributed.DistributedRun`), or None (the default): this
+            solver's own ``open_transfer`` pass over its state.
     """
 
     STAGES = ("drifted", "density", "walls", "gradient", "forces")  # the halo exchange's stages, in the order of a step
 
     def __init__(self, config: SolverConfig, state: ParticleState, device=None, halo_exchange=None,
-                 time: float | None = None, h_range=None, largest=None, ghosts=None, body_walls=None):
+                 time: float | None = None, h_range=None, largest=None, ghosts=None, body_walls=None,
+                 open_transfer=None):
         self.config = config
+        self.open_transfer = open_transfer
         self.largest = largest
         self.body_walls = body_walls
         self.state = state
@@ -897,12 +902,18 @@ class Solver:
         # rebuilds the grid
 
     def step(self, dt: float) -> None:
-        """Advance by ``dt`` [s] with kick-drift-kick leapfrog.
+        """Advance by ``dt`` [s] with kick-drift-kick leapfrog: :meth:`drift`, then :meth:`finish`.
 
         No host synchronisation on a CUDA device; on the CPU with a neighbour list, one scalar read per
         step decides whether the list is still valid. A kinematic body with a Python ``trajectory`` is set from
         the host before the step (not capture-safe: drive it from a Warp kernel instead).
         """
+        self.drift(dt)
+        self.finish(dt)
+
+    def drift(self, dt: float) -> None:
+        """The first part of :meth:`step`: the half kick and the drift of the particles, and the open boundaries'
+        transfer (a split run may move particles between its domains before :meth:`finish`)."""
         if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a positive, finite time step [s], got {dt!r}")
         s, k, p, dev = self.state, self.kernels, self.params, self.device
@@ -912,6 +923,13 @@ class Solver:
         self._exchange("drifted")
         if self.open is not None:
             self._transfer(self.time + dt, dt)
+
+    def finish(self, dt: float) -> None:
+        """The rest of :meth:`step` after :meth:`drift` of ``dt`` [s]: the bodies' drift and their walls, the rates
+        at the drifted state, the second half kick."""
+        s, k, p, dev = self.state, self.kernels, self.params, self.device
+        if self.key.damping and self.time >= self.config.settle_time:
+            p.damping = 0.0
         self._t_rates = self.time + dt
         if self.key.bodies and self.bodies.moving:
             b = self.bodies
@@ -925,13 +943,20 @@ class Solver:
         self.time += dt
         self.steps += 1
 
+    def invalidate_lists(self) -> None:
+        """Have the next pass record the neighbour lists anew (as new particles do)."""
+        self._list_valid = False
+
     def _transfer(self, t: float, dt: float) -> None:
         """Particles across the open boundaries in a step of ``dt`` [s] to ``t`` (one thread); new ones invalidate
         the neighbour lists. One small host read per step."""
         o, s = self.open, self.state
-        inputs = [self.params, t, dt, s.arrays, s.ids, o.free, o.count, o.flow, o.outlet]
-        parallel.launch_plain(self.kernels["open_transfer"], 1, inputs, self.device)
-        free, _, created, exhausted = (int(v) for v in self._read(o.count))
+        if self.open_transfer is not None:
+            created, exhausted = self.open_transfer(t, dt)
+        else:
+            inputs = [self.params, t, dt, s.arrays, s.ids, o.free, o.count, o.flow, o.outlet]
+            parallel.launch_plain(self.kernels["open_transfer"], 1, inputs, self.device)
+            free, _, created, exhausted = (int(v) for v in self._read(o.count))
         if exhausted:
             raise CapacityExhausted(f"open boundaries: no free slot for an inflow particle at t = {self.time:.6g} s "
                                     f"(capacity {o.capacity} active slots, all live): build the state with more "
