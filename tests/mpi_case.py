@@ -59,12 +59,19 @@ def diverge_on_the_last_rank(steps: int) -> int:
     if comm.rank == comm.size - 1:
         v = run.state.v.numpy()
         v[int(np.flatnonzero(run.owned)[0])] = np.nan
+    return _stops_alike(run, run.time + 1e-4, SimulationDiverged, "diverged")
+
+
+def _stops_alike(run, t_end: float, error, word: str) -> int:
+    """Run to ``t_end``: rank 0 prints ``word`` and the message where every rank stopped with the same ``error``,
+    ``different messages`` where they differ, ``ran on`` where none stopped."""
+    comm = run.comm
     try:
-        run.advance_to(run.time + 1e-4)
-    except SimulationDiverged as exc:
+        run.advance_to(t_end)
+    except error as exc:
         messages = comm.gather(str(exc), root=0)
         if comm.rank == 0:
-            print("diverged" if len(set(messages)) == 1 else "different messages", messages[0])
+            print(word if len(set(messages)) == 1 else "different messages", messages[0])
         return 0
     if comm.rank == 0:
         print("ran on")
@@ -89,17 +96,7 @@ def exhaust_the_free_slots() -> int:
     kind, v = state.kind.numpy(), state.v.numpy()
     v[: state.n_active][kind[: state.n_active] == OUTLET] = 0.0  # no slot frees
     state.v.assign(v)
-    run = DistributedRun(comm, distributed_config(cfg), state)
-    try:
-        run.advance_to(0.2)
-    except CapacityExhausted as exc:
-        messages = comm.gather(str(exc), root=0)
-        if comm.rank == 0:
-            print("exhausted" if len(set(messages)) == 1 else "different messages", messages[0])
-        return 0
-    if comm.rank == 0:
-        print("ran on")
-    return 0
+    return _stops_alike(DistributedRun(comm, distributed_config(cfg), state), 0.2, CapacityExhausted, "exhausted")
 
 
 def main(name: str, steps: int, reach: str, migrate_every: int, balance: str = "work") -> int:
