@@ -471,3 +471,20 @@ def test_characteristic_outlet_lets_a_sound_pulse_leave():
     assert abs(reflection["characteristic"]) < 0.12, reflection
     assert reflection["pressure"] < -0.2, reflection  # a pressure outlet does reflect, inverted
     assert abs(reflection["characteristic"]) < 0.4 * abs(reflection["pressure"]), reflection
+
+
+def test_wsph_run_says_an_exhausted_capacity_in_one_line_and_keeps_its_frames(tmp_path, monkeypatch, capsys):
+    def held(self, device=None):  # no free slot, and the outflow holds its particles: the first inflow finds none
+        cfg, state = short_channel(spare=0)
+        kind, v = state.kind.numpy(), state.v.numpy()
+        v[: state.n_active][kind[: state.n_active] == OUTLET] = 0.0
+        state.v.assign(v)
+        return cfg, state
+
+    monkeypatch.setattr(Channel, "build", held)
+    out = tmp_path / "full.usdc"
+    assert cli.main(["run", "channel", "--channel", "0.4,0.1", "--particles", "400", "--t-end", "0.2", "--fps", "200",
+                     "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no free slot for an inflow particle" in err[0] and str(out) in err[0], err
+    assert Usd.Stage.Open(str(out)).GetEndTimeCode() >= 2  # the frames before it (at 200 per second)

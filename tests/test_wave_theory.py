@@ -1,0 +1,55 @@
+"""The wave tank's linear theory (wsph.scenes.wave_tank), against limits it must reach and an independent root:
+the dispersion relation's wavenumber, piston wavemaker theory's height over stroke in deep and shallow water, and
+the piston's velocity as the derivative of its position through and after its ramp."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from wsph.scenes.wave_tank import RAMP_PERIODS, PistonMotion, piston_height_ratio, wavenumber
+
+G = 9.81
+
+
+@pytest.mark.parametrize("period, depth", [(0.5, 0.3), (1.0, 0.3), (2.0, 0.3), (1.0, 0.05), (8.0, 20.0)])
+def test_the_wavenumber_solves_the_dispersion_relation(period, depth):
+    omega = 2.0 * math.pi / period
+    k = wavenumber(period, depth)
+    assert G * k * math.tanh(k * depth) == pytest.approx(omega * omega, rel=1e-12)
+    root = brentq(lambda q: G * q * math.tanh(q * depth) - omega * omega, 1e-9, 1e3, xtol=1e-14)  # independent
+    assert k == pytest.approx(root, rel=1e-10)
+
+
+def test_the_wavenumber_reaches_its_deep_and_shallow_water_limits():
+    deep = wavenumber(1.0, 50.0)  # kh ~ 200: omega^2 = g k
+    assert deep == pytest.approx((2.0 * math.pi) ** 2 / G, rel=1e-12)
+    period, depth = 20.0, 0.1  # kh ~ 0.03: omega = k sqrt(g h) (1 - (kh)^2 / 6)
+    omega = 2.0 * math.pi / period
+    k = wavenumber(period, depth)
+    shallow = omega / math.sqrt(G * depth)
+    assert k / shallow - 1.0 == pytest.approx((shallow * depth) ** 2 / 6.0, rel=0.02)
+
+
+def test_piston_wavemaker_height_over_stroke_in_its_limits():
+    # H/S = 2 (cosh 2kh - 1) / (sinh 2kh + 2kh): 2 in deep water, kh in shallow water (Dean & Dalrymple 1991, 6.3)
+    assert piston_height_ratio(20.0) == pytest.approx(2.0, rel=1e-12)
+    for kh in (1e-3, 1e-2):
+        assert piston_height_ratio(kh) == pytest.approx(kh, rel=kh)
+    ratios = [piston_height_ratio(kh) for kh in np.linspace(0.05, 5.0, 50)]
+    assert np.all(np.diff(ratios) > 0.0)  # a deeper tank makes higher waves of one stroke
+
+
+def test_the_pistons_velocity_is_its_positions_derivative():
+    piston = PistonMotion(x0=0.1, y0=0.2, stroke=0.06, period=1.0)
+    eps = 1e-6
+    for t in np.concatenate([np.linspace(0.01, RAMP_PERIODS - 0.01, 23), np.linspace(RAMP_PERIODS + 0.01, 5.0, 17)]):
+        (x_hi, _), _ = piston(t + eps)
+        (x_lo, _), _ = piston(t - eps)
+        _, (v, vy) = piston(t)
+        assert v == pytest.approx((x_hi - x_lo) / (2.0 * eps), abs=1e-7) and vy == 0.0
+    (x0, y0), (v0, _) = piston(0.0)
+    assert (x0, y0, v0) == (0.1, 0.2, 0.0)  # at rest where it starts
+    late = [piston(t)[0][0] - 0.1 for t in np.linspace(RAMP_PERIODS, RAMP_PERIODS + 1.0, 401)]
+    assert max(late) == pytest.approx(0.03, rel=1e-4) and min(late) == pytest.approx(-0.03, rel=1e-4)  # S / 2
