@@ -9,7 +9,7 @@ neighbours in the order it meets them in one domain. At each stage of :data:`wsp
 take their owners' values (:class:`MpiHalo`): what a pair pass reads of any neighbour of an owned particle is then
 the owner's value, and the owned particles' results are the one-domain run's bit for bit, with fixed h on full
 Verlet lists (recorded at the one-domain run's steps) or on the grid, with adaptive h on the grid, and without
-re-sorting (``sort_every = 0``: the particles stay in id order): ``tests/test_halo.py`` (domains in one process)
+re-sorting (``sort_every = 0``: the particles keep their order): ``tests/test_halo.py`` (domains in one process)
 and ``tests/test_mpi.py`` (``mpiexec -n 2`` and ``-n 3``). A ghost's own results, wrong where its neighbourhood
 leaves the halo, are overwritten at the next stage, so ``reach`` must hold one neighbour search (at the largest h)
 and what the particles move between migrations.
@@ -402,9 +402,9 @@ class DistributedRun:
             cuts are reproducible) — or ``"time"``, each rank's measured busy time since the last migration (what
             the work misses too: the walls' passes, the ghosts' integration, a slower node).
         resume: ``(values, arrays)`` of a checkpoint (:meth:`snapshot`, or a one-domain solver's
-            :meth:`wsph.solver.Solver.snapshot` of a state in id order) whose particles ``state`` holds: the run goes
-            on from its time, steps and first time step with its h range, and takes its full Verlet lists (rows of
-            ids) where it has them, so that it steps as the run that wrote it would have, on any number of ranks.
+            :meth:`wsph.solver.Solver.snapshot`) whose particles ``state`` holds, in its order: the run goes on from
+            its time, steps and first time step with its h range, and takes its full Verlet lists (rows of slots)
+            where it has them, so that it steps as the run that wrote it would have, on any number of ranks.
             None (the default): a new run.
     """
 
@@ -946,7 +946,7 @@ class DistributedRun:
 
     def snapshot(self) -> tuple[dict, dict[str, np.ndarray]] | None:
         """The run's own state beyond the particles, as :meth:`wsph.solver.Solver.snapshot` gives a one-domain
-        solver's, for the whole run in id order (the lists' rows are ids), on rank 0 (None on the others;
+        solver's, for the whole run in slot order (the lists' rows are slots), on rank 0 (None on the others;
         collective): with :meth:`refresh`'s whole state, a checkpoint that ``resume`` continues on any number of
         ranks."""
         values = {"time": self.time, "t_rates": self.time, "steps": self.steps, "dt0": self._dt0,
@@ -985,7 +985,7 @@ class DistributedRun:
         return out
 
     def refresh(self, whole: ParticleState) -> None:
-        """Every per-particle array of ``whole`` (the scene's particles in id order, on rank 0; None elsewhere)
+        """Every per-particle array of ``whole`` (the scene's particles in slot order, on rank 0; None elsewhere)
         from the particles each rank owns."""
         s = self.state
         mine = np.flatnonzero(self.owned)
@@ -1008,7 +1008,8 @@ class DistributedRun:
             raise RuntimeError(f"{len(every)} owned particles for {self.n}, or an id owned twice")
 
     def gather(self, name: str) -> np.ndarray | None:
-        """The owned fluid's array ``name``, in id order, on rank 0 (None on the others)."""
+        """The owned fluid's array ``name``, in slot order (the one-process run's), on rank 0 (None on the
+        others)."""
         s = self.state
         owned = self.owned[: s.n_active]
         parts = self.comm.gather((self.slot[: s.n_active][owned], getattr(s, name).numpy()[: s.n_active][owned]),
@@ -1020,7 +1021,7 @@ class DistributedRun:
 
 
 class _WholeWalls:
-    """The whole run's body wall particles, in id order (one process's order), on every rank: each step each rank
+    """The whole run's body wall particles, in slot order (one process's order), on every rank: each step each rank
     writes the positions and fluid forces of the wall particles it owns into its rows, zero elsewhere, and one
     ``Allreduce`` sums them (a sum with zeros is exact), so that every rank sums the bodies' force and torque over
     the same particles in the same order as one process does (:class:`wsph.solver.Solver`'s ``body_walls``): the
@@ -1032,7 +1033,7 @@ class _WholeWalls:
         from .state import ParticleArrays
 
         self.comm, self.device = comm, state.device
-        self.ids = np.flatnonzero(state.body.numpy() >= 0)  # ids are indices in the whole state
+        self.ids = np.flatnonzero(state.body.numpy() >= 0)  # their slots: indices in the whole state
         n = len(self.ids)
         self.x = wp.zeros(n, dtype=wp.vec3, device=state.device)
         self.f_wall = wp.zeros(n, dtype=wp.vec3, device=state.device)
@@ -1063,16 +1064,16 @@ class _WholeWalls:
 
 
 def _held_rows(arrays: dict, whole: ParticleState, ids: np.ndarray, owned: np.ndarray):
-    """(ids, counts, rows, x_ref) of the particles ``ids`` a rank holds, from a checkpoint's whole-run lists (rows
-    of ids, the state in id order): an owned particle's row, none for a ghost; the fixed particles' x_ref their
-    positions."""
+    """(slots, counts, rows, x_ref) of the particles at slots ``ids`` a rank holds, from a checkpoint's whole-run
+    lists (rows of slots, the state in slot order): an owned particle's row, none for a ghost or a free slot; the
+    fixed particles' x_ref their positions."""
     counts = np.concatenate([arrays["lists/count"], arrays["lists/wall_count"]]).astype(np.int64)
     counts = np.pad(counts, (0, whole.n - len(counts)))  # no wall rows without walls
     flat = np.concatenate([arrays["lists/rows"], arrays["lists/wall_rows"]]).astype(np.int64)
     x_ref = arrays["lists/x_ref"]  # the walls' too where bodies move them
     if len(x_ref) != whole.n:
         x_ref = np.concatenate([x_ref, whole.x.numpy()[whole.n_active:]])
-    held = np.where(owned, counts[ids], 0)
+    held = np.where(owned & ~free_slots(whole)[ids], counts[ids], 0)
     return ids, held, flat[_ragged((np.cumsum(counts) - counts)[ids], held)], x_ref[ids]
 
 
