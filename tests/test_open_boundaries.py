@@ -488,3 +488,44 @@ def test_wsph_run_says_an_exhausted_capacity_in_one_line_and_keeps_its_frames(tm
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no free slot for an inflow particle" in err[0] and str(out) in err[0], err
     assert Usd.Stage.Open(str(out)).GetEndTimeCode() >= 2  # the frames before it (at 200 per second)
+
+
+@wp.func
+def reversed_inflow(x: wp.vec3, t: float) -> wp.vec3:
+    """A user's inflow that runs out of the channel through the inlet (0.1 m/s upstream)."""
+    return wp.vec3(-0.1, 0.0, 0.0)
+
+
+def test_fluid_that_leaves_back_through_the_inlet_is_in_the_ledger():
+    """Fluid carried back past the far end of the inlet buffer (three particles put there, as a recirculation by
+    the inlet would carry them) frees its slots and leaves the ledger's net inflow less by its mass: the fluid's
+    mass stays its start plus in less out, to round-off. An inflow that turns back frees the buffer particles it
+    carries behind the buffer instead of keeping them live for ever."""
+    cfg, state = short_channel()
+    solver = Solver(cfg, state)
+    n = state.n_active
+    m = state.m.numpy()[:n].astype(np.float64)
+    start = m[state.kind.numpy()[:n] == FLUID].sum()
+    solver.advance_to(0.05)
+    before = solver.open.report()
+    kind, x = state.kind.numpy()[:n], state.x.numpy()
+    fluid = np.flatnonzero(kind == FLUID)
+    back = fluid[np.argsort(x[fluid, 0])[:3]]
+    x[back, 0] = cfg.inlet_x - cfg.buffer_length - 0.5 * 0.01
+    state.x.assign(x)
+    solver.invalidate_lists()
+    solver.step(solver.stable_dt())
+    report = solver.open.report()
+    assert np.all(state.kind.numpy()[back] == DEAD)
+    assert report["free"] >= before["free"] + 3
+    assert report["mass_in"] < before["mass_in"]  # less by the three, more by any that came in
+    assert report["mass_inside"] == pytest.approx(start + report["mass_in"] - report["mass_out"], rel=1e-9, abs=0.0)
+
+    cfg, state = open_channel(0.4, 0.1, 0.01, None, 1e-3, inflow=reversed_inflow, u_max=0.1, device="cpu")
+    inlet0 = int(np.count_nonzero(state.kind.numpy()[: state.n_active] == INLET))
+    solver = Solver(cfg, state)
+    solver.advance_to(0.2)  # the buffer (3 spacings) carried 2 spacings back
+    kind, x = state.kind.numpy()[: state.n_active], state.numpy("x")
+    inlet = kind == INLET
+    assert not np.any(x[inlet, 0] < cfg.inlet_x - cfg.buffer_length)
+    assert inlet.sum() < inlet0 and solver.open.report()["live"] + solver.open.report()["free"] == solver.open.capacity

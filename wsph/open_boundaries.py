@@ -115,7 +115,9 @@ class OpenFlow:
         count: (4,) int32: free slots, the next id, particles created in the last step, an inflow that found
             no slot (1).
         flow: (2,) float64: the mass that has crossed the inlet plane into the fluid and the outlet plane out of
-            it [kg] (2D: per unit depth [kg/m]) since the start.
+            it [kg] (2D: per unit depth [kg/m]) since the start, each net of what flowed back (fluid that left
+            through the far end of the inlet buffer, an outlet particle back in the domain), so that the fluid's
+            mass is its start plus ``flow[0] - flow[1]``.
         outlet: (3,) float64, the characteristic outlet's: the outlet section's velocity perturbation [m/s] at the
             last transfer (the weighted mean x-velocity less the inflow's of the fluid within a buffer length of
             the plane, less that mean's exponential average), the average [m/s], 1 once set.

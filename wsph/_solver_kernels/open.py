@@ -145,7 +145,9 @@ def create_open_transfer(spec: Spec, inflow):
     def open_transfer(params: SphParams, t: float, dt: float, state: ParticleArrays, ids: wp.array(dtype=wp.int32),
                       free: wp.array(dtype=wp.int32), count: wp.array(dtype=wp.int32),
                       flow: wp.array(dtype=wp.float64), outlet: wp.array(dtype=wp.float64)):
-        # count = (free slots, next id, particles created, 1 if an inflow found no slot); flow = (mass in, out);
+        # count = (free slots, next id, particles created, 1 if an inflow found no slot); flow = (mass in, out),
+        # each net of what flowed back (fluid that leaves the far end of the inlet buffer, an outlet particle that
+        # returns);
         # outlet = (the outlet section's velocity perturbation, its mean velocity's slow average, 1 once set)
         created = int(0)
         volume = wp.float64(0.0)
@@ -201,7 +203,10 @@ def create_open_transfer(spec: Spec, inflow):
                 state.kind[i] = FLUID
                 flow[1] = flow[1] - wp.float64(state.m[i])
             elif (kind == OUTLET and xi[0] >= params.outlet_x + params.buffer_length) or (
-                    kind == FLUID and xi[0] < params.inlet_x - params.buffer_length):  # left the buffers: a free slot
+                    (kind == FLUID or kind == INLET) and xi[0] < params.inlet_x - params.buffer_length):
+                # left the buffers (an inlet particle behind its buffer: the inflow turned back): a free slot
+                if kind == FLUID:  # fluid that flowed back out through the inlet: the net inflow is less by it
+                    flow[0] = flow[0] - wp.float64(state.m[i])
                 state.kind[i] = DEAD
                 state.x[i] = parked_position(params.park_origin, params.park_step, i)
                 state.v[i] = wp.vec3(0.0, 0.0, 0.0)
