@@ -105,11 +105,10 @@ GRID_CASES = {"dam-break-grid": "dam-break", "hydrostatic-grid": "hydrostatic", 
               "poiseuille-no-slip-grid": "poiseuille-no-slip"}
 
 
-# name -> the case it runs with half neighbour lists
+# name -> the case it runs with half neighbour lists (each case one that can: no moment-corrected term)
 HALF_CASES = {"dam-break-half": "dam-break", "dam-break-3d-half": "dam-break-3d", "hydrostatic-half": "hydrostatic",
               "taylor-green-symmetric-half": "taylor-green-symmetric", "poiseuille-no-slip-half": "poiseuille-no-slip",
-              "tensile-gas-half": "tensile-gas", "floating-body-half": "floating-body",
-              "channel-renormalised-half": "channel-renormalised"}
+              "tensile-gas-half": "tensile-gas", "channel-renormalised-half": "channel-renormalised"}
 
 
 def config_cases() -> dict:

@@ -192,3 +192,33 @@ def test_user_facing_names_at_the_top_level():
         assert name in wsph.__all__ and getattr(wsph, name) is not None
     for module in ("scenes", "kernels", "eos", "usd", "terms"):
         assert getattr(wsph, module).__all__
+
+
+@pytest.mark.parametrize("settings, message", [
+    (dict(adaptive_h=False, pressure_normalised=True), "half_list=True cannot go with pressure_normalised=True"),
+    (dict(adaptive_h=False, laminar_normalised=True, nu=1e-3), "half_list=True cannot go with laminar_normalised=True"),
+    (dict(adaptive_h=True), "half_list=True needs neighbour_skin > 0 (fixed h, CPU)"),
+    (dict(adaptive_h=False, neighbour_skin=0.0), "half_list=True needs neighbour_skin > 0 (fixed h, CPU)"),
+], ids=["pressure-normalised", "laminar-normalised", "adaptive-h", "no-lists"])
+def test_half_lists_asked_for_where_they_cannot_be_are_refused(settings, message):
+    """``half_list=True`` is required, not dropped: refused where the configuration rules the half lists out;
+    the default (None) takes the full lists there without a word, and False always."""
+    base = dict(dim=2, eos=eos.tait(1.0, 10.0))
+    with pytest.raises(ValueError, match=re.escape(message)):
+        SolverConfig(**base, **settings, half_list=True)
+    assert not resolve(SolverConfig(**base, **settings))["half_list"]
+    assert not resolve(SolverConfig(**base, **settings, half_list=False))["half_list"]
+
+
+def test_half_lists_asked_for_with_two_smoothing_lengths_are_refused():
+    """Sod's tube at a fixed h has an h per side: ``half_list=True`` is refused by the solver, naming the range."""
+    import dataclasses
+
+    from wsph.scenes import ShockTube
+    from wsph.solver import Solver
+
+    cfg, state = ShockTube(particles=200).build("cpu")
+    with pytest.raises(ValueError, match=r"half_list=True needs one h for the fluid \(it has h from .* to .* m\)"):
+        Solver(dataclasses.replace(cfg, adaptive_h=False, half_list=True), state)
+    with pytest.raises(ValueError, match=r"half_list must be None \(where possible\), True or False, got 1"):
+        dataclasses.replace(cfg, half_list=1)

@@ -410,10 +410,10 @@ class DistributedRun:
 
     def __init__(self, comm, config, state: ParticleState, reach: float | None = None, migrate_every: int = 50,
                  resume=None, balance: str = "work"):
-        for name, bad, why in (("half_list", bool(config.half_list), "False"),
+        for name, bad, why in (("half_list", config.half_list is not False, "False"),
                                ("sort_every", config.sort_every != 0, "0")):
             if bad:
-                raise ValueError(f"a run split over ranks needs {name} = {why} for now")
+                raise ValueError(f"a run split over ranks needs {name} = {why} (distributed_config(config) sets it)")
         if balance not in BALANCES:
             raise ValueError(f"balance must be one of {', '.join(BALANCES)}, got {balance!r}")
         self.balance = balance

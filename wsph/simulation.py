@@ -236,7 +236,7 @@ def _checkpoint_of(snap, solver, state, comm, scene, name, params, options, writ
     arrays = dict(arrays) | {f"state/{n}": getattr(state, n).numpy() for n in per_particle_arrays(state)}
     meta = {"scene": name, "parameters": as_json(params), "options": options, "time": solver.time,
             "steps": solver.steps, "frames": writer.frames if writer is not None else 0, "solver": values,
-            "split": not cfg.half_list and cfg.sort_every == 0, "ranks": 1 if comm is None else comm.size,
+            "split": cfg.half_list is False and cfg.sort_every == 0, "ranks": 1 if comm is None else comm.size,
             "extra": as_json(extra or {}), "records": as_json(_records(scene))}
     if probes is not None:
         arrays["log/probe_times"], arrays["log/probe_rows"] = probes.table()

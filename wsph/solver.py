@@ -148,9 +148,11 @@ class SolverConfig:
             pair within ``(1 + skin) H`` (each pair once with half lists) and 8 per fluid particle (12 with half
             lists, and 4 per particle for the signal velocity's scratch).
         half_list: with neighbour lists, record and evaluate each pair once and add its reaction to the other
-            particle (Newton's third law, as molecular dynamics codes do), where every pair term is symmetric
-            (not with ``laminar_normalised`` or ``pressure_normalised``), and the fluid has one h: half the pair
-            work and half the list (the full lists otherwise).
+            particle (Newton's third law, as molecular dynamics codes do): half the pair work and half the list.
+            It needs the neighbour lists (fixed h, ``neighbour_skin > 0``, the CPU), every pair term symmetric
+            (not ``laminar_normalised`` or ``pressure_normalised``) and one h for the fluid. ``None`` (the
+            default): wherever those hold, the full lists otherwise; ``True``: required, a configuration or
+            state without them refused (``ValueError`` naming the reason); ``False``: the full lists.
             Results do not depend on the thread count; they differ from ``half_list=False`` by round-off (the
             sums are added in another order).
         search_factor: with adaptive h, pairs with ``r < s min(H_a, H_b)`` interact (s >= 1).
@@ -260,7 +262,7 @@ class SolverConfig:
     pressure_normalised: bool = False
     sort_every: int = 25
     neighbour_skin: float = 0.1
-    half_list: bool = True
+    half_list: bool | None = None
     bodies: bool = False
     force_reference_pressure: float = 0.0
     absorb_start: float = 0.0
@@ -316,8 +318,8 @@ class SolverConfig:
         if isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int) or self.sort_every < 0:
             raise ValueError(f"sort_every must be an integer >= 0, got {self.sort_every!r}")
         check_range("neighbour_skin", self.neighbour_skin, 0.0, 1.0)
-        if not isinstance(self.half_list, bool):
-            raise ValueError(f"half_list must be True or False, got {self.half_list!r}")
+        if self.half_list is not None and not isinstance(self.half_list, bool):
+            raise ValueError(f"half_list must be None (where possible), True or False, got {self.half_list!r}")
         for name in ("shift_continuity", "shift_momentum"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
@@ -467,6 +469,12 @@ class Solver:
         # half lists: a pair's terms seen from either side are one another's only where both have one h
         fluid_h = h0[: state.n_active]
         uniform_h = float(fluid_h.min()) == float(fluid_h.max())
+        if config.half_list is True and not (listed and uniform_h):
+            raise ValueError("half_list=True needs " + ("one h for the fluid (it has h from "
+                             f"{float(fluid_h.min()):.6g} to {float(fluid_h.max()):.6g} m)" if listed else
+                             f"the neighbour lists, which this run does not keep (device {self.device}, the "
+                             "recording's reach against the periodic box)") + "; half_list=None takes them where "
+                             "possible")
         key = key.with_flags(neighbour_list=listed, half_list=key.half_list and listed and uniform_h)
         self.key = key
         if key.half_list and state.v_sig.shape[0] != state.n:  # the half-list force pass's scratch

@@ -2,8 +2,8 @@
 
 **The table.** Every layer reads :data:`OPTIONS`: it is the one source of the rules between settings
 (:func:`check_settings`: a configuration that asks for a term without what it requires, or with what it
-excludes, is refused, naming both settings; only the ``where_possible`` ones, the neighbour lists, are off
-where they cannot serve), :meth:`wsph.solver.SolverConfig.kernel_key` turns a configuration into the flags of
+excludes, is refused, naming both settings; only the ``where_possible`` ones, the neighbour lists at their
+defaults, are off where they cannot serve), :meth:`wsph.solver.SolverConfig.kernel_key` turns a configuration into the flags of
 the generated code, the solver's ``KernelKey`` checks the implications between
 them and names its kernels after them, :meth:`wsph.state.ParticleState.for_config` allocates the arrays the
 terms need, the solver checks a state against them, and ``wsph scenes`` prints their labels. ``enabled``
@@ -560,9 +560,10 @@ class Option:
         requires: flags that must be on for it to be on.
         excludes: flags with which it cannot be on.
         where_possible: a data-structure choice whose default serves every configuration it can (the neighbour
-            lists): off, without an error, where its requires and excludes do not hold. Every other option that
-            a configuration asks for (``enabled``) without what it requires or with what it excludes is an error
-            (:func:`check_settings`).
+            lists): off, without an error, where its requires and excludes do not hold; ``True``, or ``config ->
+            bool`` for a choice that is where possible only at its default and required where the configuration
+            insists (``half_list=True``). Every other option that a configuration asks for (``enabled``) without
+            what it requires or with what it excludes is an error (:func:`check_settings`).
         why: ``(flag, reason)`` pairs: why it requires or excludes that flag, for the error.
         pair: its term of the force pass's pair loop (:class:`PairTerm`), if it has one.
         passes: the pair passes it adds before the force pass (``"density_gradient"``).
@@ -576,7 +577,7 @@ class Option:
     arrays: tuple[str, ...] = ()
     requires: tuple[str, ...] = ()
     excludes: tuple[str, ...] = ()
-    where_possible: bool = False
+    where_possible: bool | Callable = False
     why: tuple[tuple[str, str], ...] = ()
     pair: PairTerm | None = None
     passes: tuple[str, ...] = ()
@@ -664,10 +665,13 @@ OPTIONS: tuple[Option, ...] = (
            lambda c: c.outlet == "characteristic" and c.inlet_x is not None, requires=("open_boundaries",)),
     Option("neighbour_list", "list", "Verlet neighbour lists", "neighbour_skin > 0 (fixed h, CPU)",
            lambda c: c.neighbour_skin > 0.0, excludes=("adaptive_h",), where_possible=True),
-    Option("half_list", "half", "half neighbour lists (each pair once)",
-           "half_list=True with neighbour lists, no moment normalisation", lambda c: c.half_list,
+    Option("half_list", "half", "half neighbour lists (each pair once)", "half_list=True",
+           lambda c: c.half_list is not False,
            requires=("neighbour_list",), excludes=("laminar_normalised", "pressure_normalised"),
-           where_possible=True),
+           where_possible=lambda c: c.half_list is None,
+           why=(("neighbour_list", "it records each pair of the lists once"),
+                ("laminar_normalised", "a pair's normalised terms differ by side"),
+                ("pressure_normalised", "a pair's normalised terms differ by side"))),
 )
 
 _BY_FLAG = {o.flag: o for o in OPTIONS}
@@ -733,7 +737,7 @@ def check_settings(config) -> None:
     ``where_possible`` are off there instead."""
     on = resolve(config)
     for o in OPTIONS:
-        if o.where_possible or not o.enabled(config):
+        if not o.enabled(config) or (o.where_possible(config) if callable(o.where_possible) else o.where_possible):
             continue
         why = dict(o.why)
         for r in o.requires:
