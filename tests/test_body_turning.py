@@ -131,8 +131,9 @@ def test_turned_kinematic_walls_2d_follow_the_pose_and_the_spin():
 
 def test_turned_kinematic_walls_3d_follow_the_quaternion_and_the_spin():
     shape = geometry.Box((0.3, 0.2, 0.25), (0.5, 0.4, 0.45))
-    cfg, state = liquid(geometry.Box((0.0, 0.0, 0.0), (0.8, 0.3, 0.7)), [geometry.Box((0.0, 0.0, 0.0), (0.8, 0.6, 0.7))],
-                        0.05, bodies=[Body("paddle", shape, "kinematic")])
+    tank = geometry.Box((0.0, 0.0, 0.0), (0.8, 0.6, 0.7))
+    cfg, state = liquid(geometry.Box((0.0, 0.0, 0.0), (0.8, 0.3, 0.7)), [tank], 0.05,
+                        bodies=[Body("paddle", shape, "kinematic")])
     solver = Solver(cfg, state)
     b = solver.bodies
     axis = np.array([1.0, 2.0, 0.5]) / np.linalg.norm([1.0, 2.0, 0.5])

@@ -3,8 +3,8 @@
 **The table.** Every layer reads :data:`OPTIONS`: it is the one source of the rules between settings
 (:func:`check_settings`: a configuration that asks for a term without what it requires, or with what it
 excludes, is refused, naming both settings; only the ``where_possible`` ones, the neighbour lists at their
-defaults, are off where they cannot serve), :meth:`wsph.solver.SolverConfig.kernel_key` turns a configuration into the flags of
-the generated code, the solver's ``KernelKey`` checks the implications between
+defaults, are off where they cannot serve), :meth:`wsph.solver.SolverConfig.kernel_key` turns a configuration
+into the flags of the generated code, the solver's ``KernelKey`` checks the implications between
 them and names its kernels after them, :meth:`wsph.state.ParticleState.for_config` allocates the arrays the
 terms need, the solver checks a state against them, and ``wsph scenes`` prints their labels. ``enabled``
 reads a :class:`~wsph.solver.SolverConfig` by duck typing, so this module imports nothing of wsph.
