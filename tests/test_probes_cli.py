@@ -20,22 +20,28 @@ def run(*argv):
 def test_probes_and_gauges_go_to_csv_and_usd(tmp_path, capsys):
     out = tmp_path / "tank.usdc"
     assert run("hydrostatic", "--particles", "400", "--t-end", "0.1", "--fps", "50", "--probe", "wall:0,0.5",
-               "--gauge", "mid:1.0", "--probe", "floor:1.0,0.0", "--out", str(out)) == 0
+               "--gauge", "mid:1.0", "--probe", "floor:1.0,0.0", "--probe", "corner:0,0", "--gauge", "side:0",
+               "--out", str(out)) == 0
     assert "tank.probes.csv" in capsys.readouterr().out
     with open(tmp_path / "tank.probes.csv") as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["time [s]", "wall [Pa]", "mid [m]", "floor [Pa]"]  # in the order given, with units
+    # in the order given, with units
+    assert rows[0] == ["time [s]", "wall [Pa]", "mid [m]", "floor [Pa]", "corner [Pa]", "side [m]"]
     table = np.array(rows[1:], dtype=float)
     assert np.allclose(table[:, 0], np.arange(6) * 0.02)  # a row per frame, time in s
     # the plumbing, in the first 0.1 s of the settling at 392 particles (accuracy: tests/test_geometry.py):
-    # measured 4834-5102 Pa half way down the side wall, 9814-10235 Pa on the floor, heights 0.9995-0.9998 m
+    # measured 4834-5102 Pa half way down the side wall, 9814-10235 Pa on the floor, 9811-10264 Pa in the corner;
+    # the surface at 0.99946-0.99984 m mid-tank and 0.9978-0.9997 m against the side wall (the gauge's fraction
+    # over the support the wall leaves free: the fluid's alone reads 0 to 0.76 m there), spacing 1/14 m
     rho_g = 1000.0 * 9.81
     assert np.all(np.abs(table[:, 1] - 0.5 * rho_g) < 0.04 * rho_g)  # [Pa]
-    assert np.all(np.abs(table[:, 2] - 1.0) < 0.5 * (1.0 / 14))  # the still water's height [m], half a spacing
+    assert np.all(np.abs(table[:, 2] - 1.0) < 1e-3)  # the still water's height [m]: a 70th of a spacing
     assert np.all(np.abs(table[:, 3] - rho_g) < 0.05 * rho_g)  # on the floor: the hydrostatic part extrapolated
+    assert np.all(np.abs(table[:, 4] - rho_g) < 0.05 * rho_g)  # in the corner, the floor's pressure
+    assert np.all(np.abs(table[:, 5] - 1.0) < 3e-3)  # by the wall: a 25th of a spacing
     stage = Usd.Stage.Open(str(out))
     prim = stage.GetPrimAtPath("/World/probes")
-    assert list(prim.GetAttribute("wsph:names").Get()) == ["wall", "mid", "floor"]
+    assert list(prim.GetAttribute("wsph:names").Get()) == ["wall", "mid", "floor", "corner", "side"]
     reading = prim.GetAttribute("primvars:reading").Get(5)
     assert np.allclose(np.array(reading), table[5, 1:], rtol=1e-6)
     points = np.array(prim.GetAttribute("points").Get(5))

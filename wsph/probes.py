@@ -15,9 +15,11 @@
   plane (too few, on one line, or a thin film far from the probe: :func:`linear_fit_at_origin`) it reads the
   Shepard mean.
 * A **wave gauge** at a horizontal position reads the height of the free surface there [m, the up coordinate]:
-  along the vertical line through it, the fluid fraction ``C(y) = sum_b V_b W(s(y) - r_b, h)`` (``V_b = m_b/rho_b``,
-  1 inside the liquid, 0 outside) sampled every quarter spacing, and the height where it last falls through 1/2
-  going up (linear between samples); the bottom of the line where there is no liquid.
+  along the vertical line through it, the liquid's share of the support that the walls leave free,
+  ``C_f / (1 - C_s)`` with ``C_f(y) = sum_b V_b W(s(y) - r_b, h)`` over the fluid (``V_b = m_b/rho_b``) and
+  ``C_s`` the same sum over the wall particles (1 inside the liquid, 0 above it, by a wall as away from one),
+  sampled every quarter spacing, and the height where it last falls through 1/2 going up (linear between
+  samples); the bottom of the line where there is no liquid.
 
 :class:`Probes` samples both with Warp kernels over a neighbour grid of its own, built over the fluid particles
 at each sample (the solver's grid may be stale: a Verlet-list step builds none), and keeps one row per sample.
@@ -47,6 +49,7 @@ PROBE_FITS = ("shepard", "linear")
 # corner, 240-470 for a film 0.4 spacings thick half a support away); else the probe reads the Shepard mean
 LINEAR_FIT_CONDITION = wp.constant(1.0e-3)
 LINEAR_FIT_REACH = wp.constant(4.0)
+SOLID_FILLED = wp.constant(0.9)  # a gauge's point inside a solid: walls fill more than this of its support
 
 
 def vector_component(vectors: wp.array, k: int) -> wp.array:
@@ -68,9 +71,9 @@ def _sampling_kernels(kernel_name: str, dim: int):
     W = _kernels.get(kernel_name).w(dim)
 
     def make_fit(linear: bool):
-        def fit(grid: wp.uint64, radius: float, h: float, gravity: wp.vec3, points: wp.array(dtype=wp.vec3),
-                x: wp.array(dtype=wp.vec3), values: wp.array(dtype=float), rho: wp.array(dtype=float),
-                out: wp.array(dtype=float)):
+        def fit(grid: wp.uint64, n_fluid: int, radius: float, h: float, gravity: wp.vec3,
+                points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), values: wp.array(dtype=float),
+                rho: wp.array(dtype=float), out: wp.array(dtype=float)):
             i = wp.tid()
             s = points[i]
             sum_w = float(0.0)
@@ -83,7 +86,7 @@ def _sampling_kernels(kernel_name: str, dim: int):
             while wp.hash_grid_query_next(query, j):
                 d = x[j] - s
                 r = wp.length(d)
-                if r <= radius:
+                if r <= radius and j < n_fluid:
                     w = W(r, h)
                     q = values[j] - rho[j] * wp.dot(gravity, d)  # the hydrostatic part carried to s
                     sum_w += w
@@ -102,25 +105,41 @@ def _sampling_kernels(kernel_name: str, dim: int):
 
         return fit
 
-    def fluid_fraction(grid: wp.uint64, radius: float, h: float, points: wp.array(dtype=wp.vec3),
+    def fluid_fraction(grid: wp.uint64, n_fluid: int, radius: float, h: float, points: wp.array(dtype=wp.vec3),
                        x: wp.array(dtype=wp.vec3), m: wp.array(dtype=float), rho: wp.array(dtype=float),
                        out: wp.array(dtype=float)):
         i = wp.tid()
         s = points[i]
-        total = float(0.0)
+        fluid = float(0.0)
+        solid = float(0.0)
         query = wp.hash_grid_query(grid, s, radius)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
             r = wp.length(s - x[j])
             if r <= radius:
-                total += m[j] / rho[j] * W(r, h)
-        out[i] = total
+                if j < n_fluid:
+                    fluid += m[j] / rho[j] * W(r, h)
+                else:
+                    solid += m[j] / rho[j] * W(r, h)
+        out[i] = surface_fraction(fluid, solid)
 
     built = {}
     for name, fn in (("shepard", make_fit(False)), ("linear", make_fit(True)), ("fluid_fraction", fluid_fraction)):
         fn.__name__ = fn.__qualname__ = f"probe_{name}_{kernel_name}_{dim}d"
         built[name] = wp.kernel(fn, enable_backward=False, module="unique")
     return built
+
+
+@wp.func
+def surface_fraction(fluid: float, solid: float) -> float:
+    """The liquid's share of the support not taken by walls, ``C_f / (1 - C_s)`` [-], from the kernel sums of the
+    fluid's and the walls' volumes at a point (``C = sum_b V_b W``): 1 in the liquid and 0 above it, by a wall as
+    away from one (where ``C_f`` alone is about 1/2 below the surface too); where walls fill more than
+    :data:`SOLID_FILLED` of the support (inside a solid) the fluid's own fraction."""
+    free = 1.0 - solid
+    if free < 1.0 - SOLID_FILLED:
+        return fluid
+    return fluid / free
 
 
 @wp.func
@@ -247,7 +266,7 @@ class Probes:
                                      else np.zeros((0, 3), np.float32), dtype=wp.vec3, device=self.device)
         self._readings = wp.zeros(len(probes), dtype=float, device=self.device)
         self._fraction = wp.zeros(self._line_points.shape[0], dtype=float, device=self.device)
-        self.grid = NeighbourGrid(max(1, state.n_active), self.radius, dim, device=self.device)
+        self.grid = NeighbourGrid(max(1, state.n), self.radius, dim, device=self.device)
         self._kernels = _sampling_kernels(kernel, dim)
         self.times: list[float] = []
         self.rows: list[np.ndarray] = []
@@ -265,7 +284,8 @@ class Probes:
         k = self._kernels
         if self._n_gauges:
             wp.launch(k["fluid_fraction"], self._fraction.shape[0],
-                      inputs=[self.grid.id, self.radius, self.h, self._line_points, s.x, s.m, s.rho, self._fraction],
+                      inputs=[self.grid.id, s.n_active, self.radius, self.h, self._line_points, s.x, s.m, s.rho,
+                              self._fraction],
                       device=self.device)
         pressures = iter(self._readings.numpy().astype(np.float64))
         heights = iter(self._surface_heights(self._fraction.numpy().astype(np.float64)))
@@ -294,16 +314,17 @@ class Probes:
         return out if many else out[0]
 
     def _build_grid(self) -> None:
-        """The neighbour grid over the active particles, as they stand."""
-        self.grid.build(self.state.x[: self.state.n_active])
+        """The neighbour grid over the particles as they stand: the active ones (the probes' and the gauges'
+        fluid) and the fixed ones after them (the walls a gauge's fraction leaves out)."""
+        self.grid.build(self.state.x[: self.state.n])
 
     def _fit(self, values: wp.array, gravity: wp.vec3) -> None:
         """The probes' fit of ``values`` into ``self._readings``, over the grid as last built."""
         if self._n_probes:
             s = self.state
             wp.launch(self._kernels[self.fit], self._n_probes,
-                      inputs=[self.grid.id, self.radius, self.h, gravity, self._probe_points, s.x, values, s.rho,
-                              self._readings],
+                      inputs=[self.grid.id, s.n_active, self.radius, self.h, gravity, self._probe_points, s.x, values,
+                              s.rho, self._readings],
                       device=self.device)
 
     def _surface_heights(self, fraction: np.ndarray) -> list[float]:
