@@ -21,15 +21,24 @@ def test_open_channel_keeps_the_poiseuille_profile_and_balances_its_mass(device)
     """Plane Poiseuille flow (U = 0.2 m/s, nu = 1e-3, 20 rows) through a 1 m channel with open ends, from its steady
     state, for 2 s (the fluid passes through 3 times at the centre): measured velocity error 0.48% of u_max
     (0.49% with the outflow buffer's velocities frozen), outflow over inflow 1.000 over the last second (1.005
-    with a pressure outlet); every particle counted (mass inside = start + in - out)."""
+    with a pressure outlet), as many fluid particles at the end as at the start (1000); the fluid's mean density
+    0.37% over rho0, where the linearised Tait law gives the mean Poiseuille pressure's 0.33%
+    (``6 rho nu U L / H^2`` over ``rho0 c0^2``); the middle's pressure swings by 8.1% of the dynamic pressure
+    over the last second (8.5% with a pressure outlet); every particle counted (mass inside = start + in -
+    out)."""
     scene = Channel(t_end=2.0)
     score = run_scene(scene, "channel", device=device).score
     assert score["profile_error"] < 0.01, score
     assert score["cross_flow"] < 0.005, score
-    assert abs(score["outflow_over_inflow"] - 1.0) < 0.01, score
+    assert abs(score["outflow_over_inflow"] - 1.0) < 0.003, score
     start = 0.2 * 1.0 * 1.0  # rho0 L H
     assert score["mass_inside"] == pytest.approx(start + score["mass_in"] - score["mass_out"], rel=1e-6)
+    assert score["mass_inside"] == pytest.approx(start, rel=0.003)  # within 3 of the 1000 particles
     assert score["mass_in"] == pytest.approx(0.2 * 0.2 * 2.0, rel=0.01)  # rho0 U H t
+    c0 = scene.c0_factor * 1.5 * 0.2  # c0_factor u_max
+    compression = 6.0 * 1.0 * 1e-3 * 0.2 * 1.0 / 0.2**2 / (1.0 * c0**2)  # the mean Poiseuille pressure / rho0 c0^2
+    assert score["density_error"] == pytest.approx(compression, rel=0.2), (score, compression)
+    assert score["pressure_swing"] < 0.1, score
 
 
 def short_channel(**kwargs):

@@ -305,7 +305,7 @@ class Channel:
     def score(self, state, t) -> dict:
         """The fluid's velocity against the inflow's profile (largest error over the largest speed), the outflow's
         mass rate over the inflow's and the middle's pressure swing over the dynamic pressure, over the last
-        half."""
+        half; the fluid's mean density over rho0, less 1, at the end."""
         if len(self.history) < 10:
             return {}
         kind = state.kind.numpy()[: state.n_active]
@@ -322,6 +322,7 @@ class Channel:
                 "cross_flow": float(np.max(np.abs(v[:, 1])) / float(np.max(exact))),
                 "outflow_over_inflow": float(rate_out / rate_in) if rate_in > 0 else float("nan"),
                 "pressure_swing": 0.5 * float(np.ptp(late[:, 3])) / dynamic,
+                "density_error": float(np.mean(state.rho.numpy()[: state.n_active][fluid])) / self.rho0 - 1.0,
                 "mass_in": report["mass_in"], "mass_out": report["mass_out"], "mass_inside": report["mass_inside"]}
 
 
