@@ -269,3 +269,33 @@ def test_clamp_events_are_counted():
         solver.advance_to(scene.t_end)
         counts.append(solver.clamp_events)
     assert counts == [result.clamp_events] * 2
+
+
+def test_clamp_count_is_the_number_of_energies_that_went_below_zero():
+    """An independent count: each step, the host takes the half kicks of the internal energy from the state before
+    the step and the rates after it (``u + dt/2 du`` at the first kick, again for the predicted energy, and at the
+    second kick with the new rates, each from the energy held at 0) and counts those below 0; the solver's count
+    is their sum, step by step, and the energies it leaves are the host's. Measured over the 14 steps to 0.1 s at
+    800 particles: 8 clamps of 4 particles, each clamped twice."""
+    scene = ShockTube(left=parse_state("1,-20,0.001", "--left"), right=parse_state("1,20,0.001", "--right"),
+                      particles=800, t_end=0.1)
+    solver = Solver(*scene.build("cpu"))
+    s = solver.state
+    n = s.n_active
+    counted = 0
+    while solver.time < scene.t_end:
+        dt = solver.stable_dt()
+        u0, du0 = s.u.numpy()[:n].astype(np.float64), s.du.numpy()[:n].astype(np.float64)
+        first = u0 + 0.5 * dt * du0
+        ui = np.maximum(first, 0.0)
+        predicted = ui + 0.5 * dt * du0
+        solver.drift(dt)
+        np.testing.assert_allclose(s.u.numpy()[:n], ui, rtol=1e-5, atol=1e-9)
+        solver.finish(dt)
+        second = ui + 0.5 * dt * s.du.numpy()[:n].astype(np.float64)
+        np.testing.assert_allclose(s.u.numpy()[:n], np.maximum(second, 0.0), rtol=1e-5, atol=1e-9)
+        counted += int(np.count_nonzero(first < 0.0) + np.count_nonzero(predicted < 0.0)
+                       + np.count_nonzero(second < 0.0))
+        assert solver.clamp_events == counted, (solver.steps, solver.clamp_events, counted)
+    assert solver.steps > 10
+    assert counted > np.count_nonzero(solver.params.clamps.numpy()) > 0  # some particle clamped more than once
