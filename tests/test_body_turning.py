@@ -260,3 +260,34 @@ def test_square_log_turns_to_its_stable_angle(density, stable):
     late = angles[angles[:, 0] >= 1.5, 1]
     assert np.mean(late) == pytest.approx(stable, abs=0.06), angles
     assert np.ptp(late) < 0.15, angles
+
+
+def test_usd_body_xform_places_its_points_where_the_walls_are(tmp_path):
+    """The stage's ``/World/bodies/NAME`` Xform (translate, then the ``orient`` quaternion) carries its body-frame
+    points to the wall particles' positions, for a body turned about a skew axis in 3D (a wrong component order or
+    a conjugate quaternion moves them by up to a body's size)."""
+    from pxr import Gf, Usd, UsdGeom
+
+    from wsph.frames import StageWriter
+
+    shape = geometry.Box((0.3, 0.2, 0.25), (0.5, 0.4, 0.45))
+    tank = geometry.Box((0.0, 0.0, 0.0), (0.8, 0.6, 0.7))
+    cfg, state = liquid(geometry.Box((0.0, 0.0, 0.0), (0.8, 0.3, 0.7)), [tank], 0.05,
+                        bodies=[Body("paddle", shape, "kinematic")])
+    solver = Solver(cfg, state)
+    axis = np.array([1.0, 2.0, 0.5]) / np.linalg.norm([1.0, 2.0, 0.5])
+    q = np.concatenate([math.sin(0.35) * axis, [math.cos(0.35)]])
+    solver.bodies.set_state("paddle", position=(0.41, 0.3, 0.36), orientation=q, angular_velocity=(0.5, -1.0, 2.0))
+    solver.step(1e-4)
+    out = tmp_path / "turned.usdc"
+    with StageWriter(solver, str(out), fps=50.0) as writer:
+        writer.write(0.0)
+    stage = Usd.Stage.Open(str(out))
+    prim = stage.GetPrimAtPath("/World/bodies/paddle")
+    turn = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(0.0))
+    local = UsdGeom.Points(stage.GetPrimAtPath("/World/bodies/paddle/geometry")).GetPointsAttr().Get()
+    placed = np.array([turn.Transform(Gf.Vec3d(*p)) for p in local])
+    walls = np.flatnonzero(state.body.numpy() == 0)
+    expected = state.x.numpy()[walls[np.argsort(state.ids.numpy()[walls])]]  # the prim's points in id order
+    assert np.max(np.abs(placed - expected)) < 2e-6
+    assert np.max(np.abs(np.array(local) - expected)) > 0.05  # the body frame is not the world's
