@@ -30,13 +30,105 @@ def test_the_shipped_scene_runs_from_the_command_line(tmp_path, capsys):
     assert stage.GetPrimAtPath("/World/input/Scene/Block").IsValid()  # the input geometry beside the fluid
     with open(tmp_path / "dbo.probes.csv") as f:
         header = next(csv.reader(f))
+        rows = np.array(list(csv.reader(f)), dtype=float)
     assert header == ["time [s]", "extra [Pa]", "far_wall [Pa]", "behind_block [m]"]  # the options, then the stage's
+    assert np.allclose(rows[:, 0], [0.0, 0.02, 0.04]) and not rows[:, 1:].any()  # the water 1.8 m from them all
     scene = UsdScene(path=str(SHIPPED))
     _, state = scene.build("cpu")
     x = state.numpy("x")
     assert np.all(x[:, 0] < 1.0) and np.all(x[:, 1] < 2.0) and np.all(x[:, 2] < 1.0)
     inside_block = (np.abs(x[:, 0] - 2.2) < 0.2) & (x[:, 1] < 0.3) & (np.abs(x[:, 2] - 0.5) < 0.2)
     assert not inside_block.any()
+
+
+def read_columns(path):
+    """A CSV's columns by name without their units (``time``, ``front``, ``Block.fx``, ...), as float arrays."""
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    names = [c.split(" [")[0] for c in rows[0]]
+    return dict(zip(names, np.array(rows[1:], dtype=float).T, strict=True))
+
+
+def fluid_frames(path):
+    """The output's fluid positions and velocities at each frame: (times [s], [x], [v])."""
+    stage = Usd.Stage.Open(str(path))
+    fluid = UsdGeom.Points(stage.GetPrimAtPath("/World/fluid"))
+    codes = fluid.GetPointsAttr().GetTimeSamples()
+    return (np.array(codes) / stage.GetTimeCodesPerSecond(),
+            [np.array(fluid.GetPointsAttr().Get(c), dtype=float) for c in codes],
+            [np.array(fluid.GetVelocitiesAttr().Get(c), dtype=float) for c in codes])
+
+
+@pytest.mark.slow
+def test_the_shipped_scenes_surge_reaches_its_block_and_probes(tmp_path):
+    """The shipped scene at its own spacing (2000 particles) run to 0.5 s, past the surge's arrival at the block,
+    the block a fixed body (the same wall, its load measured): a probe reads a pressure exactly while fluid lies
+    within its kernel's reach, so the stage's far-wall probe, its gauge behind the block and a ceiling probe read 0
+    while dry; a probe on the block's upstream face gets wet when Martin & Moyce's front gets within reach, reads a
+    pressure of the order of rho g H there, amid fluid moving downstream at the front's speed; the block's load is
+    exactly 0 until fluid lies within reach of it and then points downstream, of the order of rho g H times its
+    upstream face, with no sideways part (the scene is symmetric about z = 0.5 m). 10 to 20 s on two cores."""
+    from wsph.kernels import get as kernel
+    from wsph.scenes.dam_break import martin_moyce
+
+    scene_file = tmp_path / "dbo.usda"
+    layer = Sdf.Layer.CreateNew(str(scene_file))
+    layer.TransferContent(Sdf.Layer.FindOrOpen(str(SHIPPED)))  # its metadata too: metres, Y up
+    layer.Save()
+    stage = Usd.Stage.Open(str(scene_file))
+    stage.GetPrimAtPath("/Scene/Block").GetAttribute("wsph:role").Set("body")  # wsph:motion "fixed" by default
+    stage.GetRootLayer().Save()
+    out = tmp_path / "dbo.usdc"
+    points = {"front": (1.99, 0.1, 0.5), "ceiling": (3.5, 2.9, 0.5), "far_wall": (4.0, 0.1, 0.5)}
+    extra = [a for name in ("front", "ceiling") for a in ("--probe", f"{name}:{','.join(map(str, points[name]))}")]
+    assert cli.main(["run", str(scene_file), "--t-end", "0.5", "--fps", "40", *extra, "--out", str(out)]) == 0
+    cfg, _ = UsdScene(path=str(scene_file)).build("cpu")
+    dx, rho, g, height = 0.1, 1000.0, 9.81, 2.0  # the stage's spacing [m], the water's density, gravity, its height
+    reach = kernel(cfg.kernel).support * cfg.h_factor * dx  # 0.3 m
+    readings = read_columns(tmp_path / "dbo.probes.csv")
+    loads = read_columns(tmp_path / "dbo.bodies.csv")
+    times, x, v = fluid_frames(out)
+    assert np.allclose(readings["time"], times) and np.allclose(loads["time"], times) and len(times) == 21
+
+    for name, point in points.items():
+        nearest = np.array([np.linalg.norm(f - point, axis=1).min() for f in x]) / reach
+        wet = readings[name] != 0.0
+        # wet exactly while fluid is within reach: measured dry frames at >= 1.11 reach, wet ones at <= 0.74
+        assert np.all(nearest[wet] < 1.0) and np.all(nearest[~wet] > 0.95), (name, nearest, readings[name])
+    assert not readings["ceiling"].any() and not readings["far_wall"].any()  # never wet before 0.5 s
+    line = np.array([np.hypot(f[:, 0] - 2.8, f[:, 2] - 0.5).min() for f in x])  # the gauge's vertical line
+    assert line[0] > reach and not readings["behind_block"][line > reach].any()
+
+    # the surge at the block: a probe 1 cm before its upstream face, 0.1 m up, wet from the frame fluid nears it
+    wet = np.flatnonzero(readings["front"] != 0.0)
+    first = wet[0]
+    assert np.array_equal(wet, np.arange(first, len(times)))  # wet from then on
+    # Martin & Moyce's front (x from the back wall, column width L = 1 m) reaches the lowest fluid layer's points
+    # within reach of the probe, x = 1.99 - sqrt(reach^2 - (0.1 - dx/2)^2) = 1.69 m, at t = 0.32 s (T = 1.43);
+    # measured wet from the frame at 0.325 s (+1%; 5% in T is the experiment's uncertainty, 0.025 s a frame)
+    arrival = 1.99 - np.sqrt(reach**2 - (0.1 - 0.5 * dx) ** 2)
+    t_expected = np.mean([np.interp(arrival, s[:, 1], s[:, 0]) for s in martin_moyce().values()]) / np.sqrt(2 * g)
+    assert times[first] == pytest.approx(t_expected, rel=0.1), (times[first], t_expected)
+    # the fluid within reach at arrival moves downstream at the front's speed over the frame before: measured
+    # 4.6 and 4.8 m/s (-3%; the front 1.07 sqrt(g H))
+    near = np.linalg.norm(x[first] - points["front"], axis=1) < reach
+    front_speed = (x[first][:, 0].max() - x[first - 1][:, 0].max()) / (times[first] - times[first - 1])
+    assert 0.4 * np.sqrt(g * height) < front_speed < 2.0 * np.sqrt(g * height)  # 2 sqrt(g H) at most (Ritter)
+    assert v[first][near, 0].mean() == pytest.approx(front_speed, rel=0.3), (v[first][near], front_speed)
+    # the impact's mean pressure: measured 1.15 rho g H (its frames swing 0.04 .. 2.46 rho g H)
+    assert 0.5 < readings["front"][wet].mean() / (rho * g * height) < 2.5, readings["front"]
+
+    # the block's load: exactly nil while no fluid is within reach of it, then downstream
+    lo, hi = np.array([2.0, 0.0, 0.3]), np.array([2.4, 0.3, 0.7])
+    gap = np.array([np.linalg.norm(np.maximum(np.maximum(lo - f, f - hi), 0.0), axis=1).min() for f in x])
+    dry = gap > reach
+    assert dry[:first].all() and not dry[-1]  # measured: the block within reach from 0.325 s, as the probe
+    for part in ("fx", "fy", "fz"):
+        assert not loads[f"Block.{part}"][dry].any()
+    fx, fz = loads["Block.fx"][~dry].mean(), loads["Block.fz"][~dry].mean()
+    face = 0.4 * 0.3  # the block's upstream face [m^2]
+    assert 0.1 < fx / (rho * g * height * face) < 1.0, loads["Block.fx"]  # measured 0.39 (915 N)
+    assert abs(fz) < 0.02 * fx, loads["Block.fz"]  # measured 1e-4 fx
 
 
 def z_up_centimetre_stage(path, role_of_fluid="fluid", spacing=10.0, close_mesh=True):
@@ -64,16 +156,202 @@ def z_up_centimetre_stage(path, role_of_fluid="fluid", spacing=10.0, close_mesh=
     return path
 
 
+def to_wsph(point):
+    """A point of the Z-up centimetre stages in wsph's frame [m, y up]: (x, y, z) -> (x, z, -y) / 100."""
+    p = np.asarray(point, dtype=float)
+    return 0.01 * np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
+
+
+STILL_TANK_START = 100.0  # the still tank's start time code (24 codes per second)
+STILL_TANK_MEASURES = {"deep": ("probe", (40, 15, 10)), "shallow": ("probe", (120, 35, 20)),
+                       "dry": ("probe", (150, 40, 90)), "level": ("gauge", (100, 10, 0))}  # [cm]
+
+
+def z_up_still_tank(path):
+    """A still tank in centimetres, Z up, its start time code 100: a Mesh tank 160 x 50 x 100 (x, y, z) holding
+    water 30 deep across it (a Cube of size 10 scaled (16, 5, 3): 32 x 10 x 6 particles at its wsph:spacing 5),
+    above it four obstacles, a Cube ``Beam`` turned (rotateXYZ (25, 0, 35) degrees) and scaled (3, 1.6, 2) to
+    30 x 16 x 20 (its translation time-sampled: in the water at code 0, up at z = 70 from code 100), a Sphere
+    ``Ball`` of radius 8 scaled by 1.5, a Cylinder ``Pipe`` (radius 8, height 30) along y turned 40 degrees about
+    z and a Capsule ``Rod`` (radius 8, height 20) along z, and the Xform probes and gauge of ``STILL_TANK_MEASURES``
+    (the probes 20, 10 and -60 below the surface)."""
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    stage.SetTimeCodesPerSecond(24.0)
+    stage.SetStartTimeCode(STILL_TANK_START)
+    stage.SetEndTimeCode(STILL_TANK_START + 48.0)
+    root = UsdGeom.Xform.Define(stage, "/Root")
+    stage.SetDefaultPrim(root.GetPrim())
+
+    def role(gprim, name):
+        gprim.GetPrim().CreateAttribute("wsph:role", Sdf.ValueTypeNames.String).Set(name)
+        return gprim
+
+    points, faces = box_mesh((0, 0, 0), (160, 50, 100))
+    tank = role(UsdGeom.Mesh.Define(stage, "/Root/Tank"), "container")
+    tank.GetPointsAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*p) for p in points.astype(float)]))
+    tank.GetFaceVertexCountsAttr().Set([3] * len(faces))
+    tank.GetFaceVertexIndicesAttr().Set([int(i) for i in faces.ravel()])
+    water = role(UsdGeom.Cube.Define(stage, "/Root/Water"), "fluid")
+    water.GetSizeAttr().Set(10.0)
+    water.AddTranslateOp().Set(Gf.Vec3d(80, 25, 15))
+    water.AddScaleOp().Set(Gf.Vec3f(16, 5, 3))
+    water.GetPrim().CreateAttribute("wsph:spacing", Sdf.ValueTypeNames.Double).Set(5.0)
+    beam = role(UsdGeom.Cube.Define(stage, "/Root/Beam"), "obstacle")
+    beam.GetSizeAttr().Set(10.0)
+    move = beam.AddTranslateOp()
+    move.Set(Gf.Vec3d(30, 25, 20), 0.0)
+    move.Set(Gf.Vec3d(30, 25, 70), STILL_TANK_START)
+    beam.AddRotateXYZOp().Set(Gf.Vec3f(25, 0, 35))
+    beam.AddScaleOp().Set(Gf.Vec3f(3, 1.6, 2))
+    ball = role(UsdGeom.Sphere.Define(stage, "/Root/Ball"), "obstacle")
+    ball.GetRadiusAttr().Set(8.0)
+    ball.AddTranslateOp().Set(Gf.Vec3d(72.5, 27.5, 72.5))
+    ball.AddScaleOp().Set(Gf.Vec3f(1.5, 1.5, 1.5))
+    pipe = role(UsdGeom.Cylinder.Define(stage, "/Root/Pipe"), "obstacle")
+    pipe.GetRadiusAttr().Set(8.0)
+    pipe.GetHeightAttr().Set(30.0)
+    pipe.GetAxisAttr().Set(UsdGeom.Tokens.y)
+    pipe.AddTranslateOp().Set(Gf.Vec3d(110, 25, 70))
+    pipe.AddRotateZOp().Set(40.0)
+    rod = role(UsdGeom.Capsule.Define(stage, "/Root/Rod"), "obstacle")
+    rod.GetRadiusAttr().Set(8.0)
+    rod.GetHeightAttr().Set(20.0)  # the spine between the caps' centres
+    rod.GetAxisAttr().Set(UsdGeom.Tokens.z)
+    rod.AddTranslateOp().Set(Gf.Vec3d(147.5, 27.5, 65))
+    for name, (kind, at) in STILL_TANK_MEASURES.items():
+        role(UsdGeom.Xform.Define(stage, f"/Root/{name}"), kind).AddTranslateOp().Set(Gf.Vec3d(*at))
+    stage.GetRootLayer().Save()
+    return path
+
+
+def still_tank_obstacle_distances(stage, points):
+    """The signed distances [m] of points (wsph's frame) to each obstacle prim of :func:`z_up_still_tank` as the
+    prim stands at the start time code (in its own frame, from the stage's transform), and how far [m] each point
+    lies short of the prim's surface in each direction of the prim's own axes (a Cube's six faces, a Sphere's six
+    axis directions, a Cylinder's and a Capsule's two ends and its side): ``{name: (distance, gaps)}``."""
+    staged = np.stack([points[:, 0], -points[:, 2], points[:, 1]], axis=1) / 0.01
+    out = {}
+    for name in ("Beam", "Ball", "Pipe", "Rod"):
+        prim = stage.GetPrimAtPath(f"/Root/{name}")
+        m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(STILL_TANK_START))).T
+        local = (np.c_[staged, np.ones(len(staged))] @ np.linalg.inv(m).T)[:, :3]
+        scale = np.linalg.norm(m[:3, :3], axis=0)
+        if name == "Beam":
+            q = (np.abs(local) - 5.0) * scale * 0.01  # beyond each pair of faces [m]
+            d = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+            faces = [(5.0 - s * local[:, k]) * scale[k] * 0.01 for k in range(3) for s in (1, -1)]
+            out[name] = (d, faces)
+            continue
+        axis = {"Ball": None, "Pipe": 1, "Rod": 2}[name]
+        radius, half = {"Ball": (8.0, 0.0), "Pipe": (8.0, 15.0), "Rod": (8.0, 10.0)}[name]
+        if axis is None:
+            d = (np.linalg.norm(local, axis=1) - radius) * scale[0] * 0.01
+            out[name] = (d, [(radius - s * local[:, k]) * scale[0] * 0.01 for k in range(3) for s in (1, -1)])
+            continue
+        along = local[:, axis]
+        across = np.linalg.norm(np.delete(local, axis, axis=1), axis=1)
+        if name == "Pipe":
+            q = np.stack([across - radius, np.abs(along) - half], axis=1) * 0.01
+            d = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+            ends = half
+        else:
+            d = (np.hypot(across, np.abs(along) - np.clip(np.abs(along), 0.0, half)) - radius) * 0.01
+            ends = half + radius
+        out[name] = (d, [(ends - along) * 0.01, (ends + along) * 0.01, (radius - across) * 0.01])
+    return out
+
+
 def test_stage_units_and_up_axis_are_honoured(tmp_path):
-    scene = UsdScene(path=str(z_up_centimetre_stage(tmp_path / "z.usda")))
+    """A Z-up centimetre stage read at its start time code, in wsph's frame (metres, y up: (x, y, z) ->
+    (x, z, -y) / 100): the non-cubic water's particles fill its turned box, gravity is -y, the tank's bounds and
+    the probe and gauge prims are where the stage puts them, and each obstacle's wall particles lie inside its
+    prim as the stage turns and scales it (the Cube turned about two axes and scaled unevenly, the uniformly scaled
+    Sphere, the Cylinder and Capsule along their axis attributes), reach each of its faces (within a spacing) and
+    fill its volume; the time-sampled Cube stands where it is at the start, not at code 0."""
+    path = z_up_still_tank(tmp_path / "z.usda")
+    scene = UsdScene(path=str(path))
     cfg, state = scene.build("cpu")
-    x = state.numpy("x")
-    assert state.n_active == 1000  # 1 m cube at 10 cm
-    # z up becomes wsph's y up, centimetres become metres: the water's height 0..1 m is y, its width x
-    assert 0.0 < x[:, 1].min() < 0.1 and 0.9 < x[:, 1].max() < 1.0 and 0.9 < x[:, 0].max() < 1.0
+    dx = 0.05
     assert cfg.gravity == (0.0, -9.81, 0.0)
+    assert state.n_active == 32 * 10 * 6
+    x = state.numpy("x", active_only=False).astype(float)
+    corners = to_wsph(np.array([[0, 0, 0], [160, 50, 30]]))  # the water's box in the stage
+    assert np.allclose(x[: state.n_active].min(axis=0), corners.min(axis=0) + 0.5 * dx, atol=1e-6)
+    assert np.allclose(x[: state.n_active].max(axis=0), corners.max(axis=0) - 0.5 * dx, atol=1e-6)
     lo, hi = scene.probe_domain()
-    assert np.allclose(lo, [0, 0, -1.0]) and np.allclose(hi, [4.0, 3.0, 0.0])  # (x, y, z) -> (x, z, -y)
+    assert np.allclose(lo, [0.0, 0.0, -0.5]) and np.allclose(hi, [1.6, 1.0, 0.0])
+    assert np.allclose(np.array(scene.stage_domain()), [[0, 0, 0], [160, 50, 100]])
+    for (kind, name, coords), (staged_kind, staged_name, staged), (want_name, (want_kind, at)) in zip(
+            scene.measures(), scene.stage_measures(), STILL_TANK_MEASURES.items(), strict=True):
+        assert (kind, name) == (staged_kind, staged_name) == (want_kind, want_name)
+        across = [0, 1, 2] if kind == "probe" else [0, 2]  # a gauge: its horizontal (x, z) in wsph, (x, y) staged
+        assert np.allclose(coords, to_wsph(at)[across], atol=1e-12)
+        assert np.allclose(staged, np.array(at)[[0, 1, 2] if kind == "probe" else [0, 1]], atol=1e-9)
+
+    walls = x[state.n_active:]
+    solid = walls[np.all((walls > lo) & (walls < hi), axis=1)]  # the tank's walls lie outside it
+    shapes = still_tank_obstacle_distances(Usd.Stage.Open(str(path)), solid)
+    distance = np.stack([d for d, _ in shapes.values()], axis=1)
+    # every one inside a prim: measured the outermost 0.015 spacings inside (a prim read at code 0, or turned or
+    # scaled otherwise, leaves particles outside)
+    assert distance.min(axis=1).max() < 0.1 * dx, distance.min(axis=1).max() / dx
+    owner = distance.argmin(axis=1)
+    volumes = {"Beam": 30 * 16 * 20, "Ball": 4 / 3 * np.pi * 12**3, "Pipe": np.pi * 8**2 * 30,
+               "Rod": np.pi * 8**2 * 20 + 4 / 3 * np.pi * 8**3}  # [cm^3]
+    for k, (name, (_, gaps)) in enumerate(shapes.items()):
+        mine = owner == k
+        # the wall fills the prim (its layers span the kernel's reach): measured 0.98 .. 1.14
+        assert mine.sum() * 5.0**3 / volumes[name] == pytest.approx(1.0, abs=0.2), (name, mine.sum())
+        for side, gap in enumerate(gaps):
+            # a particle within a spacing of each face: measured 0.015 .. 0.4 spacings
+            assert gap[mine].min() < dx, (name, side, gap[mine].min() / dx)
+
+
+def test_a_z_up_centimetre_stage_runs_and_shows_in_its_own_frame(tmp_path):
+    """The still Z-up centimetre tank run for 0.1 s from its start time code 100: its probe prims read rho g depth
+    at their depths below the 30 cm surface and 0 above it, its gauge prim the surface's 0.3 m; the output's time
+    samples start at 0 (the simulated time from the stage's start); the output's ``/World/input`` turns a stage
+    point (x, y, z) [cm] into (x, z, -y) / 100 [m], and through it the input's prims show, at output time 0, where
+    they stand at the input's start: the time-sampled Cube as wsph read it, the probe prims at the output's
+    ``/World/probes`` points (the gauge's drawn at the surface it reads)."""
+    path = z_up_still_tank(tmp_path / "z.usda")
+    out = tmp_path / "z.usdc"
+    assert cli.main(["run", str(path), "--t-end", "0.1", "--fps", "20", "--out", str(out)]) == 0
+    readings = read_columns(tmp_path / "z.probes.csv")
+    assert np.allclose(readings["time"], [0.0, 0.05, 0.1])
+    rho_g = 1000.0 * 9.81
+    # measured +0.0 .. +0.7% (deep, 20 cm down), +0.0 .. +1.0% (shallow, 10 cm down)
+    assert np.allclose(readings["deep"], rho_g * 0.2, rtol=0.03), readings["deep"]
+    assert np.allclose(readings["shallow"], rho_g * 0.1, rtol=0.03), readings["shallow"]
+    assert not readings["dry"].any()  # 60 cm above the water
+    assert np.allclose(readings["level"], 0.3, rtol=0.01), readings["level"]  # measured -0.02 .. +0.16%
+
+    result = Usd.Stage.Open(str(out))
+    codes = UsdGeom.Points(result.GetPrimAtPath("/World/fluid")).GetPointsAttr().GetTimeSamples()
+    assert np.allclose(np.array(codes) / result.GetTimeCodesPerSecond(), [0.0, 0.05, 0.1])
+    frame = np.array(UsdGeom.Xformable(result.GetPrimAtPath("/World/input")).GetLocalTransformation()).T
+    point = np.array([12.0, 34.0, 56.0])  # [cm] in the stage
+    assert np.allclose((frame @ np.append(point, 1.0))[:3], to_wsph(point), atol=1e-12)  # (0.12, 0.56, -0.34) m
+    stage = Usd.Stage.Open(str(path))
+
+    def world(s, prim, code):
+        return np.array(UsdGeom.Xformable(s.GetPrimAtPath(prim)).ComputeLocalToWorldTransform(code)).T
+
+    corner = np.array([5.0, 5.0, 5.0, 1.0])  # a corner of the Beam in its own frame (size 10)
+    shown = world(result, "/World/input/Root/Beam", Usd.TimeCode(0.0)) @ corner
+    assert np.allclose(shown[:3], to_wsph((world(stage, "/Root/Beam", STILL_TANK_START) @ corner)[:3]), atol=1e-9)
+    assert not np.allclose(shown[:3], to_wsph((world(stage, "/Root/Beam", 0.0) @ corner)[:3]), atol=0.1)  # 0.5 m
+    probes = result.GetPrimAtPath("/World/probes")
+    names = list(probes.GetAttribute("wsph:names").Get())
+    drawn = np.array(UsdGeom.Points(probes).GetPointsAttr().Get(0.0), dtype=float)
+    for name in ("deep", "shallow", "dry"):
+        shown = world(result, f"/World/input/Root/{name}", Usd.TimeCode(0.0))[:3, 3]
+        assert np.allclose(shown, to_wsph(STILL_TANK_MEASURES[name][1]), atol=1e-9)
+        assert np.allclose(drawn[names.index(name)], shown, atol=1e-6)
+    level = to_wsph(STILL_TANK_MEASURES["level"][1]) + [0.0, readings["level"][0], 0.0]  # drawn at its surface
+    assert np.allclose(drawn[names.index("level")], level, atol=1e-6)
 
 
 @pytest.mark.parametrize("make,message", [
