@@ -103,7 +103,10 @@ ARCHIMEDES = dict(tank=(0.8, 0.6), water_depth=0.3, body_size=(0.4, 0.2), t_end=
 
 
 def assert_archimedes(score):
-    """Issue 14's target: draft within 2% of s H, upright, the heave decayed, the fluid force = the weight (2%)."""
+    """Draft within 2% of s H, upright, the heave decayed, the fluid force = the weight (2%). The draft is the
+    judge: for a body at rest the mean fluid force equals its weight whatever the force pass computes (the body
+    moves until it does), so the force check holds of any force that lets it settle; the draft tells whether the
+    force settled it where Archimedes puts it."""
     assert abs(score["draft_error"]) < 0.02, score
     assert abs(score["force_error"]) < 0.02, score
     assert abs(score["tilt"]) < 0.01, score
@@ -302,3 +305,29 @@ def test_force_reference_pressure_is_refused_without_bodies_or_with_a_dynamic_on
     cfg, state = FloatingBody(particles=384).build("cpu")
     with pytest.raises(ValueError, match="force_reference_pressure must be 0 with a dynamic body"):
         Solver(dataclasses.replace(cfg, force_reference_pressure=100.0), state)
+
+
+@pytest.mark.parametrize("shape, size, density, release", [("box", (0.4, 0.2), 0.5, -0.075),
+                                                          ("cylinder", (0.2, 0.2), 0.3, -0.06)], ids=["box", "disc"])
+def test_draft_against_the_free_surface_a_gauge_reads(shape, size, density, release):
+    """The draft measured from the water's surface as a gauge reads it 0.08 m from the tank's side wall, far from
+    the body (not from the scene's still-water level, which it computes from the fluid's volume): within 3% of
+    Archimedes' for the 2:1 box at s = 0.5 (measured -0.7%; the scene's level gives -1.5%) and for the disc at
+    s = 0.3 (its immersed circular segment, draft 0.340 D; measured -2.0%, the level -2.8%), and the two drafts
+    within a tenth of a spacing of each other. Over the last third of 1.6 s, the first 1 s settled."""
+    from wsph.simulation import run_scene
+
+    scene = FloatingBody(particles=384 if shape == "box" else 600, tank=(0.8, 0.6), water_depth=0.3,
+                         body_shape=shape, body_size=size, body_density=density, t_end=1.6, settle_time=1.0,
+                         release_height=release)
+    result = run_scene(scene, "floating-body", measures=[("gauge", "side", [0.08])])
+    times, rows = result.probes.table()
+    surface = float(np.mean(rows[np.asarray(times) >= 2.0 * scene.t_end / 3.0, 0]))
+    history = np.array(scene.history)
+    last = history[history[:, 0] >= 2.0 * history[-1, 0] / 3.0]
+    bottom = float(np.mean(last[:, 2]))
+    expected = scene.expected_draft()
+    if shape == "cylinder":
+        assert expected == pytest.approx(0.340 * size[1], abs=1e-3)  # the segment of 30% of the disc's area
+    assert (surface - bottom) / expected - 1.0 == pytest.approx(0.0, abs=0.03), (surface, bottom, expected)
+    assert abs(surface - bottom - result.score["draft"]) < 0.1 * scene.spacing, (surface, bottom, result.score)
