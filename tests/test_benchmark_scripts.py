@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
 
 
@@ -92,6 +94,7 @@ def test_gpu_check():
         assert "DIFFERENT" not in out and out.count(" ok") == len(CASES), out
 
 
+@pytest.mark.slow
 def test_ranks():
     out = json.loads(run("ranks.py", "--particles", "3000", "--steps", "2", "--rounds", "1", "--balance-particles",
                          "1500", "--balance-seconds", "0.03", "--json").strip().splitlines()[-1])

@@ -15,6 +15,7 @@ SCENES = {"shock-tube", "gresho", "taylor-green", "hydrostatic", "dam-break", "s
           "floating-body", "kelvin-helmholtz", "wave-tank", "dam-break-3d"}
 
 
+@pytest.mark.slow
 def test_chart_speed_accuracy_quick(tmp_path, capsys):
     assert cli.main(["chart", "speed-accuracy", "--quick", "--out-dir", str(tmp_path)]) == 0
     with open(tmp_path / "speed_accuracy.csv") as f:

@@ -259,6 +259,7 @@ def test_the_command_line_restarts_from_the_checkpoint_alone(checkpoints, capsys
     assert again.keys() == whole.keys() and all(np.array_equal(again[k], v) for k, v in whole.items())
 
 
+@pytest.mark.slow
 @needs_mpiexec
 @pytest.mark.parametrize("scene", [["dam-break", "--particles", "1800"], ["floating-body", "--particles", "1600"],
                                    ["channel", "--particles", "1200"]])

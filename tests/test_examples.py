@@ -35,6 +35,7 @@ def test_example_runs(script, args, tmp_path):
 MPIEXEC = Path(sys.executable).parent / "mpiexec"  # the mpich wheel's (the mpi extra)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not MPIEXEC.exists(), reason="no mpiexec beside this Python (the mpi extra)")
 def test_the_newton_coupling_runs_split_over_two_ranks(tmp_path):
     """The body's wrench alike on both ranks, each runs the same newton step: the example's own check (newton's
