@@ -242,15 +242,18 @@ def test_a_users_inflow_function_of_position_and_time_starts_a_channel_from_rest
 
 
 def test_cylinder_quick_drag_and_lift_are_logged(tmp_path):
-    """The Schäfer-Turek 2D-1 set-up at 10 spacings across the cylinder, 1 s: the fluid's force on the fixed
-    cylinder goes to STEM.bodies.csv and the summary's C_D; the mass in and out is counted."""
+    """The Schäfer-Turek 2D-1 set-up at 4.7 spacings across the cylinder (2000 particles), 0.5 s from the
+    channel's steady state: the fluid's force on the fixed cylinder goes to STEM.bodies.csv and the summary's C_D,
+    which is already near the benchmark's 5.58 (measured 5.25, -5.8%), its shear part near the finite elements'
+    1.946 (measured 1.94), and the mass out equals the mass in (measured 0.0414 kg/m each)."""
     out = tmp_path / "cyl.usdc"
-    scene = Cylinder(t_end=1.0)
+    scene = Cylinder(particles=2000, t_end=0.5)
     result = run_scene(scene, "cylinder", out=str(out))
     score = result.score
     assert result.bodies_csv and "cylinder.fx" in result.bodies.columns()
-    assert 2.0 < score["cd"] < 12.0, score  # on its way to the steady 5.58: drag, not noise, of the right sign
-    assert score["mass_in"] > 0.0 and score["mass_out"] > 0.0
+    assert score["cd"] == pytest.approx(SCHAEFER_TUREK_2D1["cd"], rel=0.15), score
+    assert score["cd_shear"] == pytest.approx(1.946, rel=0.15), score
+    assert score["mass_in"] > 0.0 and score["mass_out"] == pytest.approx(score["mass_in"], rel=0.02), score
 
 
 def test_an_open_channel_starts_at_its_outlets_pressure():
