@@ -24,6 +24,9 @@ def test_signed_distances_of_the_analytic_shapes():
     assert np.allclose(cyl.signed_distance([[0, 1, 0], [2, 1, 0], [0, 3, 0], [0.5, 1.9, 0]]), [-1, 1, 1, -0.1])
     cap = g.Capsule((0, 0), (2, 0), 0.5)
     assert np.allclose(cap.signed_distance([[1, 0], [3, 0], [1, 1]]), [-0.5, 0.5, 0.5])
+    q = [[0, 0, 0], [0.3, 0, 0], [1, 2, -2], [0.1, 0.2, 0.3]]  # a capsule of equal ends is a sphere (no NaN)
+    np.testing.assert_allclose(g.Capsule((0, 0, 0), (0, 0, 0), 0.5).signed_distance(q),
+                               g.Sphere((0, 0, 0), 0.5).signed_distance(q), rtol=0, atol=1e-15)
     for vertices in ([[0, 0], [1, 0], [1, 1], [0, 1]], [[0, 1], [1, 1], [1, 0], [0, 0]]):  # either sense
         square = g.Polygon(vertices)
         assert np.allclose(square.signed_distance([[0.5, 0.5], [1.5, 0.5], [0.5, 0.9]]), [-0.5, 0.5, -0.1])

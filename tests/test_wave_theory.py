@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from wsph.scenes import WaveTank
 from wsph.scenes.wave_tank import RAMP_PERIODS, PistonMotion, piston_height_ratio, wavenumber
 
 G = 9.81
@@ -39,6 +40,24 @@ def test_piston_wavemaker_height_over_stroke_in_its_limits():
         assert piston_height_ratio(kh) == pytest.approx(kh, rel=kh)
     ratios = [piston_height_ratio(kh) for kh in np.linspace(0.05, 5.0, 50)]
     assert np.all(np.diff(ratios) > 0.0)  # a deeper tank makes higher waves of one stroke
+
+
+@pytest.mark.parametrize("kh", [50.0, 400.0, 1000.0])
+def test_deep_water_theory_is_finite_and_at_its_limits(kh):
+    # kh = 50, and past the overflow of cosh(kh)^2 and cosh(2kh) at kh > 355: H/S -> 2, L -> g T^2 / (2 pi)
+    period = 1.0
+    depth = kh * G * period**2 / (2.0 * math.pi) ** 2  # k = omega^2 / g in deep water
+    k = wavenumber(period, depth)
+    assert math.isfinite(k) and k * depth == pytest.approx(kh, rel=1e-12)
+    assert 2.0 * math.pi / k == pytest.approx(G * period**2 / (2.0 * math.pi), rel=1e-12)
+    assert piston_height_ratio(k * depth) == pytest.approx(2.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("settings", [dict(period=0.05), dict(water_depth=3.0, period=0.15, tank_length=50.0)])
+def test_a_wave_tank_in_deep_water_is_made_with_the_deep_water_theory(settings):
+    tank = WaveTank(**settings)  # kh ~ 480 and ~ 540: once an OverflowError
+    assert tank.wavelength == pytest.approx(G * tank.period**2 / (2.0 * math.pi), rel=1e-12)
+    assert tank.theory_height == pytest.approx(2.0 * tank.stroke, rel=1e-12)
 
 
 def test_the_pistons_velocity_is_its_positions_derivative():

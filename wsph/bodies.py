@@ -29,6 +29,7 @@ Bodies do not touch each other or the containers: there is no solid contact, onl
 from __future__ import annotations
 
 import math
+import numbers
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -70,11 +71,18 @@ def mass_properties(shape: Shape, density: float, samples: int | None = None):
     dim = shape.dim
     samples = samples or (200 if dim == 2 else 60)
     lo, hi = shape.bounds()
-    dx = max(smallest_extent(shape) / samples, (float(np.prod(hi - lo)) / MAX_SAMPLES) ** (1.0 / dim))
+    extent = smallest_extent(shape)
+    dx = max(extent / samples, (float(np.prod(hi - lo)) / MAX_SAMPLES) ** (1.0 / dim))
     points = lattice_points(lo, hi, dx, origin=lo)
     points = points[shape.signed_distance(points) < 0.0]
     if len(points) == 0:
-        raise ValueError("the body's shape holds no volume at its sampling")
+        if dx > extent / samples:
+            raise ValueError(f"the body's shape holds no volume at its sampling: no centre of its cells of {dx:.3g} m "
+                             f"falls inside it (coarsened from {extent / samples:.3g} m, {samples} across its smallest "
+                             f"extent {extent:.3g} m, to keep its bounding box to {MAX_SAMPLES:,} cells): the shape "
+                             "must be thicker than a cell, or smaller across")
+        raise ValueError(f"the body's shape holds no volume at its sampling: no centre of its cells of {dx:.3g} m "
+                         f"({samples} across its smallest extent {extent:.3g} m) falls inside it")
     cell = density * dx**dim
     mass = cell * len(points)
     com = points.mean(axis=0)
@@ -87,11 +95,16 @@ def mass_properties(shape: Shape, density: float, samples: int | None = None):
 
 
 def _triple(name, value, dim, default=0.0) -> tuple:
+    """``value``, ``dim`` finite numbers (1: a 2D angle or angular velocity), padded with zeros to three."""
     if value is None:
         return (default,) * 3
-    v = np.atleast_1d(np.asarray(value, dtype=np.float64)).reshape(-1)
+    try:
+        v = np.atleast_1d(np.asarray(value, dtype=np.float64)).reshape(-1)
+    except (TypeError, ValueError):
+        v = np.array([])
     if v.size != dim or not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be {dim} finite numbers, got {value!r}")
+        raise ValueError(f"{name} must be {'one finite number in 2D' if dim == 1 else f'{dim} finite numbers'}, "
+                         f"got {value!r}")
     return tuple(np.pad(v, (0, 3 - dim)).tolist())
 
 
@@ -137,18 +150,27 @@ class Body:
             raise ValueError(f"body {self.name!r}: motion must be one of {', '.join(MOTIONS)}, got {self.motion!r}")
         for name in ("density", "mass"):
             value = getattr(self, name)
-            if value is not None and not (math.isfinite(float(value)) and float(value) > 0.0):
+            number = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+            if value is not None and not (number and math.isfinite(value) and value > 0.0):
                 raise ValueError(f"body {self.name!r}: {name} must be positive, got {value!r}")
         if self.motion == "dynamic" and self.density is None and self.mass is None:
             raise ValueError(f"body {self.name!r}: a dynamic body needs a density or a mass")
         dofs = self.dofs if self.dofs is not None else self.default_dofs
+        if isinstance(dofs, str) or not isinstance(dofs, (tuple, list)):
+            raise TypeError(f"body {self.name!r}: dofs must be a tuple of names among {', '.join(self.default_dofs)} "
+                            f"(('y',) for one), got {dofs!r}")
         bad = [d for d in dofs if d not in self.default_dofs]
         if bad:
             raise ValueError(f"body {self.name!r}: dofs must be among {', '.join(self.default_dofs)} in "
                              f"{self.dim}D, got {bad[0]!r}")
+        if self.motion != "dynamic" and set(dofs) != set(self.default_dofs):
+            raise ValueError(f"body {self.name!r}: dofs are for a dynamic body, not a {self.motion} one")
         object.__setattr__(self, "dofs", tuple(dofs))
         if self.trajectory is not None and self.motion != "kinematic":
             raise ValueError(f"body {self.name!r}: a trajectory is for a kinematic body, not a {self.motion} one")
+        if self.trajectory is not None and not callable(self.trajectory):
+            raise TypeError(f"body {self.name!r}: trajectory must be a function of t, got "
+                            f"{type(self.trajectory).__name__}")
         v = _triple("velocity", self.velocity, self.dim)
         w = _triple("angular_velocity", self.angular_velocity, 1 if self.dim == 2 else 3)
         if self.motion == "dynamic":
@@ -183,8 +205,10 @@ class Body:
                     raise ValueError(f"body {self.name!r}: inertia must be a positive number (I_zz) in 2D")
                 inertia = np.diag([0.0, 0.0, float(given)])
             else:
-                if given.shape != (3, 3) or not np.allclose(given, given.T) or np.any(np.linalg.eigvalsh(given) <= 0):
-                    raise ValueError(f"body {self.name!r}: inertia must be a symmetric positive-definite 3x3 tensor")
+                if (given.shape != (3, 3) or not np.all(np.isfinite(given)) or not np.allclose(given, given.T)
+                        or np.any(np.linalg.eigvalsh(given) <= 0)):
+                    raise ValueError(f"body {self.name!r}: inertia must be a symmetric positive-definite 3x3 tensor "
+                                     "of finite numbers")
                 inertia = given
         return mass, com, inertia
 
@@ -241,6 +265,9 @@ class Bodies:
         self.bodies = list(bodies)
         if not self.bodies:
             raise ValueError("bodies: at least one body is needed")
+        for k, b in enumerate(self.bodies):
+            if not isinstance(b, Body):
+                raise TypeError(f"bodies[{k}] must be a wsph.bodies.Body, got {type(b).__name__}")
         names = [b.name for b in self.bodies]
         if len(set(names)) != len(names):
             raise ValueError(f"bodies: names must be distinct, got {names}")
@@ -315,7 +342,7 @@ class Bodies:
             _assign(self.velocity, k, _triple("velocity", velocity, self.dim))
         if orientation is not None:
             if self.dim == 2:
-                q = quat_of_angle(float(orientation))
+                q = quat_of_angle(_triple("orientation", orientation, 1)[0])
             else:
                 q = np.asarray(orientation, dtype=np.float64).reshape(-1)
                 norm = float(np.linalg.norm(q)) if q.size == 4 else 0.0
@@ -324,7 +351,7 @@ class Bodies:
                 q = tuple((q / norm).tolist())
             _assign(self.orientation, k, q)
         if angular_velocity is not None:
-            w = ((0.0, 0.0, float(angular_velocity)) if self.dim == 2
+            w = ((0.0, 0.0, _triple("angular_velocity", angular_velocity, 1)[0]) if self.dim == 2
                  else _triple("angular_velocity", angular_velocity, 3))
             _assign(self.angular_velocity, k, w)
 

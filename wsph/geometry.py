@@ -39,6 +39,7 @@ support reaches, are left out).
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,10 +89,19 @@ def _vector(name, value, dim=None) -> np.ndarray:
 
 
 def _positive(name, value) -> float:
-    value = float(value)
-    if not (math.isfinite(value) and value > 0.0):
+    try:
+        number = math.nan if isinstance(value, (bool, np.bool_, str)) else float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not (math.isfinite(number) and number > 0.0):
         raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return value
+    return number
+
+
+def _layers(layers) -> int:
+    if isinstance(layers, bool) or not isinstance(layers, numbers.Integral) or layers < 1:
+        raise ValueError(f"layers must be an integer >= 1, got {layers!r}")
+    return int(layers)
 
 
 @dataclass(frozen=True)
@@ -147,9 +157,12 @@ class Sphere(Shape):
 
 
 def _segment_distance(p, a, b) -> np.ndarray:
-    """Distance from points p (n, d) to the segments a-b (broadcast over segments (m, d)): (n, m)."""
+    """Distance from points p (n, d) to the segments a-b (broadcast over segments (m, d)): (n, m); a segment
+    whose ends coincide is its point."""
     ab = b - a
-    t = np.clip(np.einsum("nmd,md->nm", p[:, None, :] - a[None], ab) / np.einsum("md,md->m", ab, ab), 0.0, 1.0)
+    length2 = np.einsum("md,md->m", ab, ab)
+    t = np.einsum("nmd,md->nm", p[:, None, :] - a[None], ab) / np.where(length2 > 0.0, length2, 1.0)
+    t = np.clip(t, 0.0, 1.0)  # a segment of no length (a capsule of equal ends: a sphere) is its point
     closest = a[None] + t[..., None] * ab[None]
     return np.linalg.norm(p[:, None, :] - closest, axis=2)
 
@@ -167,8 +180,9 @@ class Cylinder(Shape):
         object.__setattr__(self, "base", tuple(_vector("base", self.base, 3)))
         object.__setattr__(self, "radius", _positive("radius", self.radius))
         object.__setattr__(self, "height", _positive("height", self.height))
-        if self.axis not in (0, 1, 2):
-            raise ValueError(f"axis must be 0, 1 or 2, got {self.axis!r}")
+        if isinstance(self.axis, bool) or not isinstance(self.axis, numbers.Integral) or self.axis not in (0, 1, 2):
+            raise ValueError(f"axis must be 0, 1 or 2 (an integer), got {self.axis!r}")
+        object.__setattr__(self, "axis", int(self.axis))
 
     dim = 3
 
@@ -189,7 +203,8 @@ class Cylinder(Shape):
 
 @dataclass(frozen=True)
 class Capsule(Shape):
-    """A capsule (a stadium in 2D): the points within ``radius`` [m] of the segment from ``a`` to ``b``."""
+    """A capsule (a stadium in 2D): the points within ``radius`` [m] of the segment from ``a`` to ``b`` (a sphere
+    where they coincide)."""
 
     a: tuple
     b: tuple
@@ -214,9 +229,42 @@ class Capsule(Shape):
         return np.minimum(a, b) - self.radius, np.maximum(a, b) + self.radius
 
 
+def _crossing_edges(v, block: int = 512) -> tuple[int, int] | None:
+    """The first pair (i, j), i < j, of non-adjacent edges of the closed polygon ``v`` (edge k from vertex k to
+    k + 1) that cross or touch, or None: every pair whose bounding boxes overlap tested exactly, ``block`` edges i
+    at a time (memory O(block n))."""
+    n = len(v)
+    b = np.roll(v, -1, axis=0)
+    lo, hi = np.minimum(v, b), np.maximum(v, b)
+
+    def turn(o, u, w):  # the sign of (u - o) x (w - o)
+        return np.sign((u[:, 0] - o[:, 0]) * (w[:, 1] - o[:, 1]) - (u[:, 1] - o[:, 1]) * (w[:, 0] - o[:, 0]))
+
+    def on(o, u, w, side):  # w, collinear with o-u, lies on the segment o-u
+        return (side == 0) & np.all((np.minimum(o, u) <= w) & (w <= np.maximum(o, u)), axis=1)
+
+    for start in range(0, n, block):
+        rows = np.arange(start, min(start + block, n))
+        near = np.all((lo[rows, None, :] <= hi[None, :, :]) & (lo[None, :, :] <= hi[rows, None, :]), axis=2)
+        near &= np.arange(n)[None, :] >= rows[:, None] + 2  # non-adjacent, each pair once
+        if start == 0:
+            near[0, n - 1] = False  # the last edge and the first are adjacent
+        a, c = np.nonzero(near)
+        i, j = rows[a], c
+        p, q, r, s = v[i], b[i], v[j], b[j]
+        d1, d2, d3, d4 = turn(p, q, r), turn(p, q, s), turn(r, s, p), turn(r, s, q)
+        meet = (((d1 * d2 < 0) & (d3 * d4 < 0)) | on(p, q, r, d1) | on(p, q, s, d2) | on(r, s, p, d3)
+                | on(r, s, q, d4))
+        hit = np.flatnonzero(meet)
+        if hit.size:
+            return int(i[hit[0]]), int(j[hit[0]])
+    return None
+
+
 @dataclass(frozen=True)
 class Polygon(Shape):
-    """A closed 2D polygon (its vertices in order, either sense; the last joins the first); not self-crossing."""
+    """A closed 2D polygon (its vertices in order, either sense; the last joins the first, not repeated). Refused: a
+    vertex that repeats the one before it, edges that cross or touch (self-intersecting), no area."""
 
     vertices: np.ndarray = field(compare=False)
 
@@ -224,6 +272,16 @@ class Polygon(Shape):
         v = np.asarray(self.vertices, dtype=np.float64)
         if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
             raise ValueError(f"polygon vertices must be an (n >= 3, 2) array of finite numbers, got shape {v.shape}")
+        repeated = np.flatnonzero(np.all(v == np.roll(v, 1, axis=0), axis=1))
+        if repeated.size:
+            k = int(repeated[0])
+            raise ValueError(f"polygon vertex {k}, {format_point(v[k])}, repeats vertex {(k - 1) % len(v)}: "
+                             "consecutive vertices must differ (the last joins the first without repeating it)")
+        crossing = _crossing_edges(v)
+        if crossing is not None:
+            i, j = crossing
+            raise ValueError(f"polygon is self-intersecting: its edge from vertex {i} to {(i + 1) % len(v)} meets its "
+                             f"edge from vertex {j} to {(j + 1) % len(v)}")
         area = 0.5 * np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
         if abs(area) <= 1e-12 * np.ptp(v) ** 2:
             raise ValueError("polygon vertices enclose no area")
@@ -307,7 +365,17 @@ class TriangleMesh(Shape):
 
     def __init__(self, points, faces, device="cpu"):
         pts = np.asarray(points, dtype=np.float64)
-        tri = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        raw = np.asarray(faces)
+        if not ((raw.ndim == 1 and raw.size % 3 == 0) or (raw.ndim == 2 and raw.shape[1] == 3)):
+            raise ValueError(f"mesh faces must be an (m, 3) array or a flat array of 3m vertex indices, got shape "
+                             f"{raw.shape}")
+        if raw.dtype.kind not in "iu":
+            number = raw.dtype.kind == "f"
+            whole = np.isfinite(raw) & (raw == np.round(raw)) if number else np.zeros(raw.shape, dtype=bool)
+            if not np.all(whole):
+                bad = raw[~whole].reshape(-1)[0]
+                raise ValueError(f"mesh faces must be integer vertex indices, got {bad.item()!r}")
+        tri = raw.astype(np.int64).reshape(-1, 3)
         if pts.ndim != 2 or pts.shape[1] != 3 or not np.all(np.isfinite(pts)):
             raise ValueError(f"mesh points must be an (n, 3) array of finite numbers, got shape {pts.shape}")
         if len(tri) < 4 or tri.min() < 0 or tri.max() >= len(pts):
@@ -376,6 +444,10 @@ class Transformed(Shape):
     scale: float = 1.0
 
     def __post_init__(self):
+        if not isinstance(self.shape, Shape):
+            raise TypeError(f"shape must be a wsph.geometry shape, got {type(self.shape).__name__}")
+        if np.ndim(self.scale) != 0:
+            raise ValueError(f"scale must be one positive number (a Transformed scales uniformly), got {self.scale!r}")
         d = self.shape.dim
         r = np.eye(d) if self.rotation is None else np.asarray(self.rotation, dtype=np.float64)
         if r.shape != (d, d) or not np.allclose(r @ r.T, np.eye(d), atol=1e-6) or np.linalg.det(r) < 0:
@@ -429,6 +501,7 @@ def wall_points(shape: Shape, role: str, dx: float, layers: int, origin=None) ->
     band's far edge lying on it (:func:`inside`)."""
     if role not in ("container", "obstacle"):
         raise ValueError(f"role must be 'container' or 'obstacle', got {role!r}")
+    dx, layers = _positive("dx", dx), _layers(layers)
     lo, hi = shape.bounds()
     pad = (layers + 1) * dx if role == "container" else dx
     pts = lattice_points(lo - pad, hi + pad, dx, origin)
@@ -450,8 +523,7 @@ def ring_points(circle: Sphere, dx: float, layers: int) -> np.ndarray:
     docs/validation.md)."""
     if not isinstance(circle, Sphere) or circle.dim != 2:
         raise ValueError(f"ring_points needs a 2D Sphere (a circle), got {circle!r}")
-    if isinstance(layers, bool) or not isinstance(layers, int) or layers < 1:
-        raise ValueError(f"layers must be an integer >= 1, got {layers!r}")
+    dx, layers = _positive("dx", dx), _layers(layers)
     if not circle.radius > 0.5 * dx:
         raise ValueError(f"ring_points: the radius must exceed half the spacing dx = {dx} m, got {circle.radius} m")
     rings = []
@@ -476,6 +548,7 @@ def obstacle_points(shape: Shape, dx: float, layers: int, origin=None) -> np.nda
 def fill_points(region: Shape, dx: float, containers=(), obstacles=(), origin=None) -> np.ndarray:
     """The lattice points inside ``region``, inside every container and outside every obstacle, a point within
     ``SNAP dx`` of a surface lying on it and so outside that shape (:func:`inside`)."""
+    dx = _positive("dx", dx)
     lo, hi = region.bounds()
     pts = lattice_points(lo, hi, dx, origin)
     keep = inside(region.signed_distance(pts), dx)

@@ -743,8 +743,8 @@ def check_settings(config) -> None:
         for r in o.requires:
             if not on[r]:
                 because = f": {why[r]}" if r in why else ""
-                raise ValueError(f"{o.how} needs {_BY_FLAG[r].how} (the {o.label} needs the {_BY_FLAG[r].label}"
-                                 f"{because})")
+                raise ValueError(f"{o.how} needs {_BY_FLAG[r].how} (the {o.label} cannot work without the "
+                                 f"{_BY_FLAG[r].label}{because})")
         for x in o.excludes:
             if on[x]:
                 because = f": {why[x]}" if x in why else ""

@@ -45,12 +45,14 @@ def check_count(name: str, value, minimum: int) -> None:
 
 
 def check_positive(scene, *names: str) -> None:
-    """Each named attribute of ``scene`` must be a positive finite number (None is allowed for optional ones)."""
+    """Each named attribute of ``scene`` must be a positive finite number, not a bool (None is allowed for optional
+    ones)."""
     for name in names:
         value = getattr(scene, name)
         if value is None:
             continue
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not (number and math.isfinite(value) and value > 0.0):
             raise ValueError(f"{name} must be positive and finite, got {value!r}")
 
 

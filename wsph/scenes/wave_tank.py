@@ -35,19 +35,24 @@ RAMP_PERIODS = 2.0
 
 def wavenumber(period: float, depth: float, g: float = 9.81) -> float:
     """The wavenumber k [1/m] of linear waves of ``period`` [s] on water ``depth`` [m]: ``omega^2 = g k tanh(kh)``
-    (Newton iteration from the deep-water value)."""
+    (Newton iteration from the deep-water value; ``sech^2 kh`` as ``4 e / (1 + e)^2``, ``e = exp(-2kh)``, which does
+    not overflow in deep water)."""
     omega = 2.0 * math.pi / period
     k = omega * omega / g
     for _ in range(50):
+        e = math.exp(-2.0 * k * depth)
         f = g * k * math.tanh(k * depth) - omega * omega
-        df = g * math.tanh(k * depth) + g * k * depth / math.cosh(k * depth) ** 2
+        df = g * math.tanh(k * depth) + g * k * depth * 4.0 * e / (1.0 + e) ** 2
         k -= f / df
     return k
 
 
 def piston_height_ratio(kh: float) -> float:
-    """Wave height over stroke of a piston wavemaker, ``H / S = 2 (cosh 2kh - 1) / (sinh 2kh + 2kh)``."""
-    return 2.0 * (math.cosh(2.0 * kh) - 1.0) / (math.sinh(2.0 * kh) + 2.0 * kh)
+    """Wave height over stroke of a piston wavemaker, ``H / S = 2 (cosh 2kh - 1) / (sinh 2kh + 2kh)``: computed as
+    ``2 (1 - e)^2 / (1 - e^2 + 4 kh e)``, ``e = exp(-2kh)`` (numerator and denominator over ``exp(2kh) / 2``), which
+    does not overflow in deep water (H/S -> 2) and keeps its digits in shallow water (H/S -> kh)."""
+    e = math.exp(-2.0 * kh)
+    return 2.0 * math.expm1(-2.0 * kh) ** 2 / (-math.expm1(-4.0 * kh) + 4.0 * kh * e)
 
 
 def _ramp(t: float, duration: float) -> tuple[float, float]:
