@@ -11,6 +11,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdValidation, Vt
 from wsph import cli
 from wsph.geometry import box_mesh
 from wsph.scenes import UsdScene, get
+from wsph.usd import UsdWriter
 
 SHIPPED = Path(__file__).resolve().parent.parent / "assets" / "scenes" / "dam_break_obstacle.usda"
 
@@ -614,3 +615,113 @@ def test_a_usd_scenes_default_output_is_not_the_scene_and_clipping_is_said(tmp_p
     assert "wrote s.out.usdc" in captured.out and (tmp_path / "s.out.usdc").exists()
     assert captured.err.strip() == "wsph run: warning: /W/Water: 300 of its 1000 particles lie outside the " \
                                    "containers and are left out"
+
+
+def edited_stage(edit, text=None, name="bad.usda"):
+    """A case of :func:`test_bad_input_is_refused_naming_the_prim_or_argument`: :func:`metre_stage` (``text``: that
+    text instead) with ``edit(stage)`` applied, read as a :class:`UsdScene`."""
+    def make(tmp_path):
+        path = metre_stage(tmp_path / name, text=text)
+        if edit is not None:
+            stage = Usd.Stage.Open(str(path))
+            edit(stage)
+            stage.GetRootLayer().Save()
+        UsdScene(path=str(path))
+    return make
+
+
+def with_prim(kind, name, role="obstacle", **attrs):
+    """An edit adding a prim ``/W/<name>`` of type ``kind`` ("" typeless) with that role and attributes."""
+    def edit(stage):
+        prim = stage.DefinePrim(f"/W/{name}", kind)
+        prim.CreateAttribute("wsph:role", Sdf.ValueTypeNames.String).Set(role)
+        for attr, value in attrs.items():
+            prim.GetAttribute(attr).Set(value)
+    return edit
+
+
+def set_size(prim, size):
+    return lambda stage: UsdGeom.Cube(stage.GetPrimAtPath(prim)).GetSizeAttr().Set(size)
+
+
+def truncated_crate(tmp_path):
+    """A .usdc stage cut to half its length (a copy interrupted, say), read as a :class:`UsdScene`."""
+    whole = metre_stage(tmp_path / "whole.usda")
+    Usd.Stage.Open(str(whole)).Export(str(tmp_path / "bad.usdc"))
+    data = (tmp_path / "bad.usdc").read_bytes()
+    (tmp_path / "bad.usdc").write_bytes(data[: len(data) // 2])
+    UsdScene(path=str(tmp_path / "bad.usdc"))
+
+
+def refused_frame(tmp_path):
+    """A second frame without the fluid's field (see :func:`test_a_refused_frame_writes_nothing_of_itself`)."""
+    writer = UsdWriter(tmp_path / "frames.usda", 10.0, np.ones(2), fields=["density"])
+    x = np.zeros((2, 3))
+    writer.write_frame(0.0, x, x, np.ones(2), {"density": np.ones(2)})
+    writer.write_frame(0.1, x, x, np.ones(2), {})
+
+
+def writer(**kwargs):
+    """A :class:`UsdWriter` over ``w.usda`` of two particles (those arguments replaced by ``kwargs``)."""
+    return lambda tmp_path: UsdWriter(tmp_path / "w.usda", **{"fps": 10.0, "masses": np.ones(2), **kwargs})
+
+
+@pytest.mark.parametrize("make,message", [
+    (edited_stage(set_size("/W/Water", 0.0)), "/W/Water: size must be > 0, got 0"),  # not the schema's 2
+    (edited_stage(with_prim("Sphere", "Ball", radius=0.0)), "/W/Ball: radius must be > 0, got 0"),
+    (edited_stage(with_prim("Cylinder", "Pipe", height=0.0)), "/W/Pipe: height must be > 0, got 0"),
+    (edited_stage(set_size("/W/Tank", -1.0)), "/W/Tank: size must be > 0, got -1"),  # not its bounds lo > hi
+    (edited_stage(with_prim("", "far", role="probe")),
+     "/W/far: a probe needs an Xformable prim (an Xform, say) for its position, got a typeless prim"),
+    (edited_stage(with_prim("Cylinder", "Pipe", axis="W")), "/W/Pipe: axis must be one of X, Y, Z, got 'W'"),
+    (edited_stage(with_prim("Mesh", "Hull", points=Vt.Vec3fArray([Gf.Vec3f(0, 0, 0)] * 3))),
+     "/W/Hull: a Mesh needs points, faceVertexCounts and faceVertexIndices; missing or empty: faceVertexCounts, "
+     "faceVertexIndices"),
+    (edited_stage(None, text="not a stage\n"), "scene file '{tmp}/bad.usda' is not a valid USD stage: "),
+    (edited_stage(None, text=""), "scene file '{tmp}/bad.usda' is not a valid USD stage: "),
+    (truncated_crate, "scene file '{tmp}/bad.usdc' is not a valid USD stage: "),
+    (edited_stage(None, text="neither\n", name="bad.usd"),
+     "scene file '{tmp}/bad.usd' is not a valid USD stage: USD cannot read it as a layer"),
+    (edited_stage(with_prim("Xform", "Group", role="container")), "/W/Group: wsph:role on an Xform; a shape must be"),
+    (refused_frame, "fields must be exactly ['density'], got []"),
+    (writer(frames_per_chunk=1.5), "frames_per_chunk must be None or an integer >= 1, got 1.5"),
+    (writer(frames_per_chunk="x"), "frames_per_chunk must be None or an integer >= 1, got 'x'"),
+    (writer(masses=None), "masses must be the fluid's particle masses [kg] (None only with varying=True"),
+    (writer(bodies={"Paddle": (np.zeros((0, 3)), np.zeros(0))}),
+     "body 'Paddle': needs points of shape (k, 3), k >= 1, and widths of shape (k,), got (0, 3) and (0,)"),
+    (writer(bodies={"my body": (np.zeros((1, 3)), np.ones(1))}),
+     "body 'my body': its name must be a valid USD prim name"),
+])
+def test_bad_input_is_refused_naming_the_prim_or_argument(tmp_path, make, message):
+    """A bad shape attribute, probe prim, scene file or writer argument is refused in one line that names the prim,
+    file, body or argument and what it may be, before anything is written: a writer's file already there is kept."""
+    (tmp_path / "w.usda").write_text("#usda 1.0\n")  # a file the writer would overwrite
+    with pytest.raises((ValueError, TypeError), match=re.escape(message.format(tmp=tmp_path))) as refused:
+        make(tmp_path)
+    assert "\n" not in str(refused.value)
+    assert (tmp_path / "w.usda").read_text() == "#usda 1.0\n"
+
+
+@pytest.mark.parametrize("frames_per_chunk", [None, 1])
+def test_a_refused_frame_writes_nothing_of_itself(tmp_path, frames_per_chunk):
+    """A frame refused for its fluid's arrays (a field of the wrong shape, one missing) leaves no sample at its time
+    code, neither the fluid's nor a body's pose (checked before any is written), the frames before it intact; the
+    next frame is written as usual."""
+    path = tmp_path / "f.usda"
+    out = UsdWriter(path, 10.0, np.ones(2), fields=["density"], frames_per_chunk=frames_per_chunk,
+                    bodies={"Paddle": (np.zeros((1, 3)), np.ones(1))})
+    x, pose = np.zeros((2, 3)), {"Paddle": ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))}
+    for t in (0.0, 0.1):
+        out.write_frame(t, x + t, x, np.ones(2), {"density": np.ones(2)}, bodies=pose)
+    for fields in ({"density": np.ones(3)}, {}):
+        with pytest.raises(ValueError, match=re.escape("density")):
+            out.write_frame(0.2, x, x, np.ones(2), fields, bodies=pose)
+    out.write_frame(0.3, x + 0.3, x, np.ones(2), {"density": np.ones(2)}, bodies=pose)
+    out.close()
+    stage = Usd.Stage.Open(str(path))
+    fluid = UsdGeom.Points(stage.GetPrimAtPath("/World/fluid"))
+    assert fluid.GetPointsAttr().GetTimeSamples() == [0.0, 1.0, 3.0]
+    assert UsdGeom.PrimvarsAPI(fluid).GetPrimvar("density").GetAttr().GetTimeSamples() == [0.0, 1.0, 3.0]
+    translate = UsdGeom.Xformable(stage.GetPrimAtPath("/World/bodies/Paddle")).GetOrderedXformOps()[0]
+    assert translate.GetAttr().GetTimeSamples() == [0.0, 1.0, 3.0]
+    assert np.allclose(fluid.GetPointsAttr().Get(1.0), 0.1) and np.allclose(fluid.GetPointsAttr().Get(3.0), 0.3)

@@ -101,7 +101,11 @@ class _PointsPrim:
         self.ids = None if ids is None else Vt.Int64Array.FromNumpy(_host(ids, np.int64))
         self.n = None if ids is None else len(ids)
 
-    def write(self, code, positions, velocities, widths, fields, ids=None, masses=None):
+    def check(self, positions, velocities, widths, fields, ids=None, masses=None) -> tuple:
+        """A frame's arrays, checked against this prim (``ValueError`` naming the wrong one) and ready for
+        :meth:`write`: nothing is written until every part of a frame has passed."""
+        if set(fields) != set(self.fields):
+            raise ValueError(f"fields must be exactly {sorted(self.fields)}, got {sorted(fields)}")
         pts = _host(positions)
         varying = self.ids is None
         if varying and (ids is None or masses is None):
@@ -117,18 +121,25 @@ class _PointsPrim:
                 raise ValueError(f"field {name!r} must have shape ({n},), got {_host(values).shape}")
         if varying and (_host(ids).shape != (n,) or _host(masses).shape != (n,)):
             raise ValueError(f"ids and masses must have shape ({n},), got {_host(ids).shape}, {_host(masses).shape}")
+        if n:
+            half = 0.5 * float(np.max(_host(widths)))
+            extent = np.stack([pts.min(axis=0) - half, pts.max(axis=0) + half])
+        else:  # no points: the empty box, as UsdGeom computes it
+            extent = np.array([[np.inf] * 3, [-np.inf] * 3])
+        extent = np.clip(extent, -np.finfo(np.float32).max, np.finfo(np.float32).max).astype(np.float32)
+        return pts, velocities, widths, fields, ids, masses, extent
+
+    def write(self, code, frame: tuple) -> None:
+        """Write a frame that :meth:`check` returned at time code ``code``."""
+        pts, velocities, widths, fields, ids, masses, extent = frame
         p = self.prim
         p.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts), code)
         p.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(_host(velocities)), code)
         p.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(_host(widths)), code)
-        p.GetIdsAttr().Set(Vt.Int64Array.FromNumpy(_host(ids, np.int64)) if varying else self.ids, code)
-        if varying:
+        p.GetIdsAttr().Set(Vt.Int64Array.FromNumpy(_host(ids, np.int64)) if self.ids is None else self.ids, code)
+        if self.ids is None:
             self.mass.Set(Vt.FloatArray.FromNumpy(_host(masses)), code)
-        half = 0.5 * float(np.max(_host(widths))) if n else 0.0
-        lo, hi = pts.min(axis=0) - half, pts.max(axis=0) + half
-        p.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(np.stack([lo, hi]).astype(np.float32)), code)
-        if set(fields) != set(self.fields):
-            raise ValueError(f"fields must be exactly {sorted(self.fields)}, got {sorted(fields)}")
+        p.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(extent), code)
         for name, values in fields.items():
             self.fields[name].Set(Vt.FloatArray.FromNumpy(_host(values)), code)
 
@@ -168,15 +179,30 @@ class UsdWriter:
         fps = float(fps)
         if not (np.isfinite(fps) and fps > 0.0):
             raise ValueError(f"fps must be positive and finite, got {fps!r}")
-        if frames_per_chunk is not None and (isinstance(frames_per_chunk, bool) or int(frames_per_chunk) < 1):
+        if frames_per_chunk is not None and not (isinstance(frames_per_chunk, (int, np.integer))
+                                                 and not isinstance(frames_per_chunk, bool) and frames_per_chunk >= 1):
             raise ValueError(f"frames_per_chunk must be None or an integer >= 1, got {frames_per_chunk!r}")
         self.fps = fps
+        if not varying and masses is None:
+            raise ValueError("masses must be the fluid's particle masses [kg] (None only with varying=True, where "
+                             "every frame gives them)")
         masses = None if varying else _host(masses)
+        if masses is not None and masses.ndim != 1:
+            raise ValueError(f"masses must be a 1-D array of the fluid's particle masses [kg], got shape "
+                             f"{masses.shape}")
         self.fields = list(fields)
         if resume is not None and frames_per_chunk is None:
             raise ValueError("resume needs frames_per_chunk (a stage of chunk layers)")
         if resume is not None and not os.path.isfile(self.path):
             raise ValueError(f"resume: {self.path} is not there to continue")
+        for name, (points, widths) in (bodies or {}).items():
+            if not Sdf.Path.IsValidIdentifier(str(name)):
+                raise ValueError(f"body {name!r}: its name must be a valid USD prim name (letters, digits and _, "
+                                 "not starting with a digit)")
+            pts, w = _host(points), _host(widths)
+            if pts.ndim != 2 or pts.shape[1] != 3 or not len(pts) or w.shape != (len(pts),):
+                raise ValueError(f"body {name!r}: needs points of shape (k, 3), k >= 1, and widths of shape (k,), got "
+                                 f"{pts.shape} and {w.shape}")
         self.stage = Usd.Stage.Open(self.path) if resume is not None else Usd.Stage.CreateNew(self.path)
         stage = self.stage
         if resume is not None and stage.GetTimeCodesPerSecond() != fps:
@@ -326,20 +352,35 @@ class UsdWriter:
         if self._last is not None and not code > self._last:
             raise ValueError(f"t = {t:g} s is not after the last frame's {self._last / self.fps:g} s: each frame must "
                              "come later than the one before (a time sample per frame)")
+        # every part checked before any is written: a refused frame leaves no sample behind
+        poses = {}
         for name, (position, q) in (bodies or {}).items():
-            translate, orient = self._bodies[name]
-            translate.Set(Gf.Vec3d(*(float(c) for c in position)), code)
-            orient.Set(Gf.Quatf(float(q[3]), float(q[0]), float(q[1]), float(q[2])), code)
-        prims = self._target(code)
-        prims["/World/fluid"].write(code, positions, velocities, widths, fields or {}, ids, masses)
+            position, q = np.asarray(position, dtype=np.float64), np.asarray(q, dtype=np.float64)
+            if position.shape != (3,) or q.shape != (4,):
+                raise ValueError(f"body {name!r}: its pose must be a position of shape (3,) and an orientation "
+                                 f"(x, y, z, w) of shape (4,), got {position.shape} and {q.shape}")
+            poses[name] = (Gf.Vec3d(*position.tolist()), Gf.Quatf(*q[[3, 0, 1, 2]].tolist()))
+        frames = {"/World/fluid": self.root_prims["/World/fluid"].check(positions, velocities, widths, fields or {},
+                                                                        ids, masses)}
         if self.has_boundary:
-            prims["/World/boundary"].write(code, boundary["positions"], boundary["velocities"],
-                                           boundary["widths"], boundary.get("fields") or {})
+            missing = {"positions", "velocities", "widths"} - set(boundary)
+            if missing:
+                raise ValueError(f"boundary needs the keys positions, velocities, widths (and fields), missing "
+                                 f"{', '.join(sorted(missing))}")
+            frames["/World/boundary"] = self.root_prims["/World/boundary"].check(
+                boundary["positions"], boundary["velocities"], boundary["widths"], boundary.get("fields") or {})
         if self.has_probes:
             points, readings = _host(probes[0]), _host(probes[1])
             size = float(np.max(_host(widths))) if len(_host(widths)) else 1.0  # drawn at the particles' size
-            prims["/World/probes"].write(code, points, np.zeros_like(points), np.full(len(points), size),
-                                         {"reading": readings})
+            frames["/World/probes"] = self.root_prims["/World/probes"].check(
+                points, np.zeros_like(points), np.full(len(points), size), {"reading": readings})
+        for name, (translate, orient) in poses.items():
+            ops = self._bodies[name]
+            ops[0].Set(translate, code)
+            ops[1].Set(orient, code)
+        prims = self._target(code)
+        for path, frame in frames.items():
+            prims[path].write(code, frame)
         self._first = code if self._first is None else self._first
         self._last = code
         self.stage.SetStartTimeCode(self._first)

@@ -53,7 +53,8 @@ def _usd_error(exc) -> str:
     import re
 
     found = re.findall(r"Error in '[^']*' at line \d+ in file \S+ : '(.*?)'\s*(?=Error in|$)", str(exc), re.S)
-    text = "; ".join(f for f in found if "Failed to open layer" not in f) or str(exc)
+    text = "; ".join(f for f in found if "Failed to open layer" not in f)
+    text = text or ("USD cannot read it as a layer" if found else str(exc))  # no reason given beyond that
     text = re.sub(r"\bpxrInternal\w*::", "", text)  # USD's C++ namespace, no help to a user
     return " ".join(text.split())
 
@@ -80,8 +81,27 @@ def _split(matrix: np.ndarray, name: str):
     return rotation, scale, matrix[:3, 3]
 
 
+def _a(kind: str) -> str:
+    """``kind`` with its indefinite article: "a Scope", "an Xform", "a typeless prim" (``kind`` empty)."""
+    kind = kind or "typeless prim"
+    return f"{'an' if kind[0] in 'AEIOX' else 'a'} {kind}"
+
+
 def _axis(prim) -> int:
-    return "XYZ".index(str(prim.GetAttribute("axis").Get() or "Z"))
+    axis = str(prim.GetAttribute("axis").Get() or "Z")
+    if axis not in ("X", "Y", "Z"):
+        raise ValueError(f"{prim.GetPath()}: axis must be one of X, Y, Z, got {axis!r}")
+    return "XYZ".index(axis)
+
+
+def _length(prim, attr: str) -> float:
+    """A shape's ``size``, ``radius`` or ``height`` (stage units): the authored value, else the schema's, > 0."""
+    value = prim.GetAttribute(attr).Get()  # the schema's fallback where none is authored
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{prim.GetPath()}: {attr} must be a number > 0, got {value!r}")
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{prim.GetPath()}: {attr} must be {'finite' if value > 0.0 else '> 0'}, got {value:g}")
+    return float(value)
 
 
 def _shape(prim, frame: np.ndarray):
@@ -93,9 +113,15 @@ def _shape(prim, frame: np.ndarray):
     kind = prim.GetTypeName()
     if kind == "Mesh":
         mesh = UsdGeom.Mesh(prim)
-        points = np.array(mesh.GetPointsAttr().Get(), dtype=np.float64)
-        counts = np.array(mesh.GetFaceVertexCountsAttr().Get(), dtype=np.int64)
-        indices = np.array(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64)
+        arrays = {"points": mesh.GetPointsAttr().Get(), "faceVertexCounts": mesh.GetFaceVertexCountsAttr().Get(),
+                  "faceVertexIndices": mesh.GetFaceVertexIndicesAttr().Get()}
+        missing = [attr for attr, values in arrays.items() if values is None or len(values) == 0]
+        if missing:
+            raise ValueError(f"{name}: a Mesh needs points, faceVertexCounts and faceVertexIndices; missing or "
+                             f"empty: {', '.join(missing)}")
+        points = np.array(arrays["points"], dtype=np.float64)
+        counts = np.array(arrays["faceVertexCounts"], dtype=np.int64)
+        indices = np.array(arrays["faceVertexIndices"], dtype=np.int64)
         faces, start = [], 0
         for c in counts:  # fans of each polygon
             faces += [(indices[start], indices[start + k], indices[start + k + 1]) for k in range(1, c - 1)]
@@ -106,20 +132,20 @@ def _shape(prim, frame: np.ndarray):
         except ValueError as exc:
             raise ValueError(f"{name}: {exc}") from None
     if kind not in _SHAPES:
-        raise ValueError(f"{name}: wsph:role on a {kind or 'typeless prim'}; a shape must be a Cube, Sphere, Cylinder, "
-                         "Capsule or Mesh")
+        raise ValueError(f"{name}: wsph:role on {_a(kind)}; a shape must be a Cube, Sphere, Cylinder, Capsule or "
+                         "Mesh")
     rotation, scale, translation = _split(m, name)
     if kind == "Cube":
-        half = 0.5 * float(prim.GetAttribute("size").Get() or 2.0) * scale
+        half = 0.5 * _length(prim, "size") * scale
         return Transformed(Box(tuple(-half), tuple(half)), rotation=rotation, translation=tuple(translation))
     if not np.allclose(scale, scale[0], rtol=1e-6):
         staged = scale / np.linalg.norm(frame[:3, 0])  # the stage's own scales, without its unit
         raise ValueError(f"{name}: a {kind} takes uniform scaling only, got scales {format_point(staged, '')}")
     s = float(scale[0])
-    radius = float(prim.GetAttribute("radius").Get() or 1.0) * s
+    radius = _length(prim, "radius") * s
     if kind == "Sphere":
         return Transformed(Sphere((0.0, 0.0, 0.0), radius), rotation=rotation, translation=tuple(translation))
-    height = float(prim.GetAttribute("height").Get() or 2.0) * s  # a Cylinder or a Capsule
+    height = _length(prim, "height") * s  # a Cylinder or a Capsule
     axis = _axis(prim)
     end = np.zeros(3)
     end[axis] = 0.5 * height
@@ -266,10 +292,8 @@ class UsdScene(LiquidOptions):
             raise ValueError(f"scene file {self.path!r} does not exist")
         try:
             stage = Usd.Stage.Open(self.path)
-        except Tf.ErrorException as exc:
+        except Tf.ErrorException as exc:  # every file USD cannot read (garbage, empty, truncated) ends here
             raise ValueError(f"scene file {self.path!r} is not a valid USD stage: {_usd_error(exc)}") from None
-        if stage is None:
-            raise ValueError(f"scene file {self.path!r} is not a USD stage")
         unit = float(UsdGeom.GetStageMetersPerUnit(stage))
         up = str(UsdGeom.GetStageUpAxis(stage))
         to_wsph = _TO_Y_UP[up]
@@ -286,6 +310,9 @@ class UsdScene(LiquidOptions):
             if role not in ROLES:
                 raise ValueError(f"{prim.GetPath()}: wsph:role must be one of {', '.join(ROLES)}, got {role!r}")
             if role in ("probe", "gauge"):
+                if not prim.IsA(UsdGeom.Xformable):
+                    raise ValueError(f"{prim.GetPath()}: a {role} needs an Xformable prim (an Xform, say) for its "
+                                     f"position, got {_a(prim.GetTypeName())}")
                 staged = _world_matrix(prim)[:3, 3]
                 parts[role].append((prim.GetName(), to_wsph @ staged * unit, staged))
                 continue
