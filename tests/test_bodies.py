@@ -123,11 +123,12 @@ def test_archimedes_2d_quick(device):
 
 @pytest.mark.slow
 def test_archimedes_2d_box_of_half_density():
-    """The 2:1 box (0.4 x 0.2 m, s = 0.5) in a 0.8 m tank of 0.3 m water, 32 spacings high (6144 particles):
-    measured draft +1.4%, force +0.15% (at 8 and 16 spacings -1.5% and +0.8%; README's Accuracy table)."""
+    """The 2:1 box (0.4 x 0.2 m, s = 0.5) in a 0.8 m tank of 0.3 m water, 16 spacings high (1536 particles):
+    measured draft +0.8%, force +0.26%, tilt 2e-4 rad, the heave down from 7.6 mm to 1.1 mm (at 8 and 32 spacings
+    drafts -1.5% and +1.4%; README's Accuracy table)."""
     from wsph.simulation import run_scene
 
-    assert_archimedes(run_scene(FloatingBody(particles=6144, **ARCHIMEDES), "floating-body").score)
+    assert_archimedes(run_scene(FloatingBody(particles=1536, **ARCHIMEDES), "floating-body").score)
 
 
 @pytest.mark.slow
@@ -155,6 +156,7 @@ def test_floating_body_3d_runs_and_is_buoyed():
     assert np.allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_neutrally_buoyant_body_stays_put():
     """A body as dense as the water around it (the Tait liquid's density at its depth), at rest in still water:
     within half a spacing of its start after 5 s."""

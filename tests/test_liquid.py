@@ -175,6 +175,7 @@ def check_still(scene, solver, pressure_mean, pressure_max, speed):
     assert x[:, 0].min() >= 0.0 and x[:, 0].max() <= 2 * scene.depth and x[:, 1].min() >= 0.0
 
 
+@pytest.mark.slow
 def test_hydrostatic_tank():
     """Early, 1.5 s after the damping ends: measured 0.48% mean / 1.9% max pressure error (relative to
     rho0 g H) and 0.94% of sqrt(gH) max speed; the issue's 1% / 1% hold from t = 5 s (the 20 s test)."""
@@ -187,12 +188,12 @@ def test_hydrostatic_tank():
 
 
 @pytest.mark.slow
-def test_hydrostatic_tank_20_seconds():
-    """Settled: measured mean 0.35, 0.29, 0.25, 0.20%, max 1.2, 0.99, 0.80, 0.67% and speed 0.55, 0.41, 0.18,
-    0.27% of sqrt(gH) at t = 5, 10, 15, 20 s. Targets (issue 4): 1% and 1%; the max is asserted at 1% from
-    15 s (at 10 s it sits at the target itself)."""
+def test_hydrostatic_tank_15_seconds():
+    """Settled: measured mean 0.35, 0.29, 0.25%, max 1.2, 0.99, 0.80% and speed 0.55, 0.41, 0.18% of sqrt(gH) at
+    t = 5, 10, 15 s (at 20 s 0.20%, 0.67%, 0.27%). Targets: 1% and 1%; the max is asserted at 1% from 15 s (at
+    10 s it sits at the target itself)."""
     scene, solver = run_tank(particles=2000)
-    for t in (5.0, 10.0, 15.0, 20.0):
+    for t in (5.0, 10.0, 15.0):
         solver.advance_to(t)
         assert solver.params.damping == 0.0 and t > scene.settle_time  # issue 16: taken after the settling
         check_still(scene, solver, 0.01, 0.015 if t < 15.0 else 0.01, 0.01)

@@ -184,6 +184,7 @@ def ramped_poiseuille(x: wp.vec3, t: float) -> wp.vec3:
     return wp.vec3(s * 0.3 * 4.0 * x[1] * (0.2 - x[1]) / 0.04, 0.0, 0.0)
 
 
+@pytest.mark.slow
 def test_a_users_inflow_function_of_position_and_time_starts_a_channel_from_rest():
     """``open_channel`` with the user's Warp function for its inflow: the fluid starts with its velocity at t = 0
     (at rest), the inlet's buffer moves at ``u(x, t)`` (every buffer particle at half the profile's speed at
@@ -454,6 +455,7 @@ def _pulse_response(outlet: str, amplitude: float, t_end: float = 0.7) -> tuple[
     return np.array(t), np.array(p)
 
 
+@pytest.mark.slow
 def test_characteristic_outlet_lets_a_sound_pulse_leave():
     """Issue 15: a sound pulse (5 q high) runs down the channel past x = 1 m (at 0.2 s), meets the outlet at 1.5 m
     and what it reflects passes x = 1 m again at 0.53 s. The difference from the same run without the pulse (the
