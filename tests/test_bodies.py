@@ -18,20 +18,26 @@ from wsph.state import ParticleState
 DX = 0.05
 
 
-def periodic_box_with_body():
-    """Still water filling a periodic 1 m box, no gravity, around a dynamic block twice as dense moving at 0.5 m/s."""
-    shape = geometry.Box((0.35, 0.4), (0.65, 0.6))
-    body = Body("block", shape, "dynamic", density=2000.0, velocity=(0.5, 0.0))
-    fluid = geometry.fill_points(geometry.Box((0.0, 0.0), (1.0, 1.0)), DX, obstacles=[shape])
-    cfg = SolverConfig(dim=2, eos=eos.tait(1000.0, 20.0), adaptive_h=False, density="continuity", delta=0.1,
-                       alpha=0.1, beta=0.0, walls=True, bodies=True, periodic=(True, True), box_lo=(0.0, 0.0),
-                       box_hi=(1.0, 1.0), kernel="wendland_c4")
-    walls = geometry.wall_points(shape, "obstacle", DX, layers_for(cfg.support * cfg.h_factor * DX, DX))
+def water_around(body, region, dx, **settings):
+    """``(SolverConfig, ParticleState)``: still water filling ``region`` (less the body's shape) at rho0 = 1000 and
+    c0 = 20 m/s, no gravity unless ``settings`` say so, round one body whose wall particles fill its shape; pressure,
+    artificial viscosity and delta-SPH (central pair forces), Wendland C4 at a fixed h."""
+    fluid = geometry.fill_points(region, dx, obstacles=[body.shape])
+    cfg = SolverConfig(dim=body.dim, eos=eos.tait(1000.0, 20.0), adaptive_h=False, density="continuity", delta=0.1,
+                       alpha=0.1, beta=0.0, walls=True, bodies=True, kernel="wendland_c4", **settings)
+    walls = geometry.wall_points(body.shape, "obstacle", dx, layers_for(cfg.support * cfg.h_factor * dx, dx))
     x = pad3(np.concatenate([fluid, walls]))
-    state = ParticleState.for_config(cfg, x, np.zeros_like(x), 1000.0 * DX * DX, 1000.0, n_fixed=len(walls),
-                                     smoothing_lengths=np.full(len(x), cfg.h_factor * DX))
+    state = ParticleState.for_config(cfg, x, np.zeros_like(x), 1000.0 * dx**body.dim, 1000.0, n_fixed=len(walls),
+                                     smoothing_lengths=np.full(len(x), cfg.h_factor * dx))
     Bodies([body]).attach(state, [np.arange(len(fluid), len(x))])
     return cfg, state
+
+
+def periodic_box_with_body():
+    """Still water filling a periodic 1 m box, no gravity, around a dynamic block twice as dense moving at 0.5 m/s."""
+    body = Body("block", geometry.Box((0.35, 0.4), (0.65, 0.6)), "dynamic", density=2000.0, velocity=(0.5, 0.0))
+    return water_around(body, geometry.Box((0.0, 0.0), (1.0, 1.0)), DX, periodic=(True, True), box_lo=(0.0, 0.0),
+                        box_hi=(1.0, 1.0))
 
 
 def total_momentum(solver):

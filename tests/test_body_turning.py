@@ -8,13 +8,12 @@ import math
 
 import numpy as np
 import pytest
+from test_bodies import water_around
 
-from wsph import eos, geometry
-from wsph.bodies import Bodies, Body, angle_of, quat_of_angle
+from wsph import geometry
+from wsph.bodies import Body, angle_of, quat_of_angle
 from wsph.scenes.liquid import liquid
-from wsph.scenes.tank import layers_for, pad3
-from wsph.solver import Solver, SolverConfig
-from wsph.state import ParticleState
+from wsph.solver import Solver
 
 
 def rotate(q, r):
@@ -67,17 +66,9 @@ def test_gate_carries_the_hydrostatic_load_at_its_centre_of_pressure():
 def spinning_block(angular_velocity=3.0, dx=0.05):
     """A square block (0.3 m, as dense as the water) spinning at the centre of a 1.2 m square of water at rest, in
     free space: no gravity, no container, pressure and artificial viscosity only (central pair forces)."""
-    shape = geometry.Box((0.45, 0.45), (0.75, 0.75))
-    body = Body("block", shape, "dynamic", density=1000.0, angular_velocity=angular_velocity)
-    fluid = geometry.fill_points(geometry.Box((0.0, 0.0), (1.2, 1.2)), dx, obstacles=[shape])
-    cfg = SolverConfig(dim=2, eos=eos.tait(1000.0, 20.0), adaptive_h=False, density="continuity", delta=0.1,
-                       alpha=0.1, beta=0.0, walls=True, bodies=True, kernel="wendland_c4")
-    walls = geometry.wall_points(shape, "obstacle", dx, layers_for(cfg.support * cfg.h_factor * dx, dx))
-    x = pad3(np.concatenate([fluid, walls]))
-    state = ParticleState.for_config(cfg, x, np.zeros_like(x), 1000.0 * dx * dx, 1000.0, n_fixed=len(walls),
-                                     smoothing_lengths=np.full(len(x), cfg.h_factor * dx))
-    Bodies([body]).attach(state, [np.arange(len(fluid), len(x))])
-    return cfg, state
+    body = Body("block", geometry.Box((0.45, 0.45), (0.75, 0.75)), "dynamic", density=1000.0,
+                angular_velocity=angular_velocity)
+    return water_around(body, geometry.Box((0.0, 0.0), (1.2, 1.2)), dx)
 
 
 def angular_momentum(solver):
@@ -150,19 +141,10 @@ def test_turned_kinematic_walls_3d_follow_the_quaternion_and_the_spin():
 
 def free_top(omega):
     """A flat square plate (0.3 x 0.3 x 0.1 m, I_1 = I_2 = M (0.09 + 0.01) / 12, I_3 = M 0.18 / 12) alone in free
-    space (no gravity; a few fluid particles far beyond its support), spinning at ``omega`` [rad/s]."""
-    dx = 0.05
-    shape = geometry.Box((0.0, 0.0, 0.0), (0.3, 0.3, 0.1))
-    body = Body("top", shape, "dynamic", density=500.0, angular_velocity=omega)
-    fluid = geometry.lattice_points(np.array([2.0, 2.0, 2.0]), np.array([2.2, 2.2, 2.2]), dx)
-    cfg = SolverConfig(dim=3, eos=eos.tait(1000.0, 20.0), adaptive_h=False, density="continuity", alpha=0.1,
-                       beta=0.0, walls=True, bodies=True, kernel="wendland_c4")
-    walls = geometry.wall_points(shape, "obstacle", dx, layers_for(cfg.support * cfg.h_factor * dx, dx))
-    x = np.concatenate([fluid, walls])
-    state = ParticleState.for_config(cfg, x, np.zeros_like(x), 1000.0 * dx**3, 1000.0, n_fixed=len(walls),
-                                     smoothing_lengths=np.full(len(x), cfg.h_factor * dx))
-    Bodies([body]).attach(state, [np.arange(len(fluid), len(x))])
-    return cfg, state
+    space (no gravity; a little water far beyond its support), spinning at ``omega`` [rad/s]."""
+    body = Body("top", geometry.Box((0.0, 0.0, 0.0), (0.3, 0.3, 0.1)), "dynamic", density=500.0,
+                angular_velocity=omega)
+    return water_around(body, geometry.Box((2.0, 2.0, 2.0), (2.2, 2.2, 2.2)), 0.05)
 
 
 def test_euler_step_follows_the_torque_free_precession_of_a_symmetric_top():
