@@ -17,6 +17,12 @@ wp.init()
 DEVICES = ["cpu"] + (["cuda:0"] if wp.get_cuda_device_count() > 0 else [])
 
 
+def pytest_collection_modifyitems(items):
+    """The long validation runs (``slow``) first, so that a run split over workers (pytest-xdist) starts them side
+    by side and fills the end with the short tests; otherwise in collection order."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 @pytest.fixture(params=DEVICES)
 def device(request):
     return request.param

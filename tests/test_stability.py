@@ -76,7 +76,8 @@ def linear_phase_rate(amplitude, t_lo=0.25, t_hi=1.0) -> float:
 
 
 @pytest.mark.slow
-def test_kelvin_helmholtz_growth_against_linear_theory_at_two_resolutions():
+@pytest.mark.parametrize("particles, lo, hi", [(6000, 6.0, 4.5), (12000, 3.0, 1.0)], ids=["6000", "12000"])
+def test_kelvin_helmholtz_growth_against_linear_theory_at_two_resolutions(particles, lo, hi):
     """Agertz et al. (2007): standard SPH (constant alpha, no conductivity) damps the shear mode; the switch with
     the Balsara limiter and conductivity lets it grow. The criterion holds at both resolutions, not one: at 5780
     and 11,560 particles the standard mode grows 0.58x and 1.63x (so "it decays" would depend on the resolution),
@@ -84,20 +85,17 @@ def test_kelvin_helmholtz_growth_against_linear_theory_at_two_resolutions():
     the linear phase (0.25 <= t <= 1) stays below the incompressible vortex sheet's sigma = 5.92 /s (Chandrasekhar
     1961; an upper bound for this compressible interface smoothed over a kernel support) and rises with resolution
     towards it: measured 1.17 /s (sigma / 5.1) and 2.14 /s (sigma / 2.8), x1.83 for twice the particles; asserted
-    within sigma / 6 and sigma / 3.5, and x1.5 (issue 16). 140 s."""
+    in sigma / 6 .. sigma / 4.5 and sigma / 3 .. sigma, bands that do not overlap (twice the particles, at least
+    x1.5 the rate). One resolution a test (they run side by side); 40 s and 100 s."""
     from wsph.scenes.kelvin_helmholtz import KelvinHelmholtz
 
-    rows = {}
-    for n in (6000, 12000):
-        for settings in ("standard", "improved"):
-            rows[settings, n] = stability.kelvin_helmholtz(settings, particles=n)
+    rows = {settings: stability.kelvin_helmholtz(settings, particles=particles)
+            for settings in ("standard", "improved")}
     sigma = KelvinHelmholtz.linear_rate()
-    rates = {n: linear_phase_rate(rows["improved", n]["amplitude"]) for n in (6000, 12000)}
-    for n, factor in ((6000, 6.0), (12000, 3.5)):
-        assert rows["improved", n]["growth"] > 3.0 * rows["standard", n]["growth"], n
-        assert rows["improved", n]["growth"] > 2.5, n
-        assert sigma / factor < rates[n] < sigma, (n, rates[n])
-    assert rates[12000] > 1.5 * rates[6000]
+    rate = linear_phase_rate(rows["improved"]["amplitude"])
+    assert rows["improved"]["growth"] > 3.0 * rows["standard"]["growth"], rows
+    assert rows["improved"]["growth"] > 2.5, rows
+    assert sigma / lo < rate < sigma / hi, rate
 
 
 @pytest.mark.parametrize("wavelengths", [1, 2])
