@@ -21,8 +21,8 @@
   sampled every quarter spacing, and the height where it last falls through 1/2 going up (linear between
   samples); the bottom of the line where there is no liquid.
 
-:class:`Probes` samples both with Warp kernels over a neighbour grid of its own, built over the fluid particles
-at each sample (the solver's grid may be stale: a Verlet-list step builds none), and keeps one row per sample.
+:class:`Probes` samples both with Warp kernels over a neighbour grid of its own, built over the fluid and wall
+particles at each sample (the solver's grid may be stale: a Verlet-list step builds none), and keeps one row per sample.
 """
 
 from __future__ import annotations

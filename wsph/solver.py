@@ -470,11 +470,14 @@ class Solver:
         fluid_h = h0[: state.n_active]
         uniform_h = float(fluid_h.min()) == float(fluid_h.max())
         if config.half_list is True and not (listed and uniform_h):
-            raise ValueError("half_list=True needs " + ("one h for the fluid (it has h from "
-                             f"{float(fluid_h.min()):.6g} to {float(fluid_h.max()):.6g} m)" if listed else
-                             f"the neighbour lists, which this run does not keep (device {self.device}, the "
-                             "recording's reach against the periodic box)") + "; half_list=None takes them where "
-                             "possible")
+            if listed:
+                why = f"one h for the fluid (it has h from {float(fluid_h.min()):.6g} to {float(fluid_h.max()):.6g} m)"
+            elif not self.device.is_cpu:
+                why = f"the neighbour lists, which are kept on the CPU only (device {self.device})"
+            else:
+                why = (f"the neighbour lists, whose recording reach {reach:.6g} m exceeds half the periodic box "
+                       f"({self.grid.max_query_radius:.6g} m)")
+            raise ValueError(f"half_list=True needs {why}; half_list=None takes them where possible")
         key = key.with_flags(neighbour_list=listed, half_list=key.half_list and listed and uniform_h)
         self.key = key
         if key.half_list and state.v_sig.shape[0] != state.n:  # the half-list force pass's scratch
