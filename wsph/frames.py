@@ -14,12 +14,15 @@ where particles come and go, the ``ids`` of each frame say which is which).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import warp as wp
 
 from . import __version__
 from .eos import temperature
 from .open_boundaries import DEAD
+from .surface import as_reconstruction
 from .usd import UsdWriter
 
 __all__ = ["StageWriter", "FRAMES_PER_CHUNK"]
@@ -36,8 +39,10 @@ class StageWriter:
     ``extent`` and the ``density`` [kg/m^dim] and ``pressure`` [Pa] primvars, plus ``internalEnergy`` [J/kg] and
     ``temperature`` [K] with an energy equation; ``/World/boundary``, the fixed particles outside bodies (walls,
     ghosts), where there are any; ``/World/bodies/<name>``, each rigid body's pose over its wall particles in
-    the body frame; ``/World/probes``, the probes' and gauges' readings, where ``probes`` are given. Every prim is
-    in id order (module docstring).
+    the body frame; ``/World/probes``, the probes' and gauges' readings, where ``probes`` are given;
+    ``/World/surface``, the liquid's free surface as a triangle Mesh reconstructed from the fluid's particles (not
+    the walls' or the bodies') every frame, where ``surface`` is given. Every particle prim is in id order (module
+    docstring).
 
     Use it as a context manager, or call :meth:`close` (an interrupted loop then still leaves a stage holding
     every frame written).
@@ -57,25 +62,34 @@ class StageWriter:
         flush_seconds: save the stage at least this often [s of wall time].
         resume: ``(frames, t)``: continue the stage at ``path`` after its first ``frames`` frames, the last at time
             ``t`` [s] (a run restarted from a checkpoint, :class:`wsph.usd.UsdWriter`'s ``resume``), or None.
+        surface: reconstruct the free surface every frame (3D scenes only; needs pysplashsurf, ``pip install
+            'wsph[surface]'``): True for :class:`wsph.surface.SurfaceReconstruction`'s defaults, or one of them
+            with parameters of its own; its ``particle_radius`` None is set to half the fluid's particle spacing,
+            ``0.5 (m / rho)^(1/3)`` [m] (the median over the fluid as the writer is made). None or False: no surface.
+            Refused (ValueError, ImportError where pysplashsurf is missing) before the file is made.
 
     Attributes:
         solver, probes: as given.
+        surface: the :class:`~wsph.surface.SurfaceReconstruction` it applies (its radius set), or None.
         writer: the :class:`~wsph.usd.UsdWriter` it writes through.
     """
 
     def __init__(self, solver, path, fps: float, probes=None, metadata=None,
                  frames_per_chunk: int | None = FRAMES_PER_CHUNK, mu: float = 1.0, flush_seconds: float = 5.0,
-                 resume=None):
+                 resume=None, surface=None):
         state = solver.state
         if probes is not None and probes.state is not state:
             raise ValueError("probes must be over the solver's state (Probes(solver.state, ...))")
         self.solver = solver
         self.probes = probes
         self.mu = float(mu)
+        self.surface = self._reconstruction(surface)  # (refused before the file is made)
         cfg = solver.config
         meta = dict(metadata or {})
         meta["wsph"] = {"kernel": cfg.kernel, "fps": float(fps), "wsph_version": __version__,
                         "warp_version": wp.config.version, **meta.get("wsph", {})}
+        if self.surface is not None:
+            meta["wsph"]["surface"] = self.surface.parameters()
         self._varying = solver.open is not None  # open boundaries: the fluid's count changes
         ids, m = state.ids.numpy(), state.m.numpy()
         fluid, boundary = self._members("fluid"), self._members("boundary")
@@ -89,7 +103,20 @@ class StageWriter:
                                 boundary_masses=m[boundary] if len(boundary) else None, boundary_ids=ids[boundary],
                                 metadata=meta, flush_seconds=flush_seconds, frames_per_chunk=frames_per_chunk,
                                 probes=probes.names if probes is not None else None, bodies=shapes,
-                                varying=self._varying, resume=resume)
+                                varying=self._varying, resume=resume, surface=self.surface is not None,
+                                surface_normals=self.surface is not None and self.surface.normals)
+
+    def _reconstruction(self, surface):
+        """``surface`` checked and made a :class:`~wsph.surface.SurfaceReconstruction` with its radius, or None."""
+        surface = as_reconstruction(surface, self.solver.config.dim)
+        if surface is not None and surface.particle_radius is None:
+            state = self.solver.state
+            idx = self._members("fluid")
+            if not len(idx):  # no fluid yet (an inflow that fills the tank): the spacing of every particle
+                idx = np.arange(state.n)
+            spacing = (state.m.numpy()[idx] / state.rho.numpy()[idx]) ** (1.0 / 3.0)
+            surface = dataclasses.replace(surface, particle_radius=0.5 * float(np.median(spacing)))
+        return surface
 
     @property
     def stage(self):
@@ -159,8 +186,9 @@ class StageWriter:
             x, q = state.bodies.position.numpy(), state.bodies.orientation.numpy()
             poses = {name: (x[k], q[k]) for k, name in enumerate(state.bodies.names)}
         counted = {"ids": fluid["ids"], "masses": fluid["masses"]} if self._varying else {}
+        mesh = self.surface(fluid["positions"]) if self.surface is not None else None
         self.writer.write_frame(t, fluid["positions"], fluid["velocities"], fluid["widths"], fluid["fields"],
-                                boundary, probed, poses, **counted)
+                                boundary, probed, poses, surface=mesh, **counted)
 
     def close(self) -> None:
         """Save and release the stage (a second call does nothing)."""

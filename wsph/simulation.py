@@ -19,6 +19,7 @@ from .checkpoint import write as write_checkpoint
 from .frames import FRAMES_PER_CHUNK, StageWriter
 from .probes import PROBE_FITS, Probes
 from .solver import Solver
+from .surface import as_reconstruction
 from .usd import check_output_path
 
 __all__ = ["run_scene", "RunResult", "FRAMES_PER_CHUNK", "probes_csv_path", "bodies_csv_path", "checkpoint_path"]
@@ -249,7 +250,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
               extra_metadata=None, interrupt_between_steps: bool = False, measures=(),
               probes_every_step: bool = False, probe_fit: str = "shepard", single_file: bool = False,
               built=None, progress_every: float | None = None, comm=None, checkpoint_every: float | None = None,
-              checkpoint=None, restart=None) -> RunResult:
+              checkpoint=None, restart=None, surface=None) -> RunResult:
     """Run ``scene`` to its ``t_end``, writing frames every 1/fps [s] of simulation time to ``out``.
 
     ``progress``: show a tqdm bar (default: when stderr is a terminal). ``progress_every``: where no bar is
@@ -290,6 +291,11 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     uninterrupted run's bit for bit on the CPU — with any number of threads, and on any number of ranks where the
     checkpoint's run was split over ranks (their configuration: full lists, no re-sorting; a one-process run's
     checkpoint continues on ranks to round-off).
+
+    ``surface``: with ``out``, a ``/World/surface`` Mesh of the liquid's free surface every frame, reconstructed
+    from the fluid's particles (:class:`wsph.frames.StageWriter`'s ``surface``: True for
+    :class:`wsph.surface.SurfaceReconstruction`'s defaults, or one of them); 3D scenes only, and it needs
+    pysplashsurf: refused (ValueError, ImportError) on every rank before anything is written. None: none.
     """
     if probe_fit not in PROBE_FITS:
         raise ValueError(f"probe_fit must be one of {', '.join(PROBE_FITS)}, got {probe_fit!r}")
@@ -320,6 +326,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         if lead and fell_back and checkpoint and os.path.abspath(restart) == os.path.abspath(checkpoint):
             os.replace(restart, f"{restart}.broken")  # the next checkpoint keeps the good one before it
     cfg, state = scene.build(device) if built is None else built
+    as_reconstruction(surface, cfg.dim)  # refused on every rank alike (the StageWriter sets its radius)
     probes = None
     if comm is not None:
         from .distributed import DistributedRun, distributed_config
@@ -360,7 +367,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         resume = None if resumed is None else (resumed[1]["frames"], resumed[1]["solver"]["time"])
         try:
             made = StageWriter(view, out, fps, probes=probes, metadata=meta, frames_per_chunk=FRAMES_PER_CHUNK,
-                               mu=getattr(scene, "mu", 1.0), resume=resume)
+                               mu=getattr(scene, "mu", 1.0), resume=resume, surface=surface)
         except ValueError as exc:
             if resume is None:
                 raise

@@ -11,7 +11,10 @@ serves any Warp pipeline.  Layout of a stage:
 * ``/World/boundary``: the same for boundary/ghost particles, where there are any;
 * ``/World/bodies/<name>``: each rigid body an ``Xform`` with time-sampled ``xformOp:translate`` (its centre of
   mass) [m] and ``xformOp:orient`` (a quaternion), over a ``geometry`` Points prim of its wall particles in the
-  body frame (constant), so a viewer shows the body moving with the fluid.
+  body frame (constant), so a viewer shows the body moving with the fluid;
+* ``/World/surface``: where asked for, the liquid's free surface, a ``UsdGeom.Mesh`` of triangles with per-frame
+  ``points`` [m], ``faceVertexCounts``, ``faceVertexIndices``, ``extent`` and, where given, ``normals`` (``vertex``
+  interpolation), ``subdivisionScheme`` none and a water-blue ``displayColor`` (:mod:`wsph.surface` makes it).
 
 Time: ``timeCodesPerSecond = framesPerSecond = fps`` and a frame at simulation
 time t [s] has time code ``t * fps``, so time code / timeCodesPerSecond is the
@@ -38,9 +41,11 @@ import numpy as np
 import warp as wp
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
-__all__ = ["UsdWriter", "USD_EXTENSIONS", "check_output_path"]
+__all__ = ["UsdWriter", "USD_EXTENSIONS", "check_output_path", "SURFACE"]
 
 USD_EXTENSIONS = (".usd", ".usdc", ".usda")
+SURFACE = "/World/surface"  # the free surface's Mesh prim
+WATER = (0.25, 0.5, 0.85)  # the surface's displayColor (linear RGB) [-]
 
 
 def check_output_path(path, missing_folder_ok: bool = False) -> str:
@@ -121,12 +126,7 @@ class _PointsPrim:
                 raise ValueError(f"field {name!r} must have shape ({n},), got {_host(values).shape}")
         if varying and (_host(ids).shape != (n,) or _host(masses).shape != (n,)):
             raise ValueError(f"ids and masses must have shape ({n},), got {_host(ids).shape}, {_host(masses).shape}")
-        if n:
-            half = 0.5 * float(np.max(_host(widths)))
-            extent = np.stack([pts.min(axis=0) - half, pts.max(axis=0) + half])
-        else:  # no points: the empty box, as UsdGeom computes it
-            extent = np.array([[np.inf] * 3, [-np.inf] * 3])
-        extent = np.clip(extent, -np.finfo(np.float32).max, np.finfo(np.float32).max).astype(np.float32)
+        extent = _extent(pts, 0.5 * float(np.max(_host(widths))) if n else 0.0)
         return pts, velocities, widths, fields, ids, masses, extent
 
     def write(self, code, frame: tuple) -> None:
@@ -142,6 +142,68 @@ class _PointsPrim:
         p.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(extent), code)
         for name, values in fields.items():
             self.fields[name].Set(Vt.FloatArray.FromNumpy(_host(values)), code)
+
+
+def _extent(points, half: float = 0.0) -> np.ndarray:
+    """The (2, 3) float32 box around ``points`` grown by ``half`` [m]; the empty box, as UsdGeom computes it, where
+    there are none."""
+    if len(points):
+        extent = np.stack([points.min(axis=0) - half, points.max(axis=0) + half])
+    else:
+        extent = np.array([[np.inf] * 3, [-np.inf] * 3])
+    return np.clip(extent, -np.finfo(np.float32).max, np.finfo(np.float32).max).astype(np.float32)
+
+
+class _MeshPrim:
+    """The surface's Mesh prim on one stage (the root's or a chunk's): topology and points time-sampled, as the
+    triangles change from frame to frame."""
+
+    def __init__(self, stage, path, normals: bool, root: bool = False):
+        self.prim = UsdGeom.Mesh.Define(stage, path)
+        self.normals = normals
+        if root:  # constant, so in the root layer only
+            self.prim.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+            self.prim.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+            self.prim.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(Vt.Vec3fArray([Gf.Vec3f(*WATER)]))
+            if normals:
+                self.prim.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+
+    def check(self, surface) -> tuple:
+        """A frame's ``(vertices, triangles, normals)``, checked (``ValueError`` naming the wrong one) and ready for
+        :meth:`write`."""
+        if hasattr(surface, "triangles"):  # a wsph.surface.Surface
+            surface = (surface.vertices, surface.triangles, surface.normals)
+        if not isinstance(surface, (tuple, list)) or len(surface) != 3:
+            raise ValueError(f"this stage has a surface prim: pass surface=(vertices, triangles, normals) with every "
+                             f"frame, got {type(surface).__name__}")
+        vertices, triangles, normals = surface
+        pts = _host(vertices)
+        tri = _host(triangles, np.int32)
+        if pts.ndim != 2 or pts.shape[1:] != (3,):
+            raise ValueError(f"surface vertices must have shape (k, 3), got {pts.shape}")
+        if tri.ndim != 2 or tri.shape[1:] != (3,):
+            raise ValueError(f"surface triangles must have shape (f, 3), got {tri.shape}")
+        if tri.size and (tri.min() < 0 or tri.max() >= len(pts)):
+            raise ValueError(f"surface triangles must index the {len(pts)} vertices, got indices "
+                             f"{tri.min()}..{tri.max()}")
+        if self.normals != (normals is not None):
+            raise ValueError("surface normals must be given with every frame (this stage's surface has normals)"
+                             if self.normals else "surface normals must be None (this stage's surface has none)")
+        n = None if normals is None else _host(normals)
+        if n is not None and n.shape != pts.shape:
+            raise ValueError(f"surface normals must have shape {pts.shape}, got {n.shape}")
+        return pts, tri, n, _extent(pts)
+
+    def write(self, code, frame: tuple) -> None:
+        """Write a frame that :meth:`check` returned at time code ``code``."""
+        pts, tri, normals, extent = frame
+        p = self.prim
+        p.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts), code)
+        p.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(len(tri), 3, np.int32)), code)
+        p.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(np.ascontiguousarray(tri.reshape(-1))), code)
+        p.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(extent), code)
+        if normals is not None:
+            p.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(normals), code)
 
 
 class UsdWriter:
@@ -161,6 +223,9 @@ class UsdWriter:
             [Pa or m] and the names in the ``wsph:names`` attribute (None: no probes prim).
         bodies: rigid bodies, ``{name: (points (k, 3) in the body frame [m], widths (k,) [m])}``: an Xform per body
             whose pose every frame gives (None: no bodies).
+        surface: a ``/World/surface`` Mesh of the liquid's free surface, whose triangles every frame gives
+            (:meth:`write_frame`'s ``surface``); False: none.
+        surface_normals: the surface has vertex normals, given with every frame.
         metadata: dict stored in the layer's customLayerData.
         flush_seconds: save the stage at least this often [s of wall time].
         frames_per_chunk: None to keep every sample in the root layer; else the number of frames per
@@ -174,7 +239,7 @@ class UsdWriter:
 
     def __init__(self, path, fps, masses, fields=(), ids=None, boundary_masses=None, boundary_ids=None,
                  metadata=None, flush_seconds=5.0, frames_per_chunk=None, probes=None, bodies=None, varying=False,
-                 resume=None):
+                 resume=None, surface=False, surface_normals=False):
         self.path = check_output_path(path)
         fps = float(fps)
         if not (np.isfinite(fps) and fps > 0.0):
@@ -230,6 +295,9 @@ class UsdWriter:
             self._fields["/World/probes"] = ["reading"]
         self.root_prims = {p: _PointsPrim(stage, p, self._fields[p], self._ids[p], self._masses[p])
                            for p in self._ids}
+        self.surface_normals = bool(surface_normals) if surface else None  # None: no surface prim
+        if surface:
+            self.root_prims[SURFACE] = _MeshPrim(stage, SURFACE, self.surface_normals, root=True)
         if probes:
             names = self.root_prims["/World/probes"].prim.GetPrim().CreateAttribute(
                 "wsph:names", Sdf.ValueTypeNames.StringArray, custom=True)
@@ -290,6 +358,10 @@ class UsdWriter:
     def has_probes(self) -> bool:
         return "/World/probes" in self._ids
 
+    @property
+    def has_surface(self) -> bool:
+        return self.surface_normals is not None
+
     def time_code(self, t: float) -> float:
         """The time code of simulation time ``t`` [s] (rounded to 1e-9 so frame k/fps gets code k)."""
         return round(float(t) * self.fps, 9)
@@ -306,6 +378,8 @@ class UsdWriter:
                 os.remove(file)
             chunk = Usd.Stage.CreateNew(file)
             prims = {p: _PointsPrim(chunk, p, self._fields[p], self._ids[p]) for p in self._ids}
+            if self.has_surface:
+                prims[SURFACE] = _MeshPrim(chunk, SURFACE, self.surface_normals)
             self._chunk = [chunk, prims, 0]
             self._clip_assets.append(f"./{os.path.basename(self.chunk_dir)}/{name}")
             self._clip_active.append((code, len(self._clip_assets) - 1))
@@ -329,7 +403,7 @@ class UsdWriter:
             clips.SetClipPrimPath(str(prim.prim.GetPath()))
 
     def write_frame(self, t, positions, velocities, widths, fields=None, boundary=None, probes=None, bodies=None,
-                    ids=None, masses=None):
+                    ids=None, masses=None, surface=None):
         """Add a frame at simulation time ``t`` [s], later than the frame before (``ValueError`` otherwise).
 
         Args:
@@ -341,6 +415,8 @@ class UsdWriter:
                 ``positions``, ``velocities``, ``widths``, ``fields``.
             probes: for the probes prim, (positions (k, 3) [m], readings (k,)).
             bodies: for the bodies' Xforms, ``{name: (position (3,) [m], orientation (x, y, z, w))}``.
+            surface: for the surface Mesh, ``(vertices (k, 3) [m], triangles (f, 3) vertex indices, normals (k, 3)
+                or None)``, or a :class:`wsph.surface.Surface`.
         """
         if self.has_boundary and boundary is None:
             raise ValueError("this stage has a boundary prim: pass boundary=... with every frame")
@@ -374,6 +450,8 @@ class UsdWriter:
             size = float(np.max(_host(widths))) if len(_host(widths)) else 1.0  # drawn at the particles' size
             frames["/World/probes"] = self.root_prims["/World/probes"].check(
                 points, np.zeros_like(points), np.full(len(points), size), {"reading": readings})
+        if self.has_surface:
+            frames[SURFACE] = self.root_prims[SURFACE].check(surface)
         for name, (translate, orient) in poses.items():
             ops = self._bodies[name]
             ops[0].Set(translate, code)
