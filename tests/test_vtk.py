@@ -7,7 +7,7 @@ from xml.etree import ElementTree
 import meshio
 import numpy as np
 import pytest
-from pxr import Usd, UsdGeom
+from pxr import Usd, UsdGeom, Vt
 
 from wsph import scenes
 from wsph.simulation import run_scene
@@ -142,6 +142,31 @@ def test_a_turned_body(tmp_path):
     export_vtk(tmp_path / "turn.usda", tmp_path)
     mesh = meshio.read(tmp_path / "turn_body_plate_000000.vtu")
     assert np.abs(mesh.points - (x_body @ quaternion_matrix(*q).T + t)).max() < 1e-6
+
+
+def test_a_surface_mesh(tmp_path):
+    """A /World/surface Mesh of 2 triangles and a quad with normals, changing between 2 frames: its part holds the
+    vertices, the faces as triangle and quad cells and the normals of each frame, as the stage holds them."""
+    writer = UsdWriter(tmp_path / "s.usda", 10.0, np.ones(1))
+    mesh = UsdGeom.Mesh.Define(writer.stage, "/World/surface")
+    faces = []
+    for k in range(2):
+        writer.write_frame(k / 10.0, np.zeros((1, 3)), np.zeros((1, 3)), np.ones(1))
+        x = np.random.default_rng(k).random((6, 3), dtype=np.float32)
+        mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(x), float(k))
+        mesh.GetFaceVertexCountsAttr().Set([3, 4, 3], float(k))
+        mesh.GetFaceVertexIndicesAttr().Set([0, 1, 2, 1, 2, 3, 4, 3, 4, 5][::1 - 2 * k], float(k))
+        mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(x[::-1].copy()), float(k))
+        faces.append(x)
+    writer.close()
+    export_vtk(tmp_path / "s.usda", tmp_path)
+    assert [name for _, _, name, _ in collection(tmp_path / "s.pvd")] == ["fluid", "surface"] * 2
+    for k, x in enumerate(faces):
+        read = meshio.read(tmp_path / f"s_surface_{k:06d}.vtu")
+        indices = np.array([0, 1, 2, 1, 2, 3, 4, 3, 4, 5][::1 - 2 * k])
+        assert np.array_equal(read.points, x) and np.array_equal(read.point_data["normal"], x[::-1])
+        assert {c.type: c.data.tolist() for c in read.cells} == {
+            "triangle": [indices[:3].tolist(), indices[7:].tolist()], "quad": [indices[3:7].tolist()]}
 
 
 def test_a_channels_changing_count(tmp_path):

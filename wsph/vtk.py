@@ -1,9 +1,9 @@
 """ParaView output: a stage that ``wsph run`` wrote (:mod:`wsph.usd`, :mod:`wsph.frames`) as VTK files.
 
 :func:`export_vtk` reads the stage frame by frame and writes, for each frame and each part of the scene, one VTK XML
-unstructured grid (``.vtu``) of ``vertex`` cells, one per particle, through ``meshio``; and one ``.pvd`` collection
-that lists every file with its simulation time, so that ParaView opens the whole run, every part, as one
-time-dependent multiblock dataset (File > Open ``STEM.pvd``).
+unstructured grid (``.vtu``) of ``vertex`` cells, one per particle, through ``meshio`` (pure Python); and one
+``.pvd`` collection that lists every file with its simulation time, so that ParaView opens the whole run, every
+part, as one time-dependent multiblock dataset (File > Open ``STEM.pvd``).
 
 Parts, numbered in this order as the collection's ``part`` attribute and named by its ``name`` attribute (the block
 names ParaView shows):
@@ -14,6 +14,8 @@ names ParaView shows):
   as the stage holds them (their pressure and density change);
 * ``body_<name>``: each rigid body ``/World/bodies/<name>``, its wall particles moved from the body frame to the
   world by the frame's pose (translate and orient);
+* ``surface``: ``/World/surface``, the liquid's free surface (:mod:`wsph.surface`), where the stage has it: its
+  triangles as ``triangle`` cells;
 * ``probes``: ``/World/probes``, a point per probe or gauge (in the order of ``STEM.probes.csv``'s columns), where
   the stage has them.
 
@@ -21,10 +23,10 @@ Point data, SI units as in the stage: ``velocity`` [m/s] (3 components), ``id`` 
 ``width`` (the particle's diameter) [m] from the Points' ``velocities``, ``ids`` and ``widths``, and every vertex
 primvar under its own name: ``density`` [kg/m^dim], ``pressure`` [Pa], ``mass`` [kg], ``internalEnergy`` [J/kg] and
 ``temperature`` [K] with an energy equation, a probe's ``reading`` [Pa, or m for a gauge]. The bodies' particles
-carry ``width`` only (the stage holds nothing else for them; their forces are in ``STEM.bodies.csv``). Positions
-are in metres (``metersPerUnit`` 1), in the stage's frame (``upAxis`` Y; a 2-D run lies in the plane z = 0).
-Values are written as the stage stores them (float32; ids int64), so a field read back equals the stage's bit for
-bit.
+carry ``width`` only (the stage holds nothing else for them; their forces are in ``STEM.bodies.csv``), the surface
+its ``normal`` where the stage has normals. Positions are in metres (``metersPerUnit`` 1), in the stage's frame
+(``upAxis`` Y; a 2-D run lies in the plane z = 0). Values are written as the stage stores them (float32; ids int64),
+so a field read back equals the stage's bit for bit.
 
 Time: a frame at time code c has the time c / ``timeCodesPerSecond`` [s] in the collection, the simulation time
 (:mod:`wsph.usd`).
@@ -85,7 +87,12 @@ def _frames(frames, count: int) -> list[int]:
     return sorted(set(int(k) for k in chosen))
 
 
-def _points_part(points: UsdGeom.Points, code) -> tuple[np.ndarray, dict]:
+def _vertices(n: int) -> list:
+    """meshio's cell blocks of ``n`` points as ``vertex`` cells, one per point."""
+    return [("vertex", np.arange(n, dtype=np.int64).reshape(-1, 1))]
+
+
+def _points_part(points: UsdGeom.Points, code) -> tuple[np.ndarray, dict, list]:
     """A Points prim's positions and point data at time code ``code``, in the stage's order and dtypes."""
     x = np.asarray(points.GetPointsAttr().Get(code), dtype=np.float32).reshape(-1, 3)
     n = len(x)
@@ -97,37 +104,53 @@ def _points_part(points: UsdGeom.Points, code) -> tuple[np.ndarray, dict]:
                 data[primvar.GetPrimvarName()] = values
     data["id"] = np.asarray(points.GetIdsAttr().Get(code), dtype=np.int64)
     data["width"] = np.asarray(points.GetWidthsAttr().Get(code), dtype=np.float32)
-    return x, data
+    return x, data, _vertices(n)
 
 
-def _body_part(geometry: UsdGeom.Points, code) -> tuple[np.ndarray, dict]:
+def _body_part(geometry: UsdGeom.Points, code) -> tuple[np.ndarray, dict, list]:
     """A body's wall particles in the world at time code ``code``: the body-frame points through the prim's
     local-to-world transform (the body's translate and orient; USD's row-vector convention, x_world = x M)."""
     x_body = np.asarray(geometry.GetPointsAttr().Get(code), dtype=np.float64).reshape(-1, 3)
     m = np.array(geometry.ComputeLocalToWorldTransform(code))
     x = (x_body @ m[:3, :3] + m[3, :3]).astype(np.float32)
-    return x, {"width": np.asarray(geometry.GetWidthsAttr().Get(code), dtype=np.float32)}
+    return x, {"width": np.asarray(geometry.GetWidthsAttr().Get(code), dtype=np.float32)}, _vertices(len(x))
 
 
-def _points_at(stage, path: str) -> UsdGeom.Points | None:
+def _surface_part(mesh: UsdGeom.Mesh, code) -> tuple[np.ndarray, dict, list]:
+    """The free surface's vertices, point data (``normal`` where the stage has normals) and faces at time code
+    ``code``, the faces as meshio's cell blocks (triangles, as :mod:`wsph.surface` makes them; faces of other
+    vertex counts in a block per count)."""
+    x = np.asarray(mesh.GetPointsAttr().Get(code), dtype=np.float32).reshape(-1, 3)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(code), dtype=np.int64)
+    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(code), dtype=np.int64)
+    starts = np.cumsum(counts) - counts
+    cells = [({3: "triangle", 4: "quad"}.get(int(c), "polygon"), indices[starts[counts == c, None] + np.arange(c)])
+             for c in np.unique(counts)]
+    normals = mesh.GetNormalsAttr().Get(code)
+    data = {"normal": np.asarray(normals, dtype=np.float32).reshape(-1, 3)} if normals is not None else {}
+    return x, data, cells
+
+
+def _prim_at(stage, path: str, schema=UsdGeom.Points):
     prim = stage.GetPrimAtPath(path)
-    return UsdGeom.Points(prim) if prim.IsValid() and prim.IsA(UsdGeom.Points) else None
+    return schema(prim) if prim.IsValid() and prim.IsA(schema) else None
 
 
 def _parts(stage, fluid) -> list[tuple[str, object, UsdGeom.Points]]:
     """(name, reader, prim) for each part the stage holds, in the collection's order; ``reader(prim, code)`` gives
-    its positions and point data at a time code."""
-    boundary, probes = _points_at(stage, "/World/boundary"), _points_at(stage, "/World/probes")
+    its points, point data and cells at a time code."""
+    boundary, probes = _prim_at(stage, "/World/boundary"), _prim_at(stage, "/World/probes")
+    surface = _prim_at(stage, "/World/surface", UsdGeom.Mesh)
     bodies = stage.GetPrimAtPath("/World/bodies")
-    shapes = [(body.GetName(), _points_at(stage, f"{body.GetPath()}/geometry"))
+    shapes = [(body.GetName(), _prim_at(stage, f"{body.GetPath()}/geometry"))
               for body in (bodies.GetChildren() if bodies.IsValid() else ())]
     return ([("fluid", _points_part, fluid)] + ([("boundary", _points_part, boundary)] if boundary is not None else [])
             + [(f"body_{name}", _body_part, shape) for name, shape in shapes if shape is not None]
+            + ([("surface", _surface_part, surface)] if surface is not None else [])
             + ([("probes", _points_part, probes)] if probes is not None else []))
 
 
-def _write_vtu(path: str, x: np.ndarray, data: dict, binary: bool) -> None:
-    cells = [("vertex", np.arange(len(x), dtype=np.int64).reshape(-1, 1))]
+def _write_vtu(path: str, x: np.ndarray, data: dict, cells: list, binary: bool) -> None:
     meshio.write(path, meshio.Mesh(x, cells, point_data=data), file_format="vtu", binary=binary)
 
 
@@ -149,9 +172,9 @@ def export_vtk(usd_path, out_dir, frames=None, binary=True) -> list[str]:
 
     For the stage ``DIR/STEM.usdc`` (``.usd``, ``.usda``), files go to ``out_dir``: ``STEM_<part>_<frame>.vtu``
     (``<frame>`` the frame's index in the stage, six digits; parts ``fluid``, ``boundary``, ``body_<name>``,
-    ``probes``, as the stage has them) and ``STEM.pvd``, which lists each file with its simulation time [s] as
-    ``timestep`` and its part's number and name; open ``STEM.pvd`` in ParaView. Fields and units: the module
-    docstring (:mod:`wsph.vtk`). Frames are read and written one at a time.
+    ``surface``, ``probes``, as the stage has them) and ``STEM.pvd``, which lists each file with its simulation
+    time [s] as ``timestep`` and its part's number and name; open ``STEM.pvd`` in ParaView. Fields and units: the
+    module docstring (:mod:`wsph.vtk`). Frames are read and written one at a time.
 
     Args:
         usd_path: a stage written by ``wsph run`` or :class:`wsph.frames.StageWriter` (value-clip chunks or one
@@ -184,8 +207,7 @@ def export_vtk(usd_path, out_dir, frames=None, binary=True) -> list[str]:
         code = codes[k]
         for number, (name, read, prim) in enumerate(parts):
             file = f"{stem}_{name}_{k:06d}.vtu"
-            x, data = read(prim, code)
-            _write_vtu(os.path.join(out, file), x, data, binary)
+            _write_vtu(os.path.join(out, file), *read(prim, code), binary)
             written.append(os.path.join(out, file))
             entries.append((code / per_second, number, name, file))
     pvd = os.path.join(out, f"{stem}.pvd")
