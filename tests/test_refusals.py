@@ -378,8 +378,8 @@ WATER, TANK = g.Box((0.0, 0.0), (0.6, 0.3)), g.Box((0.0, 0.0), (0.6, 0.6))
 
 
 @pytest.mark.parametrize("make, error, message", [
-    case("fluid-not-a-shape", lambda: liquid("water", [TANK], 0.05), "fluid must be a wsph.geometry shape, got str",
-         TypeError),
+    case("fluid-not-a-shape", lambda: liquid("water", [TANK], 0.05),
+         "fluid must be a wsph.geometry shape or wsph.particle_files.FluidPoints, got str", TypeError),
     case("container-not-a-shape", lambda: liquid(WATER, [(0.0, 0.0)], 0.05),
          "containers[0] must be a wsph.geometry shape, got tuple", TypeError),
     case("obstacle-not-a-shape", lambda: liquid(WATER, [TANK], 0.05, obstacles=["rock"]),

@@ -97,12 +97,16 @@ STAGE_GAUGE_HELP = ("a wave gauge at a horizontal position in the stage's units 
 
 
 def _repeatable(f) -> bool:
-    return str(f.type).startswith("Boxes")
+    return str(f.type).startswith(("Boxes", "Paths"))
 
 
 def _flag(f) -> str:
-    """A scene field's option: ``--kebab-name``, in the singular for a repeatable one (``--obstacle``)."""
-    return "--" + (f.name.removesuffix("s") if _repeatable(f) else f.name).replace("_", "-")
+    """A scene field's option: ``--kebab-name``, in the singular for a repeatable one (``--obstacle``,
+    ``--obstacle-mesh``)."""
+    name = f.name
+    if _repeatable(f):
+        name = name[:-2] if name.endswith(("shes", "xes")) else name.removesuffix("s")
+    return "--" + name.replace("_", "-")
 
 
 def _converter(type_name: str, flag: str):
@@ -162,7 +166,7 @@ def _as_typed(message: str, cls) -> str:
 
     for f in scenes.fields(cls):
         if message.startswith(f.name + " ") or message.startswith(f.name + ":"):
-            return "--" + f.name.replace("_", "-") + message[len(f.name):]
+            return _flag(f) + message[len(f.name):]
     return message
 
 

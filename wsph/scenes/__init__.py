@@ -18,6 +18,7 @@ from .floating_body import FloatingBody
 from .gresho import Gresho
 from .hydrostatic import Hydrostatic
 from .kelvin_helmholtz import KelvinHelmholtz
+from .liquid import Liquid
 from .sedov import Sedov
 from .shock_tube import ShockTube, parse_state
 from .taylor_green import TaylorGreen
@@ -26,7 +27,7 @@ from .validate import parse_box, parse_floats
 from .wave_tank import WaveTank
 
 __all__ = ["names", "get", "DEFAULT", "parse_value", "fields", "from_parameters", "field_docs", "option_help",
-           "option_metavar", "Channel", "Cylinder", "DamBreak", "Hydrostatic", "FloatingBody", "WaveTank",
+           "option_metavar", "Channel", "Cylinder", "DamBreak", "Liquid", "Hydrostatic", "FloatingBody", "WaveTank",
            "ShockTube", "Sedov", "Gresho", "KelvinHelmholtz", "TaylorGreen", "UsdScene"]
 
 _REGISTRY = {
@@ -41,6 +42,7 @@ _REGISTRY = {
     "wave-tank": WaveTank,
     "channel": Channel,
     "cylinder": Cylinder,
+    "liquid": Liquid,
 }
 DEFAULT = "dam-break"
 
@@ -101,6 +103,8 @@ def option_help(cls, f) -> str:
             cfg = cls().config()
             return f"{text.rstrip('.')}; {cfg.h_factor:g} with the default kernel {cfg.kernel}"
         return text
+    if "(default" in text:  # the text says what the default is
+        return text
     shown = "none" if f.default == () else f.default
     return f"{text.rstrip('.')} (default {shown})"
 
@@ -112,6 +116,8 @@ def option_metavar(f, cls) -> str | None:
         return "rho,u,p"
     if kind.startswith("Boxes"):
         return "x0,y0[,z0]:x1,y1[,z1]"
+    if kind.startswith("Path"):  # Path, Paths
+        return "FILE"
     if kind.startswith("Floats"):
         form = re.search(r"\(([^()]*,[^()]*)\)", field_docs(cls).get(f.name, ""))
         return form.group(1).replace(" ", "") if form else "x,y[,z]"
@@ -132,6 +138,8 @@ def parse_value(type_name: str, text: str, name: str):
         return parse_floats(text, name)
     if type_name.startswith("Boxes"):  # "box;box;..."
         return tuple(parse_box(part, name) for part in text.split(";") if part)
+    if type_name.startswith("Paths"):  # "file;file;..."
+        return tuple(part for part in text.split(";") if part)
     try:
         if type_name.startswith("int"):
             return int(text)

@@ -22,18 +22,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from .. import eos as _eos
 from .. import kernels as _kernels
 from ..bodies import Bodies, Body
-from ..geometry import SNAP, Shape, body_points, fill_points, format_point, inside, smallest_extent, wall_points
+from ..geometry import SNAP, Box, Shape, body_points, fill_points, format_point, inside, smallest_extent, wall_points
+from ..particle_files import FluidPoints
 from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import hydrostatic_density, layers_for, pad3
+from .validate import Boxes, Path, Paths, check_positive, check_solver_options
 
-__all__ = ["liquid", "LiquidOptions", "check_resolved", "MIN_CELLS_ACROSS", "BODY_SAMPLINGS"]
+__all__ = ["liquid", "Liquid", "LiquidOptions", "check_resolved", "MIN_CELLS_ACROSS", "BODY_SAMPLINGS"]
 
 MIN_CELLS_ACROSS = 3  # a shape must be at least this many spacings across to be resolved
 BODY_SAMPLINGS = ("fitted", "fluid_lattice")  # a body's wall particles: on its own lattice, or on the fluid's
@@ -122,17 +125,36 @@ def _check_bodies(bodies, dim: int, spacing: float, containers, obstacles, label
     return bodies
 
 
-def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float = 1000.0, g: float = 9.81,
-           kernel: str = "wendland_c4", h_factor: float | None = None, alpha: float = 0.1, delta: float = 0.1,
+def _given_points(fluid: FluidPoints, dx: float, holding, keeping_out) -> np.ndarray:
+    """The given particles, each inside every shape of ``holding`` and outside every one of ``keeping_out`` (lists
+    of ``(shape, name)``; :func:`inside`, the samplings' one rule); ``ValueError`` naming the first particle that is
+    not, the shape, and how many are not."""
+    points = fluid.positions
+    for shape, name, held in [(s, n, True) for s, n in holding] + [(s, n, False) for s, n in keeping_out]:
+        wrong = inside(shape.signed_distance(points), dx) != held
+        if np.any(wrong):
+            first = int(np.argmax(wrong))
+            raise ValueError(f"{fluid.source}: {int(np.sum(wrong))} of its {len(points)} particles lie "
+                             f"{'outside' if held else 'inside'} {name}, the first, particle {first}, at "
+                             f"{format_point(points[first])}")
+    return points
+
+
+def liquid(fluid: Shape | FluidPoints, containers, spacing: float | None = None, obstacles=(), rho0: float = 1000.0,
+           g: float = 9.81, kernel: str = "wendland_c4", h_factor: float | None = None, alpha: float = 0.1, delta: float = 0.1,
            c0: float | None = None, c0_factor: float = 10.0, courant: float = 0.4, settle_time: float = 0.0,
            settle_rate: float | None = None, pressure_normalised: bool = True, bodies=(), body_sampling: str = "fitted",
            absorb=None, labels=None, device=None):
     """``(SolverConfig, ParticleState)`` of a liquid ``fluid`` region held by ``containers`` around ``obstacles``.
 
     Args:
-        fluid: the region to fill [m] (2D or 3D; y up).
+        fluid: the region to fill [m] (2D or 3D; y up), or the liquid's particles as
+            :class:`wsph.particle_files.FluidPoints` (generated elsewhere, :func:`wsph.particle_files.read_points`),
+            taken as they are, with their velocities, each standing for ``dx^dim`` of liquid; every one must lie
+            inside the containers and outside the obstacles and bodies.
         containers: shapes that hold the liquid inside (at least one); the liquid fills their common interior.
-        spacing: particle spacing dx [m].
+        spacing: particle spacing dx [m]; None only with ``FluidPoints``, whose own (given, or estimated as the
+            median nearest-neighbour distance) it then is.
         obstacles: shapes the liquid stays out of.
         rho0: rest density [kg/m^dim]; g: gravity [m/s^2] along -y.
         kernel, h_factor: smoothing kernel and ``h = h_factor dx`` (default the kernel's).
@@ -159,15 +181,20 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
 
     Raises:
         ValueError: naming what is wrong, before any particle is built: a shape too small for the spacing, no
-        container, a region that leaves no liquid inside the containers and outside the obstacles, or a body
-        outside a container or overlapping another body or an obstacle.
+        container, a region that leaves no liquid inside the containers and outside the obstacles, given
+        particles outside a container or inside an obstacle or body, or a body outside a container or overlapping
+        another body or an obstacle.
     """
-    if not isinstance(fluid, Shape):
-        raise TypeError(f"fluid must be a wsph.geometry shape, got {type(fluid).__name__}")
+    given = isinstance(fluid, FluidPoints)
+    if not (given or isinstance(fluid, Shape)):
+        raise TypeError(f"fluid must be a wsph.geometry shape or wsph.particle_files.FluidPoints, got "
+                        f"{type(fluid).__name__}")
     dim = fluid.dim
     if dim not in (2, 3):
         raise ValueError(f"the fluid region must be 2D or 3D, got {dim}D")
-    dx = float(spacing)
+    if spacing is None and not given:
+        raise ValueError("spacing must be a positive length [m] (None only with fluid points, which give their own)")
+    dx = fluid.resolved_spacing() if spacing is None else float(spacing)
     if not (math.isfinite(dx) and dx > 0.0):
         raise ValueError(f"spacing must be a positive length [m], got {spacing!r}")
     for name, value in (("rho0", rho0), ("g", g), ("c0_factor", c0_factor)):
@@ -179,13 +206,22 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
     fluid_label = labels.get("fluid", "fluid")
     containers = _check_shapes("containers", containers, dim, dx, labels.get("containers"))
     obstacles = _check_shapes("obstacles", obstacles, dim, dx, labels.get("obstacles"))
-    _check_shapes("fluid", [fluid], dim, dx, [fluid_label])
+    if not given:
+        _check_shapes("fluid", [fluid], dim, dx, [fluid_label])
     if not containers:
         raise ValueError("containers: at least one container must hold the liquid")
     if body_sampling not in BODY_SAMPLINGS:
         raise ValueError(f"body_sampling must be one of {', '.join(BODY_SAMPLINGS)}, got {body_sampling!r}")
     bodies = _check_bodies(bodies, dim, dx, containers, obstacles, labels, body_sampling)
-    points = fill_points(fluid, dx, containers, list(obstacles) + [b.shape for b in bodies])
+    solids = list(obstacles) + [b.shape for b in bodies]
+    if given:
+        names = [labels.get(key) or [f"{key}[{k}]" for k in range(len(shapes))]
+                 for key, shapes in (("containers", containers), ("obstacles", obstacles))]
+        names.append(labels.get("bodies") or [f"body {b.name!r}" for b in bodies])
+        points = _given_points(fluid, dx, list(zip(containers, names[0], strict=True)),
+                               list(zip(solids, names[1] + names[2], strict=True)))
+    else:
+        points = fill_points(fluid, dx, containers, solids)
     if len(points) == 0:
         raise ValueError(f"{fluid_label}: the region holds no liquid inside the containers and outside the obstacles "
                          f"(it spans {format_point(fluid.bounds()[0], '')} .. {format_point(fluid.bounds()[1])})")
@@ -220,7 +256,10 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
     n_walls = len(walls) + sum(len(w) for w in body_walls)
     rho = np.concatenate([rho_fluid, np.full(n_walls, rho0)])
     volume = np.concatenate([np.full(len(points) + len(walls), dx**dim), *body_volumes])
-    state = ParticleState.for_config(cfg, x, np.zeros_like(x), rho * volume, rho, n_fixed=n_walls,
+    v = np.zeros_like(x)
+    if given and fluid.velocities is not None:
+        v[: len(points), :dim] = fluid.velocities
+    state = ParticleState.for_config(cfg, x, v, rho * volume, rho, n_fixed=n_walls,
                                      smoothing_lengths=np.full(len(x), hf * dx), device=device)
     if bodies:
         first = len(points) + len(walls)
@@ -228,3 +267,143 @@ def liquid(fluid: Shape, containers, spacing: float, obstacles=(), rho0: float =
         members = [np.arange(a, b) for a, b in zip(np.concatenate([[first], ends[:-1]]), ends, strict=True)]
         Bodies(bodies, device=state.device).attach(state, members)
     return cfg, state
+
+
+DEFAULT_SPACING = 0.02  # [m] Liquid's spacing where no fluid points give theirs
+DEFAULT_COLUMN = ((0.0, 0.0), (1.0, 2.0))  # [m] Liquid's fluid where none is given: a dam-break column
+DEFAULT_TANK = ((0.0, 0.0), (4.0, 3.0))  # [m] and its tank where no container is given
+
+
+@dataclass(frozen=True)
+class Liquid(LiquidOptions):
+    """Your own liquid problem: water in containers around obstacles, from boxes, mesh files and particle files.
+
+    The liquid fills the fluid boxes and meshes (inside the containers, outside the obstacles), or is the particles
+    of a points file, taken as they are; containers and obstacles are boxes or closed STL, OBJ or PLY meshes
+    (:mod:`wsph.mesh_files`: the closed-surface checks of :class:`~wsph.geometry.TriangleMesh`). Sampled by
+    :func:`liquid`, with gravity along -y. Given none of them, a water column of 1 m x 2 m in a 4 m x 3 m tank.
+
+    Attributes:
+        spacing: particle spacing [m], > 0 (default: a points file's own, its median nearest-neighbour distance;
+            else 0.02).
+        fluids: a box [m] the liquid fills (default: a 1 m x 2 m column at the origin where no fluid mesh or
+            points are given).
+        fluid_meshes: a closed STL, OBJ or PLY file [file units x mesh_scale m] whose inside the liquid fills (3D).
+        fluid_points: a .csv or .npy file of the liquid's particles (wsph.particle_files): positions [m] and
+            optionally velocities [m/s] (default: none, the liquid fills the fluid boxes and meshes).
+        containers: a box [m] that holds the liquid inside (default: a 4 m x 3 m tank at the origin where no
+            container mesh is given).
+        container_meshes: a closed STL, OBJ or PLY file [file units x mesh_scale m] that holds the liquid inside.
+        obstacles: a box [m] that the liquid flows around.
+        obstacle_meshes: a closed STL, OBJ or PLY file [file units x mesh_scale m] that the liquid flows around.
+        c0_factor: c0 = c0_factor x sqrt(2 g H), H the liquid's height [-], > 0.
+        mesh_scale: metres per unit of the mesh files' coordinates [m], > 0 (0.001 for files in millimetres).
+        t_end: end time [s], > 0.
+        settle_time: a damped settling phase at the start [s], >= 0 (0: none).
+    """
+
+    spacing: float | None = None
+    fluids: Boxes = ()
+    fluid_meshes: Paths = ()
+    fluid_points: Path | None = None
+    containers: Boxes = ()
+    container_meshes: Paths = ()
+    obstacles: Boxes = ()
+    obstacle_meshes: Paths = ()
+    mesh_scale: float = 1.0
+    t_end: float = 1.0
+    settle_time: float = 0.0
+
+    def __post_init__(self):
+        check_positive(self, "spacing", "mesh_scale", "t_end", "rho0", "g", "c0_factor")
+        if isinstance(self.settle_time, bool) or not (math.isfinite(self.settle_time) and self.settle_time >= 0.0):
+            raise ValueError(f"settle_time must be >= 0 [s], got {self.settle_time!r}")
+        check_solver_options(self)
+        self._parts  # noqa: B018 - read the files now: every error before any work
+
+    @cached_property
+    def _parts(self) -> dict:
+        """The shapes and particles the options name, with the labels errors call them by."""
+        from ..mesh_files import read_mesh
+        from ..particle_files import read_points
+
+        def boxes(name, values):
+            return [(Box(lo, hi), f"--{name} {format_point(lo, '')}:{format_point(hi, '')}") for lo, hi in values]
+
+        def meshes(name, paths):
+            return [(read_mesh(p, self.mesh_scale, f"--{name}"), f"--{name} {p}") for p in paths]
+
+        given_fluid = self.fluids or self.fluid_meshes or self.fluid_points
+        parts = {
+            "fluids": boxes("fluid", self.fluids if given_fluid else (DEFAULT_COLUMN,))
+            + meshes("fluid-mesh", self.fluid_meshes),
+            "containers": boxes("container", self.containers or (() if self.container_meshes else (DEFAULT_TANK,)))
+            + meshes("container-mesh", self.container_meshes),
+            "obstacles": boxes("obstacle", self.obstacles) + meshes("obstacle-mesh", self.obstacle_meshes),
+            "points": None if self.fluid_points is None else read_points(self.fluid_points, spacing=self.spacing),
+        }
+        dims = {s.dim for key in ("fluids", "containers", "obstacles") for s, _ in parts[key]}
+        dims |= set() if parts["points"] is None else {parts["points"].dim}
+        if len(dims) != 1:
+            raise ValueError(f"fluids, containers and obstacles must all be 2D or all 3D, got {sorted(dims)}D (a mesh "
+                             "file is 3D)")
+        return parts
+
+    @property
+    def dim(self) -> int:
+        p = self._parts
+        return p["points"].dim if p["points"] is not None else p["containers"][0][0].dim
+
+    @property
+    def resolved_spacing(self) -> float:
+        """The spacing [m]: given, a points file's own, or :data:`DEFAULT_SPACING`."""
+        if self.spacing is not None:
+            return float(self.spacing)
+        return self._parts["points"].resolved_spacing() if self._parts["points"] is not None else DEFAULT_SPACING
+
+    def _fluid(self):
+        """The liquid's particles, as :func:`liquid` takes them: the one fluid shape, or the points of them all."""
+        p, dx = self._parts, self.resolved_spacing
+        if len(p["fluids"]) == 1 and p["points"] is None:
+            return p["fluids"][0][0]
+        containers = [s for s, _ in p["containers"]]
+        obstacles = [s for s, _ in p["obstacles"]]
+        sampled = [fill_points(s, dx, containers, obstacles) for s, _ in p["fluids"]]
+        if p["points"] is not None:
+            sampled.append(p["points"].positions)
+        points = np.concatenate(sampled)
+        velocities = None if p["points"] is None or p["points"].velocities is None else np.concatenate(
+            [np.zeros((len(points) - len(p["points"].positions), self.dim)), p["points"].velocities])
+        if p["fluids"]:  # a region's lattice points inside another's (or a given particle's site) once
+            keys = np.round(points / (SNAP * dx)).astype(np.int64)
+            first = np.sort(np.unique(keys, axis=0, return_index=True)[1])
+            points, velocities = points[first], None if velocities is None else velocities[first]
+        source = p["points"].source if p["points"] is not None else "the fluid regions"
+        return FluidPoints(points, velocities, spacing=dx, source=source)
+
+    @property
+    def particles(self) -> int:
+        """An estimate of the fluid particle count (the fluid's bounding volumes / spacing^dim)."""
+        p = self._parts
+        boxes = sum(float(np.prod(np.subtract(*s.bounds()[::-1]))) for s, _ in p["fluids"])
+        return int(boxes / self.resolved_spacing**self.dim) + (0 if p["points"] is None else len(p["points"].positions))
+
+    def build(self, device=None):
+        """The liquid's ``(SolverConfig, ParticleState)`` (:func:`liquid`)."""
+        p = self._parts
+        return liquid(self._fluid(), [s for s, _ in p["containers"]], self.resolved_spacing,
+                      obstacles=[s for s, _ in p["obstacles"]], rho0=self.rho0, g=self.g, kernel=self.kernel,
+                      h_factor=self.h_factor, alpha=self.alpha, delta=self.delta, c0_factor=self.c0_factor,
+                      courant=self.courant, settle_time=self.settle_time,
+                      labels={"fluid": p["fluids"][0][1] if len(p["fluids"]) == 1 and p["points"] is None else
+                              "the fluid", "containers": [n for _, n in p["containers"]],
+                              "obstacles": [n for _, n in p["obstacles"]]}, device=device)
+
+    def config(self) -> SolverConfig:
+        """The solver configuration (its particles built on the CPU to size it)."""
+        return self.build("cpu")[0]
+
+    def probe_domain(self):
+        """The containers' bounds (lo, hi) [m]."""
+        bounds = [s.bounds() for s, _ in self._parts["containers"]]
+        return np.min([b[0] for b in bounds], axis=0), np.max([b[1] for b in bounds], axis=0)

@@ -9,13 +9,16 @@ import numpy as np
 from .. import kernels as _kernels
 from ..solver import RANGES, check_setting
 
-__all__ = ["check_count", "check_positive", "check_flags", "check_solver_options", "Floats", "Boxes", "parse_floats",
-           "parse_box"]
+__all__ = ["check_count", "check_positive", "check_flags", "check_solver_options", "Floats", "Boxes", "Paths", "Path",
+           "parse_floats", "parse_box"]
 
 # annotations of scene fields that the command line parses: ``Floats`` from "a,b[,c]", ``Boxes`` from repeated
-# "x0,y0[,z0]:x1,y1[,z1]" options (a tuple of (lo, hi) corner pairs)
+# "x0,y0[,z0]:x1,y1[,z1]" options (a tuple of (lo, hi) corner pairs), ``Paths`` from repeated FILE options (a tuple
+# of paths), ``Path`` from one FILE option
 Floats = tuple
 Boxes = tuple
+Paths = tuple
+Path = str
 
 
 def parse_floats(text: str, name: str) -> tuple:

@@ -1,0 +1,160 @@
+"""Geometry and particles from files: STL, OBJ and PLY containers and obstacles (wsph.mesh_files), a fluid from a
+points file (wsph.particle_files), through the ``liquid`` scene and its command line."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from wsph import geometry
+from wsph.cli import main
+from wsph.mesh_files import read_mesh
+from wsph.particle_files import FluidPoints, nearest_distances, read_points
+from wsph.scenes.liquid import Liquid, liquid
+from wsph.solver import Solver
+
+TANK = ((0.0, 0.0, 0.0), (0.3, 0.2, 0.16))
+ROCK = ((0.12, 0.0, 0.04), (0.18, 0.06, 0.1))
+WATER = ((0.0, 0.0, 0.0), (0.3, 0.1, 0.16))
+
+
+def quad_obj(path, lo, hi):
+    """A box as an OBJ of six quads (the loader splits them), written by hand."""
+    corners = [(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    faces = "f 1 2 4 3\nf 5 7 8 6\nf 1 5 6 2\nf 3 4 8 7\nf 1 3 7 5\nf 2 6 8 4\n"
+    path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners) + faces)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def meshes(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("meshes")
+    trimesh.creation.box(bounds=TANK).export(folder / "tank.stl")  # binary STL: separate facets, merged on reading
+    trimesh.creation.box(bounds=TANK).export(folder / "tank_ascii.stl", file_type="stl_ascii")
+    trimesh.creation.box(bounds=ROCK).export(folder / "rock.ply")
+    return {"stl": str(folder / "tank.stl"), "ascii": str(folder / "tank_ascii.stl"), "ply": str(folder / "rock.ply"),
+            "obj": quad_obj(folder / "rock.obj", *ROCK), "folder": folder}
+
+
+def still_water(scene, t_end=0.2):
+    cfg, state = scene.build("cpu")
+    solver = Solver(cfg, state)
+    solver.advance_to(t_end)
+    return state
+
+
+@pytest.mark.parametrize("rock", ["obj", "ply"])
+def test_mesh_file_container_and_obstacle_hold_still_water_as_the_shapes_do(meshes, rock):
+    """An STL tank and an OBJ (quads) or PLY obstacle sample exactly the particles of the same boxes (573 fluid,
+    3319 wall particles at 0.02 m), and the water stays still as in them: the same positions after 0.2 s (476
+    steps), its fastest particle at 0.7% of sqrt(g H) (bound 2%)."""
+    shapes = Liquid(fluids=(WATER,), containers=(TANK,), obstacles=(ROCK,), spacing=0.02)
+    files = Liquid(fluids=(WATER,), container_meshes=(meshes["stl"],), obstacle_meshes=(meshes[rock],),
+                   spacing=0.02)
+    (cfg_a, a), (cfg_b, b) = shapes.build("cpu"), files.build("cpu")
+    assert cfg_a == cfg_b
+    for name in ("x", "m", "rho"):
+        np.testing.assert_array_equal(getattr(a, name).numpy(), getattr(b, name).numpy())
+    assert (a.n_active, a.n_fixed) == (573, 3319)
+    a, b = still_water(shapes), still_water(files)
+    np.testing.assert_array_equal(a.x.numpy(), b.x.numpy())
+    assert np.abs(b.v.numpy()).max() < 0.02 * np.sqrt(9.81 * 0.1)
+
+
+def test_read_mesh_formats_and_units(meshes):
+    binary, ascii_ = read_mesh(meshes["stl"]), read_mesh(meshes["ascii"])
+    assert len(binary.points) == 8 and len(binary.faces) == 12  # the facets' 36 corners merged into 8 vertices
+    np.testing.assert_allclose(ascii_.bounds(), binary.bounds())
+    millimetres = read_mesh(meshes["obj"], scale=1000.0)  # a file in km read as metres x 1000
+    np.testing.assert_allclose(millimetres.bounds(), np.array(ROCK) * 1000.0)
+    assert millimetres.signed_distance([[150.0, 30.0, 70.0]])[0] == pytest.approx(-30.0)  # the centre, 30 inside
+
+
+def test_read_mesh_refuses_what_is_not_a_closed_mesh(meshes):
+    folder = meshes["folder"]
+    open_box = folder / "open.obj"
+    open_box.write_text(quad_obj(folder / "tmp.obj", *ROCK) and "".join(
+        (folder / "tmp.obj").read_text().splitlines(keepends=True)[:-1]))  # a face short
+    (folder / "garbage.stl").write_bytes(b"\x00\x01 not a mesh at all")
+    cases = [(open_box, "not closed: 4 edges"), (folder / "missing.stl", "does not exist"),
+             (folder, "must end in one of .stl, .obj, .ply"), (folder / "garbage.stl", "cannot be read|no triangles"),
+             (folder / "box.step", "must end in one of")]
+    for path, message in cases:
+        with pytest.raises(ValueError, match=message) as caught:
+            read_mesh(path, name="--container-mesh")
+        assert str(caught.value).startswith("--container-mesh")
+    with pytest.raises(ValueError, match="scale must be a positive number"):
+        read_mesh(meshes["stl"], scale=0.0)
+
+
+def test_a_fluid_from_a_points_file_is_the_fluid_of_its_region(tmp_path):
+    """Positions written to CSV (with a header, velocities in another column order) and NPY give the particles,
+    masses and densities of the box they sample, the spacing estimated from them exactly 0.02 m; the velocities
+    come with them."""
+    tank, region, dx = geometry.Box((0, 0), (1.0, 0.6)), geometry.Box((0, 0), (0.4, 0.3)), 0.02
+    _, reference = liquid(region, [tank], dx)
+    points = geometry.lattice_points((0, 0), (0.4, 0.3), dx)
+    velocities = np.stack([np.sin(points[:, 0]), np.cos(points[:, 1])], axis=1) * 0.1
+    csv = tmp_path / "points.csv"
+    np.savetxt(csv, np.column_stack([velocities[:, 1], points, velocities[:, 0]]), delimiter=",",
+               header="v,x,y,u", comments="", fmt="%.17g")
+    np.save(tmp_path / "points.npy", points)
+    from_csv, from_npy = read_points(csv), read_points(tmp_path / "points.npy")
+    assert from_csv.dim == from_npy.dim == 2 and from_npy.velocities is None
+    np.testing.assert_array_equal(from_csv.positions, points)
+    np.testing.assert_array_equal(from_csv.velocities, velocities)
+    assert nearest_distances(points).min() == pytest.approx(dx, rel=1e-12)
+    _, given = liquid(from_npy, [tank], dx)
+    for name in ("x", "m", "rho"):
+        np.testing.assert_array_equal(getattr(given, name).numpy(), getattr(reference, name).numpy())
+    _, moving = liquid(from_csv, [tank])  # the spacing estimated: 0.02 to round-off
+    n = len(points)
+    np.testing.assert_allclose(moving.m.numpy(), reference.m.numpy(), rtol=1e-12)
+    np.testing.assert_array_equal(moving.v.numpy()[:n, :2], velocities.astype(np.float32))
+    assert not np.any(moving.v.numpy()[n:])  # the walls at rest
+
+
+def test_points_files_refused_with_the_reason(tmp_path):
+    tank = geometry.Box((0, 0), (1.0, 0.6))
+    bad = {"cols.csv": "1,2,3,4,5\n", "names.csv": "x,y,speed\n1,2,3\n", "half.csv": "x,y,u\n0.1,0.1,1\n",
+           "nan.csv": "0.1,nan\n0.2,0.2\n", "text.csv": "x,y\n0.1,a\n"}
+    for name, text in bad.items():
+        (tmp_path / name).write_text(text)
+    cases = [("cols.csv", "has 5 columns"), ("names.csv", "header must name the columns x, y"),
+             ("half.csv", "velocities need all of u, v"), ("nan.csv", "must be finite"),
+             ("text.csv", "cannot be read as CSV"), ("missing.npy", "does not exist"), ("p.txt", "must end in")]
+    for name, message in cases:
+        with pytest.raises(ValueError, match=message):
+            read_points(tmp_path / name)
+    outside = FluidPoints(np.array([[0.5, 0.3], [1.5, 0.3]]))
+    with pytest.raises(ValueError, match=r"1 of its 2 particles lie outside containers\[0\], the first, particle 1"):
+        liquid(outside, [tank], 0.02)
+    with pytest.raises(ValueError, match=r"lie inside obstacles\[0\]"):
+        liquid(FluidPoints(np.array([[0.5, 0.3]])), [tank], 0.02, obstacles=[geometry.Box((0.4, 0.2), (0.6, 0.4))])
+    with pytest.raises(ValueError, match="spacing must be a positive length"):
+        liquid(geometry.Box((0, 0), (0.4, 0.3)), [tank])
+
+
+def test_liquid_command_line_from_files(meshes, tmp_path, capsys):
+    """``wsph run liquid`` with a mesh container, a mesh obstacle and a points file runs, and records the files;
+    a bad file is refused in one line naming the option before anything is written."""
+    points = geometry.lattice_points(*WATER, 0.02)
+    points = points[~(geometry.Box(*ROCK).signed_distance(points) < 0)]
+    np.save(tmp_path / "water.npy", points)
+    out = tmp_path / "run" / "liquid.usdc"
+    args = ["run", "liquid", "--container-mesh", meshes["stl"], "--obstacle-mesh", meshes["obj"], "--fluid-points",
+            str(tmp_path / "water.npy"), "--t-end", "0.01", "--out", str(out)]
+    assert main(args) == 0
+    assert "573 particles" in capsys.readouterr().out
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(out))
+    meta = dict(stage.GetRootLayer().customLayerData)["wsph"]["parameters"]
+    assert meta["container_meshes"] == meshes["stl"] and meta["fluid_points"].endswith("water.npy")
+    bad = tmp_path / "bad"
+    assert main(["run", "liquid", "--container-mesh", str(tmp_path / "nope.stl"), "--out", str(bad / "x.usdc")]) == 2
+    err = capsys.readouterr().err
+    assert "error: --container-mesh" in err and "does not exist" in err and len(err.strip().splitlines()) == 1
+    assert not bad.exists()
+    assert main(["run", "liquid", "--container-mesh", meshes["stl"], "--fluid", "0,0:1,1", "--out",
+                 str(bad / "x.usdc")]) == 2
+    assert "all be 2D or all 3D" in capsys.readouterr().err
