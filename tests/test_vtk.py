@@ -2,6 +2,8 @@
 and compared with the stage, field by field, bit for bit."""
 
 import os
+import sys
+from pathlib import Path
 from xml.etree import ElementTree
 
 import meshio
@@ -234,3 +236,17 @@ def test_refusals_name_the_argument_and_write_nothing(tank, tmp_path):
     with pytest.raises(ValueError, match=r"frames: each must be a frame index from 0 to 3 .* got 4"):
         export_vtk(usd, out, frames=[0, 4])
     assert not out.exists()
+
+
+def test_the_cost_benchmark_runs(tmp_path):
+    """benchmarks/vtk_export.py at a tiny size (the figures of docs/guide/paraview.md come from it at 3200 and 20000
+    particles): a row per stage with its time and size per frame."""
+    bench = Path(__file__).resolve().parent.parent / "benchmarks"
+    sys.path.insert(0, str(bench))
+    try:
+        import vtk_export
+    finally:
+        sys.path.remove(str(bench))
+    row = vtk_export.measure(400, 2, 1, str(tmp_path))
+    assert row["frames"] == 2 and row["particles"] >= 200 and row["walls"] > 0
+    assert row["ms_per_frame"] > 0 and row["mb_per_frame"] > 0
