@@ -68,7 +68,7 @@ def test_surface_of_a_dam_break_in_value_clips(tmp_path, monkeypatch):
     """A 3D dam break of 2000 particles to 0.02 s at 250 frames/s through ``run_scene(surface=True)``: the 6
     frames in chunks of 2 hold ``/World/surface`` in the chunk layers (none in the root), resolved through the
     value clips at every frame's time code, a closed mesh each frame; ``single_file`` flattens it into one layer
-    with the same meshes."""
+    with the same meshes (their volumes to 1e-6)."""
     monkeypatch.setattr(simulation_module, "FRAMES_PER_CHUNK", 2)
     scene = scenes.get("dam-break")(dim=3, particles=2000, t_end=0.02)
     meshes = {}
@@ -93,15 +93,41 @@ def test_surface_of_a_dam_break_in_value_clips(tmp_path, monkeypatch):
         else:
             assert len(os.listdir(tmp_path / "dam0.frames")) == 3 and not in_root
             assert len(Usd.ClipsAPI(stage.GetPrimAtPath(SURFACE)).GetClipAssetPaths()) == 3
-    for (p0, t0, _), (p1, t1, _) in zip(meshes[False], meshes[True], strict=True):
-        assert np.array_equal(p0, p1) and np.array_equal(t0, t1)
+    for (p0, t0, _), (p1, t1, _) in zip(meshes[False], meshes[True], strict=True):  # (two runs: to round-off)
+        assert enclosed_volume(p1, t1) == pytest.approx(enclosed_volume(p0, t0), rel=1e-6)
 
 
-def test_surface_refused_on_a_2d_scene(tmp_path):
-    """A 2D scene has no surface mesh: ``surface`` refused with a ValueError naming it, before a file is made."""
+def test_surface_continues_on_a_restart(tmp_path, monkeypatch):
+    """A run restarted from its checkpoint at 0.016 s continues the stage's surface: every frame's mesh encloses the
+    uninterrupted run's volume to 1e-6 (the same radius, from the masses and rho0, not from the state at the
+    restart; with the radius from the restart's densities the last frame's volume differed by 1.7e-5). Not bit for
+    bit: splashsurf's normals differ in their round-off (1e-7) from one call to the next on the same particles."""
+    monkeypatch.setattr(simulation_module, "FRAMES_PER_CHUNK", 2)
+
+    def run(out, **options):
+        scene = scenes.get("dam-break")(dim=3, particles=2000, t_end=0.02)
+        return run_scene(scene, "dam-break", out=out, fps=250.0, progress=False, surface=True, **options)
+
+    run(tmp_path / "whole.usdc")
+    run(tmp_path / "again.usdc", checkpoint_every=0.008)
+    run(tmp_path / "again.usdc", restart=tmp_path / "again.checkpoint.npz")
+    whole, again = (Usd.Stage.Open(str(tmp_path / f"{name}.usdc")) for name in ("whole", "again"))
+    codes = UsdGeom.Mesh(whole.GetPrimAtPath(SURFACE)).GetPointsAttr().GetTimeSamples()
+    assert codes == UsdGeom.Mesh(again.GetPrimAtPath(SURFACE)).GetPointsAttr().GetTimeSamples() == [0, 1, 2, 3, 4, 5]
+    for code in codes:
+        (p0, t0, _), (p1, t1, _) = mesh_at(whole, code), mesh_at(again, code)
+        assert enclosed_volume(p1, t1) == pytest.approx(enclosed_volume(p0, t0), rel=1e-6)
+
+
+def test_surface_refused_on_a_2d_scene_or_a_gas(tmp_path):
+    """A 2D scene has no surface mesh, nor a gas a free surface: ``surface`` refused with a ValueError naming it,
+    before a file is made."""
     scene = scenes.get("dam-break")(dim=2, particles=200, t_end=0.01)
     with pytest.raises(ValueError, match="surface: a surface mesh needs a 3-D scene, this one is 2-D"):
         run_scene(scene, "dam-break", out=tmp_path / "dam.usdc", progress=False, surface=True)
+    with pytest.raises(ValueError, match="surface: a free surface is a liquid's"):
+        run_scene(scenes.get("sedov")(dim=3, particles=1000, t_end=0.01), "sedov", out=tmp_path / "sedov.usdc",
+                  progress=False, surface=True)
     assert not os.listdir(tmp_path)
     with pytest.raises(ValueError, match="surface must be None, True or a wsph.surface.SurfaceReconstruction"):
         run_scene(scenes.get("dam-break")(dim=3, particles=500, t_end=0.01), "dam-break", out=tmp_path / "d.usdc",

@@ -64,9 +64,10 @@ class StageWriter:
             ``t`` [s] (a run restarted from a checkpoint, :class:`wsph.usd.UsdWriter`'s ``resume``), or None.
         surface: reconstruct the free surface every frame (3D scenes only; needs pysplashsurf, ``pip install
             'wsph[surface]'``): True for :class:`wsph.surface.SurfaceReconstruction`'s defaults, or one of them
-            with parameters of its own; its ``particle_radius`` None is set to half the fluid's particle spacing,
-            ``0.5 (m / rho)^(1/3)`` [m] (the median over the fluid as the writer is made). None or False: no surface.
-            Refused (ValueError, ImportError where pysplashsurf is missing) before the file is made.
+            with parameters of its own; its ``particle_radius`` None is set to half the fluid's particle spacing at
+            rest, ``0.5 (m / rho0)^(1/3)`` [m] (the median over the fluid; the same on a restart). None or False: no
+            surface. Refused (ValueError: not 3D, or a gas; ImportError where pysplashsurf is missing) before the
+            file is made.
 
     Attributes:
         solver, probes: as given.
@@ -108,13 +109,14 @@ class StageWriter:
 
     def _reconstruction(self, surface):
         """``surface`` checked and made a :class:`~wsph.surface.SurfaceReconstruction` with its radius, or None."""
-        surface = as_reconstruction(surface, self.solver.config.dim)
-        if surface is not None and surface.particle_radius is None:
+        cfg = self.solver.config
+        surface = as_reconstruction(surface, cfg.dim, cfg.eos.rho0)
+        if surface is not None and surface.particle_radius is None:  # (the same on a restart: m and rho0 are)
             state = self.solver.state
             idx = self._members("fluid")
             if not len(idx):  # no fluid yet (an inflow that fills the tank): the spacing of every particle
                 idx = np.arange(state.n)
-            spacing = (state.m.numpy()[idx] / state.rho.numpy()[idx]) ** (1.0 / 3.0)
+            spacing = (state.m.numpy()[idx] / cfg.eos.rho0) ** (1.0 / 3.0)
             surface = dataclasses.replace(surface, particle_radius=0.5 * float(np.median(spacing)))
         return surface
 

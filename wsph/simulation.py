@@ -295,7 +295,8 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     ``surface``: with ``out``, a ``/World/surface`` Mesh of the liquid's free surface every frame, reconstructed
     from the fluid's particles (:class:`wsph.frames.StageWriter`'s ``surface``: True for
     :class:`wsph.surface.SurfaceReconstruction`'s defaults, or one of them); 3D scenes only, and it needs
-    pysplashsurf: refused (ValueError, ImportError) on every rank before anything is written. None: none.
+    pysplashsurf: refused (ValueError, ImportError) on every rank before anything is written; a restart's surface
+    equals the uninterrupted run's to round-off, not bit for bit (:mod:`wsph.surface`). None: none.
     """
     if probe_fit not in PROBE_FITS:
         raise ValueError(f"probe_fit must be one of {', '.join(PROBE_FITS)}, got {probe_fit!r}")
@@ -326,7 +327,7 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
         if lead and fell_back and checkpoint and os.path.abspath(restart) == os.path.abspath(checkpoint):
             os.replace(restart, f"{restart}.broken")  # the next checkpoint keeps the good one before it
     cfg, state = scene.build(device) if built is None else built
-    as_reconstruction(surface, cfg.dim)  # refused on every rank alike (the StageWriter sets its radius)
+    as_reconstruction(surface, cfg.dim, cfg.eos.rho0)  # refused on every rank alike (the StageWriter sets its radius)
     probes = None
     if comm is not None:
         from .distributed import DistributedRun, distributed_config

@@ -20,6 +20,10 @@ fluids", Proc. Vision, Modeling, and Visualization (VMV)), an optional dependenc
 ``l``, ``cube_size`` and the radius ``r`` enter only as lengths: the particle volume splashsurf computes from ``r``
 cancels in ``m_j / rho_j``, so ``r`` sets the length scale of the two others (both are given in multiples of it,
 as splashsurf's command line takes them).
+
+Reproducibility: the same particles give the same surface to round-off, not bit for bit (the normals' last bits,
+1e-7, and at times the order of the vertices differ from one call to the next), so a restarted run's surface
+equals the uninterrupted run's to round-off while its particles are equal bit for bit.
 """
 
 from __future__ import annotations
@@ -133,9 +137,10 @@ class SurfaceReconstruction:
         return Surface(vertices, triangles, normals)
 
 
-def as_reconstruction(surface, dim: int) -> SurfaceReconstruction | None:
-    """A run's ``surface`` option checked for a scene of ``dim`` dimensions: None or False gives None, True the
-    defaults, a :class:`SurfaceReconstruction` itself. ValueError for anything else or a scene that is not 3-D;
+def as_reconstruction(surface, dim: int, rho0: float) -> SurfaceReconstruction | None:
+    """A run's ``surface`` option checked for a scene of ``dim`` dimensions whose equation of state has the rest
+    density ``rho0`` [kg/m^3]: None or False gives None, True the defaults, a :class:`SurfaceReconstruction`
+    itself. ValueError for anything else, a scene that is not 3-D or a gas (``rho0`` 0: no free surface);
     ImportError (:data:`MISSING`) where pysplashsurf is not installed."""
     if surface is None or surface is False:
         return None
@@ -146,6 +151,8 @@ def as_reconstruction(surface, dim: int) -> SurfaceReconstruction | None:
     if dim != 3:
         raise ValueError(f"surface: a surface mesh needs a 3-D scene, this one is {dim}-D (its particles have no "
                          "surface mesh to render)")
+    if not rho0 > 0.0:
+        raise ValueError("surface: a free surface is a liquid's, and this scene's fluid is a gas (no rest density)")
     require_pysplashsurf()
     return surface
 
