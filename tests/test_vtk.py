@@ -250,3 +250,5 @@ def test_the_cost_benchmark_runs(tmp_path):
     row = vtk_export.measure(400, 2, 1, str(tmp_path))
     assert row["frames"] == 2 and row["particles"] >= 200 and row["walls"] > 0
     assert row["ms_per_frame"] > 0 and row["mb_per_frame"] > 0
+    row = vtk_export.memory(500, 12, str(tmp_path))  # 2 chunk layers
+    assert row["frames"] == 12 and row["chunk_mb"] > 0 and row["last_frame_mb"] > 0

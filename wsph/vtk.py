@@ -44,7 +44,7 @@ import meshio
 import numpy as np
 from pxr import Usd, UsdGeom
 
-__all__ = ["export_vtk"]
+__all__ = ["export_vtk", "check_vtk_dir"]
 
 
 def _open(usd_path):
@@ -62,9 +62,10 @@ def _open(usd_path):
     return stage, UsdGeom.Points(prim)
 
 
-def _check_out_dir(out_dir) -> str:
-    """``out_dir`` as str: an existing writable folder, or one that can be made (its nearest existing ancestor a
-    writable folder); a ``ValueError`` naming ``out_dir`` otherwise."""
+def check_vtk_dir(out_dir) -> str:
+    """``out_dir`` as an absolute path (str) where it is an existing writable folder or one that can be made (its
+    nearest existing ancestor a writable folder; :func:`export_vtk` makes it); a ``ValueError`` naming ``out_dir``
+    otherwise. For a caller that refuses a bad folder before a run whose stage it will export."""
     out = os.path.abspath(os.fspath(out_dir))
     existing = out
     while not os.path.exists(existing):
@@ -197,7 +198,7 @@ def export_vtk(usd_path, out_dir, frames=None, binary=True) -> list[str]:
     if not codes:
         raise ValueError(f"usd_path: {os.fspath(usd_path)!r} holds no frames (its fluid points have no time samples)")
     chosen = _frames(frames, len(codes))
-    out = _check_out_dir(out_dir)
+    out = check_vtk_dir(out_dir)
     parts = _parts(stage, fluid)
     os.makedirs(out, exist_ok=True)
     stem = os.path.splitext(os.path.basename(os.fspath(usd_path)))[0]
