@@ -86,6 +86,18 @@ def test_each_frame_of_each_part_is_the_stages(tank):
     assert np.ptp(meshio.read(out / "tank_fluid_000003.vtu").point_data["velocity"]) > 0.0
 
 
+def test_a_gas_carries_its_energy_and_temperature(tmp_path):
+    """A shock tube (energy equation): the fluid's .vtu holds internalEnergy [J/kg] and temperature [K] besides the
+    liquid's fields, each equal to the stage's."""
+    usd = tmp_path / "st.usdc"
+    run_scene(scenes.get("shock-tube")(particles=200, t_end=0.02), "shock-tube", out=str(usd), fps=FPS,
+              progress=False)
+    export_vtk(usd, tmp_path)
+    fields = set(meshio.read(tmp_path / "st_fluid_000002.vtu").point_data)
+    assert fields == {"velocity", "density", "pressure", "mass", "id", "width", "internalEnergy", "temperature"}
+    assert_part_equals_stage(tmp_path / "st_fluid_000002.vtu", Usd.Stage.Open(str(usd)), "/World/fluid", 2.0)
+
+
 def test_a_chosen_frame_in_ascii(tank, tmp_path):
     """frames=[2], binary=False: one frame's files, ASCII, equal to the stage's (11 significant digits carry a
     float32 exactly); the .pvd lists that frame alone."""
@@ -215,7 +227,7 @@ def test_value_clip_chunks_of_a_varying_count(tmp_path):
         assert np.array_equal(mesh.point_data["mass"], frame["m"])
 
 
-def test_refusals_name_the_argument_and_write_nothing(tank, tmp_path):
+def test_refusals_name_the_argument_and_write_nothing(tank, tmp_path, monkeypatch):
     usd, _, _ = tank
     out = tmp_path / "new"
     with pytest.raises(ValueError, match="usd_path: no file at"):
@@ -235,6 +247,9 @@ def test_refusals_name_the_argument_and_write_nothing(tank, tmp_path):
         export_vtk(usd, tmp_path / "file" / "below")
     with pytest.raises(ValueError, match=r"frames: each must be a frame index from 0 to 3 .* got 4"):
         export_vtk(usd, out, frames=[0, 4])
+    monkeypatch.setattr(os, "access", lambda path, mode: False)  # a folder this user cannot write (even as root)
+    with pytest.raises(ValueError, match="out_dir: .* is not writable"):
+        export_vtk(usd, out)
     assert not out.exists()
 
 
