@@ -159,28 +159,30 @@ def test_a_turned_body(tmp_path):
 
 
 def test_a_surface_mesh(tmp_path):
-    """A /World/surface Mesh of 2 triangles and a quad with normals, changing between 2 frames: its part holds the
-    vertices, the faces as triangle and quad cells and the normals of each frame, as the stage holds them."""
+    """A /World/surface Mesh of 2 triangles, a quad and a pentagon with normals, its vertices and faces changing
+    between 2 frames: its part holds the vertices, the faces as triangle, quad and polygon cells and the normals of
+    each frame, as the stage holds them."""
     writer = UsdWriter(tmp_path / "s.usda", 10.0, np.ones(1))
     mesh = UsdGeom.Mesh.Define(writer.stage, "/World/surface")
-    faces = []
+    frames = []
     for k in range(2):
         writer.write_frame(k / 10.0, np.zeros((1, 3)), np.zeros((1, 3)), np.ones(1))
         x = np.random.default_rng(k).random((6, 3), dtype=np.float32)
+        indices = (np.array([0, 1, 2, 1, 2, 3, 4, 3, 4, 5, 0, 1, 2, 3, 4]) + k) % 6
         mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(x), float(k))
-        mesh.GetFaceVertexCountsAttr().Set([3, 4, 3], float(k))
-        mesh.GetFaceVertexIndicesAttr().Set([0, 1, 2, 1, 2, 3, 4, 3, 4, 5][::1 - 2 * k], float(k))
+        mesh.GetFaceVertexCountsAttr().Set([3, 4, 3, 5], float(k))
+        mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(indices.astype(np.int32)), float(k))
         mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(x[::-1].copy()), float(k))
-        faces.append(x)
+        frames.append((x, indices))
     writer.close()
     export_vtk(tmp_path / "s.usda", tmp_path)
     assert [name for _, _, name, _ in collection(tmp_path / "s.pvd")] == ["fluid", "surface"] * 2
-    for k, x in enumerate(faces):
+    for k, (x, indices) in enumerate(frames):
         read = meshio.read(tmp_path / f"s_surface_{k:06d}.vtu")
-        indices = np.array([0, 1, 2, 1, 2, 3, 4, 3, 4, 5][::1 - 2 * k])
         assert np.array_equal(read.points, x) and np.array_equal(read.point_data["normal"], x[::-1])
         assert {c.type: c.data.tolist() for c in read.cells} == {
-            "triangle": [indices[:3].tolist(), indices[7:].tolist()], "quad": [indices[3:7].tolist()]}
+            "triangle": [indices[:3].tolist(), indices[7:10].tolist()], "quad": [indices[3:7].tolist()],
+            "polygon": [indices[10:].tolist()]}
 
 
 def test_a_channels_changing_count(tmp_path):

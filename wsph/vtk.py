@@ -137,7 +137,7 @@ def _prim_at(stage, path: str, schema=UsdGeom.Points):
     return schema(prim) if prim.IsValid() and prim.IsA(schema) else None
 
 
-def _parts(stage, fluid) -> list[tuple[str, object, UsdGeom.Points]]:
+def _parts(stage, fluid) -> list[tuple]:
     """(name, reader, prim) for each part the stage holds, in the collection's order; ``reader(prim, code)`` gives
     its points, point data and cells at a time code."""
     boundary, probes = _prim_at(stage, "/World/boundary"), _prim_at(stage, "/World/probes")
