@@ -157,3 +157,26 @@ def test_surface_without_pysplashsurf(tmp_path, monkeypatch):
 def test_reconstruction_parameters_refused(field, value, message):
     with pytest.raises(ValueError, match=message):
         SurfaceReconstruction(**{field: value})
+
+
+def test_usd_writer_refuses_a_bad_surface_frame_and_writes_nothing(tmp_path):
+    """UsdWriter's own ``surface``: a frame without its mesh, with a triangle past the vertices or normals of the
+    wrong shape is refused (ValueError naming it) and leaves no sample; a good one is written as given."""
+    from wsph.usd import UsdWriter
+
+    x = np.zeros((2, 3), np.float32)
+    writer = UsdWriter(tmp_path / "w.usdc", 10.0, np.ones(2), surface=True, surface_normals=True)
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], np.float32)
+    triangles = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    normals = vertices - 0.25
+    for surface, message in ((None, "pass surface="), ((vertices, triangles + 1, normals), "must index the 4"),
+                             ((vertices, triangles, normals[:3]), r"normals must have shape \(4, 3\)"),
+                             ((vertices, triangles, None), "normals must be given with every frame")):
+        with pytest.raises(ValueError, match=message):
+            writer.write_frame(0.0, x, x, np.ones(2), surface=surface)
+    assert writer.frames == 0
+    writer.write_frame(0.0, x, x, np.ones(2), surface=(vertices, triangles, normals))
+    writer.close()
+    points, tri, got = mesh_at(Usd.Stage.Open(str(tmp_path / "w.usdc")), 0.0)
+    assert np.array_equal(points, vertices) and np.array_equal(tri, triangles) and np.allclose(got, normals)
+    assert enclosed_volume(points, tri) == pytest.approx(1.0 / 6.0)
