@@ -185,6 +185,26 @@ def test_a_surface_mesh(tmp_path):
             "polygon": [indices[10:].tolist()]}
 
 
+def test_a_runs_reconstructed_surface(tmp_path):
+    """A 3D dam break run with its free surface (run_scene's surface=True, pysplashsurf): the surface part of each
+    frame holds the stage's vertices, triangles and normals exactly, after the fluid and the walls."""
+    pytest.importorskip("pysplashsurf")
+    usd = tmp_path / "d3.usdc"
+    run_scene(scenes.get("dam-break")(dim=3, particles=2000, t_end=0.02), "dam-break", out=str(usd), fps=FPS,
+              progress=False, surface=True)
+    export_vtk(usd, tmp_path)
+    assert [(part, name) for _, part, name, _ in collection(tmp_path / "d3.pvd")[:3]] == [
+        (0, "fluid"), (1, "boundary"), (2, "surface")]
+    stage = Usd.Stage.Open(str(usd))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/surface"))
+    for k, code in enumerate((0.0, 1.0, 2.0)):
+        read = meshio.read(tmp_path / f"d3_surface_{k:06d}.vtu")
+        assert len(read.points) > 1000 and [c.type for c in read.cells] == ["triangle"]
+        assert np.array_equal(read.points, np.array(mesh.GetPointsAttr().Get(code)))
+        assert np.array_equal(read.cells[0].data.ravel(), np.array(mesh.GetFaceVertexIndicesAttr().Get(code)))
+        assert np.array_equal(read.point_data["normal"], np.array(mesh.GetNormalsAttr().Get(code)))
+
+
 def test_a_channels_changing_count(tmp_path):
     """An open channel (11 frames at 25 per second): each frame's fluid .vtu holds that frame's live particles,
     their ids and masses (time-sampled in the stage), and the count changes between frames."""
