@@ -159,14 +159,18 @@ def _measures(args, scene) -> list:
     return measures
 
 
-def _as_typed(message: str, cls) -> str:
+def _as_typed(message: str, cls, sources=None) -> str:
     """A scene's error in the words of the command line: a message that starts with an option's Python name
-    (``t_end must be ...``) starts with the option (``--t-end must be ...``)."""
+    (``t_end must be ...``) starts with the option (``--t-end must be ...``), or with the stage attribute that gave
+    it (``/wsph.wsph:t_end must be ...``; ``sources`` as ``args.option_sources``)."""
     from . import scenes
 
     for f in scenes.fields(cls):
         if message.startswith(f.name + " ") or message.startswith(f.name + ":"):
-            return _flag(f) + message[len(f.name):]
+            source = (sources or {}).get(f.name, "default")
+            given = ("--" + f.name.replace("_", "-") if source in ("command line", "default")
+                     else f"{source}.wsph:{f.name}")
+            return given + message[len(f.name):]
     return message
 
 
@@ -181,7 +185,10 @@ def _scene_and_threads(args):
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     try:
-        scene = cls(**_scene_kwargs(args, cls))
+        kwargs = _scene_kwargs(args, cls)
+        if args.command == "run":
+            kwargs = _with_stage_options(args, cls, kwargs)
+        scene = cls(**kwargs)
         if args.threads is not None:
             parallel.set_num_threads(args.threads)
         devices = [str(d) for d in wp.get_devices()]
@@ -190,8 +197,43 @@ def _scene_and_threads(args):
         if args.device not in devices:
             raise ValueError(f"--device must be one of {', '.join(devices)}, got {args.device!r}")
     except (ValueError, TypeError) as exc:
-        raise UsageError(_as_typed(str(exc), cls)) from None
+        raise UsageError(_as_typed(str(exc), cls, getattr(args, "option_sources", None))) from None
     return scene
+
+
+# ``wsph run``'s own options that a USD stage may carry too (wsph.scenes.usd_scene.RUN_OPTIONS), with their defaults
+RUN_DEFAULTS = {"fps": 50.0, "probe_fit": "shepard", "probe_every_step": False, "single_file": False,
+                "surface": False}
+
+
+def _with_stage_options(args, cls, given: dict) -> dict:
+    """The scene's options: those given on the command line, then a USD stage's own (``wsph:NAME`` attributes,
+    :func:`wsph.scenes.usd_scene.stage_options`), then the defaults; sets ``wsph run``'s own options the same way
+    (:data:`RUN_DEFAULTS`) and ``args.option_sources``, where each came from."""
+    from . import scenes
+    from .scenes.usd_scene import stage_options
+
+    staged = stage_options(args.scene) if cls is scenes.UsdScene else {}
+    sources = {}
+    kwargs = dict(given)
+    for f in scenes.fields(cls):
+        if f.name in given:
+            sources[f.name] = "command line"
+        elif f.name in staged:
+            kwargs[f.name], sources[f.name] = staged[f.name]
+        else:
+            sources[f.name] = "default"
+    for name, default in RUN_DEFAULTS.items():
+        if getattr(args, name, None) is not None:
+            sources[name] = "command line"
+        elif name in staged:
+            setattr(args, name, staged[name][0])
+            sources[name] = staged[name][1]
+        else:
+            setattr(args, name, default)
+            sources[name] = "default"
+    args.option_sources = sources
+    return kwargs
 
 
 def _built(scene, args):
@@ -201,7 +243,7 @@ def _built(scene, args):
     try:
         return scene.build(args.device)
     except ValueError as exc:
-        raise UsageError(_as_typed(str(exc), type(scene))) from None
+        raise UsageError(_as_typed(str(exc), type(scene), getattr(args, "option_sources", None))) from None
 
 
 def _output(args) -> str:
@@ -302,6 +344,13 @@ def _cmd_run(args) -> int:
             raise ValueError(f"--fps must be positive and finite, got {args.fps}")
         if not args.progress_every >= 0:
             raise ValueError(f"--progress-every must be >= 0 [s], got {args.progress_every}")
+        if args.vtk is not None:
+            from .vtk import check_vtk_dir
+
+            try:
+                check_vtk_dir(args.vtk)
+            except ValueError as exc:
+                raise ValueError(str(exc).replace("out_dir: ", "--vtk ", 1)) from None
         if args.checkpoint_every is not None and not (math.isfinite(args.checkpoint_every)
                                                       and args.checkpoint_every > 0):
             raise ValueError(f"--checkpoint-every must be a positive, finite time [s], got {args.checkpoint_every}")
@@ -324,12 +373,12 @@ def _cmd_run(args) -> int:
     try:
         result = run_scene(scene, args.scene, out=out, fps=args.fps, device=args.device,
                            interrupt_between_steps=comm is None, measures=measures,
-                           probe_fit=getattr(args, "probe_fit", "shepard"),
-                           probes_every_step=getattr(args, "probe_every_step", False),
-                           single_file=getattr(args, "single_file", False), built=built,
+                           probe_fit=args.probe_fit, probes_every_step=args.probe_every_step,
+                           single_file=args.single_file, built=built, surface=True if args.surface else None,
                            progress_every=args.progress_every or None, comm=comm,
                            checkpoint_every=args.checkpoint_every, restart=args.restart,
-                           extra_metadata={"command": _command(args.argv, out)})
+                           extra_metadata={"command": _command(args.argv, out),
+                                           "option_sources": args.option_sources})
     except CheckpointError as exc:  # refused on every rank alike, before any step
         if lead:
             print(f"wsph run: error: {exc}", file=sys.stderr)
@@ -348,12 +397,30 @@ def _cmd_run(args) -> int:
     chunks = os.path.splitext(out)[0] + ".frames"
     layers = f" (and its chunk layers in {chunks}{os.sep})" if os.path.isdir(chunks) else ""
     print(f"wrote {out}{layers}: {result.frames} frames; {result.summary()}")
+    if args.vtk is not None:
+        _export_vtk(out, args.vtk)
     if result.probes_csv:
         print(f"wrote {result.probes_csv}: {', '.join(result.probes.names)} at {len(result.probes.times)} times")
     if result.bodies_csv:
         names = ", ".join(result.bodies.bodies.names)
         print(f"wrote {result.bodies_csv}: the pose, velocity, force and torque of {names} at "
               f"{len(result.bodies.times)} times")
+    return 0
+
+
+def _export_vtk(stage: str, folder: str) -> None:
+    """``stage`` as VTK files and a .pvd collection in ``folder`` (:func:`wsph.vtk.export_vtk`), said in one line."""
+    from .vtk import export_vtk
+
+    written = export_vtk(stage, folder)
+    print(f"wrote {written[-1]}: {len(written) - 1} VTK files for ParaView")
+
+
+def _cmd_export(args) -> int:
+    try:
+        _export_vtk(args.file, args.vtk)  # every check before any file is written
+    except ValueError as exc:
+        raise UsageError(str(exc).replace("usd_path: ", "FILE ", 1).replace("out_dir: ", "--vtk ", 1)) from None
     return 0
 
 
@@ -447,10 +514,11 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a scene and write its frames to USD",
                        description="Run a scene; `wsph run SCENE --help` lists that scene's own options.")
     p.add_argument("scene", nargs="?", default=scenes.DEFAULT, help=f"scene name (default {scenes.DEFAULT})")
-    p.add_argument("--fps", type=float, default=50.0, help="frames per second of simulation time (default 50)")
+    p.add_argument("--fps", type=float, help="frames per second of simulation time (default 50, or a USD scene's "
+                   "wsph:fps)")
     p.add_argument("--out", help="output .usdc/.usda/.usd, its folder made if missing (default SCENE.usdc in the "
                    "current folder; for a USD scene STEM.usdc, or STEM.out.usdc where that is the scene file)")
-    p.add_argument("--single-file", action="store_true",
+    p.add_argument("--single-file", action="store_true", default=None,
                    help="end with one flattened file holding every frame (no chunk folder; for readers that "
                         "ignore value clips)")
     p.add_argument("--threads", type=int, help="CPU threads for every launch (default: each launch on as many "
@@ -470,6 +538,11 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
                         "after the checkpoint's frame, every later "
                         "frame as the uninterrupted run's, on any number of threads (and of ranks, for a run split "
                         "over ranks)")
+    p.add_argument("--vtk", metavar="DIR", help="after the run, write it as VTK files and a .pvd collection in DIR "
+                   "for ParaView (as wsph export does), the folder made if missing")
+    p.add_argument("--surface", action="store_true", default=None,
+                   help="add the liquid's free surface as a mesh (/World/surface) to every frame, reconstructed from "
+                        "the fluid particles by splashsurf (3D scenes; pip install 'wsph[surface]')")
     _add_scene_options(p, scene_name)
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("bench", help="time a scene's steps and report throughput",
@@ -490,6 +563,13 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
                    "place of its rows in OUT_DIR's speed_accuracy.csv; every chart is drawn again")
     p.add_argument("--out-dir", default="assets", help="output folder (default assets)")
     p.set_defaults(func=_cmd_chart)
+    p = sub.add_parser("export", help="write a wsph USD file as VTK files and a .pvd collection for ParaView",
+                       description="Write every frame of a wsph USD file as VTK files (one .vtu per part and frame: "
+                                   "fluid, walls, bodies, surface, probes) and a .pvd collection of them at the "
+                                   "simulation times [s], for ParaView (File > Open STEM.pvd).")
+    p.add_argument("file", help="a .usd/.usdc/.usda written by wsph run")
+    p.add_argument("--vtk", required=True, metavar="DIR", help="the folder for the files, made if missing")
+    p.set_defaults(func=_cmd_export)
     p = sub.add_parser("view", help="draw a frame (PNG) or every frame (GIF/MP4) of a wsph USD file")
     p.add_argument("file", help="a .usd/.usdc/.usda written by wsph run")
     p.add_argument("--frame", type=int, help="frame number (default: the last)")
@@ -528,8 +608,8 @@ def _add_scene_options(p, scene_name, measures: bool = True):
         if not staged:
             group.add_argument("--sensor", dest="measures", action="append", type=lambda t: ("sensor", t),
                                metavar=SENSOR_FORM, help=SENSOR_HELP)
-        group.add_argument("--probe-fit", choices=PROBE_FITS, default="shepard", help=PROBE_FIT_HELP)
-        group.add_argument("--probe-every-step", action="store_true", help=EVERY_STEP_HELP)
+        group.add_argument("--probe-fit", choices=PROBE_FITS, help=PROBE_FIT_HELP)
+        group.add_argument("--probe-every-step", action="store_true", default=None, help=EVERY_STEP_HELP)
 
 
 def _scene_name(argv) -> str | None:

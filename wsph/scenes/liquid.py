@@ -34,7 +34,7 @@ from ..particle_files import FluidPoints
 from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import hydrostatic_density, layers_for, pad3
-from .validate import Boxes, Path, Paths, check_positive, check_solver_options
+from .validate import Boxes, Path, Paths, check_liquid_options, check_positive
 
 __all__ = ["liquid", "Liquid", "LiquidOptions", "check_resolved", "MIN_CELLS_ACROSS", "BODY_SAMPLINGS"]
 
@@ -141,10 +141,10 @@ def _given_points(fluid: FluidPoints, dx: float, holding, keeping_out) -> np.nda
 
 
 def liquid(fluid: Shape | FluidPoints, containers, spacing: float | None = None, obstacles=(), rho0: float = 1000.0,
-           g: float = 9.81, kernel: str = "wendland_c4", h_factor: float | None = None, alpha: float = 0.1, delta: float = 0.1,
-           c0: float | None = None, c0_factor: float = 10.0, courant: float = 0.4, settle_time: float = 0.0,
-           settle_rate: float | None = None, pressure_normalised: bool = True, bodies=(), body_sampling: str = "fitted",
-           absorb=None, labels=None, device=None):
+           g: float = 9.81, kernel: str = "wendland_c4", h_factor: float | None = None, alpha: float = 0.1,
+           delta: float = 0.1, c0: float | None = None, c0_factor: float = 10.0, courant: float = 0.4,
+           settle_time: float = 0.0, settle_rate: float | None = None, pressure_normalised: bool = True, bodies=(),
+           body_sampling: str = "fitted", absorb=None, labels=None, device=None):
     """``(SolverConfig, ParticleState)`` of a liquid ``fluid`` region held by ``containers`` around ``obstacles``.
 
     Args:
@@ -315,10 +315,8 @@ class Liquid(LiquidOptions):
     settle_time: float = 0.0
 
     def __post_init__(self):
-        check_positive(self, "spacing", "mesh_scale", "t_end", "rho0", "g", "c0_factor")
-        if isinstance(self.settle_time, bool) or not (math.isfinite(self.settle_time) and self.settle_time >= 0.0):
-            raise ValueError(f"settle_time must be >= 0 [s], got {self.settle_time!r}")
-        check_solver_options(self)
+        check_positive(self, "spacing", "mesh_scale")
+        check_liquid_options(self)
         self._parts  # noqa: B018 - read the files now: every error before any work
 
     @cached_property

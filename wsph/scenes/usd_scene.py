@@ -15,6 +15,16 @@ Prims carrying the attribute ``wsph:role`` (a string) pose the problem, in their
 
 Every transform is read at the stage's start time code (the value of an unanimated attribute at any time).
 
+**A run described by its stage**: the run's options may be authored as ``wsph:NAME`` attributes, ``NAME`` an
+option's Python name (``wsph:t_end``, ``wsph:kernel``, ``wsph:h_factor``, ``wsph:fps``, ...:
+:data:`RUN_OPTIONS` and the scene's options), on the fluid prim or on a settings prim named ``wsph`` (a typeless
+prim or ``Scope``, anywhere; at most one), so that one file holds the whole run: a number for a number, a string
+for a name, a bool for a switch. :func:`stage_options` reads them; on the command line ``wsph run FILE.usda`` takes
+them, options given there override them, and the output stage records where each option came from
+(``customLayerData["wsph"]["option_sources"]``: ``"command line"``, the prim's path, or ``"default"``). An option
+given on both prims, an unknown ``wsph:`` attribute there, or a value of the wrong type is refused, naming the prim
+and the attribute.
+
 The stage's ``metersPerUnit`` and ``upAxis`` are honoured: lengths are converted to metres and gravity acts
 along the up axis (a Z-up stage is turned into wsph's y-up frame: ``(x, y, z) -> (x, z, -y)``). The output stage
 references the input's default prim as ``/World/input/<its name>``, under an Xform that scales and turns it into
@@ -34,14 +44,78 @@ import numpy as np
 from ..bodies import Body, mass_properties
 from ..geometry import Box, Capsule, Cylinder, Sphere, Transformed, TriangleMesh, fill_points, format_point
 from .liquid import LiquidOptions, liquid
+from .validate import check_liquid_options
 
-__all__ = ["UsdScene", "GeometryWarning", "ROLES", "USD_SUFFIXES"]
+__all__ = ["UsdScene", "GeometryWarning", "ROLES", "USD_SUFFIXES", "RUN_OPTIONS", "SETTINGS_PRIM", "stage_options"]
 
 ROLES = ("container", "obstacle", "fluid", "probe", "gauge", "body")
 BODY_MOTIONS = ("fixed", "dynamic", "kinematic")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 _SHAPES = ("Cube", "Sphere", "Cylinder", "Capsule", "Mesh")
+# the options of ``wsph run`` (not the scene's) that a stage may carry, by their annotation (as the scene's fields)
+RUN_OPTIONS = {"fps": "float", "probe_fit": "str", "probe_every_step": "bool", "single_file": "bool",
+               "surface": "bool"}
+SETTINGS_PRIM = "wsph"  # the name of a stage's settings prim
 _TO_Y_UP = {"Y": np.eye(3), "Z": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])}
+
+
+def _open(path: str):
+    """The stage at ``path``; ValueError naming it where it is missing, a folder, or not a USD stage."""
+    from pxr import Tf, Usd
+
+    if os.path.isdir(path):
+        raise ValueError(f"scene file {path!r} is a folder, not a USD file")
+    if not os.path.isfile(path):
+        raise ValueError(f"scene file {path!r} does not exist")
+    try:
+        return Usd.Stage.Open(path)
+    except Tf.ErrorException as exc:  # every file USD cannot read (garbage, empty, truncated) ends here
+        raise ValueError(f"scene file {path!r} is not a valid USD stage: {_usd_error(exc)}") from None
+
+
+def _option_text(value, label: str) -> str:
+    """An authored value as the command line would give it (bools as true/false, numbers in full)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return value
+    raise ValueError(f"{label} must be a number, a string or a bool, got {type(value).__name__} {value!r}")
+
+
+def stage_options(path) -> dict:
+    """The run's options authored on a stage (module docstring): ``{name: (value, prim path)}``, each value as its
+    annotation reads it (:data:`RUN_OPTIONS` and :class:`UsdScene`'s options). ValueError naming the prim and the
+    attribute for an unknown option, one given on both prims, a value of the wrong type, or two settings prims."""
+    from .. import scenes
+
+    stage = _open(os.fspath(path))
+    types = {f.name: str(f.type) for f in scenes.fields(UsdScene)} | RUN_OPTIONS
+    fluid = [p for p in stage.Traverse() if (a := p.GetAttribute("wsph:role")) and a.HasAuthoredValue()
+             and a.Get() == "fluid"]
+    settings = [p for p in stage.Traverse() if p.GetName() == SETTINGS_PRIM]
+    if len(settings) > 1:
+        raise ValueError(f"{path}: at most one settings prim named {SETTINGS_PRIM!r}, found "
+                         f"{', '.join(str(p.GetPath()) for p in settings)}")
+    found: dict = {}
+    for prim in fluid[:1] + settings:
+        for attr in prim.GetAuthoredAttributes():
+            name = attr.GetName()
+            if not name.startswith("wsph:") or name == "wsph:role":
+                continue
+            option, label = name[len("wsph:"):], f"{prim.GetPath()}.{name}"
+            if option not in types:
+                raise ValueError(f"{label}: not an option of a USD scene's run; they are {', '.join(sorted(types))}")
+            if option in found:
+                raise ValueError(f"{label}: {option} is given on {found[option][1]} too: give it once")
+            text = _option_text(attr.Get(), label)
+            try:
+                value = scenes.parse_value(types[option], text, label)
+            except ValueError as exc:
+                raise ValueError(str(exc)) from None
+            found[option] = (value, str(prim.GetPath()))
+    return found
 
 
 class GeometryWarning(UserWarning):
@@ -275,6 +349,7 @@ class UsdScene(LiquidOptions):
         if self.spacing is not None and not (isinstance(self.spacing, (int, float)) and math.isfinite(self.spacing)
                                              and self.spacing > 0.0):
             raise ValueError(f"spacing must be a positive length [stage units], got {self.spacing!r}")
+        check_liquid_options(self)
         self._info  # noqa: B018 - read the stage now: every error before any work
 
     dim = 3
@@ -284,16 +359,9 @@ class UsdScene(LiquidOptions):
 
     @cached_property
     def _info(self) -> dict:
-        from pxr import Tf, Usd, UsdGeom
+        from pxr import UsdGeom
 
-        if os.path.isdir(self.path):
-            raise ValueError(f"scene file {self.path!r} is a folder, not a USD file")
-        if not os.path.isfile(self.path):
-            raise ValueError(f"scene file {self.path!r} does not exist")
-        try:
-            stage = Usd.Stage.Open(self.path)
-        except Tf.ErrorException as exc:  # every file USD cannot read (garbage, empty, truncated) ends here
-            raise ValueError(f"scene file {self.path!r} is not a valid USD stage: {_usd_error(exc)}") from None
+        stage = _open(self.path)
         unit = float(UsdGeom.GetStageMetersPerUnit(stage))
         up = str(UsdGeom.GetStageUpAxis(stage))
         to_wsph = _TO_Y_UP[up]

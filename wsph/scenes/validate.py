@@ -9,8 +9,8 @@ import numpy as np
 from .. import kernels as _kernels
 from ..solver import RANGES, check_setting
 
-__all__ = ["check_count", "check_positive", "check_flags", "check_solver_options", "Floats", "Boxes", "Paths", "Path",
-           "parse_floats", "parse_box"]
+__all__ = ["check_count", "check_positive", "check_flags", "check_solver_options", "check_liquid_options", "Floats",
+           "Boxes", "Paths", "Path", "parse_floats", "parse_box"]
 
 # annotations of scene fields that the command line parses: ``Floats`` from "a,b[,c]", ``Boxes`` from repeated
 # "x0,y0[,z0]:x1,y1[,z1]" options (a tuple of (lo, hi) corner pairs), ``Paths`` from repeated FILE options (a tuple
@@ -68,6 +68,16 @@ def check_flags(scene, *names: str) -> None:
         value = getattr(scene, name)
         if not isinstance(value, (bool, np.bool_)):
             raise ValueError(f"{name} must be true or false, got {value!r}")
+
+
+def check_liquid_options(scene) -> None:
+    """A liquid scene's own options (``t_end`` > 0, ``settle_time`` >= 0, the positive ``rho0``, ``g`` and
+    ``c0_factor``) and its solver settings (:func:`check_solver_options`)."""
+    check_positive(scene, "t_end", "rho0", "g", "c0_factor")
+    settle = scene.settle_time
+    if isinstance(settle, bool) or not isinstance(settle, (int, float)) or not (math.isfinite(settle) and settle >= 0):
+        raise ValueError(f"settle_time must be >= 0 [s], got {settle!r}")
+    check_solver_options(scene)
 
 
 def check_solver_options(scene) -> None:
