@@ -357,6 +357,13 @@ def _cmd_run(args) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     built = _built(scene, args)
+    if args.surface:  # a 2D or gas scene, or no pysplashsurf: refused before anything is written
+        from .surface import as_reconstruction
+
+        try:
+            as_reconstruction(True, built[0].dim, built[0].eos.rho0)
+        except (ValueError, ImportError) as exc:
+            raise UsageError(f"--surface: {str(exc).removeprefix('surface: ')}") from None
     if comm is not None:
         from .distributed import distributed_config
 
@@ -541,8 +548,10 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--vtk", metavar="DIR", help="after the run, write it as VTK files and a .pvd collection in DIR "
                    "for ParaView (as wsph export does), the folder made if missing")
     p.add_argument("--surface", action="store_true", default=None,
-                   help="add the liquid's free surface as a mesh (/World/surface) to every frame, reconstructed from "
-                        "the fluid particles by splashsurf (3D scenes; pip install 'wsph[surface]')")
+                   help="add the liquid's free surface as a triangle mesh (/World/surface) to every frame, "
+                        "reconstructed from the fluid particles by splashsurf (particle radius r half the spacing [m], "
+                        "smoothing length 2 r, marching cubes of 0.5 r, iso-value 0.6; wsph.surface); 3D liquid "
+                        "scenes; pip install 'wsph[surface]'")
     _add_scene_options(p, scene_name)
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("bench", help="time a scene's steps and report throughput",
