@@ -83,9 +83,11 @@ def test_a_floating_body_is_drawn_where_it_floats(floating, still, tmp_path):
     try:
         fig.canvas.draw()
         ax = fig.axes[0]
-        pts = Frames(floating).body_points(-1)
+        frames = Frames(floating)
+        pts = frames.body_points(-1)
         rows, cols = _to_rows_cols(fig, ax.transData.transform(pts[:, :2]))
-        pad = 8  # a marker's half width and more [pixels]
+        ends = ax.transData.transform([(0.0, 0.0), (frames.spacing, 0.0)])
+        pad = 0.5 * (ends[1, 0] - ends[0, 0]) + 2.0  # a marker's half width and an anti-aliased edge [pixels]
         rr, cc = np.nonzero(body)
         within = ((rr >= rows.min() - pad) & (rr <= rows.max() + pad)
                   & (cc >= cols.min() - pad) & (cc <= cols.max() + pad))
@@ -119,7 +121,7 @@ def test_a_body_moves_in_the_animation(floating, tmp_path):
 def test_a_3d_tank_shows_its_walls_and_obstacle(tank3d, bare3d, tmp_path):
     """In 3D the floor and the walls behind the water are drawn, the obstacle solid where it stands (its centre's
     projection in its colour), and a tank without an obstacle has its walls all classed as the container's.
-    Measured: about 3100 pixels of the obstacle's grey with it, 220 without (the grey of the labels' anti-aliased
+    Measured: about 3400 pixels of the obstacle's grey with it, 220 without (the grey of the labels' anti-aliased
     edges)."""
     image = _render(tank3d, tmp_path / "t.png")
     assert _pixels(image, WALL_COLOUR).sum() > 10000 and _pixels(image, FLOOR_COLOUR).sum() > 10000

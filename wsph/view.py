@@ -42,6 +42,7 @@ WALL_COLOUR = (0.80, 0.80, 0.80, 1.0)
 FLOOR_COLOUR = (0.70, 0.70, 0.70, 1.0)  # 3D: a shade darker than the other walls, so that the tank's corners show
 OBSTACLE_COLOUR = (0.35, 0.35, 0.35, 1.0)
 ELEVATION, AZIMUTH = 20.0, -60.0  # the 3D view's camera [degrees], mplot3d's view_init
+ZOOM = 1.1  # the 3D box's size in its axes, mplot3d's set_box_aspect
 
 
 class ViewError(ValueError):
@@ -154,9 +155,9 @@ class Frames:
         self.parameters = dict(meta.get("parameters", {}))
         pts = self.fluid_points(0)
         self.dim = 1 if np.all(pts[:, 1:] == 0) else (2 if np.all(pts[:, 2] == 0) else 3)
-        widths = self.fluid.GetWidthsAttr().Get(self.codes[0])
-        self.spacing = float(np.median(widths)) if widths else 0.0
-        self._walls = None
+        volumes = _field(self.fluid, "mass", self.codes[0]) / _field(self.fluid, "density", self.codes[0])
+        self.spacing = float(np.median(volumes) ** (1.0 / self.dim))  # a particle's share of the volume's side [m]
+        self._walls = self._wall_spacing = None
 
     def select(self, frame=None, time=None) -> int:
         """Index of a frame: by number, or the one nearest a simulation time [s]; default the last."""
@@ -194,9 +195,11 @@ class Frames:
             return np.zeros((0, 3)), np.zeros(0, dtype=bool), np.zeros((0, 3), dtype=np.int64)
         points = _positions(self.boundary, self.codes[index])
         if self._walls is None:
-            self._walls = outer_walls(_positions(self.boundary, self.codes[0]), self.spacing or 1.0)
+            widths = self.boundary.GetWidthsAttr().Get(self.codes[0])
+            self._wall_spacing = float(np.median(widths)) if widths else self.spacing
+            self._walls = outer_walls(_positions(self.boundary, self.codes[0]), self._wall_spacing)
         if len(self._walls[0]) != len(points):  # another count of wall particles: classify this frame's own
-            return (points, *outer_walls(points, self.spacing or 1.0))
+            return (points, *outer_walls(points, self._wall_spacing))
         return (points, *self._walls)
 
     def exact(self, x, t, field):
@@ -248,7 +251,8 @@ class _Picture:
         pad = 0.02 * (highs - lows).max()
         self.box = (lows - pad, highs + pad)
         if frames.dim == 2:
-            self.fig, self.ax = plt.subplots(figsize=(8, 4.5), dpi=120)
+            aspect = (self.box[1][1] - self.box[0][1]) / (self.box[1][0] - self.box[0][0])
+            self.fig, self.ax = plt.subplots(figsize=(8, float(np.clip(1.5 + 5.5 * aspect, 2.5, 7.0))), dpi=120)
             self.ax.set_xlim(self.box[0][0], self.box[1][0])
             self.ax.set_ylim(self.box[0][1], self.box[1][1])
             self.ax.set_aspect("equal")
@@ -262,7 +266,7 @@ class _Picture:
             self.ax.set_ylim(lo3[2], hi3[2])  # the scene's z along the plot's y axis, inverted: right-handed, y up
             self.ax.set_zlim(lo3[1], hi3[1])
             self.ax.invert_yaxis()
-            self.ax.set_box_aspect((hi3 - lo3)[[0, 2, 1]])
+            self.ax.set_box_aspect((hi3 - lo3)[[0, 2, 1]], zoom=ZOOM)
             self.ax.view_init(elev=ELEVATION, azim=AZIMUTH)
             self.ax.set_xlabel("x [m]")
             self.ax.set_ylabel("z [m]")
@@ -270,7 +274,7 @@ class _Picture:
             for axis in (self.ax.xaxis, self.ax.yaxis, self.ax.zaxis):
                 axis.set_major_locator(MaxNLocator(4))
         self.fig.colorbar(cm.ScalarMappable(norm=self.norm, cmap=self.cmap), ax=self.ax, label=label,
-                          shrink=0.8 if frames.dim == 3 else 1.0)
+                          **({"shrink": 0.7, "pad": 0.14} if frames.dim == 3 else {}))
         self.ax.set_title(self._title(chosen[0]))
         if frames.dim == 2:
             self.fig.tight_layout()
@@ -281,7 +285,7 @@ class _Picture:
             metres = self.box[1][0] - self.box[0][0]
             pixels_per_metre = extent.width / metres
         else:  # the box's projection spans about its longest horizontal side, drawn over ~70% of the axes
-            pixels_per_metre = 0.7 * extent.width / np.linalg.norm((self.box[1] - self.box[0])[[0, 2]])
+            pixels_per_metre = 0.7 * ZOOM * extent.width / np.linalg.norm((self.box[1] - self.box[0])[[0, 2]])
         self.marker = (max(frames.spacing * pixels_per_metre * 72.0 / dpi, 0.6)) ** 2  # area [points^2]
 
     def _title(self, index: int) -> str:
