@@ -120,7 +120,8 @@ def test_a_body_moves_in_the_animation(floating, tmp_path):
 
 def test_a_3d_tank_shows_its_walls_and_obstacle(tank3d, bare3d, tmp_path):
     """In 3D the floor and the walls behind the water are drawn, the obstacle solid where it stands (its centre's
-    projection in its colour), and a tank without an obstacle has its walls all classed as the container's.
+    projection in its colour), every frame drawn to a GIF, and a tank without an obstacle has its walls all classed
+    as the container's.
     Measured: about 3400 pixels of the obstacle's grey with it, 220 without (the grey of the labels' anti-aliased
     edges)."""
     image = _render(tank3d, tmp_path / "t.png")
@@ -139,6 +140,9 @@ def test_a_3d_tank_shows_its_walls_and_obstacle(tank3d, bare3d, tmp_path):
     finally:
         plt.close(fig)
     assert obstacle[int(r[0]) - 3:int(r[0]) + 4, int(c[0]) - 3:int(c[0]) + 4].mean() > 0.5
+    assert cli.main(["view", str(tank3d), "--out", str(tmp_path / "t.gif")]) == 0
+    with Image.open(tmp_path / "t.gif") as gif:
+        assert gif.n_frames == len(Frames(tank3d).codes) > 1
     bare = _render(bare3d, tmp_path / "b.png")
     assert Frames(bare3d).wall_points(-1)[1].all()
     assert _pixels(bare, OBSTACLE_COLOUR).sum() < 0.1 * obstacle.sum()  # the labels' anti-aliased edges only

@@ -93,11 +93,11 @@ def outer_walls(points: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndar
             occ = np.flip(occupied, axis) if sign > 0 else occupied  # the run from the side at +axis or -axis
             gap = np.logical_or.accumulate(occ, axis=axis) & ~occ
             first = occ & ~np.logical_or.accumulate(gap, axis=axis)
-            depth = np.cumsum(first, axis=axis)
+            depth = np.cumsum(first, axis=axis, dtype=np.int32)
             depth = np.flip(depth, axis) if sign > 0 else depth
             first = np.flip(first, axis) if sign > 0 else first
             runs.append(first.sum(axis=axis).ravel())
-            depths.append(np.where(first[tuple(cell.T)], depth[tuple(cell.T)], np.iinfo(np.int64).max))
+            depths.append(np.where(first[tuple(cell.T)], depth[tuple(cell.T)], np.iinfo(np.int32).max))
     runs = np.concatenate(runs)
     runs = runs[runs > 0]
     n = int(np.argmax(np.bincount(runs)))
@@ -316,8 +316,9 @@ class _Picture:
                 ax.scatter(bodies[:, 0], bodies[:, 1], s=self.marker, color=BODY_COLOUR, marker="s",
                            linewidths=0, zorder=3)]
             return
-        eye = np.cos(np.radians(ELEVATION)) * np.array([np.cos(np.radians(AZIMUTH)), 0.0, 0.0])
-        eye += [0.0, np.sin(np.radians(ELEVATION)), -np.cos(np.radians(ELEVATION)) * np.sin(np.radians(AZIMUTH))]
+        elevation, azimuth = np.radians(ELEVATION), np.radians(AZIMUTH)
+        # towards the camera in the scene's (x, y, z); the plot's y axis is the scene's z, inverted
+        eye = np.array([np.cos(elevation) * np.cos(azimuth), np.sin(elevation), -np.cos(elevation) * np.sin(azimuth)])
         behind = ~on_wall | (side @ eye <= 0.0)  # a wall facing the viewer is cut away
         points = np.concatenate([x, bodies, walls[behind]])
         wall_colours = np.where(on_wall[behind, None], np.where(side[behind, 1:2] < 0, FLOOR_COLOUR, WALL_COLOUR),
