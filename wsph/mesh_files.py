@@ -35,8 +35,8 @@ def read_mesh(path, scale: float = 1.0, name: str = "mesh file", device="cpu") -
         device: Warp device of the mesh's queries.
 
     Raises:
-        ValueError: naming ``name`` and the file: missing, a folder, another suffix, unreadable, holding no
-        triangles, or not a closed surface (:class:`~wsph.geometry.TriangleMesh`'s checks).
+        ValueError: naming ``name`` and the file where it is missing, a folder, of another suffix, unreadable,
+            without triangles, or not a closed surface (:class:`~wsph.geometry.TriangleMesh`'s checks).
     """
     path = os.fspath(path)
     label = f"{name} {path!r}"
