@@ -158,3 +158,22 @@ def test_liquid_command_line_from_files(meshes, tmp_path, capsys):
     assert main(["run", "liquid", "--container-mesh", meshes["stl"], "--fluid", "0,0:1,1", "--out",
                  str(bad / "x.usdc")]) == 2
     assert "all be 2D or all 3D" in capsys.readouterr().err
+
+
+def test_a_body_from_a_mesh_file_moves_as_the_box_body_does(tmp_path):
+    """A dynamic hull read from an OBJ of quads (density 500 kg/m^3, dropped 0.04 m above the water) samples the
+    wall particles of the same box body and moves exactly as it does over 0.05 s."""
+    from wsph.bodies import Body
+
+    lo, hi = (0.1, 0.12, 0.05), (0.2, 0.18, 0.11)
+    hull = quad_obj(tmp_path / "hull.obj", lo, hi)
+    tank, water = geometry.Box((0, 0, 0), (0.3, 0.3, 0.16)), geometry.Box((0, 0, 0), (0.3, 0.08, 0.16))
+    runs = []
+    for shape in (geometry.Box(lo, hi), read_mesh(hull)):
+        cfg, state = liquid(water, [tank], 0.02, bodies=[Body("hull", shape, "dynamic", density=500.0)])
+        solver = Solver(cfg, state)
+        solver.advance_to(0.05)
+        runs.append((state.x.numpy(), state.bodies.position.numpy()))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert runs[0][1][0, 1] < 0.15  # it fell
