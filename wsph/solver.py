@@ -942,7 +942,7 @@ class Solver:
         s, k, p, dev = self.state, self.kernels, self.params, self.device
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0
-        parallel.launch(k["kick_drift"], s.n, [p, dt, s.arrays], dev)
+        parallel.launch(k["kick_drift"], s.n, [p, dt, s.arrays, s.arrays], dev)
         self._exchange("drifted")
         if self.open is not None:
             self._transfer(self.time + dt, dt)
@@ -960,7 +960,7 @@ class Solver:
             parallel.launch_plain(k["body_drift"], b.count, [p, dt, b.arrays], dev)
             parallel.launch(k["place_walls"], s.n_fixed, [p, s.arrays, b.arrays], dev, start=s.n_active)
         self._rates(eos=False)
-        parallel.launch(k["kick"], s.n_active, [p, dt, s.arrays], dev)
+        parallel.launch(k["kick"], s.n_active, [p, dt, s.arrays, s.arrays], dev)
         if self.key.bodies and self.bodies.moving:
             parallel.launch_plain(k["body_kick"], self.bodies.count, [dt, self.bodies.arrays], dev)
         self.time += dt

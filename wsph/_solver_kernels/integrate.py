@@ -2,7 +2,9 @@
 
 The state at the start of a step is (x, v, u, rho); ``kick_drift`` advances v, u and (with the continuity
 equation) rho by half a step, predicts them to the end of the step for the force pass (``v_pred``, ``u_pred``,
-``rho_pred``) and drifts x by a full step; ``kick`` closes the step with the new rates.
+``rho_pred``) and drifts x by a full step; ``kick`` closes the step with the new rates. Both read the state they
+advance from ``state`` and write what they advance to ``out``: the solver passes one state as both (in place);
+:mod:`wsph.gradients` passes a state per stage of each step, so that no array a tape recorded is overwritten.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ def create_kick_drift(spec: Spec):
     reads it), in the same pass; density summation has it in the density pass."""
     key, pressure, sound_speed = spec.key, spec.pressure, spec.sound_speed
 
-    def kick_drift(offset: int, params: SphParams, dt: float, state: ParticleArrays):
+    def kick_drift(offset: int, params: SphParams, dt: float, state: ParticleArrays, out: ParticleArrays):
         i = wp.tid() + offset
         vi = state.v[i]
         evolves = i < params.n_active
@@ -45,24 +47,24 @@ def create_kick_drift(spec: Spec):
                 evolves = state.kind[i] == FLUID
         if evolves:
             vi = vi + (0.5 * dt) * state.a[i]
-            state.v[i] = vi
-            state.v_pred[i] = vi + (0.5 * dt) * state.a[i]
+            out.v[i] = vi
+            out.v_pred[i] = vi + (0.5 * dt) * state.a[i]
             if wp.static(key.energy):
                 ui = clamped_energy(state.u[i] + 0.5 * dt * state.du[i], params.clamps, i)
-                state.u[i] = ui
-                state.u_pred[i] = clamped_energy(ui + 0.5 * dt * state.du[i], params.clamps, i)
+                out.u[i] = ui
+                out.u_pred[i] = clamped_energy(ui + 0.5 * dt * state.du[i], params.clamps, i)
             if wp.static(key.continuity):
                 ri = state.rho[i] + 0.5 * dt * state.drho[i]
-                state.rho[i] = ri
-                state.rho_pred[i] = ri + 0.5 * dt * state.drho[i]
+                out.rho[i] = ri
+                out.rho_pred[i] = ri + 0.5 * dt * state.drho[i]
         if wp.static(key.continuity):
             if i < params.n_active:  # fluid and the buffers (which the open boundaries then set), not the walls
                 ui = float(0.0)
                 if wp.static(key.energy):
-                    ui = state.u_pred[i]
-                pi = pressure(state.rho_pred[i], ui, params.eos)
-                state.p[i] = pi
-                state.c[i] = sound_speed(state.rho_pred[i], ui, pi, params.eos)
+                    ui = out.u_pred[i]
+                pi = pressure(out.rho_pred[i], ui, params.eos)
+                out.p[i] = pi
+                out.c[i] = sound_speed(out.rho_pred[i], ui, pi, params.eos)
         xi = state.x[i] + dt * vi
         if wp.static(key.shifting):
             shift = wp.vec3(0.0, 0.0, 0.0)
@@ -70,10 +72,10 @@ def create_kick_drift(spec: Spec):
                 shift = shifting_displacement(params.shift, params.support, state.h[i], dt, state.grad_c[i])
                 xi = xi - shift
             if wp.static(key.shifting_continuity):  # the shifting velocity the next continuity equation sees
-                state.v_shift[i] = shift * (-1.0 / dt)
+                out.v_shift[i] = shift * (-1.0 / dt)
         if wp.static(key.periodic):
             xi = wrap_into_box(xi, params.box_lo, params.per)
-        state.x[i] = xi
+        out.x[i] = xi
 
     return spec.kernel(kick_drift, "kick_drift")
 
@@ -81,7 +83,7 @@ def create_kick_drift(spec: Spec):
 def create_kick(spec: Spec):
     key = spec.key
 
-    def kick(offset: int, params: SphParams, dt: float, state: ParticleArrays):
+    def kick(offset: int, params: SphParams, dt: float, state: ParticleArrays, out: ParticleArrays):
         i = wp.tid() + offset
         if wp.static(key.open_boundaries):
             if state.kind[i] != FLUID:
@@ -91,14 +93,14 @@ def create_kick(spec: Spec):
             vi = settling_damping(vi, dt, params.damping)
         if wp.static(key.absorbing):
             vi = absorbing_damping(vi, state.x[i][0], params.absorb_start, params.absorb_end, params.absorb_rate, dt)
-        state.v[i] = vi
+        out.v[i] = vi
         if wp.static(key.energy):
-            state.u[i] = clamped_energy(state.u[i] + 0.5 * dt * state.du[i], params.clamps, i)
+            out.u[i] = clamped_energy(state.u[i] + 0.5 * dt * state.du[i], params.clamps, i)
         if wp.static(key.continuity):
-            state.rho[i] = state.rho[i] + 0.5 * dt * state.drho[i]
+            out.rho[i] = state.rho[i] + 0.5 * dt * state.drho[i]
         if wp.static(key.switch):
             ell = 0.5 * params.support * state.h[i]
-            state.alpha[i] = morris_monaghan_alpha(state.alpha[i], state.div_v[i], state.c[i], ell, params.alpha_min,
-                                                   params.alpha_max, dt)
+            out.alpha[i] = morris_monaghan_alpha(state.alpha[i], state.div_v[i], state.c[i], ell, params.alpha_min,
+                                                 params.alpha_max, dt)
 
     return spec.kernel(kick, "kick")

@@ -169,6 +169,8 @@ class Spec:
         w, dwdr, dwdr_inv: the smoothing kernel's ``W(r, h)``, ``dW/dr(r, h)``, ``dW/dr(r, 1/h)``.
         sep: the separation func (minimum image in a periodic box).
         pressure, sound_speed, density_of: the EOS funcs (``density_of`` None for the ideal gas).
+        backward: compile the kernels with their adjoints (:mod:`wsph.gradients`), named ``..._taped``; the
+            solver's own kernels have none.
     """
 
     key: KernelKey
@@ -180,15 +182,17 @@ class Spec:
     pressure: object
     sound_speed: object
     density_of: object
+    backward: bool = False
 
     @classmethod
-    def of(cls, key: KernelKey) -> Spec:
+    def of(cls, key: KernelKey, backward: bool = False) -> Spec:
         kernel = _kernels.get(key.kernel)
         pressure, sound_speed, density_of = _eos.FUNCTIONS[key.eos]
         return cls(key, float(key.dim), kernel.w(key.dim), kernel.dwdr(key.dim), kernel.dwdr_inv(key.dim),
-                   separation(key.periodic), pressure, sound_speed, density_of)
+                   separation(key.periodic), pressure, sound_speed, density_of, backward)
 
     def kernel(self, fn, name: str):
-        """``fn`` as a Warp kernel named ``sph_<name>_<key suffix>`` in a module of its own."""
-        fn.__name__ = fn.__qualname__ = f"sph_{name}_{self.key.suffix}"
-        return wp.kernel(fn, enable_backward=False, module="unique")
+        """``fn`` as a Warp kernel named ``sph_<name>_<key suffix>`` (``_taped`` with adjoints) in a module of its
+        own."""
+        fn.__name__ = fn.__qualname__ = f"sph_{name}_{self.key.suffix}" + ("_taped" if self.backward else "")
+        return wp.kernel(fn, enable_backward=self.backward, module="unique")
