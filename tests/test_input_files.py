@@ -125,11 +125,12 @@ def test_points_files_refused_with_the_reason(tmp_path):
     for name, message in cases:
         with pytest.raises(ValueError, match=message):
             read_points(tmp_path / name)
-    outside = FluidPoints(np.array([[0.5, 0.3], [1.5, 0.3]]))
-    with pytest.raises(ValueError, match=r"1 of its 2 particles lie outside containers\[0\], the first, particle 1"):
+    block = geometry.lattice_points((0.4, 0.2), (0.5, 0.3), 0.02)  # 25 particles
+    outside = FluidPoints(np.concatenate([block, [[1.5, 0.3]]]))
+    with pytest.raises(ValueError, match=r"1 of its 26 particles lie outside containers\[0\], the first, particle 25"):
         liquid(outside, [tank], 0.02)
-    with pytest.raises(ValueError, match=r"lie inside obstacles\[0\]"):
-        liquid(FluidPoints(np.array([[0.5, 0.3]])), [tank], 0.02, obstacles=[geometry.Box((0.4, 0.2), (0.6, 0.4))])
+    with pytest.raises(ValueError, match=r"25 of its 25 particles lie inside obstacles\[0\]"):
+        liquid(FluidPoints(block), [tank], 0.02, obstacles=[geometry.Box((0.39, 0.19), (0.6, 0.4))])
     with pytest.raises(ValueError, match="spacing must be a positive length"):
         liquid(geometry.Box((0, 0), (0.4, 0.3)), [tank])
 
@@ -177,3 +178,47 @@ def test_a_body_from_a_mesh_file_moves_as_the_box_body_does(tmp_path):
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
     assert runs[0][1][0, 1] < 0.15  # it fell
+
+
+@pytest.mark.parametrize("shift", [0.05, 0.25])
+def test_given_particles_off_wsphs_lattice_hold_still_water(shift):
+    """Particles on a lattice shifted by ``shift`` dx from wsph's get walls on their own lattice
+    (``lattice_origin``) and stay as still as wsph's own lattice does: 0.19% of sqrt(g H) after 0.2 s at every
+    shift (bound 1%; walls on wsph's lattice gave 2.8% at 0.05 dx and 6.5% at 0.25 dx)."""
+    dx, tank = 0.02, geometry.Box((0, 0), (0.3, 0.4))
+    points = geometry.lattice_points((0, 0), (0.3, 0.3), dx) + shift * dx
+    points = points[(points[:, 0] < 0.3) & (points[:, 1] < 0.3)]
+    cfg, state = liquid(FluidPoints(points), [tank], dx)
+    walls = state.x.numpy()[state.n_active:, :2]
+    np.testing.assert_allclose((walls / dx - 0.5 - shift + 0.5) % 1.0 - 0.5, 0.0, atol=1e-5)  # on their lattice
+    Solver(cfg, state).advance_to(0.2)
+    assert np.abs(state.v.numpy()[: state.n_active]).max() < 0.01 * np.sqrt(9.81 * 0.3)
+
+
+def test_given_particles_need_room_and_a_spacing_that_fits_them(tmp_path):
+    """A particle off the lattice 0.2 spacings from a wall particle of a round tank is refused (it would start in the
+    wall's repulsion); a spacing a factor 2 or 1.5 off the particles' own, and CSVs that numpy and spreadsheets
+    write (a "# x,y" header, a byte-order mark) are read."""
+    dx, tank = 0.02, geometry.Box((0, 0), (0.3, 0.4))
+    points = geometry.lattice_points((0, 0), (0.3, 0.3), dx)
+    bowl = geometry.Sphere((0.15, 0.15), 0.15)
+    walls = geometry.wall_points(bowl, "container", dx, 3)
+    close = walls[np.argmin(bowl.signed_distance(walls))]  # the wall particle nearest the bowl's surface
+    inward = close + 0.2 * dx * (np.array([0.15, 0.15]) - close) / np.linalg.norm(np.array([0.15, 0.15]) - close)
+    inside = geometry.fill_points(bowl, dx)
+    assert bowl.signed_distance(inward[None])[0] < 0.0
+    with pytest.raises(ValueError, match=r"1 of its \d+ particles lie within 0.5 spacings of a wall particle, the "
+                                         r"nearest, particle \d+ at .*, 0.199 spacings from one"):
+        liquid(FluidPoints(np.concatenate([inside, inward[None]])), [bowl], dx)
+    for spacing in (0.01, 0.03):  # a quarter or 3.4 times the liquid's mass
+        with pytest.raises(ValueError, match=rf"spacing {spacing:g} m does not fit fluid points: its particles lie "
+                                             r"0.02 m from their nearest"):
+            liquid(FluidPoints(points), [tank], spacing)
+    commented, bom, empty = tmp_path / "hash.csv", tmp_path / "bom.csv", tmp_path / "empty.csv"
+    np.savetxt(commented, points, delimiter=",", header="x,y")  # "# x,y"
+    bom.write_text("x,y\n" + "\n".join(f"{x:.17g},{y:.17g}" for x, y in points), encoding="utf-8-sig")
+    empty.write_text("x,y,z\n")
+    np.testing.assert_array_equal(read_points(commented).positions, points)
+    np.testing.assert_array_equal(read_points(bom).positions, points)
+    with pytest.raises(ValueError, match="holds no particles"):
+        read_points(empty)

@@ -17,14 +17,16 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
 
+from .geometry import SNAP
 from .neighbours import NeighbourGrid, pad_positions
 
-__all__ = ["FluidPoints", "read_points", "nearest_distances", "POINT_SUFFIXES"]
+__all__ = ["FluidPoints", "read_points", "nearest_distances", "lattice_origin", "POINT_SUFFIXES"]
 
 POINT_SUFFIXES = (".csv", ".npy")
 _VELOCITY_NAMES = (("u", "v", "w"), ("vx", "vy", "vz"))
@@ -75,7 +77,8 @@ class FluidPoints:
         return self.positions.min(axis=0), self.positions.max(axis=0)
 
     def resolved_spacing(self) -> float:
-        """``spacing``, or the median distance from each particle to its nearest other one [m] (a lattice's
+        """``spacing``, or the median distance from each particle to its nearest other one [m]: a lattice's spacing
+        exactly, a disordered set's less (a lattice jittered by +-0.1 dx gives 0.92 dx: give such a set its
         spacing); ``ValueError`` where two particles coincide or there is only one."""
         if self.spacing is not None:
             return float(self.spacing)
@@ -88,7 +91,8 @@ class FluidPoints:
 
 
 @wp.kernel
-def _nearest_kernel(grid: wp.uint64, radius: float, x: wp.array(dtype=wp.vec3), out: wp.array(dtype=int)):
+def _nearest_kernel(grid: wp.uint64, radius: float, x: wp.array(dtype=wp.vec3), first: int,
+                    out: wp.array(dtype=int)):
     i = wp.tid()
     best = radius
     nearest = int(-1)
@@ -96,32 +100,46 @@ def _nearest_kernel(grid: wp.uint64, radius: float, x: wp.array(dtype=wp.vec3), 
     j = int(0)
     while wp.hash_grid_query_next(query, j):
         r = wp.length(x[i] - x[j])
-        if j != i and r <= best:
+        if j >= first and j != i and r <= best:
             best = r
             nearest = j
     out[i] = nearest
 
 
-def nearest_distances(positions, device="cpu") -> np.ndarray:
-    """Each point's distance to its nearest other point [m], searched within twice the mean spacing of the bounding
-    box, ``2 (V / n)^(1/dim)`` (that radius where none is nearer): the nearest found in float32 relative to the
-    points' centre (``wp.HashGrid``), its distance in float64, so that a lattice's spacing comes out exact."""
+def nearest_distances(positions, others=None, radius: float | None = None, device="cpu") -> np.ndarray:
+    """Each point's distance [m] to its nearest other point, or with ``others`` to the nearest of those, searched
+    within ``radius`` [m] (default twice the mean spacing of the points' bounding box, ``2 (V / n)^(1/dim)``; that
+    radius where none is nearer): the nearest found in float32 relative to the points' centre (``wp.HashGrid``), its
+    distance in float64, so that a lattice's spacing comes out exact."""
     x = np.asarray(positions, dtype=np.float64)
     lo, hi = x.min(axis=0), x.max(axis=0)
-    extent = np.maximum(hi - lo, 1e-12 * max(float(np.max(hi - lo)), 1e-300))
-    radius = 2.0 * float(np.prod(extent) / len(x)) ** (1.0 / x.shape[1])
-    grid = NeighbourGrid(len(x), radius, x.shape[1], device=device)
-    local = wp.array(pad_positions(x - 0.5 * (lo + hi)).astype(np.float32), dtype=wp.vec3, device=device)
+    if radius is None:
+        extent = np.maximum(hi - lo, 1e-12 * max(float(np.max(hi - lo)), 1e-300))
+        radius = 2.0 * float(np.prod(extent) / len(x)) ** (1.0 / x.shape[1])
+    every = x if others is None else np.concatenate([x, np.asarray(others, dtype=np.float64).reshape(-1, x.shape[1])])
+    grid = NeighbourGrid(len(every), radius, x.shape[1], device=device)
+    local = wp.array(pad_positions(every - 0.5 * (lo + hi)).astype(np.float32), dtype=wp.vec3, device=device)
     grid.build(local)
     nearest = wp.empty(len(x), dtype=int, device=device)
-    wp.launch(_nearest_kernel, len(x), inputs=[grid.id, radius, local, nearest], device=device)
+    wp.launch(_nearest_kernel, len(x), inputs=[grid.id, float(radius), local, 0 if others is None else len(x),
+                                              nearest], device=device)
     j = nearest.numpy()
-    return np.where(j >= 0, np.linalg.norm(x - x[np.maximum(j, 0)], axis=1), radius)
+    return np.where(j >= 0, np.linalg.norm(x - every[np.maximum(j, 0)], axis=1), radius)
+
+
+def lattice_origin(positions, spacing: float) -> np.ndarray:
+    """The origin ``o`` [m] of the cell-centred lattice ``(k + 1/2) dx + o`` the points lie on (each axis's phase of
+    ``x / dx``, its circular mean), in ``(-dx/2, dx/2]``; 0 on an axis within ``geometry.SNAP dx`` of it (the
+    lattice of :mod:`wsph.geometry`). For points on no lattice it is some offset, harmless to the walls."""
+    phase = np.exp(2j * np.pi * np.asarray(positions, dtype=np.float64) / spacing).mean(axis=0)
+    origin = (np.angle(phase) / (2.0 * np.pi) - 0.5) * spacing
+    origin = (origin + 0.5 * spacing) % spacing - 0.5 * spacing
+    return np.where(np.abs(origin) <= SNAP * spacing, 0.0, origin)
 
 
 def _header(line: str) -> list[str] | None:
     """The column names of a CSV header line, or None where the line holds numbers."""
-    cells = [c.strip().lower() for c in line.split(",")]
+    cells = [c.strip().lower() for c in line.lstrip("\ufeff").lstrip("#").split(",")]
     try:
         [float(c) for c in cells]
         return None
@@ -176,17 +194,24 @@ def read_points(path, dim: int | None = None, spacing: float | None = None) -> F
         if suffix == ".npy":
             data = np.load(path, allow_pickle=False)
         else:
-            with open(path, encoding="utf-8") as f:
+            with open(path, encoding="utf-8-sig") as f:  # (a spreadsheet's byte-order mark dropped)
                 first = f.readline()
-            names = _header(first)
-            if names is not None:
-                position_columns, velocity_columns = _columns(names, path, dim)
-            data = np.loadtxt(path, delimiter=",", skiprows=0 if names is None else 1, ndmin=2)
+                names = _header(first)
+                if names is not None:
+                    position_columns, velocity_columns = _columns(names, path, dim)
+                commented = first.lstrip("\ufeff").startswith("#")  # a "# x,y,z" header: a comment to loadtxt
+                f.seek(0)
+                with warnings.catch_warnings():  # no rows: said below
+                    warnings.simplefilter("ignore", UserWarning)
+                    data = np.loadtxt(f, delimiter=",", ndmin=2, comments="#",
+                                      skiprows=1 if names is not None and not commented else 0)
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         if "header must" in str(exc) or "velocities need" in str(exc):
             raise
         raise ValueError(f"points file {path!r} cannot be read as {suffix[1:].upper()}: {exc}") from None
     data = np.asarray(data)
+    if data.size == 0:
+        raise ValueError(f"points file {path!r} holds no particles")
     if data.dtype.kind not in "iuf" or data.ndim != 2:
         raise ValueError(f"points file {path!r}: needs an (n, columns) array of numbers, got shape {data.shape} of "
                          f"{data.dtype}")

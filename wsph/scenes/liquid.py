@@ -30,7 +30,7 @@ from .. import eos as _eos
 from .. import kernels as _kernels
 from ..bodies import Bodies, Body
 from ..geometry import SNAP, Box, Shape, body_points, fill_points, format_point, inside, smallest_extent, wall_points
-from ..particle_files import FluidPoints
+from ..particle_files import FluidPoints, lattice_origin, nearest_distances
 from ..solver import SolverConfig
 from ..state import ParticleState
 from .tank import hydrostatic_density, layers_for, pad3
@@ -39,6 +39,8 @@ from .validate import Boxes, Path, Paths, check_liquid_options, check_positive
 __all__ = ["liquid", "Liquid", "LiquidOptions", "check_resolved", "MIN_CELLS_ACROSS", "BODY_SAMPLINGS"]
 
 MIN_CELLS_ACROSS = 3  # a shape must be at least this many spacings across to be resolved
+GIVEN_ROOM = 0.5  # [dx] a given particle's least distance to a wall particle
+GIVEN_SPACING_MISMATCH = 1.2  # a given spacing within this factor of the given particles' own
 BODY_SAMPLINGS = ("fitted", "fluid_lattice")  # a body's wall particles: on its own lattice, or on the fluid's
 
 
@@ -140,6 +142,20 @@ def _given_points(fluid: FluidPoints, dx: float, holding, keeping_out) -> np.nda
     return points
 
 
+def _check_room(fluid: FluidPoints, points: np.ndarray, walls: np.ndarray, dx: float) -> None:
+    """Given particles need :data:`GIVEN_ROOM` spacings to the nearest wall particle (a particle nearer than that
+    starts in the wall's repulsion and the still water blows up); ``ValueError`` naming the first that has not."""
+    if not len(walls):
+        return
+    room = nearest_distances(points, walls, radius=dx)
+    if np.any(room < GIVEN_ROOM * dx):
+        first = int(np.argmin(room))
+        raise ValueError(f"{fluid.source}: {int(np.sum(room < GIVEN_ROOM * dx))} of its {len(points)} particles lie "
+                         f"within {GIVEN_ROOM:g} spacings of a wall particle, the nearest, particle {first} at "
+                         f"{format_point(points[first])}, {room[first] / dx:.3g} spacings from one (the walls lie on "
+                         "the particles' own lattice: particles on no lattice need this room)")
+
+
 def liquid(fluid: Shape | FluidPoints, containers, spacing: float | None = None, obstacles=(), rho0: float = 1000.0,
            g: float = 9.81, kernel: str = "wendland_c4", h_factor: float | None = None, alpha: float = 0.1,
            delta: float = 0.1, c0: float | None = None, c0_factor: float = 10.0, courant: float = 0.4,
@@ -151,10 +167,14 @@ def liquid(fluid: Shape | FluidPoints, containers, spacing: float | None = None,
         fluid: the region to fill [m] (2D or 3D; y up), or the liquid's particles as
             :class:`wsph.particle_files.FluidPoints` (generated elsewhere, :func:`wsph.particle_files.read_points`),
             taken as they are, with their velocities, each standing for ``dx^dim`` of liquid; every one must lie
-            inside the containers and outside the obstacles and bodies.
+            inside the containers and outside the obstacles and bodies, at least :data:`GIVEN_ROOM` spacings from
+            every wall particle. The containers' and obstacles' walls are sampled on the particles' own lattice
+            (:func:`wsph.particle_files.lattice_origin`), so a lattice shifted from wsph's holds still water as
+            wsph's own does.
         containers: shapes that hold the liquid inside (at least one); the liquid fills their common interior.
         spacing: particle spacing dx [m]; None only with ``FluidPoints``, whose own (given, or estimated as the
-            median nearest-neighbour distance) it then is.
+            median nearest-neighbour distance) it then is; with ``FluidPoints`` within a factor
+            :data:`GIVEN_SPACING_MISMATCH` of that median.
         obstacles: shapes the liquid stays out of.
         rho0: rest density [kg/m^dim]; g: gravity [m/s^2] along -y.
         kernel, h_factor: smoothing kernel and ``h = h_factor dx`` (default the kernel's).
@@ -197,6 +217,13 @@ def liquid(fluid: Shape | FluidPoints, containers, spacing: float | None = None,
     dx = fluid.resolved_spacing() if spacing is None else float(spacing)
     if not (math.isfinite(dx) and dx > 0.0):
         raise ValueError(f"spacing must be a positive length [m], got {spacing!r}")
+    if given and spacing is not None and len(fluid.positions) > 1:
+        own = float(np.median(nearest_distances(fluid.positions)))
+        if not 1.0 / GIVEN_SPACING_MISMATCH <= dx / own <= GIVEN_SPACING_MISMATCH:
+            raise ValueError(f"spacing {dx:.4g} m does not fit {fluid.source}: its particles lie {own:.4g} m from "
+                             f"their nearest (the median), and each stands for spacing^{dim} of liquid; give a "
+                             f"spacing within a factor {GIVEN_SPACING_MISMATCH:g} of it")
+    origin = lattice_origin(fluid.positions, dx) if given else None  # the walls on the given particles' lattice
     for name, value in (("rho0", rho0), ("g", g), ("c0_factor", c0_factor)):
         if not (math.isfinite(value) and value > 0.0):
             raise ValueError(f"{name} must be positive, got {value!r}")
@@ -226,11 +253,14 @@ def liquid(fluid: Shape | FluidPoints, containers, spacing: float | None = None,
         raise ValueError(f"{fluid_label}: the region holds no liquid inside the containers and outside the obstacles "
                          f"(it spans {format_point(fluid.bounds()[0], '')} .. {format_point(fluid.bounds()[1])})")
     layers = layers_for(k.support * hf * dx, dx)
-    walls = np.concatenate([wall_points(s, "container", dx, layers) for s in containers]
-                           + [wall_points(s, "obstacle", dx, layers) for s in obstacles])
-    walls = np.unique(np.round(walls / (0.5 * dx)).astype(np.int64), axis=0) * (0.5 * dx)  # one particle a site
+    walls = np.concatenate([wall_points(s, "container", dx, layers, origin) for s in containers]
+                           + [wall_points(s, "obstacle", dx, layers, origin) for s in obstacles])
+    shift = 0.0 if origin is None else origin  # one particle a site of the walls' lattice
+    walls = np.unique(np.round((walls - shift) / (0.5 * dx)).astype(np.int64), axis=0) * (0.5 * dx) + shift
     sampled = [_body_walls(b, dx, layers, body_sampling) for b in bodies]
     body_walls, body_volumes = [w for w, _ in sampled], [v for _, v in sampled]
+    if given:
+        _check_room(fluid, points, np.concatenate([walls, *body_walls]), dx)
     # depth below the free surface: the top of each lattice column of liquid, plus half a spacing
     columns = np.floor(np.delete(points, 1, axis=1) / dx).astype(np.int64)  # (k + 1/2) dx -> k
     column = np.unique(columns, axis=0, return_inverse=True)[1].reshape(-1)
