@@ -23,7 +23,8 @@ OPTIONAL = {"u": float, "u_pred": float, "du": float, "alpha": float, "div_v": f
             "drho": float, "rho_pred": float, "v_wall": wp.vec3, "grad_c": wp.vec3, "v_shift": wp.vec3,
             "body": wp.int32, "x_body": wp.vec3, "f_wall": wp.vec3, "f_shear": wp.vec3,
             "force_scale": wp.vec2, "kind": wp.int32,
-            "drift": wp.vec3, "v_sig": float, "grad_rho": wp.vec3, "renorm": wp.mat33}
+            "drift": wp.vec3, "v_sig": float, "grad_rho": wp.vec3, "renorm": wp.mat33,
+            "wall_sum_w": wp.vec2, "wall_sum_r": wp.vec3, "wall_sum_v": wp.vec3}
 PER_PARTICLE = CORE + tuple(OPTIONAL)
 ENERGY_ARRAYS = ("u", "u_pred", "du")
 
@@ -64,6 +65,9 @@ class ParticleArrays:
     v_sig: wp.array(dtype=float)
     grad_rho: wp.array(dtype=wp.vec3)
     renorm: wp.array(dtype=wp.mat33)
+    wall_sum_w: wp.array(dtype=wp.vec2)
+    wall_sum_r: wp.array(dtype=wp.vec3)
+    wall_sum_v: wp.array(dtype=wp.vec3)
 
 
 @wp.kernel(enable_backward=False)
@@ -126,6 +130,9 @@ class ParticleState:
         grad_rho, renorm: with delta-SPH's renormalised gradients, each active particle's renormalised density
             gradient [kg/m^(d+1)] and the renormalisation matrix it was solved with [-]
             (:mod:`wsph._solver_kernels.density_gradient`), else (0,).
+        wall_sum_w, wall_sum_r, wall_sum_v: in a taped run (:mod:`wsph.gradients`), each wall particle's sums of
+            its fluid, ``(sum W, sum P W)`` [1/m^d, Pa/m^d], ``sum rho W r_wf`` [kg/m^(2d-1)] and ``sum W v``
+            [1/(m^(d-1) s)], which the wall pass stores for a kernel of its own to finish, else (0,).
         dt_p: per-particle stable time step [s], (n,).
         ids: stable particle ids, (n,), int32.
         arrays: all of the above as one :class:`ParticleArrays` struct (what the solver's kernels take).

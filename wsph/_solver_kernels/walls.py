@@ -20,7 +20,7 @@ from ..terms import adami_wall_pressure, adami_wall_velocity
 from .key import GRID, ROWS, Spec, SphParams
 from .pairs import WALL_ROWS, Pair, PairPass, create_pair_kernel, support_radius
 
-__all__ = ["create_wall_state", "create_wall_record"]
+__all__ = ["create_wall_state", "create_wall_finish", "create_wall_record"]
 
 
 @wp.struct
@@ -48,7 +48,7 @@ class Sums:
 
 
 def wall_pass(spec: Spec) -> PairPass:
-    key, sound_speed, density_of = spec.key, spec.sound_speed, spec.density_of
+    key = spec.key
 
     @wp.func(inline=True)
     def particle(params: SphParams, state: ParticleArrays, k: int) -> Particle:
@@ -86,8 +86,30 @@ def wall_pass(spec: Spec) -> PairPass:
             s.v = s.v + g.w * b.v
         return s
 
+    set_wall = wall_values(spec)
+
     @wp.func(inline=True)
     def finish(params: SphParams, state: ParticleArrays, i: int, a: Particle, s: Sums):
+        if wp.static(spec.backward):  # the sums are used non-linearly: a kernel of their own finishes them
+            state.wall_sum_w[i] = wp.vec2(s.w, s.p)
+            state.wall_sum_r[i] = s.rho_r
+            if wp.static(key.no_slip):
+                state.wall_sum_v[i] = s.v
+        else:
+            set_wall(params, state, i, s)
+
+    return PairPass("wall_state", particle, support_radius, start, pair, finish, values=("w",), rows=WALL_ROWS,
+                    fluid_group=True, active_only=True, self_pair=True,
+                    accept=gathered if key.open_boundaries else None)
+
+
+def wall_values(spec: Spec):
+    """``(params, state, i, s)``: wall particle i's pressure, density, sound speed and (no-slip) mirrored velocity
+    from its sums ``s`` of the fluid (Adami, Hu & Adams 2012)."""
+    key, sound_speed, density_of = spec.key, spec.sound_speed, spec.density_of
+
+    @wp.func(inline=True)
+    def set_wall(params: SphParams, state: ParticleArrays, i: int, s: Sums):
         pw = float(0.0)
         vw = state.v[i]
         if s.w > 0.0:
@@ -104,14 +126,32 @@ def wall_pass(spec: Spec) -> PairPass:
         if wp.static(key.no_slip):
             state.v_wall[i] = vw
 
-    return PairPass("wall_state", particle, support_radius, start, pair, finish, values=("w",), rows=WALL_ROWS,
-                    fluid_group=True, active_only=True, self_pair=True,
-                    accept=gathered if key.open_boundaries else None)
+    return set_wall
 
 
 def create_wall_state(spec: Spec, mode: int = GRID):
     """The wall pass's kernel in ``mode``: a thread per wall particle (``offset >= n_active``)."""
     return create_pair_kernel(spec, mode, wall_pass(spec))
+
+
+def create_wall_finish(spec: Spec):
+    """``wall_finish(offset, params, state)``: with adjoints (``spec.backward``), the wall state from the sums the
+    wall pass stored (``state.wall_sum_*``), a thread per wall particle (``offset >= n_active``): Warp's adjoint of
+    the pass's neighbour loop holds the sums' final values only in their stored arrays."""
+    set_wall = wall_values(spec)
+
+    def wall_finish(offset: int, params: SphParams, state: ParticleArrays):
+        i = wp.tid() + offset
+        s = Sums()
+        sums = state.wall_sum_w[i]
+        s.w = sums[0]
+        s.p = sums[1]
+        s.rho_r = state.wall_sum_r[i]
+        if wp.static(spec.key.no_slip):
+            s.v = state.wall_sum_v[i]
+        set_wall(params, state, i, s)
+
+    return spec.kernel(wall_finish, "wall_finish")
 
 
 def create_wall_record(spec: Spec):

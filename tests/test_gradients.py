@@ -1,0 +1,245 @@
+"""Gradients through the liquid solver (wsph.gradients): the tape against central finite differences.
+
+Each check takes directional derivatives of a scalar loss along random unit directions of the initial positions
+and velocities (together), the tape's ``<grad, d>`` against ``(L(x + eps d) - L(x - eps d)) / (2 eps)`` over a sweep
+of eps, and against its Richardson extrapolation ``(4 D(eps/2) - D(eps)) / 3`` (the eps^2 term removed). The runs
+are float32 (the solver's precision): the finite differences' error falls as eps^2 down to a floor where the
+forward run's round-off, divided by eps, takes over; that floor bounds what the check resolves.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+from wsph import eos
+from wsph.gradients import TapedRun
+from wsph.scenes.hydrostatic import Hydrostatic
+from wsph.scenes.tank import lattice, pad3
+from wsph.solver import SolverConfig
+from wsph.state import ParticleState
+
+TWO_PI = 2.0 * math.pi
+
+
+@pytest.fixture(autouse=True)
+def verify_array_access():
+    """Warp's check that no array a tape recorded is overwritten before backward, on for every test here."""
+    before = wp.config.verify_autograd_array_access
+    wp.config.verify_autograd_array_access = True
+    yield
+    wp.config.verify_autograd_array_access = before
+
+
+def taylor_green(n: int = 16, steps: int = 100, dt: float = 2e-4, gravity=None, skin: float = 0.6,
+                 delta: float = 0.1) -> TapedRun:
+    """The Taylor-Green vortex (U = 1, c0 = 10, nu = 0.01, delta-SPH) on an n x n lattice at h = 2 dx, taped over
+    ``steps`` steps of ``dt`` (100 x 2e-4 s: 0.02 s, about a third of the lists' half skin at the largest speed)."""
+    cfg = SolverConfig(dim=2, eos=eos.linear(1.0, 10.0), kernel="wendland_c4", h_factor=2.0, adaptive_h=False,
+                       density="continuity", delta=delta, viscosity="none", nu=0.01, box_lo=(0.0, 0.0),
+                       box_hi=(1.0, 1.0), periodic=(True, True), pressure_gradient="difference", neighbour_skin=skin,
+                       gravity=gravity)
+    pts = lattice([0.0, 0.0], [1.0, 1.0], 1.0 / n)
+    x, y = TWO_PI * pts[:, 0], TWO_PI * pts[:, 1]
+    v = np.stack([-np.cos(x) * np.sin(y), np.sin(x) * np.cos(y)], axis=1)
+    rho = 1.0 - 0.25 * (np.cos(2 * x) + np.cos(2 * y)) / 100.0
+    state = ParticleState.for_config(cfg, pad3(pts), pad3(v), np.full(len(pts), 1.0 / len(pts)), rho,
+                                     smoothing_lengths=np.full(len(pts), 2.0 / n), device="cpu")
+    return TapedRun(cfg, state, dt, steps)
+
+
+@wp.kernel
+def field_loss(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), wx: wp.array(dtype=wp.vec3),
+               wv: wp.array(dtype=wp.vec3), loss: wp.array(dtype=float)):
+    """``sum_i wx_i . sin(2 pi x_i) + wv_i . v_i`` (periodic in x, so a wrap does not jump it)."""
+    i = wp.tid()
+    s = wp.vec3(wp.sin(6.283185307179586 * x[i][0]), wp.sin(6.283185307179586 * x[i][1]), 0.0)
+    wp.atomic_add(loss, 0, wp.dot(wx[i], s) + wp.dot(wv[i], v[i]))
+
+
+def field_weights(n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    w = rng.standard_normal((2, n, 3)).astype(np.float32)
+    w[:, :, 2] = 0.0
+    return w[0], w[1]
+
+
+def field_value(run: TapedRun, wx: np.ndarray, wv: np.ndarray) -> float:
+    """The loss of :func:`field_loss` at the run's last stage, in float64 on the host."""
+    x = run.stages[-1].x.numpy().astype(np.float64)
+    v = run.stages[-1].v.numpy().astype(np.float64)
+    s = np.sin(TWO_PI * x)
+    s[:, 2] = 0.0
+    return float(np.sum(wx * s) + np.sum(wv * v))
+
+
+def directional_errors(run: TapedRun, tape_loss, host_loss, count: int, eps: tuple, seed: int, moving: int):
+    """Relative errors ``|fd - tape| / |tape|``, shape (count, len(eps)), of the central differences, and of their
+    Richardson extrapolations from each eps and the next (half) one, shape (count, len(eps) - 1), along ``count``
+    random unit directions of the first ``moving`` particles' initial positions and velocities (2D)."""
+    run.forward()
+    with run.tape:
+        loss = tape_loss()
+    run.tape.backward(loss)
+    gx, gv = run.x0.grad.numpy().astype(np.float64), run.v0.grad.numpy().astype(np.float64)
+    x0, v0 = run.x0.numpy().copy(), run.v0.numpy().copy()
+    rng = np.random.default_rng(seed)
+    central = np.zeros((count, len(eps)))
+    richardson = np.zeros((count, len(eps) - 1))
+    for k in range(count):
+        d = np.zeros((2, x0.shape[0], 3))
+        d[:, :moving, :2] = rng.standard_normal((2, moving, 2))
+        d /= np.linalg.norm(d)
+        exact = float(np.sum(gx * d[0]) + np.sum(gv * d[1]))
+        fd = []
+        for e in eps:
+            values = []
+            for sign in (1.0, -1.0):
+                run.x0.assign((x0 + sign * e * d[0]).astype(np.float32))
+                run.v0.assign((v0 + sign * e * d[1]).astype(np.float32))
+                run.forward(record=False)
+                values.append(host_loss())
+            fd.append((values[0] - values[1]) / (2.0 * e))
+        fd = np.array(fd)
+        central[k] = np.abs(fd - exact) / abs(exact)
+        richardson[k] = np.abs((4.0 * fd[1:] - fd[:-1]) / 3.0 - exact) / abs(exact)
+    run.x0.assign(x0)
+    run.v0.assign(v0)
+    return central, richardson
+
+
+TG_EPS = (0.04, 0.02, 0.01, 0.005, 0.0025)
+
+
+def test_taylor_green_gradient_matches_finite_differences():
+    """100 steps of the periodic Taylor-Green vortex (256 particles): a field loss's directional derivatives along
+    8 random directions. Measured: the central differences' median error falls as eps^2 (9.3e-3 at eps = 0.04,
+    2.4e-3 at 0.02, 7.2e-4 at 0.01; largest 1.3e-3 there) to a float32 floor (1.0e-3 at 0.005, 1.3e-3 at 0.0025,
+    where round-off over eps takes over); the Richardson extrapolation from eps = 0.02 and 0.01 is within 9.8e-4 of
+    the tape in every direction (median 2.8e-4). float32 resolves no better: the loss's round-off over the run is
+    ~1e-4 of 21 (the density near rho0 keeps about 4 significant digits of its departure, which is the pressure)."""
+    run = taylor_green()
+    wx, wv = field_weights(run.state.n, 1)
+    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
+
+    def tape_loss():
+        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
+        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
+        return loss
+
+    central, richardson = directional_errors(run, tape_loss, lambda: field_value(run, wx, wv), 8, TG_EPS, 3,
+                                             run.state.n_active)
+    median = np.median(central, axis=0)
+    assert median[0] > 8.0 * median[2]  # the truncation branch: eps^2 from 0.04 to 0.01 (16x)
+    assert median[-1] > median[2]  # the round-off branch below
+    assert richardson[:, 1].max() < 1.5e-3, richardson[:, 1]
+    assert np.median(richardson[:, 1]) < 6e-4
+
+
+def test_gravity_gradient_matches_finite_differences():
+    """d loss / d g (the uniform body force: the sum of every stage's acceleration adjoints) over 50 steps of the
+    vortex without delta-SPH. The pair forces see relative positions and velocities only, so g shifts every
+    particle by g t^2 / 2 and g t exactly and the loss's derivative is known in closed form,
+    ``T sum wv + pi T^2 sum wx cos(2 pi x(T))``: measured agreement 1e-6 (relative); the central difference at
+    eps = 0.5 m/s^2 agrees to 1e-4."""
+    run = taylor_green(steps=50, gravity=(0.5, -0.3), delta=0.0)
+    wx, wv = field_weights(run.state.n, 2)
+    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
+    run.forward()
+    with run.tape:
+        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
+        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
+    run.tape.backward(loss)
+    tape = run.gravity_gradient()
+    t = run.steps * run.dt
+    x = run.stages[-1].x.numpy().astype(np.float64)
+    exact = t * wv.sum(axis=0)[:2] + math.pi * t * t * np.sum(wx * np.cos(TWO_PI * x), axis=0)[:2]
+    np.testing.assert_allclose(tape, exact, rtol=1e-5)
+    params, g0, eps = run.solver.params, (0.5, -0.3), 0.5
+    for axis in range(2):
+        values = []
+        for sign in (1.0, -1.0):
+            g = list(g0) + [0.0]
+            g[axis] += sign * eps
+            params.gravity = wp.vec3(*g)
+            run.forward(record=False)
+            values.append(field_value(run, wx, wv))
+        params.gravity = wp.vec3(g0[0], g0[1], 0.0)
+        fd = (values[0] - values[1]) / (2.0 * eps)
+        assert abs(fd - tape[axis]) < 1e-3 * abs(tape[axis]), (axis, fd, tape[axis])
+    with pytest.raises(ValueError, match="delta-SPH"):
+        taylor_green(steps=1, gravity=(0.5, -0.3)).gravity_gradient()
+
+
+def still_tank(steps: int = 50):
+    """The still tank (Hydrostatic, 200 fluid particles, Adami walls, Tait EOS, delta-SPH 0.1, no artificial
+    viscosity, the plain pressure gradient) taped over ``steps`` steps of half the stable time step."""
+    scene = Hydrostatic(particles=200, settle_time=0.0, pressure_normalised=False, alpha=0.0)
+    cfg, state = scene.build(device="cpu")
+    cfg = dataclasses.replace(cfg, neighbour_skin=0.3)
+    probe = TapedRun(cfg, state, 1e-4, 1)
+    dt = 0.5 * probe.solver.stable_dt()
+    return scene, TapedRun(cfg, state, dt, steps)
+
+
+def test_still_tank_probe_gradient_matches_finite_differences():
+    """50 steps of the still tank with walls: the pressure at a probe 0.3 H above the bottom's centre, directional
+    derivatives along 8 random directions of the fluid's positions and velocities, eps in units of the spacing.
+    Measured: the central differences' median error falls as eps^2 from 1.5e-2 at eps = 0.4 dx to 4.7e-3 at 0.2 dx
+    and 1.5e-3 at 0.1 dx (largest 2.3e-2), then grows (7.4e-3 at 0.025 dx): round-off, the Tait pressure of
+    rho/rho0 - 1 ~ 1e-3 keeping ~4 digits in float32. The Richardson extrapolation from 0.4 dx and 0.2 dx: median
+    7.3e-4, largest 5.8e-3. float32 resolves no better here; the 1e-3 bound needs float64 kernels."""
+    scene, run = still_tank()
+    point = (scene.depth, 0.3 * scene.depth)
+    dx = scene.spacing
+    eps = tuple(f * dx for f in (0.4, 0.2, 0.1, 0.05, 0.025))
+
+    def host_loss():
+        return float(run.probe_pressure(point).numpy()[0])
+
+    central, richardson = directional_errors(run, lambda: run.probe_pressure(point), host_loss, 8, eps, 5,
+                                             run.state.n_active)
+    median = np.median(central, axis=0)
+    assert median[0] > 5.0 * median[2]  # eps^2 from 0.4 dx to 0.1 dx
+    assert median[-1] > median[2]
+    assert median[2] < 3e-3
+    assert central[:, 2].max() < 3e-2, central[:, 2]
+    assert np.median(richardson[:, 0]) < 1.5e-3
+    assert richardson[:, 0].max() < 1e-2, richardson[:, 0]
+
+
+def test_refuses_what_it_does_not_differentiate():
+    """Adaptive h, density summation, shifting and the moment normalisations are refused, each by name."""
+    base = dict(dim=2, eos=eos.linear(1.0, 10.0), kernel="wendland_c4", h_factor=2.0, box_lo=(0.0, 0.0),
+                box_hi=(1.0, 1.0), periodic=(True, True))
+    pts = lattice([0.0, 0.0], [1.0, 1.0], 1.0 / 12)
+    for extra, words in ((dict(adaptive_h=True), "adaptive h"), (dict(adaptive_h=False), "density summation"),
+                         (dict(adaptive_h=False, density="continuity", shift_coefficient=1.0, shift_speed=1.0),
+                          "shifting"),
+                         (dict(adaptive_h=False, density="continuity", nu=0.01, laminar_normalised=True),
+                          "moment-normalised")):
+        cfg = SolverConfig(**base, **extra)
+        state = ParticleState.for_config(cfg, pad3(pts), np.zeros((len(pts), 3)), np.full(len(pts), 1.0 / 144),
+                                         np.ones(len(pts)), smoothing_lengths=np.full(len(pts), 2.0 / 12),
+                                         device="cpu")
+        with pytest.raises(ValueError, match=words):
+            TapedRun(cfg, state, 1e-4, 10)
+    run = taylor_green(steps=1)
+    for bad, name in ((0.0, "dt"), (-1.0, "dt")):
+        with pytest.raises(ValueError, match=name):
+            TapedRun(run.solver.config, run.state, bad, 1)
+    with pytest.raises(ValueError, match="steps"):
+        TapedRun(run.solver.config, run.state, 1e-4, 0)
+
+
+def test_a_particle_past_the_lists_skin_is_refused():
+    """The documented limit: the tape's neighbour lists are fixed. With a skin of 0.02 H the vortex's fastest
+    particles move past half the skin (0.0013 m) in 40 steps of 2e-4 s (0.008 m): the run raises rather than
+    return the gradient of a neighbour set that no longer holds, and names the remedies."""
+    run = taylor_green(steps=40, skin=0.02)
+    with pytest.raises(RuntimeError, match="shorter segments"):
+        run.forward()

@@ -1,0 +1,270 @@
+"""Gradients through the liquid solver: fixed-step runs recorded on a ``wp.Tape`` (reverse-mode differentiation).
+
+:class:`TapedRun` advances a :class:`~wsph.solver.Solver`'s physics by a fixed number of fixed time steps with the
+solver's own kernels compiled with their adjoints (``Spec.of(key, backward=True)``), each step's kick-drift, wall
+state, force pass and closing kick writing a state of its own, so that no array the tape recorded is overwritten
+before ``backward()`` (Warp evaluates a kernel's adjoint at its arrays' values as they stand then). What the
+pipeline measures of any step (:attr:`TapedRun.stages`; a probe, a particle field) is a scalar loss its own kernel
+writes inside ``with run.tape:``; ``run.tape.backward(loss)`` then leaves ``d loss / d x0`` and ``d loss / d v0`` in
+``run.x0.grad`` and ``run.v0.grad`` (and :meth:`TapedRun.gravity_gradient` its derivative by a uniform body force).
+
+What the tape holds, and what it does not:
+
+- The neighbour lists are those the solver recorded at the initial positions, out to ``(1 + neighbour_skin) H``,
+  and fixed over the run: the gradient is that of a fixed neighbour set (Warp's hash-grid queries carry no
+  gradient, as index sets have none). A pair that enters the support within the skin is exact (the kernel falls to
+  0 smoothly at H); :meth:`TapedRun.forward` refuses a run in which a particle moved more than half the skin.
+- The lists are full lists (each pair evaluated from both sides, gather only): the half lists' reactions are
+  scattered into the other particle, which the tape cannot replay. The force pass then costs about twice the
+  half-list pass's pair work.
+- No re-sort and no list re-recording inside a run (the tape's indices are the initial ones).
+- The physics: fixed h, the continuity equation, a barotropic EOS (Tait or linear), the pressure gradient in
+  either form, artificial and laminar viscosity, delta-SPH's hydrostatic diffusion, gravity, periodic boxes and
+  Adami walls (fixed). Not differentiated: adaptive h and density summation, particle shifting, viscosity switches,
+  the energy equation, rigid bodies and open boundaries (refused with a ``ValueError`` naming the setting).
+- Memory: every step keeps a state of its own, about 12 arrays of n particles (and their gradients); no checkpoint.
+
+Sources: the kick-drift-kick leapfrog and the physics are :mod:`wsph.solver`'s; reverse-mode differentiation of a
+time-stepping code with the intermediate states kept is the adjoint method of Griewank & Walther (2008), *Evaluating
+Derivatives*, 2nd ed., SIAM, ch. 12.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from functools import lru_cache
+
+import numpy as np
+import warp as wp
+
+from ._solver_kernels import LISTED
+from ._solver_kernels.density import create_equation_of_state
+from ._solver_kernels.force import create_force
+from ._solver_kernels.integrate import create_kick, create_kick_drift
+from ._solver_kernels.key import KernelKey, Spec, SphParams
+from ._solver_kernels.walls import create_wall_finish, create_wall_state
+from .solver import Solver, SolverConfig
+from .state import OPTIONAL, ParticleArrays, ParticleState
+
+__all__ = ["TapedRun", "UNSUPPORTED", "taped_kernels", "probe_kernels"]
+
+# the terms a taped run refuses (flags of wsph.terms.OPTIONS), each with why
+UNSUPPORTED = {
+    "adaptive_h": "adaptive h (its Newton iteration is a loop whose iterates the tape does not keep)",
+    "shifting": "particle shifting",
+    "switch": "a viscosity switch",
+    "balsara": "the Balsara limiter",
+    "energy": "an energy equation (use a barotropic EOS)",
+    "bodies": "rigid bodies",
+    "open_boundaries": "open boundaries (their slots change as particles enter and leave)",
+    "damping": "a settling phase",
+    "diffusion_renormalised": "delta-SPH's renormalised gradient (use delta_gradient='hydrostatic')",
+    "laminar_normalised": "the moment-normalised laminar term (a division by a neighbour sum inside the force pass)",
+    "pressure_normalised": "the moment-corrected pressure gradient (a division by a neighbour sum inside the force "
+                           "pass)",
+}
+
+# what each stage of a step writes: kick_drift (and the wall state and force pass at its drifted state); the kick
+STEP_ARRAYS = ("x", "v", "v_pred", "rho", "rho_pred", "p", "c", "a", "drho", "dt_p", "v_wall")
+KICK_ARRAYS = ("v", "rho")
+WALL_SUMS = ("wall_sum_w", "wall_sum_r", "wall_sum_v")  # the wall pass's sums (wsph.state), allocated here
+
+
+@lru_cache(maxsize=None)
+def taped_kernels(key: KernelKey) -> dict:
+    """The solver's kernels of ``key`` that a taped step launches, compiled with adjoints (once per key):
+    kick_drift, equation_of_state, the force pass over full lists, wall_state over the walls' lists, kick."""
+    spec = Spec.of(key, backward=True)
+    kernels = {"kick_drift": create_kick_drift(spec), "kick": create_kick(spec),
+               "equation_of_state": create_equation_of_state(spec), "force": create_force(spec, LISTED)}
+    if key.walls:
+        kernels["wall_state"] = create_wall_state(spec, LISTED)
+        kernels["wall_finish"] = create_wall_finish(spec)
+    return kernels
+
+
+@lru_cache(maxsize=None)
+def probe_kernels(key: KernelKey) -> tuple:
+    """A differentiable probe of the pressure: ``(gather, finish)``. ``gather(params, state, point, sums)`` adds each
+    fluid particle's ``V_b p_b W(|point - x_b|, h_b)`` and ``V_b W`` (``V_b = m_b / rho_b``, the density the force pass
+    sees) to ``sums[0]`` and ``sums[1]``; ``finish(sums, out)`` writes their ratio, the Shepard-normalised SPH
+    interpolant of the pressure at the point [Pa] (Monaghan 1992, ARA&A 30, 543, eq. 2.4; the normalisation as in
+    Shepard 1968), to ``out[0]``. Two kernels, so that the sums reach the division as stored arrays."""
+    spec = Spec.of(key, backward=True)
+    w, sep, continuity = spec.w, spec.sep, key.continuity
+
+    def gather(params: SphParams, state: ParticleArrays, point: wp.vec3, sums: wp.array(dtype=float)):
+        b = wp.tid()
+        dx = sep(point - state.x[b], params.per)
+        r = wp.length(dx)
+        h = state.h[b]
+        if r < params.support * h:
+            rho = state.rho[b]
+            if wp.static(continuity):
+                rho = state.rho_pred[b]
+            weight = state.m[b] / rho * w(r, h)
+            wp.atomic_add(sums, 0, weight * state.p[b])
+            wp.atomic_add(sums, 1, weight)
+
+    def finish(sums: wp.array(dtype=float), out: wp.array(dtype=float)):
+        out[0] = sums[0] / sums[1]
+
+    gather.__name__ = gather.__qualname__ = f"probe_gather_{key.suffix}"
+    finish.__name__ = finish.__qualname__ = "probe_finish"
+    return wp.kernel(gather, module="unique"), wp.kernel(finish, module="unique")
+
+
+class TapedRun:
+    """``steps`` fixed time steps of ``dt`` [s] of the liquid solver, recorded on a ``wp.Tape``.
+
+    Args:
+        config: the physics (:class:`~wsph.solver.SolverConfig`); the run takes it with ``half_list=False`` and
+            ``sort_every=0`` (full lists, no re-sort). Fixed h, the continuity equation and a barotropic EOS
+            (:data:`UNSUPPORTED` lists what is refused); ``neighbour_skin`` sets how far the particles may move
+            over the run (half the skin times the support radius H).
+        state: the initial particles (fixed ones, walls or periodic ghosts, at the end), on the CPU.
+        dt: the fixed time step [s], > 0 (the caller keeps it below :meth:`Solver.stable_dt`).
+        steps: the number of steps, >= 1.
+        device: Warp device (the state's by default); the neighbour lists are kept on the CPU only.
+
+    Attributes:
+        solver: the :class:`~wsph.solver.Solver` whose lists, parameters and particle constants the run uses.
+        x0, v0: the initial positions [m] and velocities [m/s], ``wp.vec3`` arrays of n with ``requires_grad``:
+            assign new values before :meth:`forward` to run from another start; their ``grad`` after backward.
+        rho0: the initial densities [kg/m^d], likewise.
+        stages: ``stages[k]`` the :class:`~wsph.state.ParticleArrays` after step k (``stages[0]`` the start,
+            its rates evaluated): ``x``, ``v``, ``rho``, and ``p``, ``c``, ``a`` and ``drho`` at the step's drifted
+            state (the pressure at the predicted density, as the force pass sees it).
+        tape: the ``wp.Tape`` of the last :meth:`forward` (None before, or where it ran without recording).
+    """
+
+    def __init__(self, config: SolverConfig, state: ParticleState, dt: float, steps: int, device=None):
+        if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a positive, finite time step [s], got {dt!r}")
+        if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
+            raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+        config = dataclasses.replace(config, half_list=False, sort_every=0)
+        key = config.kernel_key()
+        refused = [why for flag, why in UNSUPPORTED.items() if getattr(key, flag)]
+        if config.density != "continuity":
+            refused.append("density summation (use density='continuity')")
+        if refused:
+            raise ValueError(f"a taped run does not differentiate {refused[0]}")
+        self.dt, self.steps = float(dt), int(steps)
+        self.solver = Solver(config, state, device=device)
+        key = self.solver.key
+        if not key.neighbour_list:
+            raise ValueError("a taped run needs the solver's neighbour lists: fixed h, neighbour_skin > 0, the CPU, "
+                             "and a recording reach (1 + neighbour_skin) H within half the periodic box")
+        self.key, self.state, self.device = key, state, self.solver.device
+        self.kernels = taped_kernels(key)
+        self._x_ref = state.x.numpy()[: state.n_active].copy()
+        self.x0 = wp.clone(state.x, requires_grad=True)
+        self.v0 = wp.clone(state.v, requires_grad=True)
+        self.rho0 = wp.clone(state.rho, requires_grad=True)
+        self.stages = [self._stage(state.arrays, ("p", "c", "a", "drho", "dt_p", "rho_pred", "v_wall") + WALL_SUMS)]
+        first = self.stages[0]
+        first.x, first.v, first.v_pred, first.rho = self.x0, self.v0, self.v0, self.rho0
+        self._mid = []
+        for _ in range(self.steps):
+            mid = self._stage(self.stages[-1], STEP_ARRAYS + WALL_SUMS)
+            self._mid.append(mid)
+            self.stages.append(self._stage(mid, KICK_ARRAYS))
+        self.tape = None
+        self._gravity_adjoint = np.zeros(3)
+
+    def _stage(self, base: ParticleArrays, fresh: tuple) -> ParticleArrays:
+        """A state that shares ``base``'s arrays but for ``fresh``, new ones (the initial state's values, which
+        hold where a stage writes the active particles only) that carry gradients."""
+        s = ParticleArrays()
+        for name in ParticleArrays.vars:
+            setattr(s, name, getattr(base, name))
+        for name in fresh:
+            if name in WALL_SUMS:
+                size = self.state.n if self.key.walls else 0
+                setattr(s, name, wp.zeros(size, dtype=OPTIONAL[name], device=self.device, requires_grad=True))
+            else:
+                setattr(s, name, wp.clone(getattr(self.state, name), requires_grad=True))
+        return s
+
+    def forward(self, record: bool = True) -> None:
+        """Run the steps from ``x0``, ``v0``, ``rho0``, on a new :attr:`tape` (``record=False``: none, for a finite
+        difference). ``RuntimeError`` where a particle moved more than half the lists' skin (the fixed lists no
+        longer hold its neighbours: run shorter segments, or take a larger ``neighbour_skin``)."""
+        self.tape = wp.Tape() if record else None
+        if self.tape is not None:
+            with self.tape:
+                self._launch()
+        else:
+            self._launch()
+        moved = np.linalg.norm(self._displacement(self.stages[-1].x.numpy()[: self.state.n_active]), axis=1).max()
+        if moved > self.solver._list_slack:
+            raise RuntimeError(f"a particle moved {moved:.4g} m over the taped run, more than half the neighbour "
+                               f"lists' skin ({self.solver._list_slack:.4g} m): run shorter segments or take a larger "
+                               "neighbour_skin")
+
+    def _displacement(self, x: np.ndarray) -> np.ndarray:
+        d = x - self._x_ref
+        c = self.solver.config
+        if c.is_periodic:  # the minimum image
+            for a in range(c.dim):
+                if c.periodic[a]:
+                    length = c.box_hi[a] - c.box_lo[a]
+                    d[:, a] -= length * np.round(d[:, a] / length)
+        return d
+
+    def _launch(self) -> None:
+        k, p, dt, dev, s = self.kernels, self.solver.params, self.dt, self.device, self.state
+        self._gravity_adjoint = np.zeros(3)
+        first = self.stages[0]
+        wp.copy(first.rho_pred, self.rho0)
+        wp.launch(k["equation_of_state"], s.n_active, inputs=[0, p, first], device=dev)
+        self._rates(first)
+        for step in range(self.steps):
+            before, mid, after = self.stages[step], self._mid[step], self.stages[step + 1]
+            wp.launch(k["kick_drift"], s.n, inputs=[0, p, dt, before, mid], device=dev)
+            self._rates(mid)
+            wp.launch(k["kick"], s.n_active, inputs=[0, p, dt, mid, after], device=dev)
+
+    def _rates(self, s: ParticleArrays) -> None:
+        """The wall state and the force pass at stage ``s`` (its pressures set); on a tape, a hook that adds the
+        accelerations' adjoints to the body force's before the force pass's adjoint takes them."""
+        n, n_all, p, lists, dev = self.state.n_active, self.state.n, self.solver.params, self.solver.lists, self.device
+        if self.key.walls:
+            wp.launch(self.kernels["wall_state"], n_all - n, inputs=[n, p, s, lists], device=dev)
+            wp.launch(self.kernels["wall_finish"], n_all - n, inputs=[n, p, s], device=dev)
+        wp.launch(self.kernels["force"], n, inputs=[0, p, s, lists], device=dev)
+        if self.tape is not None:
+            self.tape.record_func(backward=lambda: self._add_gravity_adjoint(s), arrays=[s.a])
+
+    def _add_gravity_adjoint(self, s: ParticleArrays) -> None:
+        self._gravity_adjoint += s.a.grad.numpy()[: self.state.n_active].astype(np.float64).sum(axis=0)
+
+    def probe_pressure(self, point, stage: int = -1) -> wp.array:
+        """The pressure [Pa] at ``point`` [m] (``dim`` coordinates) at ``stages[stage]``, the Shepard-normalised SPH
+        interpolant of the fluid's (:func:`probe_kernels`), as a 1-element array on the tape: launch inside
+        ``with run.tape:`` (after :meth:`forward`), a loss of it after, then ``run.tape.backward(loss)``."""
+        point = tuple(float(c) for c in point)
+        if len(point) != self.solver.config.dim:
+            raise ValueError(f"point must have {self.solver.config.dim} coordinates, got {len(point)}")
+        gather, finish = probe_kernels(self.key)
+        sums = wp.zeros(2, dtype=float, device=self.device, requires_grad=True)
+        out = wp.zeros(1, dtype=float, device=self.device, requires_grad=True)
+        point3 = wp.vec3(*(point + (0.0,) * (3 - len(point))))
+        wp.launch(gather, self.state.n_active, inputs=[self.solver.params, self.stages[stage], point3, sums],
+                  device=self.device)
+        wp.launch(finish, 1, inputs=[sums, out], device=self.device)
+        return out
+
+    def gravity_gradient(self) -> np.ndarray:
+        """After ``tape.backward``: ``d loss / d g`` [loss units per m/s^2], the derivative by the uniform body force
+        ``config.gravity`` (its ``dim`` components): every stage's accelerations are the pair sums plus g, so it is
+        the sum of their adjoints (gathered as the backward pass reaches each force pass). ``ValueError`` with walls
+        or delta-SPH (whose terms take g as well)."""
+        if self.key.walls or self.key.density_diffusion:
+            raise ValueError("gravity_gradient: the walls' pressure and delta-SPH's hydrostatic part depend on "
+                             "gravity too; not differentiated (a run without walls and delta = 0 only)")
+        return self._gravity_adjoint[: self.solver.config.dim].copy()
+
