@@ -11,6 +11,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -243,3 +247,20 @@ def test_a_particle_past_the_lists_skin_is_refused():
     run = taylor_green(steps=40, skin=0.02)
     with pytest.raises(RuntimeError, match="shorter segments"):
         run.forward()
+
+
+def test_inverse_tank_example_finds_the_velocity(tmp_path):
+    """examples/inverse_tank.py at 200 particles, 50 steps, 30 Adam iterations: measured, the loss falls 3.9e3x
+    (0.38 to 9.8e-5), u = (0.388, -0.208) m/s for a target of (0.4, -0.2), and the plain solver's run at the found
+    u reads the taped run's probe pressures to 0.1 Pa (24789.5 and 15454.1 Pa; targets 24942.8 and 15185.2)."""
+    script = Path(__file__).resolve().parent.parent / "examples" / "inverse_tank.py"
+    proc = subprocess.run([sys.executable, str(script), "--particles", "200", "--steps", "50", "--iterations", "30"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    fell = float(re.search(r"loss fell ([0-9.e+]+)x in 30 iterations", proc.stdout).group(1))
+    assert fell > 100.0, proc.stdout[-1500:]
+    taped, plain = re.search(r"taped run at the found u: (.*) Pa; plain run: probe pressures (.*) Pa; targets",
+                             proc.stdout).groups()
+    np.testing.assert_allclose([float(v) for v in plain.split(",")], [float(v) for v in taped.split(",")], rtol=1e-4)
+    misfit = float(re.search(r"largest misfit ([0-9.e+-]+) of rho0 c0", proc.stdout).group(1))
+    assert misfit < 0.02

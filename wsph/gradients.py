@@ -191,8 +191,11 @@ class TapedRun:
 
     def forward(self, record: bool = True) -> None:
         """Run the steps from ``x0``, ``v0``, ``rho0``, on a new :attr:`tape` (``record=False``: none, for a finite
-        difference). ``RuntimeError`` where a particle moved more than half the lists' skin (the fixed lists no
-        longer hold its neighbours: run shorter segments, or take a larger ``neighbour_skin``)."""
+        difference); the previous tape's gradients are zeroed first (``x0.grad`` and ``v0.grad`` among them).
+        ``RuntimeError`` where a particle moved more than half the lists' skin (the fixed lists no longer hold its
+        neighbours: run shorter segments, or take a larger ``neighbour_skin``)."""
+        if self.tape is not None:
+            self.tape.zero()
         self.tape = wp.Tape() if record else None
         if self.tape is not None:
             with self.tape:
