@@ -179,10 +179,10 @@ def test_gravity_gradient_matches_finite_differences():
         taylor_green(steps=1, gravity=(0.5, -0.3)).gravity_gradient()
 
 
-def still_tank(steps: int = 50):
-    """The still tank (Hydrostatic, 200 fluid particles, Adami walls, Tait EOS, delta-SPH 0.1, no artificial
-    viscosity, the plain pressure gradient) taped over ``steps`` steps of half the stable time step."""
-    scene = Hydrostatic(particles=200, settle_time=0.0, pressure_normalised=False, alpha=0.0)
+def still_tank(steps: int = 50, alpha: float = 0.0):
+    """The still tank (Hydrostatic, 200 fluid particles, Adami walls, Tait EOS, delta-SPH 0.1, artificial viscosity
+    ``alpha`` (none by default), the plain pressure gradient) taped over ``steps`` steps of half the stable step."""
+    scene = Hydrostatic(particles=200, settle_time=0.0, pressure_normalised=False, alpha=alpha)
     cfg, state = scene.build(device="cpu")
     cfg = dataclasses.replace(cfg, neighbour_skin=0.3)
     probe = TapedRun(cfg, state, 1e-4, 1)
@@ -214,6 +214,21 @@ def test_still_tank_probe_gradient_matches_finite_differences():
     assert central[:, 2].max() < 3e-2, central[:, 2]
     assert np.median(richardson[:, 0]) < 1.5e-3
     assert richardson[:, 0].max() < 1e-2, richardson[:, 0]
+
+
+def test_artificial_viscosity_at_rest_has_no_derivative():
+    """A documented failing case: the artificial viscosity acts on approaching pairs only (v_ab . r_ab < 0), a kink
+    that a still tank's pairs sit on. With alpha = 0.1 the finite differences do not converge to the tape as eps
+    falls (measured, 4 directions: median error 0.11 at eps = 0.4 dx, 0.098 at 0.1 dx, where alpha = 0 gives 1.5e-2
+    and 1.5e-3): the tape is the derivative of one side of the kink, the differences straddle it."""
+    scene, run = still_tank(alpha=0.1)
+    point = (scene.depth, 0.3 * scene.depth)
+    eps = tuple(f * scene.spacing for f in (0.4, 0.2, 0.1))
+    central, _ = directional_errors(run, lambda: run.probe_pressure(point),
+                                    lambda: float(run.probe_pressure(point).numpy()[0]), 4, eps, 5,
+                                    run.state.n_active)
+    median = np.median(central, axis=0)
+    assert median[2] > 2e-2 and median[0] < 3.0 * median[2], central
 
 
 def test_refuses_what_it_does_not_differentiate():

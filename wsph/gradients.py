@@ -261,6 +261,14 @@ class TapedRun:
         wp.launch(finish, 1, inputs=[sums, out], device=self.device)
         return out
 
+    @property
+    def allocated_bytes(self) -> int:
+        """The bytes the run's stages hold beyond the initial state: their own arrays and the gradient arrays (as
+        large) of every array that carries one."""
+        own = {id(a): a for s in self.stages + self._mid for a in (getattr(s, f) for f in ParticleArrays.vars)
+               if a.requires_grad}
+        return 2 * sum(a.capacity for a in own.values())
+
     def gravity_gradient(self) -> np.ndarray:
         """After ``tape.backward``: ``d loss / d g`` [loss units per m/s^2], the derivative by the uniform body force
         ``config.gravity`` (its ``dim`` components): every stage's accelerations are the pair sums plus g, so it is
