@@ -29,7 +29,7 @@ def test_run_with_vtk_writes_the_collection_and_export_rewrites_it(tmp_path, cap
 def test_export_and_vtk_refusals_in_one_line(tmp_path, capsys):
     a_file = tmp_path / "a.txt"
     a_file.write_text("x")
-    cases = [(["export", str(tmp_path / "none.usdc"), "--vtk", str(tmp_path / "v")], "FILE no file at"),
+    cases = [(["export", str(tmp_path / "none.usdc"), "--vtk", str(tmp_path / "v")], "FILE: no file at"),
              (["export", str(a_file), "--vtk", str(tmp_path / "v")], "FILE"),
              (["run", "dam-break", "--vtk", str(a_file / "sub"), "--out", str(tmp_path / "r" / "x.usdc")],
               "--vtk .* cannot be a folder"),
@@ -42,3 +42,18 @@ def test_export_and_vtk_refusals_in_one_line(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and re.search(message, err), err
     assert not (tmp_path / "r").exists() and not (tmp_path / "v").exists()
+
+
+def test_a_restart_with_another_surface_setting_is_refused(tmp_path, capsys):
+    out = tmp_path / "d.usdc"
+    assert main(["run", "dam-break", "--dim", "3", "--particles", "300", "--t-end", "0.02", "--fps", "100",
+                 "--checkpoint-every", "0.01", "--out", str(out)]) == 0
+    import pytest
+
+    from wsph.checkpoint import CheckpointError
+    from wsph.scenes import DamBreak
+    from wsph.simulation import run_scene
+
+    with pytest.raises(CheckpointError, match="surface"):
+        run_scene(DamBreak(dim=3, particles=300, t_end=0.02), "dam-break", out=str(out), fps=100,
+                  restart=str(tmp_path / "d.checkpoint.npz"), surface=True)

@@ -222,3 +222,23 @@ def test_given_particles_need_room_and_a_spacing_that_fits_them(tmp_path):
     np.testing.assert_array_equal(read_points(bom).positions, points)
     with pytest.raises(ValueError, match="holds no particles"):
         read_points(empty)
+
+
+def test_a_run_from_relative_files_restarts_from_another_folder(meshes, tmp_path, monkeypatch, capsys):
+    """The mesh files, points file and --vtk folder are recorded as absolute paths, so the checkpoint's run goes on
+    from any folder, its VTK files where the first run put them."""
+    import shutil
+
+    work = tmp_path / "work"
+    work.mkdir()
+    shutil.copy(meshes["stl"], work / "tank.stl")
+    np.save(work / "water.npy", geometry.lattice_points(*WATER, 0.02))
+    monkeypatch.chdir(work)
+    assert main(["run", "liquid", "--container-mesh", "tank.stl", "--fluid-points", "water.npy", "--t-end", "0.02",
+                 "--fps", "100", "--checkpoint-every", "0.01", "--vtk", "vtk", "--out", "run/l.usdc"]) == 0
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert main(["run", "--restart", str(work / "run" / "l.checkpoint.npz")]) == 0, capsys.readouterr().err
+    assert f"wrote {work / 'vtk' / 'l.pvd'}" in capsys.readouterr().out
+    assert not any(elsewhere.iterdir())

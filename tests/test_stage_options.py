@@ -81,12 +81,15 @@ def test_the_command_line_overrides_the_stage(tmp_path):
 
 @pytest.mark.parametrize("settings, fluid, message", [
     ({"t_stop": (T.Double, 1.0)}, None, r"/Scene/wsph.wsph:t_stop: not an option of a USD scene's run; they are "),
-    ({"t_end": (T.String, "long")}, None, r"/Scene/wsph.wsph:t_end expects float, got 'long'"),
+    ({"t_end": (T.String, "long")}, None, r"/Scene/wsph.wsph:t_end must be a number, got str 'long'"),
+    ({"surface": (T.String, "yes")}, None, r"/Scene/wsph.wsph:surface must be a bool, got str 'yes'"),
+    ({"fps": (T.Double, -5.0)}, None, r"/Scene/wsph.wsph:fps must be positive and finite \[1/s\], got -5"),
+    ({"probe_fit": (T.String, "foo")}, None, r"/Scene/wsph.wsph:probe_fit must be one of shepard, linear"),
     ({"alpha": (T.Double, 0.2)}, {"alpha": (T.Double, 0.3)},
      r"alpha is given on /Scene/(Water|wsph) too: give it once"),
     ({"t_end": (T.Double, -1.0)}, None, r"/Scene/wsph.wsph:t_end must be"),
     ({"kernel": (T.String, "gauss")}, None, r"kernel"),
-    ({"probe_every_step": (T.String, "often")}, None, r"wsph:probe_every_step expects bool"),
+    ({"probe_every_step": (T.String, "often")}, None, r"wsph:probe_every_step must be a bool, got str 'often'"),
 ])
 def test_stage_options_refused_naming_the_attribute(tmp_path, capsys, settings, fluid, message):
     scene = staged(tmp_path, "bad.usda", settings, fluid)
@@ -98,9 +101,40 @@ def test_stage_options_refused_naming_the_attribute(tmp_path, capsys, settings, 
     assert not out.parent.exists()
 
 
+def test_options_on_other_prims_and_settings_of_another_type_are_refused(tmp_path, capsys):
+    scene = staged(tmp_path, "tank.usda")
+    stage = Usd.Stage.Open(scene)
+    tank = stage.GetPrimAtPath("/Scene/Tank")
+    tank.CreateAttribute("wsph:t_end", T.Double).Set(0.02)
+    stage.GetRootLayer().Save()
+    assert cli.main(["run", scene, "--out", str(tmp_path / "o" / "x.usdc")]) == 2
+    assert ("/Scene/Tank.wsph:t_end: a container prim takes no wsph:t_end (the run's options go on the fluid prim "
+            "or a 'wsph' settings prim)") in capsys.readouterr().err
+    tank.GetAttribute("wsph:t_end").Clear()
+    tank.RemoveProperty("wsph:t_end")
+    UsdGeom.Xform.Define(stage, "/Scene/wsph").GetPrim().CreateAttribute("wsph:t_end", T.Double).Set(0.02)
+    stage.GetRootLayer().Save()
+    assert cli.main(["run", scene, "--out", str(tmp_path / "o" / "x.usdc")]) == 2
+    assert "/Scene/wsph: a settings prim must be a Scope or typeless, got an Xform" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_switch_on_the_stage_is_turned_off_on_the_command_line(tmp_path):
+    scene = staged(tmp_path, "staged.usda", {"t_end": (T.Double, 0.02), "single_file": (T.Bool, True)})
+    assert cli.main(["run", scene, "--no-single-file", "--out", str(tmp_path / "a.usdc")]) == 0
+    assert (tmp_path / "a.frames").is_dir()  # chunks kept: not flattened
+    assert cli.main(["run", scene, "--out", str(tmp_path / "b.usdc")]) == 0
+    assert not (tmp_path / "b.frames").exists()
+
+
 def test_stage_options_read_from_python(tmp_path):
     scene = staged(tmp_path, "staged.usda", SETTINGS, {"probe_every_step": (T.Bool, True)})
     found = stage_options(scene)
     assert found["t_end"] == (0.04, "/Scene/wsph") and found["kernel"] == ("cubic_spline", "/Scene/wsph")
     assert found["probe_every_step"] == (True, FLUID) and found["spacing"] == (0.1, FLUID)
     assert stage_options(SHIPPED) == {"spacing": (0.1, FLUID)}
+    from wsph.scenes import UsdScene
+
+    scene_from_python = UsdScene.with_stage_options(scene, alpha=0.3)
+    assert (scene_from_python.t_end, scene_from_python.kernel, scene_from_python.alpha) == (0.04, "cubic_spline", 0.3)
+    assert UsdScene(path=scene).t_end == 1.0  # the options as given

@@ -97,7 +97,7 @@ def test_shock_tube_usd(tmp_path, capsys):
         (["run", "dam-break", "--dim", "3", "--particles", "100", "--column", "1,2,0.02"], "--column"),
         (["run", "floating-body", "--body-size", "0.01,0.01"], "--body-size"),
         (["run", "channel", "--bogus", "1"], "unrecognized arguments: --bogus"),
-        (["run", "--fps", "inf"], "--fps must be positive and finite, got inf"),
+        (["run", "--fps", "inf"], "--fps must be positive and finite [1/s], got inf"),
         (["bench", "--scene", "hydrostatic", "--probe", "p:1,1"], "unrecognized arguments: --probe"),  # no probes
         (["run", "--t-e", "1"], "unrecognized arguments: --t-e"),  # options as written, no abbreviations
     ],

@@ -546,7 +546,7 @@ def metre_stage(path, water=(0.25, 0.25, 0.25), water_size=(0.5, 0.5, 0.5), spac
                                                          "(0, -50) .. (200, 0) stage units"),
     ({"up": "Z", "unit": 0.01}, ["--gauge", "g:30,-25,10"], "--gauge expects NAME:x,y in 3D"),  # Z up: x, y
     ({"up": "Z", "unit": 0.01}, ["--spacing", "0"], "--spacing must be a positive length [stage units], got 0.0"),
-    ({"spacing": "abc"}, [], "/W/Water.wsph:spacing expects float, got 'abc'"),
+    ({"spacing": "abc"}, [], "/W/Water.wsph:spacing must be a number, got str 'abc'"),
     ({"probe_at": (300.0, 5.0, 10.0), "up": "Z", "unit": 0.01}, [],
      "probe far: (300, 5, 10) stage units is outside the tank (0, -50, 0) .. (200, 0, 100) stage units"),
     ({"text": "folder"}, [], "is a folder, not a USD file"),

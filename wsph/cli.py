@@ -57,7 +57,8 @@ def _cmd_scenes(args) -> int:
         print(f"{name}: {(cls.__doc__ or '').strip().splitlines()[0]}")
         key = cls().config().kernel_key()
         fields = {f.name: f for f in _scene_fields(cls)}
-        print(f"  dimensions: {'2 or 3 (--dim)' if 'dim' in fields else key.dim}")
+        dims = "2 or 3 (--dim)" if "dim" in fields else getattr(cls, "DIMENSIONS", key.dim)
+        print(f"  dimensions: {dims}")
         physics = [f"kernel {key.kernel}", f"EOS {key.eos}"] + [o.label for o in OPTIONS if getattr(key, o.flag)]
         print(f"  physics: {', '.join(physics)}")
         if not args.scene:
@@ -201,17 +202,22 @@ def _scene_and_threads(args):
     return scene
 
 
-# ``wsph run``'s own options that a USD stage may carry too (wsph.scenes.usd_scene.RUN_OPTIONS), with their defaults
-RUN_DEFAULTS = {"fps": 50.0, "probe_fit": "shepard", "probe_every_step": False, "single_file": False,
-                "surface": False}
+def _check_run_option(name: str, value) -> None:
+    """``wsph run``'s own options that a stage may carry too, in their ranges (ValueError without the name)."""
+    from .probes import PROBE_FITS
+
+    if name == "fps" and not (math.isfinite(value) and value > 0):
+        raise ValueError(f"must be positive and finite [1/s], got {value:g}")
+    if name == "probe_fit" and value not in PROBE_FITS:
+        raise ValueError(f"must be one of {', '.join(PROBE_FITS)}, got {value!r}")
 
 
 def _with_stage_options(args, cls, given: dict) -> dict:
     """The scene's options: those given on the command line, then a USD stage's own (``wsph:NAME`` attributes,
     :func:`wsph.scenes.usd_scene.stage_options`), then the defaults; sets ``wsph run``'s own options the same way
-    (:data:`RUN_DEFAULTS`) and ``args.option_sources``, where each came from."""
+    (:data:`wsph.scenes.usd_scene.RUN_OPTIONS`) and ``args.option_sources``, where each came from."""
     from . import scenes
-    from .scenes.usd_scene import stage_options
+    from .scenes.usd_scene import RUN_OPTIONS, stage_options
 
     staged = stage_options(args.scene) if cls is scenes.UsdScene else {}
     sources = {}
@@ -223,7 +229,7 @@ def _with_stage_options(args, cls, given: dict) -> dict:
             kwargs[f.name], sources[f.name] = staged[f.name]
         else:
             sources[f.name] = "default"
-    for name, default in RUN_DEFAULTS.items():
+    for name, (_, default) in RUN_OPTIONS.items():
         if getattr(args, name, None) is not None:
             sources[name] = "command line"
         elif name in staged:
@@ -232,6 +238,11 @@ def _with_stage_options(args, cls, given: dict) -> dict:
         else:
             setattr(args, name, default)
             sources[name] = "default"
+        try:
+            _check_run_option(name, getattr(args, name))
+        except ValueError as exc:
+            given = "--" + name.replace("_", "-") if sources[name] == "command line" else f"{sources[name]}.wsph:{name}"
+            raise ValueError(f"{given} {exc}") from None
     args.option_sources = sources
     return kwargs
 
@@ -340,8 +351,6 @@ def _cmd_run(args) -> int:
     measures = _measures(args, scene)
     try:
         out = _output(args)
-        if not (math.isfinite(args.fps) and args.fps > 0):
-            raise ValueError(f"--fps must be positive and finite, got {args.fps}")
         if not args.progress_every >= 0:
             raise ValueError(f"--progress-every must be >= 0 [s], got {args.progress_every}")
         if args.vtk is not None:
@@ -351,6 +360,8 @@ def _cmd_run(args) -> int:
                 check_vtk_dir(args.vtk)
             except ValueError as exc:
                 raise ValueError(str(exc).replace("out_dir: ", "--vtk ", 1)) from None
+            if os.path.abspath(args.vtk) == os.path.abspath(out):
+                raise ValueError(f"--vtk {args.vtk} is the output stage itself: give a folder for the VTK files")
         if args.checkpoint_every is not None and not (math.isfinite(args.checkpoint_every)
                                                       and args.checkpoint_every > 0):
             raise ValueError(f"--checkpoint-every must be a positive, finite time [s], got {args.checkpoint_every}")
@@ -384,7 +395,7 @@ def _cmd_run(args) -> int:
                            single_file=args.single_file, built=built, surface=True if args.surface else None,
                            progress_every=args.progress_every or None, comm=comm,
                            checkpoint_every=args.checkpoint_every, restart=args.restart,
-                           extra_metadata={"command": _command(args.argv, out),
+                           extra_metadata={"command": _command(args.argv, out, type(scene)),
                                            "option_sources": args.option_sources})
     except CheckpointError as exc:  # refused on every rank alike, before any step
         if lead:
@@ -393,6 +404,8 @@ def _cmd_run(args) -> int:
     except (SimulationDiverged, CapacityExhausted) as exc:  # raised on every rank alike (DistributedRun): the frames
         if lead:  # are saved, and it is said once
             print(f"wsph run: {exc}; {out} holds the frames written before it", file=sys.stderr)
+            if args.vtk is not None:
+                _export_vtk(out, args.vtk)
         return 1
     except BaseException as exc:
         if comm is None:
@@ -416,26 +429,38 @@ def _cmd_run(args) -> int:
 
 
 def _export_vtk(stage: str, folder: str) -> None:
-    """``stage`` as VTK files and a .pvd collection in ``folder`` (:func:`wsph.vtk.export_vtk`), said in one line."""
+    """``stage`` as VTK files and a .pvd collection in ``folder`` (:func:`wsph.vtk.export_vtk`), said in one line;
+    UsageError in the command line's words where it cannot be done (every check before any file is written)."""
     from .vtk import export_vtk
 
-    written = export_vtk(stage, folder)
+    try:
+        written = export_vtk(stage, folder)
+    except ValueError as exc:
+        raise UsageError(str(exc).replace("usd_path: ", "FILE: ", 1).replace("out_dir: ", "--vtk ", 1)) from None
+    except OSError as exc:  # a folder the checks let through that cannot be made or written after all
+        raise UsageError(f"--vtk {folder}: {exc.strerror or exc}") from None
     print(f"wrote {written[-1]}: {len(written) - 1} VTK files for ParaView")
 
 
 def _cmd_export(args) -> int:
-    try:
-        _export_vtk(args.file, args.vtk)  # every check before any file is written
-    except ValueError as exc:
-        raise UsageError(str(exc).replace("usd_path: ", "FILE ", 1).replace("out_dir: ", "--vtk ", 1)) from None
+    _export_vtk(args.file, args.vtk)
     return 0
 
 
-def _command(argv: list[str], out: str) -> list[str]:
-    """The options of ``wsph run`` as given, the output as an absolute path and no ``--restart``: what a restart
-    from the run's checkpoint runs again."""
+def _command(argv: list[str], out: str, cls) -> list[str]:
+    """The options of ``wsph run`` as given, the files they name (a scene file, the scene's FILE options,
+    ``--vtk``) and the output as absolute paths and no ``--restart``: what a restart from the run's checkpoint runs
+    again, from any folder."""
+    from . import scenes
+
     k = argv.index("run")
-    return [*_options(argv[k + 1:], ("--out", "--restart"))[1], "--out", os.path.abspath(out)]
+    rest = _options(argv[k + 1:], ("--out", "--restart"))[1]
+    files = {_flag(f) for f in scenes.fields(cls) if str(f.type).startswith("Path")} | {"--vtk"}
+    named, rest = _options(rest, files)
+    named = [value if j % 2 == 0 else os.path.abspath(value) for j, value in enumerate(named)]
+    if rest and not rest[0].startswith("-") and os.path.exists(rest[0]):  # a scene file
+        rest[0] = os.path.abspath(rest[0])
+    return [*rest, *named, "--out", os.path.abspath(out)]
 
 
 def _cmd_bench(args) -> int:
@@ -525,7 +550,7 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
                    "wsph:fps)")
     p.add_argument("--out", help="output .usdc/.usda/.usd, its folder made if missing (default SCENE.usdc in the "
                    "current folder; for a USD scene STEM.usdc, or STEM.out.usdc where that is the scene file)")
-    p.add_argument("--single-file", action="store_true", default=None,
+    p.add_argument("--single-file", action=argparse.BooleanOptionalAction,
                    help="end with one flattened file holding every frame (no chunk folder; for readers that "
                         "ignore value clips)")
     p.add_argument("--threads", type=int, help="CPU threads for every launch (default: each launch on as many "
@@ -545,9 +570,9 @@ def build_parser(scene_name: str | None = None) -> argparse.ArgumentParser:
                         "after the checkpoint's frame, every later "
                         "frame as the uninterrupted run's, on any number of threads (and of ranks, for a run split "
                         "over ranks)")
-    p.add_argument("--vtk", metavar="DIR", help="after the run, write it as VTK files and a .pvd collection in DIR "
-                   "for ParaView (as wsph export does), the folder made if missing")
-    p.add_argument("--surface", action="store_true", default=None,
+    p.add_argument("--vtk", metavar="DIR", help="after the run (one that diverged too), write it as VTK files and a "
+                   ".pvd collection in DIR for ParaView (as wsph export does), the folder made if missing")
+    p.add_argument("--surface", action=argparse.BooleanOptionalAction,
                    help="add the liquid's free surface as a triangle mesh (/World/surface) to every frame, "
                         "reconstructed from the fluid particles by splashsurf (particle radius r half the spacing [m], "
                         "smoothing length 2 r, marching cubes of 0.5 r, iso-value 0.6; wsph.surface); 3D liquid "
@@ -618,7 +643,7 @@ def _add_scene_options(p, scene_name, measures: bool = True):
             group.add_argument("--sensor", dest="measures", action="append", type=lambda t: ("sensor", t),
                                metavar=SENSOR_FORM, help=SENSOR_HELP)
         group.add_argument("--probe-fit", choices=PROBE_FITS, help=PROBE_FIT_HELP)
-        group.add_argument("--probe-every-step", action="store_true", default=None, help=EVERY_STEP_HELP)
+        group.add_argument("--probe-every-step", action=argparse.BooleanOptionalAction, help=EVERY_STEP_HELP)
 
 
 def _scene_name(argv) -> str | None:

@@ -19,7 +19,7 @@ from .checkpoint import write as write_checkpoint
 from .frames import FRAMES_PER_CHUNK, StageWriter
 from .probes import PROBE_FITS, Probes
 from .solver import Solver
-from .surface import as_reconstruction
+from .surface import SurfaceReconstruction, as_reconstruction
 from .usd import check_output_path
 
 __all__ = ["run_scene", "RunResult", "FRAMES_PER_CHUNK", "probes_csv_path", "bodies_csv_path", "checkpoint_path"]
@@ -315,8 +315,10 @@ def run_scene(scene, name: str, out=None, fps: float = 50.0, device=None, progre
     lead = comm is None or comm.rank == 0  # the process that writes, shows progress and scores
     params = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.init}
     measures = list(measures) + list(scene.measures() if hasattr(scene, "measures") else [])
+    surfaced = SurfaceReconstruction() if surface is True else surface  # a restart's must equal its run's
     options = as_json({"fps": fps, "measures": measures, "probe_fit": probe_fit,
-                       "probes_every_step": probes_every_step})
+                       "probes_every_step": probes_every_step,
+                       "surface": surfaced.parameters() if isinstance(surfaced, SurfaceReconstruction) else None})
     resumed = None
     if restart is not None:  # read and checked (rank 0) before anything is built or written; the others read the
         resumed = _collective(comm, lambda: _read_restart(restart, name, params, options, out) if lead else None)

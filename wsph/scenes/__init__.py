@@ -104,7 +104,7 @@ def option_help(cls, f) -> str:
             return f"{text.rstrip('.')}; {cfg.h_factor:g} with the default kernel {cfg.kernel}"
         return text
     if "(default" in text:  # the text says what the default is
-        return text
+        return text.rstrip(".")
     shown = "none" if f.default == () else f.default
     return f"{text.rstrip('.')} (default {shown})"
 

@@ -21,6 +21,8 @@ underside: such a start is not at equilibrium, and a settling phase lets it rela
 from __future__ import annotations
 
 import math
+import os
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -36,9 +38,26 @@ from ..state import ParticleState
 from .tank import hydrostatic_density, layers_for, pad3
 from .validate import Boxes, Path, Paths, check_liquid_options, check_positive
 
-__all__ = ["liquid", "Liquid", "LiquidOptions", "check_resolved", "MIN_CELLS_ACROSS", "BODY_SAMPLINGS"]
+__all__ = ["liquid", "Liquid", "LiquidOptions", "GeometryWarning", "warn_clipped", "check_resolved",
+           "MIN_CELLS_ACROSS", "BODY_SAMPLINGS"]
 
 MIN_CELLS_ACROSS = 3  # a shape must be at least this many spacings across to be resolved
+class GeometryWarning(UserWarning):
+    """A region sampled otherwise than it reads: a fluid region (or prim) partly outside the containers, clipped to
+    them."""
+
+
+def warn_clipped(label: str, region: Shape, spacing: float, containers, stacklevel: int = 3) -> int:
+    """Warn (:class:`GeometryWarning`, naming ``label``) where part of a fluid ``region`` lies outside the
+    ``containers`` and is left out; returns the number of its particles kept (none kept: :func:`liquid` refuses it)."""
+    every = len(fill_points(region, spacing))
+    kept = len(fill_points(region, spacing, containers))
+    if 0 < kept < every:
+        warnings.warn(f"{label}: {every - kept} of its {every} particles lie outside the containers and are left out",
+                      GeometryWarning, stacklevel=stacklevel)
+    return kept
+
+
 GIVEN_ROOM = 0.5  # [dx] a given particle's least distance to a wall particle
 GIVEN_SPACING_MISMATCH = 1.2  # a given spacing within this factor of the given particles' own
 BODY_SAMPLINGS = ("fitted", "fluid_lattice")  # a body's wall particles: on its own lattice, or on the fluid's
@@ -332,6 +351,8 @@ class Liquid(LiquidOptions):
         settle_time: a damped settling phase at the start [s], >= 0 (0: none).
     """
 
+    DIMENSIONS = "2 or 3 (from the shapes and files given)"
+
     spacing: float | None = None
     fluids: Boxes = ()
     fluid_meshes: Paths = ()
@@ -347,6 +368,10 @@ class Liquid(LiquidOptions):
     def __post_init__(self):
         check_positive(self, "spacing", "mesh_scale")
         check_liquid_options(self)
+        for name in ("fluid_meshes", "container_meshes", "obstacle_meshes"):  # recorded as absolute paths: a run
+            object.__setattr__(self, name, tuple(os.path.abspath(p) for p in getattr(self, name)))  # reproduced
+        if self.fluid_points is not None:  # from any folder
+            object.__setattr__(self, "fluid_points", os.path.abspath(self.fluid_points))
         self._parts  # noqa: B018 - read the files now: every error before any work
 
     @cached_property
@@ -368,13 +393,22 @@ class Liquid(LiquidOptions):
             "containers": boxes("container", self.containers or (() if self.container_meshes else (DEFAULT_TANK,)))
             + meshes("container-mesh", self.container_meshes),
             "obstacles": boxes("obstacle", self.obstacles) + meshes("obstacle-mesh", self.obstacle_meshes),
-            "points": None if self.fluid_points is None else read_points(self.fluid_points, spacing=self.spacing),
+            "points": None,
         }
-        dims = {s.dim for key in ("fluids", "containers", "obstacles") for s, _ in parts[key]}
-        dims |= set() if parts["points"] is None else {parts["points"].dim}
-        if len(dims) != 1:
-            raise ValueError(f"fluids, containers and obstacles must all be 2D or all 3D, got {sorted(dims)}D (a mesh "
-                             "file is 3D)")
+        if self.fluid_points is not None:
+            try:
+                parts["points"] = read_points(self.fluid_points, spacing=self.spacing)
+            except ValueError as exc:
+                raise ValueError(f"--fluid-points: {exc}") from None
+        named = [(n, s.dim) for key in ("fluids", "containers", "obstacles") for s, n in parts[key]]
+        if parts["points"] is not None:
+            named.append((f"--fluid-points {self.fluid_points}", parts["points"].dim))
+        if len({d for _, d in named}) != 1:
+            defaults = [n for n, _ in named if n.endswith(("0:1,2", "0:4,3"))]
+            hint = (f" ({' and '.join(defaults)}: the defaults where none is given; give your own)" if defaults
+                    else "")
+            raise ValueError("the fluid, containers and obstacles must all be 2D or all 3D, got "
+                             + ", ".join(f"{n} {d}D" for n, d in named) + hint)
         return parts
 
     @property
@@ -390,8 +424,11 @@ class Liquid(LiquidOptions):
         return self._parts["points"].resolved_spacing() if self._parts["points"] is not None else DEFAULT_SPACING
 
     def _fluid(self):
-        """The liquid's particles, as :func:`liquid` takes them: the one fluid shape, or the points of them all."""
+        """The liquid's particles, as :func:`liquid` takes them: the one fluid shape, or the points of them all;
+        warns (:class:`GeometryWarning`) where part of a fluid box or mesh lies outside the containers."""
         p, dx = self._parts, self.resolved_spacing
+        for shape, label in p["fluids"]:
+            warn_clipped(label, shape, dx, [s for s, _ in p["containers"]], stacklevel=4)
         if len(p["fluids"]) == 1 and p["points"] is None:
             return p["fluids"][0][0]
         containers = [s for s, _ in p["containers"]]

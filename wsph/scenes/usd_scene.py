@@ -33,17 +33,17 @@ wsph's frame, so a viewer shows the input geometry with the fluid.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
-import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 from ..bodies import Body, mass_properties
-from ..geometry import Box, Capsule, Cylinder, Sphere, Transformed, TriangleMesh, fill_points, format_point
-from .liquid import LiquidOptions, liquid
+from ..geometry import Box, Capsule, Cylinder, Sphere, Transformed, TriangleMesh, format_point
+from .liquid import GeometryWarning, LiquidOptions, liquid, warn_clipped
 from .validate import check_liquid_options
 
 __all__ = ["UsdScene", "GeometryWarning", "ROLES", "USD_SUFFIXES", "RUN_OPTIONS", "SETTINGS_PRIM", "stage_options"]
@@ -52,9 +52,9 @@ ROLES = ("container", "obstacle", "fluid", "probe", "gauge", "body")
 BODY_MOTIONS = ("fixed", "dynamic", "kinematic")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 _SHAPES = ("Cube", "Sphere", "Cylinder", "Capsule", "Mesh")
-# the options of ``wsph run`` (not the scene's) that a stage may carry, by their annotation (as the scene's fields)
-RUN_OPTIONS = {"fps": "float", "probe_fit": "str", "probe_every_step": "bool", "single_file": "bool",
-               "surface": "bool"}
+# the options of ``wsph run`` (not the scene's) that a stage may carry: (annotation, as the scene's fields; default)
+RUN_OPTIONS = {"fps": ("float", 50.0), "probe_fit": ("str", "shepard"), "probe_every_step": ("bool", False),
+               "single_file": ("bool", False), "surface": ("bool", False)}
 SETTINGS_PRIM = "wsph"  # the name of a stage's settings prim
 _TO_Y_UP = {"Y": np.eye(3), "Z": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])}
 
@@ -73,53 +73,81 @@ def _open(path: str):
         raise ValueError(f"scene file {path!r} is not a valid USD stage: {_usd_error(exc)}") from None
 
 
-def _option_text(value, label: str) -> str:
-    """An authored value as the command line would give it (bools as true/false, numbers in full)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(value)
-    if isinstance(value, str):
-        return value
-    raise ValueError(f"{label} must be a number, a string or a bool, got {type(value).__name__} {value!r}")
+_ROLE_ATTRIBUTES = {"body": ("motion", "density", "mass")}  # a role's own wsph: attributes besides wsph:role
+
+
+def _option_value(value, annotation: str, label: str):
+    """An authored value of the type its option's annotation names (a number for ``float``, a whole number for
+    ``int``, a string for ``str``, a bool for ``bool``; ``None`` annotations take the same), as the option takes it;
+    ValueError naming ``label`` otherwise."""
+    from .. import scenes
+
+    kind = annotation.split(" |")[0]
+    fits = {"float": isinstance(value, (int, float)) and not isinstance(value, bool),
+            "int": isinstance(value, int) and not isinstance(value, bool),
+            "bool": isinstance(value, bool), "str": isinstance(value, str)}.get(kind, isinstance(value, str))
+    if not fits:
+        wanted = {"float": "a number", "int": "a whole number", "bool": "a bool"}.get(kind, "a string")
+        raise ValueError(f"{label} must be {wanted}, got {type(value).__name__} {value!r}")
+    return scenes.parse_value(annotation, repr(value) if kind in ("float", "int") else str(value), label)
+
+
+def _settings_prim(prim) -> bool:
+    """Whether ``prim`` is a stage's settings prim: named :data:`SETTINGS_PRIM`, typeless or a Scope, no role."""
+    role = prim.GetAttribute("wsph:role")
+    return prim.GetName() == SETTINGS_PRIM and not (role and role.HasAuthoredValue())
 
 
 def stage_options(path) -> dict:
     """The run's options authored on a stage (module docstring): ``{name: (value, prim path)}``, each value as its
     annotation reads it (:data:`RUN_OPTIONS` and :class:`UsdScene`'s options). ValueError naming the prim and the
-    attribute for an unknown option, one given on both prims, a value of the wrong type, or two settings prims."""
+    attribute for an unknown option, one given on both prims, a value of the wrong type, a ``wsph:`` attribute on
+    a prim that takes none (a prim without a role, or a role that takes no such attribute), a settings prim of
+    another type than Scope, or two settings prims."""
     from .. import scenes
 
     stage = _open(os.fspath(path))
-    types = {f.name: str(f.type) for f in scenes.fields(UsdScene)} | RUN_OPTIONS
-    fluid = [p for p in stage.Traverse() if (a := p.GetAttribute("wsph:role")) and a.HasAuthoredValue()
-             and a.Get() == "fluid"]
-    settings = [p for p in stage.Traverse() if p.GetName() == SETTINGS_PRIM]
+    types = {f.name: str(f.type) for f in scenes.fields(UsdScene)} | {k: t for k, (t, _) in RUN_OPTIONS.items()}
+    settings = [p for p in stage.Traverse() if _settings_prim(p)]
     if len(settings) > 1:
         raise ValueError(f"{path}: at most one settings prim named {SETTINGS_PRIM!r}, found "
                          f"{', '.join(str(p.GetPath()) for p in settings)}")
+    for prim in settings:
+        if prim.GetTypeName() not in ("", "Scope"):
+            raise ValueError(f"{prim.GetPath()}: a settings prim must be a Scope or typeless, got "
+                             f"{_a(prim.GetTypeName())}")
+    roles = {}
+    for prim in stage.Traverse():
+        attr = prim.GetAttribute("wsph:role")
+        if attr and attr.HasAuthoredValue():
+            roles[prim.GetPath()] = str(attr.Get())
+            if roles[prim.GetPath()] not in ROLES:  # (the stage's own errors first, as UsdScene says them)
+                raise ValueError(f"{prim.GetPath()}: wsph:role must be one of {', '.join(ROLES)}, got "
+                                 f"{roles[prim.GetPath()]!r}")
+    fluids = sum(role == "fluid" for role in roles.values())
+    if fluids != 1:
+        raise ValueError(f"{path}: needs exactly one prim with wsph:role = \"fluid\", found {fluids}")
     found: dict = {}
-    for prim in fluid[:1] + settings:
+    for prim in stage.Traverse():
+        role = roles.get(prim.GetPath())
+        takes_options = role == "fluid" or (role is None and _settings_prim(prim))
         for attr in prim.GetAuthoredAttributes():
             name = attr.GetName()
             if not name.startswith("wsph:") or name == "wsph:role":
                 continue
             option, label = name[len("wsph:"):], f"{prim.GetPath()}.{name}"
+            if option in _ROLE_ATTRIBUTES.get(role, ()):
+                continue
+            if not takes_options:
+                where = f"{_a(role)} prim" if role else "a prim without a wsph:role"
+                raise ValueError(f"{label}: {where} takes no {name} (the run's options go on the fluid prim or a "
+                                 f"{SETTINGS_PRIM!r} settings prim)")
             if option not in types:
                 raise ValueError(f"{label}: not an option of a USD scene's run; they are {', '.join(sorted(types))}")
             if option in found:
                 raise ValueError(f"{label}: {option} is given on {found[option][1]} too: give it once")
-            text = _option_text(attr.Get(), label)
-            try:
-                value = scenes.parse_value(types[option], text, label)
-            except ValueError as exc:
-                raise ValueError(str(exc)) from None
-            found[option] = (value, str(prim.GetPath()))
+            found[option] = (_option_value(attr.Get(), types[option], label), str(prim.GetPath()))
     return found
-
-
-class GeometryWarning(UserWarning):
-    """A prim sampled otherwise than it reads: a fluid prim partly outside the containers, clipped to them."""
 
 
 def _usd_error(exc) -> str:
@@ -158,7 +186,7 @@ def _split(matrix: np.ndarray, name: str):
 def _a(kind: str) -> str:
     """``kind`` with its indefinite article: "a Scope", "an Xform", "a typeless prim" (``kind`` empty)."""
     kind = kind or "typeless prim"
-    return f"{'an' if kind[0] in 'AEIOX' else 'a'} {kind}"
+    return f"{'an' if kind[0] in 'AEIOXaeiou' else 'a'} {kind}"
 
 
 def _axis(prim) -> int:
@@ -354,6 +382,15 @@ class UsdScene(LiquidOptions):
 
     dim = 3
 
+    @classmethod
+    def with_stage_options(cls, path, **given) -> UsdScene:
+        """The scene of the stage at ``path`` with the options authored on it (:func:`stage_options`; ``wsph run``'s
+        own, such as ``fps``, left out) and ``given`` over them, as ``wsph run FILE`` takes them (``UsdScene(path=...)``
+        takes its options as given, the stage's ``wsph:spacing`` on the fluid prim aside)."""
+        names = {f.name for f in dataclasses.fields(cls) if f.init and f.name != "path"}
+        staged = {k: v for k, (v, _) in stage_options(path).items() if k in names}
+        return cls(path=os.fspath(path), **{**staged, **given})
+
     def _read(self) -> dict:
         return self._info
 
@@ -420,11 +457,7 @@ class UsdScene(LiquidOptions):
         prim lies outside the containers and is left out (the liquid fills their common interior)."""
         info = self._read()
         p = info["parts"]
-        region = len(fill_points(p["fluid"][0], info["spacing"]))
-        kept = len(fill_points(p["fluid"][0], info["spacing"], p["container"]))
-        if 0 < kept < region:  # none kept: liquid() refuses the region
-            warnings.warn(f"{info['labels']['fluid']}: {region - kept} of its {region} particles lie outside the "
-                          "containers and are left out", GeometryWarning, stacklevel=2)
+        warn_clipped(info["labels"]["fluid"], p["fluid"][0], info["spacing"], p["container"])
         return liquid(p["fluid"][0], p["container"], info["spacing"], obstacles=p["obstacle"], bodies=p["body"],
                       rho0=self.rho0,
                       g=self.g, kernel=self.kernel, h_factor=self.h_factor, alpha=self.alpha, delta=self.delta,
