@@ -31,8 +31,10 @@ def meshes(tmp_path_factory):
     trimesh.creation.box(bounds=TANK).export(folder / "tank.stl")  # binary STL: separate facets, merged on reading
     trimesh.creation.box(bounds=TANK).export(folder / "tank_ascii.stl", file_type="stl_ascii")
     trimesh.creation.box(bounds=ROCK).export(folder / "rock.ply")
+    trimesh.creation.box(bounds=ROCK).export(folder / "rock.stl")
     return {"stl": str(folder / "tank.stl"), "ascii": str(folder / "tank_ascii.stl"), "ply": str(folder / "rock.ply"),
-            "obj": quad_obj(folder / "rock.obj", *ROCK), "folder": folder}
+            "obj": quad_obj(folder / "rock.obj", *ROCK), "tank_obj": quad_obj(folder / "tank.obj", *TANK),
+            "rock_stl": str(folder / "rock.stl"), "folder": folder}
 
 
 def still_water(scene, t_end=0.2):
@@ -42,13 +44,13 @@ def still_water(scene, t_end=0.2):
     return state
 
 
-@pytest.mark.parametrize("rock", ["obj", "ply"])
-def test_mesh_file_container_and_obstacle_hold_still_water_as_the_shapes_do(meshes, rock):
-    """An STL tank and an OBJ (quads) or PLY obstacle sample exactly the particles of the same boxes (573 fluid,
-    3319 wall particles at 0.02 m), and the water stays still as in them: the same positions after 0.2 s (476
-    steps), its fastest particle at 0.7% of sqrt(g H) (bound 2%)."""
+@pytest.mark.parametrize("tank, rock", [("stl", "obj"), ("tank_obj", "rock_stl"), ("stl", "ply")])
+def test_mesh_file_container_and_obstacle_hold_still_water_as_the_shapes_do(meshes, tank, rock):
+    """An STL or OBJ (quads) tank and an OBJ, STL or PLY obstacle sample exactly the particles of the same boxes
+    (573 fluid, 3319 wall particles at 0.02 m), and the water stays still as in them: the same positions after
+    0.2 s (476 steps), its fastest particle at 0.7% of sqrt(g H) (bound 2%)."""
     shapes = Liquid(fluids=(WATER,), containers=(TANK,), obstacles=(ROCK,), spacing=0.02)
-    files = Liquid(fluids=(WATER,), container_meshes=(meshes["stl"],), obstacle_meshes=(meshes[rock],),
+    files = Liquid(fluids=(WATER,), container_meshes=(meshes[tank],), obstacle_meshes=(meshes[rock],),
                    spacing=0.02)
     (cfg_a, a), (cfg_b, b) = shapes.build("cpu"), files.build("cpu")
     assert cfg_a == cfg_b
@@ -64,9 +66,9 @@ def test_read_mesh_formats_and_units(meshes):
     binary, ascii_ = read_mesh(meshes["stl"]), read_mesh(meshes["ascii"])
     assert len(binary.points) == 8 and len(binary.faces) == 12  # the facets' 36 corners merged into 8 vertices
     np.testing.assert_allclose(ascii_.bounds(), binary.bounds())
-    millimetres = read_mesh(meshes["obj"], scale=1000.0)  # a file in km read as metres x 1000
-    np.testing.assert_allclose(millimetres.bounds(), np.array(ROCK) * 1000.0)
-    assert millimetres.signed_distance([[150.0, 30.0, 70.0]])[0] == pytest.approx(-30.0)  # the centre, 30 inside
+    kilometres = read_mesh(meshes["obj"], scale=1000.0)  # a file in km read as metres x 1000
+    np.testing.assert_allclose(kilometres.bounds(), np.array(ROCK) * 1000.0)
+    assert kilometres.signed_distance([[150.0, 30.0, 70.0]])[0] == pytest.approx(-30.0)  # the centre, 30 inside
 
 
 def test_read_mesh_refuses_what_is_not_a_closed_mesh(meshes):

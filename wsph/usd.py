@@ -41,7 +41,7 @@ import numpy as np
 import warp as wp
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
-__all__ = ["UsdWriter", "USD_EXTENSIONS", "check_output_path", "SURFACE"]
+__all__ = ["UsdWriter", "USD_EXTENSIONS", "check_output_path", "SURFACE", "world_points"]
 
 USD_EXTENSIONS = (".usd", ".usdc", ".usda")
 SURFACE = "/World/surface"  # the free surface's Mesh prim
@@ -68,6 +68,15 @@ def check_output_path(path, missing_folder_ok: bool = False) -> str:
     if not os.access(existing, os.W_OK):
         raise ValueError(f"output folder {existing!r} is not writable")
     return path
+
+
+def world_points(points: UsdGeom.Points, code) -> np.ndarray:
+    """A Points prim's ``points`` at time code ``code`` moved to the world by its local-to-world transform at that
+    code (a body's wall particles, in its frame, by the body's pose), (k, 3) float64 [m]. USD's matrices act on row
+    vectors: ``x_world = x M``."""
+    local = np.asarray(points.GetPointsAttr().Get(code), dtype=np.float64).reshape(-1, 3)
+    m = np.array(UsdGeom.Xformable(points).ComputeLocalToWorldTransform(code))
+    return local @ m[:3, :3] + m[3, :3]
 
 
 def _host(values, dtype=np.float32) -> np.ndarray:

@@ -29,6 +29,8 @@ import os
 import numpy as np
 from pxr import Usd, UsdGeom
 
+from .usd import world_points
+
 __all__ = ["view", "picture", "field_label", "outer_walls", "Frames", "ViewError", "FIELDS", "UNITS"]
 
 FIELDS = ("density", "pressure", "speed", "internalEnergy", "temperature", "mass")
@@ -184,8 +186,7 @@ class Frames:
         code = self.codes[index]
         parts = [np.zeros((0, 3))]
         for geometry in self.bodies:
-            matrix = np.array(UsdGeom.Xformable(geometry).ComputeLocalToWorldTransform(code))  # row vectors
-            parts.append(_positions(geometry, code) @ matrix[:3, :3] + matrix[3, :3])
+            parts.append(world_points(geometry, code))
         return np.concatenate(parts)
 
     def wall_points(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

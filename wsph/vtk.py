@@ -44,6 +44,8 @@ import meshio
 import numpy as np
 from pxr import Usd, UsdGeom
 
+from .usd import world_points
+
 __all__ = ["export_vtk", "check_vtk_dir"]
 
 
@@ -111,9 +113,7 @@ def _points_part(points: UsdGeom.Points, code) -> tuple[np.ndarray, dict, list]:
 def _body_part(geometry: UsdGeom.Points, code) -> tuple[np.ndarray, dict, list]:
     """A body's wall particles in the world at time code ``code``: the body-frame points through the prim's
     local-to-world transform (the body's translate and orient; USD's row-vector convention, x_world = x M)."""
-    x_body = np.asarray(geometry.GetPointsAttr().Get(code), dtype=np.float64).reshape(-1, 3)
-    m = np.array(geometry.ComputeLocalToWorldTransform(code))
-    x = (x_body @ m[:3, :3] + m[3, :3]).astype(np.float32)
+    x = world_points(geometry, code).astype(np.float32)
     return x, {"width": np.asarray(geometry.GetWidthsAttr().Get(code), dtype=np.float32)}, _vertices(len(x))
 
 
