@@ -258,10 +258,16 @@ def test_refuses_what_it_does_not_differentiate():
 def test_a_particle_past_the_lists_skin_is_refused():
     """The documented limit: the tape's neighbour lists are fixed. With a skin of 0.02 H the vortex's fastest
     particles move past half the skin (0.0013 m) in 40 steps of 2e-4 s (0.008 m): the run raises rather than
-    return the gradient of a neighbour set that no longer holds, and names the remedies."""
+    return the gradient of a neighbour set that no longer holds, and names the remedies; eight segments of 5 steps
+    go the 40 steps."""
     run = taylor_green(steps=40, skin=0.02)
     with pytest.raises(RuntimeError, match="shorter segments"):
         run.forward()
+    segment = taylor_green(steps=5, skin=0.02)  # the remedy: segments of 5 steps (0.001 m), lists re-recorded
+    segment.forward()
+    for _ in range(7):
+        segment = TapedRun(segment.solver.config, segment.state, segment.dt, 5, previous=segment)
+        segment.forward()
 
 
 def test_inverse_tank_example_finds_the_velocity(tmp_path):
@@ -279,3 +285,35 @@ def test_inverse_tank_example_finds_the_velocity(tmp_path):
     np.testing.assert_allclose([float(v) for v in plain.split(",")], [float(v) for v in taped.split(",")], rtol=1e-4)
     misfit = float(re.search(r"largest misfit ([0-9.e+-]+) of rho0 c0", proc.stdout).group(1))
     assert misfit < 0.02
+
+
+def test_segments_continue_one_run_and_its_gradient():
+    """Two taped segments of 50 steps (the lists re-recorded between them, the second started from the first's end
+    and last rates) against one segment of 100: the final velocities agree to round-off (the sums' order may change
+    with the lists'; measured: bit-identical here), and the loss's gradients by x0 and v0, carried back through
+    ``backward_from``, to 1e-5 of their largest component (measured: bit-identical)."""
+    whole = taylor_green(steps=100)
+    wx, wv = field_weights(whole.state.n, 4)
+    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
+
+    def loss_of(run):
+        with run.tape:
+            loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
+            wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss],
+                      device="cpu")
+        return loss
+
+    whole.forward()
+    whole.tape.backward(loss_of(whole))
+    first = taylor_green(steps=50)
+    first.forward()
+    second = TapedRun(first.solver.config, first.state, first.dt, 50, previous=first)
+    second.forward()
+    second.tape.backward(loss_of(second))
+    first.backward_from(second)
+    v_whole, v_split = whole.stages[-1].v.numpy(), second.stages[-1].v.numpy()
+    assert np.abs(v_split - v_whole).max() < 2e-6
+    for a, b in ((whole.x0.grad.numpy(), first.x0.grad.numpy()), (whole.v0.grad.numpy(), first.v0.grad.numpy())):
+        assert np.abs(a - b).max() < 1e-5 * np.abs(a).max(), np.abs(a - b).max() / np.abs(a).max()
+    with pytest.raises(ValueError, match="previous=this one"):
+        whole.backward_from(second)

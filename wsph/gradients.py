@@ -69,6 +69,7 @@ UNSUPPORTED = {
 # what each stage of a step writes: kick_drift (and the wall state and force pass at its drifted state); the kick
 STEP_ARRAYS = ("x", "v", "v_pred", "rho", "rho_pred", "p", "c", "a", "drho", "dt_p", "v_wall")
 KICK_ARRAYS = ("v", "rho")
+CARRIED = ("x", "v", "rho")  # what a segment hands the next (with the rates of its last force pass)
 WALL_SUMS = ("wall_sum_w", "wall_sum_r", "wall_sum_v")  # the wall pass's sums (wsph.state), allocated here
 
 
@@ -128,6 +129,11 @@ class TapedRun:
         dt: the fixed time step [s], > 0 (the caller keeps it below :meth:`Solver.stable_dt`).
         steps: the number of steps, >= 1.
         device: Warp device (the state's by default); the neighbour lists are kept on the CPU only.
+        previous: None, or the segment this one continues (built over the same ``state`` after its
+            :meth:`forward`): the state is set to where it ended, the lists are recorded there, and the first step
+            takes its last rates, so the segments step as one uninterrupted run does (to round-off: the lists' order
+            changes the sums'). Its :meth:`backward_from` carries this segment's start gradients back. Segments
+            are how a run goes further than half the lists' skin.
 
     Attributes:
         solver: the :class:`~wsph.solver.Solver` whose lists, parameters and particle constants the run uses.
@@ -135,12 +141,14 @@ class TapedRun:
             assign new values before :meth:`forward` to run from another start; their ``grad`` after backward.
         rho0: the initial densities [kg/m^d], likewise.
         stages: ``stages[k]`` the :class:`~wsph.state.ParticleArrays` after step k (``stages[0]`` the start,
-            its rates evaluated): ``x``, ``v``, ``rho``, and ``p``, ``c``, ``a`` and ``drho`` at the step's drifted
-            state (the pressure at the predicted density, as the force pass sees it).
+            its rates evaluated, or those taken over from ``previous``): ``x``, ``v``, ``rho``, and ``p``, ``c``,
+            ``a`` and ``drho`` at the step's drifted state (the pressure at the predicted density, as the force pass
+            sees it).
         tape: the ``wp.Tape`` of the last :meth:`forward` (None before, or where it ran without recording).
     """
 
-    def __init__(self, config: SolverConfig, state: ParticleState, dt: float, steps: int, device=None):
+    def __init__(self, config: SolverConfig, state: ParticleState, dt: float, steps: int, device=None,
+                 previous: TapedRun | None = None):
         if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a positive, finite time step [s], got {dt!r}")
         if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
@@ -153,6 +161,13 @@ class TapedRun:
         if refused:
             raise ValueError(f"a taped run does not differentiate {refused[0]}")
         self.dt, self.steps = float(dt), int(steps)
+        self.previous = previous
+        if previous is not None:  # the lists recorded where the previous segment ended
+            if previous.state is not state:
+                raise ValueError("previous: a segment continues the run of the same state")
+            last = previous.stages[-1]
+            for name in CARRIED:
+                wp.copy(getattr(state, name), getattr(last, name))
         self.solver = Solver(config, state, device=device)
         key = self.solver.key
         if not key.neighbour_list:
@@ -167,6 +182,9 @@ class TapedRun:
         self.stages = [self._stage(state.arrays, ("p", "c", "a", "drho", "dt_p", "rho_pred", "v_wall") + WALL_SUMS)]
         first = self.stages[0]
         first.x, first.v, first.v_pred, first.rho = self.x0, self.v0, self.v0, self.rho0
+        if previous is not None:  # the rates the previous segment's last force pass gave, as inputs
+            first.a = wp.clone(previous.stages[-1].a, requires_grad=True)
+            first.drho = wp.clone(previous.stages[-1].drho, requires_grad=True)
         self._mid = []
         for _ in range(self.steps):
             mid = self._stage(self.stages[-1], STEP_ARRAYS + WALL_SUMS)
@@ -222,9 +240,10 @@ class TapedRun:
         k, p, dt, dev, s = self.kernels, self.solver.params, self.dt, self.device, self.state
         self._gravity_adjoint = np.zeros(3)
         first = self.stages[0]
-        wp.copy(first.rho_pred, self.rho0)
-        wp.launch(k["equation_of_state"], s.n_active, inputs=[0, p, first], device=dev)
-        self._rates(first)
+        if self.previous is None:  # the rates at the start (a continued segment takes the previous one's)
+            wp.copy(first.rho_pred, self.rho0)
+            wp.launch(k["equation_of_state"], s.n_active, inputs=[0, p, first], device=dev)
+            self._rates(first)
         for step in range(self.steps):
             before, mid, after = self.stages[step], self._mid[step], self.stages[step + 1]
             wp.launch(k["kick_drift"], s.n, inputs=[0, p, dt, before, mid], device=dev)
@@ -260,6 +279,15 @@ class TapedRun:
                   device=self.device)
         wp.launch(finish, 1, inputs=[sums, out], device=self.device)
         return out
+
+    def backward_from(self, later: TapedRun) -> None:
+        """The backward pass of this segment from the gradients that ``later`` (built with ``previous=self``, its
+        ``tape.backward`` run) left on its start: ``x0``, ``v0``, ``rho0`` and the rates it took over."""
+        if later.previous is not self:
+            raise ValueError("backward_from: later must be the segment built with previous=this one")
+        last, first = self.stages[-1], later.stages[0]
+        grads = {getattr(last, name): getattr(first, name).grad for name in CARRIED + ("a", "drho")}
+        self.tape.backward(grads={a: g for a, g in grads.items() if g is not None})
 
     @property
     def allocated_bytes(self) -> int:
