@@ -317,3 +317,37 @@ def test_segments_continue_one_run_and_its_gradient():
         assert np.abs(a - b).max() < 1e-5 * np.abs(a).max(), np.abs(a - b).max() / np.abs(a).max()
     with pytest.raises(ValueError, match="previous=this one"):
         whole.backward_from(second)
+
+
+@wp.kernel
+def scaled_field(amplitude: wp.array(dtype=float), shape: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    v[i] = amplitude[0] * shape[i]
+
+
+def test_a_pipeline_tape_reaches_its_own_inputs():
+    """A pipeline's own kernel sets the vortex's initial velocity from an amplitude array on its own tape,
+    ``forward(tape=...)`` records the run on it and a loss kernel after: ``tape.backward`` gives d loss /
+    d amplitude, which a central difference in the amplitude (eps = 0.01) matches to 1e-3 (measured 6.3e-5)."""
+    run = taylor_green(steps=30)
+    wx, wv = field_weights(run.state.n, 6)
+    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
+    shape = wp.clone(run.v0)
+    amplitude = wp.array([1.0], dtype=float, device="cpu", requires_grad=True)
+    tape = wp.Tape()
+    with tape:
+        wp.launch(scaled_field, run.state.n, inputs=[amplitude, shape, run.v0], device="cpu")
+    run.forward(tape=tape)
+    with tape:
+        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
+        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
+    tape.backward(loss)
+    exact = float(amplitude.grad.numpy()[0])
+    values = []
+    for a in (1.01, 0.99):
+        wp.launch(scaled_field, run.state.n, inputs=[wp.array([a], dtype=float, device="cpu"), shape, run.v0],
+                  device="cpu")
+        run.forward(record=False)
+        values.append(field_value(run, wx, wv))
+    fd = (values[0] - values[1]) / 0.02
+    assert abs(fd - exact) < 1e-3 * abs(exact), (fd, exact)

@@ -191,6 +191,7 @@ class TapedRun:
             self._mid.append(mid)
             self.stages.append(self._stage(mid, KICK_ARRAYS))
         self.tape = None
+        self._own_tape = False
         self._gravity_adjoint = np.zeros(3)
 
     def _stage(self, base: ParticleArrays, fresh: tuple) -> ParticleArrays:
@@ -207,14 +208,17 @@ class TapedRun:
                 setattr(s, name, wp.clone(getattr(self.state, name), requires_grad=True))
         return s
 
-    def forward(self, record: bool = True) -> None:
+    def forward(self, record: bool = True, tape: wp.Tape | None = None) -> None:
         """Run the steps from ``x0``, ``v0``, ``rho0``, on a new :attr:`tape` (``record=False``: none, for a finite
-        difference); the previous tape's gradients are zeroed first (``x0.grad`` and ``v0.grad`` among them).
+        difference), or on ``tape``, a pipeline's own (its kernels before this wrote ``x0`` or ``v0``, those after
+        read the stages; ``tape.backward`` then reaches the pipeline's own inputs, and zeroing it is the
+        pipeline's). The gradients of a tape this run made are zeroed first (``x0.grad`` and ``v0.grad`` among them).
         ``RuntimeError`` where a particle moved more than half the lists' skin (the fixed lists no longer hold its
         neighbours: run shorter segments, or take a larger ``neighbour_skin``)."""
-        if self.tape is not None:
+        if self.tape is not None and self._own_tape:
             self.tape.zero()
-        self.tape = wp.Tape() if record else None
+        self._own_tape = record and tape is None
+        self.tape = tape if tape is not None else (wp.Tape() if record else None)
         if self.tape is not None:
             with self.tape:
                 self._launch()
