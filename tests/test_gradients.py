@@ -179,10 +179,11 @@ def test_gravity_gradient_matches_finite_differences():
         taylor_green(steps=1, gravity=(0.5, -0.3)).gravity_gradient()
 
 
-def still_tank(steps: int = 50, alpha: float = 0.0):
-    """The still tank (Hydrostatic, 200 fluid particles, Adami walls, Tait EOS, delta-SPH 0.1, artificial viscosity
-    ``alpha`` (none by default), the plain pressure gradient) taped over ``steps`` steps of half the stable step."""
-    scene = Hydrostatic(particles=200, settle_time=0.0, pressure_normalised=False, alpha=alpha)
+def still_tank(steps: int = 50, alpha: float = 0.0, c0_factor: float = 10.0):
+    """The still tank (Hydrostatic, 200 fluid particles, Adami walls, Tait EOS with c0 = c0_factor sqrt(g H), delta-SPH
+    0.1, artificial viscosity ``alpha`` (none by default), the plain pressure gradient) taped over ``steps`` steps of
+    half the stable step."""
+    scene = Hydrostatic(particles=200, settle_time=0.0, pressure_normalised=False, alpha=alpha, c0_factor=c0_factor)
     cfg, state = scene.build(device="cpu")
     cfg = dataclasses.replace(cfg, neighbour_skin=0.3)
     probe = TapedRun(cfg, state, 1e-4, 1)
