@@ -4,9 +4,11 @@
 solver's own kernels compiled with their adjoints (``Spec.of(key, backward=True)``), each step's kick-drift, wall
 state, force pass and closing kick writing a state of its own, so that no array the tape recorded is overwritten
 before ``backward()`` (Warp evaluates a kernel's adjoint at its arrays' values as they stand then). What the
-pipeline measures of any step (:attr:`TapedRun.stages`; a probe, a particle field) is a scalar loss its own kernel
-writes inside ``with run.tape:``; ``run.tape.backward(loss)`` then leaves ``d loss / d x0`` and ``d loss / d v0`` in
-``run.x0.grad`` and ``run.v0.grad`` (and :meth:`TapedRun.gravity_gradient` its derivative by a uniform body force).
+pipeline measures of any step (:attr:`TapedRun.stages`; :meth:`TapedRun.probe_pressure`, a particle field) is a
+scalar loss its own kernel writes inside ``with run.tape:``; ``run.tape.backward(loss)`` then leaves
+``d loss / d x0``, ``d loss / d v0`` and ``d loss / d rho0`` in ``run.x0.grad``, ``run.v0.grad`` and ``run.rho0.grad``
+(and :meth:`TapedRun.gravity_gradient` its derivative by a uniform body force). ``forward(tape=...)`` records on a
+pipeline's own tape instead, so that its backward reaches the pipeline's inputs.
 
 What the tape holds, and what it does not:
 
@@ -14,19 +16,27 @@ What the tape holds, and what it does not:
   and fixed over the run: the gradient is that of a fixed neighbour set (Warp's hash-grid queries carry no
   gradient, as index sets have none). A pair that enters the support within the skin is exact (the kernel falls to
   0 smoothly at H); :meth:`TapedRun.forward` refuses a run in which a particle moved more than half the skin.
+  Longer runs are segments (``previous=``), the lists re-recorded between them, the gradients carried back with
+  :meth:`TapedRun.backward_from`.
 - The lists are full lists (each pair evaluated from both sides, gather only): the half lists' reactions are
-  scattered into the other particle, which the tape cannot replay. The force pass then costs about twice the
-  half-list pass's pair work.
-- No re-sort and no list re-recording inside a run (the tape's indices are the initial ones).
-- The physics: fixed h, the continuity equation, a barotropic EOS (Tait or linear), the pressure gradient in
-  either form, artificial and laminar viscosity, delta-SPH's hydrostatic diffusion, gravity, periodic boxes and
-  Adami walls (fixed). Not differentiated: adaptive h and density summation, particle shifting, viscosity switches,
-  the energy equation, rigid bodies and open boundaries (refused with a ``ValueError`` naming the setting).
-- Memory: every step keeps a state of its own, about 12 arrays of n particles (and their gradients); no checkpoint.
+  scattered into the other particle, which the tape cannot replay. The force pass then does twice the half-list
+  pass's pair work.
+- No re-sort and no list re-recording inside a segment (the tape's indices are the initial ones).
+- Warp's adjoint of a neighbour loop sees its sums only where they are stored: the wall pass, whose sums are
+  divided, stores them and a kernel of their own finishes them (``wall_finish``); the moment normalisations, which
+  divide inside the force pass, are refused.
+- The physics: fixed h, the continuity equation, a barotropic EOS (Tait or linear), the pressure gradient in either
+  form, laminar viscosity, delta-SPH's hydrostatic diffusion, gravity, periodic boxes and fixed Adami walls.
+  Artificial viscosity is taped, but it acts on approaching pairs only: where pairs sit at ``v_ab . r_ab = 0`` (a
+  liquid at rest) the loss has no derivative, and finite differences do not converge to the tape. Refused with a
+  ``ValueError`` naming the setting: :data:`UNSUPPORTED` and density summation. The CPU only (where the solver
+  keeps its lists); float32, as the solver.
+- Memory: every step keeps a state of its own, about 244 bytes per step and particle with the gradients
+  (``benchmarks/backward.py``); no checkpointing within a segment.
 
 Sources: the kick-drift-kick leapfrog and the physics are :mod:`wsph.solver`'s; reverse-mode differentiation of a
-time-stepping code with the intermediate states kept is the adjoint method of Griewank & Walther (2008), *Evaluating
-Derivatives*, 2nd ed., SIAM, ch. 12.
+time-stepping code with its intermediate states kept is the adjoint method of Griewank & Walther (2008), *Evaluating
+Derivatives*, 2nd ed., SIAM.
 """
 
 from __future__ import annotations
