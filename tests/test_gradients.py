@@ -144,6 +144,31 @@ def test_taylor_green_gradient_matches_finite_differences():
     assert np.median(richardson[:, 1]) < 6e-4
 
 
+@pytest.mark.slow
+def test_larger_taylor_green_gradient():
+    """The larger case: 1024 particles (32 x 32), 150 steps of 1e-4 s, 8 directions. Measured: the central
+    differences' median error 2.7e-2 at eps = 0.04, 3.7e-3 at 0.02, 2.7e-3 at 0.01, then 5.7e-3 and 6.2e-3 (the
+    float32 floor rises with the particle count: the loss's round-off sums over more particles, the derivative
+    along a unit direction does not grow); the Richardson extrapolation from 0.04 and 0.02: median 1.2e-3, largest
+    1.0e-2."""
+    run = taylor_green(n=32, dt=1e-4, steps=150)
+    wx, wv = field_weights(run.state.n, 7)
+    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
+
+    def tape_loss():
+        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
+        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
+        return loss
+
+    central, richardson = directional_errors(run, tape_loss, lambda: field_value(run, wx, wv), 8, TG_EPS, 8,
+                                             run.state.n_active)
+    median = np.median(central, axis=0)
+    assert median[0] > 5.0 * median[2]
+    assert median[2] < 5e-3
+    assert np.median(richardson[:, 0]) < 2.5e-3
+    assert richardson[:, 0].max() < 2e-2, richardson[:, 0]
+
+
 def test_gravity_gradient_matches_finite_differences():
     """d loss / d g (the uniform body force: the sum of every stage's acceleration adjoints) over 50 steps of the
     vortex without delta-SPH. The pair forces see relative positions and velocities only, so g shifts every
