@@ -10,6 +10,7 @@ forward run's round-off, divided by eps, takes over; that floor bounds what the 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
 import subprocess
@@ -377,3 +378,15 @@ def test_a_pipeline_tape_reaches_its_own_inputs():
         values.append(field_value(run, wx, wv))
     fd = (values[0] - values[1]) / 0.02
     assert abs(fd - exact) < 1e-3 * abs(exact), (fd, exact)
+
+
+def test_backward_benchmark_runs(tmp_path):
+    """benchmarks/backward.py at a small size: its JSON holds the three timings and the memory per step and
+    particle."""
+    script = Path(__file__).resolve().parent.parent / "benchmarks" / "backward.py"
+    proc = subprocess.run([sys.executable, str(script), "--particles", "100", "--steps", "5", "--rounds", "1",
+                           "--json"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["steps"] == 5 and out["backward_us_per_step_particle"] > 0.0
+    assert 100.0 < out["bytes_per_step_particle"] < 1000.0
