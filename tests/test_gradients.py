@@ -22,7 +22,7 @@ import pytest
 import warp as wp
 
 from wsph import eos
-from wsph.gradients import TapedRun
+from wsph.gradients import TapedRun, checkpointed_backward
 from wsph.scenes.hydrostatic import Hydrostatic
 from wsph.scenes.tank import lattice, pad3
 from wsph.solver import SolverConfig
@@ -390,3 +390,30 @@ def test_backward_benchmark_runs(tmp_path):
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["steps"] == 5 and out["backward_us_per_step_particle"] > 0.0
     assert 100.0 < out["bytes_per_step_particle"] < 1000.0
+
+
+def test_checkpointed_backward_gives_the_whole_runs_gradient():
+    """checkpointed_backward over 100 steps of the vortex in segments of 10 (the starts kept, each segment's forward
+    run again on the backward pass) against one taped run of 100: the same loss and gradients by x0 and v0 (to 1e-5
+    of their largest component; measured: bit-identical), the memory a segment's, 10.6% of the whole run's."""
+    whole = taylor_green(steps=100)
+    wx, wv = field_weights(whole.state.n, 4)
+    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
+
+    def loss_of(run):
+        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
+        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
+        return loss
+
+    whole.forward()
+    with whole.tape:
+        loss = loss_of(whole)
+    whole.tape.backward(loss)
+    fresh = taylor_green(steps=1)
+    first, value = checkpointed_backward(fresh.solver.config, fresh.state, whole.dt, 100, loss_of, segment_steps=10)
+    assert abs(value - float(loss.numpy()[0])) <= 1e-6 * abs(value)
+    for a, b in ((whole.x0.grad.numpy(), first.x0.grad.numpy()), (whole.v0.grad.numpy(), first.v0.grad.numpy())):
+        assert np.abs(a - b).max() <= 1e-5 * np.abs(a).max(), np.abs(a - b).max() / np.abs(a).max()
+    assert first.allocated_bytes < 0.11 * whole.allocated_bytes
+    with pytest.raises(ValueError, match="segment_steps"):
+        checkpointed_backward(fresh.solver.config, fresh.state, whole.dt, 100, loss_of, segment_steps=0)

@@ -32,7 +32,8 @@ What the tape holds, and what it does not:
   ``ValueError`` naming the setting: :data:`UNSUPPORTED` and density summation. The CPU only (where the solver
   keeps its lists); float32, as the solver.
 - Memory: every step keeps a state of its own, about 244 bytes per step and particle with the gradients
-  (``benchmarks/backward.py``); no checkpointing within a segment.
+  (``benchmarks/backward.py``); :func:`checkpointed_backward` keeps only each segment's start and runs each
+  segment's forward again on the backward pass (about ``2 sqrt(steps)`` states for twice the forward work).
 
 Sources: the kick-drift-kick leapfrog and the physics are :mod:`wsph.solver`'s; reverse-mode differentiation of a
 time-stepping code with its intermediate states kept is the adjoint method of Griewank & Walther (2008), *Evaluating
@@ -58,7 +59,7 @@ from ._solver_kernels.walls import create_wall_finish, create_wall_state
 from .solver import Solver, SolverConfig
 from .state import OPTIONAL, ParticleArrays, ParticleState
 
-__all__ = ["TapedRun", "UNSUPPORTED", "taped_kernels", "probe_kernels"]
+__all__ = ["TapedRun", "SegmentStart", "checkpointed_backward", "UNSUPPORTED", "taped_kernels", "probe_kernels"]
 
 # the terms a taped run refuses (flags of wsph.terms.OPTIONS), each with why
 UNSUPPORTED = {
@@ -127,6 +128,16 @@ def probe_kernels(key: KernelKey) -> tuple:
     return wp.kernel(gather, module="unique"), wp.kernel(finish, module="unique")
 
 
+class SegmentStart:
+    """Where a segment starts: copies of a run's last positions, velocities, densities and rates (``x``, ``v``,
+    ``rho``, ``a``, ``drho``), all a later segment reads of it (:func:`checkpointed_backward` keeps these only)."""
+
+    def __init__(self, run: TapedRun):
+        last = run.stages[-1]
+        for name in CARRIED + ("a", "drho"):
+            setattr(self, name, wp.clone(getattr(last, name)))
+
+
 class TapedRun:
     """``steps`` fixed time steps of ``dt`` [s] of the liquid solver, recorded on a ``wp.Tape``.
 
@@ -140,10 +151,11 @@ class TapedRun:
         steps: the number of steps, >= 1.
         device: Warp device (the state's by default); the neighbour lists are kept on the CPU only.
         previous: None, or the segment this one continues (built over the same ``state`` after its
-            :meth:`forward`): the state is set to where it ended, the lists are recorded there, and the first step
-            takes its last rates, so the segments step as one uninterrupted run does (to round-off: the lists' order
-            changes the sums'). Its :meth:`backward_from` carries this segment's start gradients back. Segments
-            are how a run goes further than half the lists' skin.
+            :meth:`forward`; or its :class:`SegmentStart`): the state is set to where it ended, the lists are
+            recorded there, and the first step takes its last rates, so the segments step as one uninterrupted run
+            does (to round-off: the lists' order changes the sums'). Its :meth:`backward_from` carries this
+            segment's start gradients back. Segments are how a run goes further than half the lists' skin
+            (:func:`checkpointed_backward` keeps only their starts).
 
     Attributes:
         solver: the :class:`~wsph.solver.Solver` whose lists, parameters and particle constants the run uses.
@@ -158,7 +170,7 @@ class TapedRun:
     """
 
     def __init__(self, config: SolverConfig, state: ParticleState, dt: float, steps: int, device=None,
-                 previous: TapedRun | None = None):
+                 previous: TapedRun | SegmentStart | None = None):
         if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a positive, finite time step [s], got {dt!r}")
         if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
@@ -172,10 +184,10 @@ class TapedRun:
             raise ValueError(f"a taped run does not differentiate {refused[0]}")
         self.dt, self.steps = float(dt), int(steps)
         self.previous = previous
+        last = previous.stages[-1] if isinstance(previous, TapedRun) else previous
         if previous is not None:  # the lists recorded where the previous segment ended
-            if previous.state is not state:
+            if isinstance(previous, TapedRun) and previous.state is not state:
                 raise ValueError("previous: a segment continues the run of the same state")
-            last = previous.stages[-1]
             for name in CARRIED:
                 wp.copy(getattr(state, name), getattr(last, name))
         self.solver = Solver(config, state, device=device)
@@ -193,8 +205,8 @@ class TapedRun:
         first = self.stages[0]
         first.x, first.v, first.v_pred, first.rho = self.x0, self.v0, self.v0, self.rho0
         if previous is not None:  # the rates the previous segment's last force pass gave, as inputs
-            first.a = wp.clone(previous.stages[-1].a, requires_grad=True)
-            first.drho = wp.clone(previous.stages[-1].drho, requires_grad=True)
+            first.a = wp.clone(last.a, requires_grad=True)
+            first.drho = wp.clone(last.drho, requires_grad=True)
         self._mid = []
         for _ in range(self.steps):
             mid = self._stage(self.stages[-1], STEP_ARRAYS + WALL_SUMS)
@@ -299,6 +311,9 @@ class TapedRun:
         ``tape.backward`` run) left on its start: ``x0``, ``v0``, ``rho0`` and the rates it took over."""
         if later.previous is not self:
             raise ValueError("backward_from: later must be the segment built with previous=this one")
+        self._backward_from_start(later)
+
+    def _backward_from_start(self, later: TapedRun) -> None:
         last, first = self.stages[-1], later.stages[0]
         grads = {getattr(last, name): getattr(first, name).grad for name in CARRIED + ("a", "drho")}
         self.tape.backward(grads={a: g for a, g in grads.items() if g is not None})
@@ -321,3 +336,44 @@ class TapedRun:
                              "gravity too; not differentiated (a run without walls and delta = 0 only)")
         return self._gravity_adjoint[: self.solver.config.dim].copy()
 
+
+
+def checkpointed_backward(config: SolverConfig, state: ParticleState, dt: float, steps: int, loss,
+                          segment_steps: int | None = None) -> tuple[TapedRun, float]:
+    """``steps`` fixed steps of ``dt`` [s] in segments of ``segment_steps`` (default ``round(sqrt(steps))``), of which
+    only each segment's start is kept: the backward pass runs each segment's forward again, on a tape, from the
+    last segment to the first (checkpointing, Griewank & Walther 2008, ch. 12; Warp's ``example_fluid_checkpoint``
+    does the same), so the memory is one segment's stages and a start per segment, about ``2 sqrt(steps)``
+    states, for twice the forward work. ``loss(run) -> wp.array`` (one element) records the scalar on the last
+    segment's tape, from its :attr:`TapedRun.stages`. Returns the first segment, whose ``x0.grad``, ``v0.grad`` and
+    ``rho0.grad`` hold the loss's gradients, and the loss's value. ``state`` ends at the run's start."""
+    if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
+        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+    k = max(1, round(math.sqrt(steps))) if segment_steps is None else segment_steps
+    if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= k <= steps:
+        raise ValueError(f"segment_steps must be an integer in [1, {steps}], got {segment_steps!r}")
+    lengths = [k] * (steps // k) + ([steps % k] if steps % k else [])
+    initial = {name: wp.clone(getattr(state, name)) for name in CARRIED}
+    starts = [None]
+    run = TapedRun(config, state, dt, lengths[0])
+    run.forward(record=False)
+    for length in lengths[1:]:
+        starts.append(SegmentStart(run))
+        run = TapedRun(config, state, dt, length, previous=starts[-1])
+        run.forward(record=False)
+    later, value = None, math.nan
+    for j in reversed(range(len(lengths))):
+        if j == 0:
+            for name, values in initial.items():
+                wp.copy(getattr(state, name), values)
+        run = TapedRun(config, state, dt, lengths[j], previous=starts[j])
+        run.forward()
+        if later is None:
+            with run.tape:
+                out = loss(run)
+            run.tape.backward(out)
+            value = float(out.numpy()[0])
+        else:
+            run._backward_from_start(later)
+        later = run
+    return later, value
