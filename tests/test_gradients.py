@@ -417,3 +417,25 @@ def test_checkpointed_backward_gives_the_whole_runs_gradient():
     assert first.allocated_bytes < 0.11 * whole.allocated_bytes
     with pytest.raises(ValueError, match="segment_steps"):
         checkpointed_backward(fresh.solver.config, fresh.state, whole.dt, 100, loss_of, segment_steps=0)
+
+
+def test_three_dimensional_periodic_flow_gradient():
+    """3D: a periodic vortex on an 8^3 lattice (Tait EOS, delta-SPH, laminar viscosity), 30 steps, the pressure at a
+    probe, 4 random directions of the positions' and velocities' x and y components. Measured: median central error
+    5.9e-4 at eps = 0.04, 5.3e-4 at 0.02 (largest 1.6e-3), 6.9e-4 at 0.01, 3.2e-3 at 0.005 (the float32 floor)."""
+    cfg = SolverConfig(dim=3, eos=eos.tait(1.0, 10.0), kernel="wendland_c4", h_factor=2.0, adaptive_h=False,
+                       density="continuity", delta=0.1, viscosity="none", nu=0.01, box_lo=(0.0,) * 3,
+                       box_hi=(1.0,) * 3, periodic=(True,) * 3, neighbour_skin=0.5)
+    n = 8
+    pts = lattice([0.0] * 3, [1.0] * 3, 1.0 / n)
+    x, y, z = (TWO_PI * pts[:, k] for k in range(3))
+    v = np.stack([np.sin(x) * np.cos(y) * np.cos(z), -np.cos(x) * np.sin(y) * np.cos(z), np.zeros_like(x)], axis=1)
+    state = ParticleState.for_config(cfg, pts, v, np.full(len(pts), 1.0 / len(pts)), np.ones(len(pts)),
+                                     smoothing_lengths=np.full(len(pts), 2.0 / n), device="cpu")
+    run = TapedRun(cfg, state, 2e-4, 30)
+    point = (0.3, 0.4, 0.5)
+    central, _ = directional_errors(run, lambda: run.probe_pressure(point),
+                                    lambda: float(run.probe_pressure(point).numpy()[0]), 4, (0.04, 0.02, 0.01, 0.005),
+                                    3, run.state.n_active)
+    assert np.median(central[:, 1]) < 1.5e-3
+    assert central[:, 1].max() < 5e-3, central[:, 1]
