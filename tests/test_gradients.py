@@ -439,3 +439,40 @@ def test_three_dimensional_periodic_flow_gradient():
                                     3, run.state.n_active)
     assert np.median(central[:, 1]) < 1.5e-3
     assert central[:, 1].max() < 5e-3, central[:, 1]
+
+
+def test_body_force_field_gradient():
+    """A body force field on the fluid (``body_force=True``), constant over 50 steps of the vortex without
+    delta-SPH: the tape's d loss / d field along 4 random directions of the field against central differences, and
+    its sum over the particles is the uniform force's gradient (``gravity_gradient``, the same adjoints summed per
+    force pass), to 1e-5. The loss barely feels the field over 0.01 s (a directional derivative of ~1e-3 against a
+    float32 round-off of ~1e-5 in the loss) and is linear in it to the differences' resolution, so eps is large,
+    8 m/s^2 along a unit direction: measured within 2.4e-3, 1.1e-3, 3.8e-4 and 6.0e-4 of the tape."""
+    run = taylor_green(steps=50, delta=0.0)
+    run = TapedRun(run.solver.config, run.state, run.dt, 50, body_force=True)
+    wx, wv = field_weights(run.state.n, 8)
+    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
+    rng = np.random.default_rng(9)
+    field = np.zeros((run.state.n, 3), dtype=np.float32)
+    field[:, :2] = rng.standard_normal((run.state.n, 2))
+    run.body_force.assign(field)
+    run.forward()
+    with run.tape:
+        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
+        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
+    run.tape.backward(loss)
+    grad = run.body_force.grad.numpy().astype(np.float64)
+    np.testing.assert_allclose(grad[:, :2].sum(axis=0), run.gravity_gradient(), rtol=1e-5)
+    errors = []
+    for _ in range(4):
+        d = np.zeros((run.state.n, 3))
+        d[:, :2] = rng.standard_normal((run.state.n, 2))
+        d /= np.linalg.norm(d)
+        exact = float(np.sum(grad * d))
+        values = []
+        for sign in (1.0, -1.0):
+            run.body_force.assign((field + sign * 8.0 * d).astype(np.float32))
+            run.forward(record=False)
+            values.append(field_value(run, wx, wv))
+        errors.append(abs((values[0] - values[1]) / 16.0 - exact) / abs(exact))
+    assert max(errors) < 5e-3, errors

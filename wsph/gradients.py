@@ -128,6 +128,13 @@ def probe_kernels(key: KernelKey) -> tuple:
     return wp.kernel(gather, module="unique"), wp.kernel(finish, module="unique")
 
 
+@wp.kernel
+def _add_field(a: wp.array(dtype=wp.vec3), field: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
+    """``out = a + field`` per particle: the accelerations [m/s^2] with a body force field's."""
+    i = wp.tid()
+    out[i] = a[i] + field[i]
+
+
 class SegmentStart:
     """Where a segment starts: copies of a run's last positions, velocities, densities and rates (``x``, ``v``,
     ``rho``, ``a``, ``drho``), all a later segment reads of it (:func:`checkpointed_backward` keeps these only)."""
@@ -156,6 +163,8 @@ class TapedRun:
             does (to round-off: the lists' order changes the sums'). Its :meth:`backward_from` carries this
             segment's start gradients back. Segments are how a run goes further than half the lists' skin
             (:func:`checkpointed_backward` keeps only their starts).
+        body_force: give the fluid a body force field, :attr:`body_force`, added to every force pass's
+            accelerations (the walls' pressure takes ``config.gravity`` only).
 
     Attributes:
         solver: the :class:`~wsph.solver.Solver` whose lists, parameters and particle constants the run uses.
@@ -166,11 +175,14 @@ class TapedRun:
             its rates evaluated, or those taken over from ``previous``): ``x``, ``v``, ``rho``, and ``p``, ``c``,
             ``a`` and ``drho`` at the step's drifted state (the pressure at the predicted density, as the force pass
             sees it).
+        body_force: with ``body_force=True``, the field [m/s^2], a ``wp.vec3`` per particle (n; the fluid's are
+            used), 0 to start (assign it before :meth:`forward`), constant over the run, with ``requires_grad``;
+            else None.
         tape: the ``wp.Tape`` of the last :meth:`forward` (None before, or where it ran without recording).
     """
 
     def __init__(self, config: SolverConfig, state: ParticleState, dt: float, steps: int, device=None,
-                 previous: TapedRun | SegmentStart | None = None):
+                 previous: TapedRun | SegmentStart | None = None, body_force: bool = False):
         if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a positive, finite time step [s], got {dt!r}")
         if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
@@ -212,6 +224,13 @@ class TapedRun:
             mid = self._stage(self.stages[-1], STEP_ARRAYS + WALL_SUMS)
             self._mid.append(mid)
             self.stages.append(self._stage(mid, KICK_ARRAYS))
+        self.body_force = None
+        self._pair_views = {}  # with a body force: each stage as its force pass sees it, the pair sums apart
+        if body_force:
+            self.body_force = wp.zeros(state.n, dtype=wp.vec3, device=self.device, requires_grad=True)
+            for stage in ([] if previous is not None else self.stages[:1]) + self._mid:
+                view = self._stage(stage, ("a",))
+                self._pair_views[id(stage)] = view
         self.tape = None
         self._own_tape = False
         self._gravity_adjoint = np.zeros(3)
@@ -277,15 +296,19 @@ class TapedRun:
             wp.launch(k["kick"], s.n_active, inputs=[0, p, dt, mid, after], device=dev)
 
     def _rates(self, s: ParticleArrays) -> None:
-        """The wall state and the force pass at stage ``s`` (its pressures set); on a tape, a hook that adds the
-        accelerations' adjoints to the body force's before the force pass's adjoint takes them."""
+        """The wall state and the force pass at stage ``s`` (its pressures set), and with a body force its
+        accelerations the pair sums' plus the field; on a tape, a hook that adds the accelerations' adjoints to the
+        uniform body force's before the force pass's adjoint takes them."""
         n, n_all, p, lists, dev = self.state.n_active, self.state.n, self.solver.params, self.solver.lists, self.device
+        pairs = self._pair_views.get(id(s), s)
         if self.key.walls:
-            wp.launch(self.kernels["wall_state"], n_all - n, inputs=[n, p, s, lists], device=dev)
-            wp.launch(self.kernels["wall_finish"], n_all - n, inputs=[n, p, s], device=dev)
-        wp.launch(self.kernels["force"], n, inputs=[0, p, s, lists], device=dev)
+            wp.launch(self.kernels["wall_state"], n_all - n, inputs=[n, p, pairs, lists], device=dev)
+            wp.launch(self.kernels["wall_finish"], n_all - n, inputs=[n, p, pairs], device=dev)
+        wp.launch(self.kernels["force"], n, inputs=[0, p, pairs, lists], device=dev)
         if self.tape is not None:
-            self.tape.record_func(backward=lambda: self._add_gravity_adjoint(s), arrays=[s.a])
+            self.tape.record_func(backward=lambda: self._add_gravity_adjoint(pairs), arrays=[pairs.a])
+        if pairs is not s:
+            wp.launch(_add_field, n, inputs=[pairs.a, self.body_force, s.a], device=dev)
 
     def _add_gravity_adjoint(self, s: ParticleArrays) -> None:
         self._gravity_adjoint += s.a.grad.numpy()[: self.state.n_active].astype(np.float64).sum(axis=0)
