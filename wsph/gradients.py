@@ -102,8 +102,9 @@ def probe_kernels(key: KernelKey) -> tuple:
     """A differentiable probe of the pressure: ``(gather, finish)``. ``gather(params, state, point, sums)`` adds each
     fluid particle's ``V_b p_b W(|point - x_b|, h_b)`` and ``V_b W`` (``V_b = m_b / rho_b``, the density the force pass
     sees) to ``sums[0]`` and ``sums[1]``; ``finish(sums, out)`` writes their ratio, the Shepard-normalised SPH
-    interpolant of the pressure at the point [Pa] (Monaghan 1992, ARA&A 30, 543, eq. 2.4; the normalisation as in
-    Shepard 1968), to ``out[0]``. Two kernels, so that the sums reach the division as stored arrays."""
+    interpolant of the pressure at the point [Pa] (Monaghan 1992, ARA&A 30, 543; the normalisation Shepard's, 1968,
+    Proc. ACM National Conference, 517), to ``out[0]``. Two kernels, so that the sums reach the division as stored
+    arrays."""
     spec = Spec.of(key, backward=True)
     w, sep, continuity = spec.w, spec.sep, key.continuity
 
