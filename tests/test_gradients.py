@@ -476,3 +476,109 @@ def test_body_force_field_gradient():
             values.append(field_value(run, wx, wv))
         errors.append(abs((values[0] - values[1]) / 16.0 - exact) / abs(exact))
     assert max(errors) < 5e-3, errors
+
+
+@wp.kernel
+def kinetic_energy(m: wp.array(dtype=float), v: wp.array(dtype=wp.vec3), loss: wp.array(dtype=float)):
+    """``sum_i m_i |v_i|^2 / 2`` [J] (2D: per unit depth)."""
+    i = wp.tid()
+    wp.atomic_add(loss, 0, 0.5 * m[i] * wp.dot(v[i], v[i]))
+
+
+def kinetic_value(run: TapedRun) -> float:
+    """The kinetic energy at the run's last stage, in float64 on the host."""
+    v = run.stages[-1].v.numpy().astype(np.float64)
+    return float(0.5 * np.sum(run.state.m.numpy() * np.sum(v * v, axis=1)))
+
+
+NU_EPS = (0.4, 0.2, 0.1, 0.025)  # in units of nu
+
+
+def viscosity_errors(run: TapedRun, losses) -> list[tuple[float, np.ndarray, float]]:
+    """For each ``(tape_loss, host_loss)`` of ``losses``: the tape's d loss / d nu (one taped run, a backward pass
+    per loss), the relative errors of central differences in nu at each of :data:`NU_EPS` (the same runs), and the
+    loss."""
+    run.forward()
+    exact, value = [], []
+    for tape_loss, _ in losses:
+        with run.tape:
+            loss = tape_loss()
+        run.tape.backward(loss)
+        exact.append(run.viscosity_gradient())
+        value.append(float(loss.numpy()[0]))
+        run.tape.zero()
+    nu = run.nu
+    fd = np.zeros((len(losses), len(NU_EPS)))
+    for k, f in enumerate(NU_EPS):
+        for sign in (1.0, -1.0):
+            run.nu = nu * (1.0 + sign * f)
+            run.forward(record=False)
+            fd[:, k] += sign * np.array([host() for _, host in losses]) / (2.0 * f * nu)
+    run.nu = nu
+    return [(e, np.abs(row - e) / abs(e), v) for e, row, v in zip(exact, fd, value, strict=True)]
+
+
+def test_viscosity_gradient_matches_finite_differences():
+    """d loss / d nu (the laminar viscosity, Morris et al. 1997) over 100 steps of the vortex (256 particles,
+    nu = 0.01 m^2/s), for its kinetic energy and for a field loss, against central differences in nu (eps a
+    fraction of nu). Measured: the kinetic energy's derivative, -0.6344 J s/m^2, within 2.1e-5, 6.3e-5, 1.1e-4
+    and 1.1e-4 of the differences at eps = 0.4, 0.2, 0.1 and 0.025 nu (the energy is so nearly linear in nu that no
+    eps^2 branch shows above float32's round-off over eps); the field loss's, 4.578, within 9.4e-4 and 1.9e-4 at
+    0.4 and 0.2 nu (the eps^2 branch), then 3.9e-3 and 2.5e-2 (round-off: the loss, ~21,
+    keeps ~1e-6 of itself in float32 against a change of ~5e-4 per 1e-4 m^2/s). Against the exact solution's
+    ``dE/dnu = -16 pi^2 t E`` (the energy decays as ``exp(-16 pi^2 nu t)``): 0.834 of it (0.846 on 32^2 particles
+    at the same h / dx = 2: an error of the SPH Laplacian at a fixed h / dx, not of the tape, since the finite
+    differences share it)."""
+    run = taylor_green()
+    t = run.steps * run.dt
+    wx, wv = field_weights(run.state.n, 10)
+    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
+
+    def energy():
+        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
+        wp.launch(kinetic_energy, run.state.n, inputs=[run.state.m, run.stages[-1].v, loss], device="cpu")
+        return loss
+
+    def field():
+        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
+        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
+        return loss
+
+    (e_exact, e_errors, energy_value), (_, f_errors, _) = viscosity_errors(
+        run, [(energy, lambda: kinetic_value(run)), (field, lambda: field_value(run, wx, wv))])
+    assert e_errors.max() < 1e-3, e_errors
+    closed = -16.0 * math.pi ** 2 * t * energy_value
+    assert 0.78 < e_exact / closed < 0.9, e_exact / closed
+    assert f_errors[:2].max() < 2e-3, f_errors  # the eps^2 branch, then the round-off branch below it
+    assert f_errors[0] > 3.0 * f_errors[1] and f_errors[-1] > 10.0 * f_errors[1], f_errors
+    with pytest.raises(ValueError, match="nu must be"):
+        run.nu = 0.0
+    inviscid = dataclasses.replace(run.solver.config, nu=0.0)
+    with pytest.raises(ValueError, match="no laminar viscosity"):
+        TapedRun(inviscid, run.state, run.dt, 1).viscosity_gradient()
+
+
+def test_gauge_height_gradient_matches_finite_differences():
+    """A differentiable wave gauge (``gauge_height``: the bottom plus the SPH interpolant of the liquid column's
+    depth) at the still tank's centre: it reads the depth H at the start and after 50 steps, and its directional
+    derivatives along 8 random directions of the fluid's positions and velocities match central differences.
+    Measured: the reading 0.99934 H at the start and 0.99938 H after 50 steps; the central differences' median
+    error 8.8e-4 at eps = 0.4 dx, 4.4e-4 at 0.2 dx (largest 2.5e-3), 4.0e-4 at 0.1 dx, then 1.3e-3 and 2.2e-3 at
+    0.05 and 0.025 dx (float32's floor: the depth sums volumes of a liquid near rho0); the Richardson extrapolation
+    from 0.4 dx and 0.2 dx: median 1.5e-4, largest 1.8e-3."""
+    scene, run = still_tank()
+    position, dx = (scene.depth,), scene.spacing
+    run.forward(record=False)
+    start = float(run.gauge_height(position, stage=0).numpy()[0])
+    end = float(run.gauge_height(position).numpy()[0])
+    assert abs(start / scene.depth - 1.0) < 1e-3 and abs(end / scene.depth - 1.0) < 1e-3, (start, end)
+    eps = tuple(f * dx for f in (0.4, 0.2, 0.1, 0.05, 0.025))
+    central, richardson = directional_errors(run, lambda: run.gauge_height(position),
+                                             lambda: float(run.gauge_height(position).numpy()[0]), 8, eps, 11,
+                                             run.state.n_active)
+    median = np.median(central, axis=0)
+    assert median[1] < 1e-3 and central[:, 1].max() < 5e-3, central[:, 1]
+    assert median[-1] > median[2]  # the round-off branch
+    assert np.median(richardson[:, 0]) < 5e-4 and richardson[:, 0].max() < 5e-3, richardson[:, 0]
+    with pytest.raises(ValueError, match="horizontal coordinates"):
+        run.gauge_height((1.0, 0.5))

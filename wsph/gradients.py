@@ -4,11 +4,12 @@
 solver's own kernels compiled with their adjoints (``Spec.of(key, backward=True)``), each step's kick-drift, wall
 state, force pass and closing kick writing a state of its own, so that no array the tape recorded is overwritten
 before ``backward()`` (Warp evaluates a kernel's adjoint at its arrays' values as they stand then). What the
-pipeline measures of any step (:attr:`TapedRun.stages`; :meth:`TapedRun.probe_pressure`, a particle field) is a
-scalar loss its own kernel writes inside ``with run.tape:``; ``run.tape.backward(loss)`` then leaves
-``d loss / d x0``, ``d loss / d v0`` and ``d loss / d rho0`` in ``run.x0.grad``, ``run.v0.grad`` and ``run.rho0.grad``
-(and :meth:`TapedRun.gravity_gradient` its derivative by a uniform body force). ``forward(tape=...)`` records on a
-pipeline's own tape instead, so that its backward reaches the pipeline's inputs.
+pipeline measures of any step (:attr:`TapedRun.stages`; :meth:`TapedRun.probe_pressure`,
+:meth:`TapedRun.gauge_height`, a particle field) is a scalar loss its own kernel writes inside ``with run.tape:``;
+``run.tape.backward(loss)`` then leaves ``d loss / d x0``, ``d loss / d v0`` and ``d loss / d rho0`` in
+``run.x0.grad``, ``run.v0.grad`` and ``run.rho0.grad`` (:meth:`TapedRun.gravity_gradient` its derivative by a
+uniform body force, :meth:`TapedRun.viscosity_gradient` by the laminar viscosity :attr:`TapedRun.nu`).
+``forward(tape=...)`` records on a pipeline's own tape instead, so that its backward reaches the pipeline's inputs.
 
 What the tape holds, and what it does not:
 
@@ -50,6 +51,7 @@ from functools import lru_cache
 import numpy as np
 import warp as wp
 
+from . import kernels as _kernels
 from ._solver_kernels import LISTED
 from ._solver_kernels.density import create_equation_of_state
 from ._solver_kernels.force import create_force
@@ -59,7 +61,8 @@ from ._solver_kernels.walls import create_wall_finish, create_wall_state
 from .solver import Solver, SolverConfig
 from .state import OPTIONAL, ParticleArrays, ParticleState
 
-__all__ = ["TapedRun", "SegmentStart", "checkpointed_backward", "UNSUPPORTED", "taped_kernels", "probe_kernels"]
+__all__ = ["TapedRun", "SegmentStart", "checkpointed_backward", "UNSUPPORTED", "taped_kernels", "probe_kernels",
+           "gauge_kernel"]
 
 # the terms a taped run refuses (flags of wsph.terms.OPTIONS), each with why
 UNSUPPORTED = {
@@ -127,6 +130,36 @@ def probe_kernels(key: KernelKey) -> tuple:
     gather.__name__ = gather.__qualname__ = f"probe_gather_{key.suffix}"
     finish.__name__ = finish.__qualname__ = "probe_finish"
     return wp.kernel(gather, module="unique"), wp.kernel(finish, module="unique")
+
+
+@lru_cache(maxsize=None)
+def gauge_kernel(key: KernelKey):
+    """A differentiable wave gauge: ``gauge(params, state, point, depth)`` adds each fluid particle's
+    ``V_b W_{d-1}(|point - x_b|_h, h_b)`` to ``depth[0]``, where ``|.|_h`` is the horizontal distance (y, wsph's up
+    axis, left out) and ``W_{d-1}`` the smoothing kernel of one dimension fewer: the SPH interpolant (Monaghan 1992,
+    ARA&A 30, 543) of the liquid column's depth ``D(x) = int C dy`` at the gauge, ``C`` the colour function (1 in the
+    liquid, 0 outside) and ``V_b = m_b / rho_b`` the particles' volumes [m^d] (the density the force pass sees); [m].
+    Over a level bottom and a surface flat across the support, the bottom's height plus ``D`` is the height at
+    which the colour function ``sum_b V_b W`` falls through 1/2 (what :mod:`wsph.probes`' gauge reads); a smooth
+    sum, where that crossing is a search the tape cannot follow. It needs a full support of fluid across: a
+    gauge nearer a side wall than the support radius reads low. 2D and 3D."""
+    spec = Spec.of(key, backward=True)
+    w, sep, continuity = _kernels.get(key.kernel).w(key.dim - 1), spec.sep, key.continuity
+
+    def gauge(params: SphParams, state: ParticleArrays, point: wp.vec3, depth: wp.array(dtype=float)):
+        b = wp.tid()
+        dx = sep(point - state.x[b], params.per)
+        dx = wp.vec3(dx[0], 0.0, dx[2])
+        r = wp.length(dx)
+        h = state.h[b]
+        if r < params.support * h:
+            rho = state.rho[b]
+            if wp.static(continuity):
+                rho = state.rho_pred[b]
+            wp.atomic_add(depth, 0, state.m[b] / rho * w(r, h))
+
+    gauge.__name__ = gauge.__qualname__ = f"gauge_depth_{key.suffix}"
+    return wp.kernel(gauge, module="unique")
 
 
 @wp.kernel
@@ -216,6 +249,9 @@ class TapedRun:
         self.rho0 = wp.clone(state.rho, requires_grad=True)
         self.stages = [self._stage(state.arrays, ("p", "c", "a", "drho", "dt_p", "rho_pred", "v_wall") + WALL_SUMS)]
         first = self.stages[0]
+        # the force passes' laminar accelerations, one array for all (the stages share it): each pass's copied to
+        # the host for d/d nu as it is written (the adjoint's replay, without the neighbour sums, writes 0 over it)
+        first.a_laminar = wp.zeros(state.n if key.laminar else 0, dtype=wp.vec3, device=self.device)
         first.x, first.v, first.v_pred, first.rho = self.x0, self.v0, self.v0, self.rho0
         if previous is not None:  # the rates the previous segment's last force pass gave, as inputs
             first.a = wp.clone(last.a, requires_grad=True)
@@ -235,6 +271,7 @@ class TapedRun:
         self.tape = None
         self._own_tape = False
         self._gravity_adjoint = np.zeros(3)
+        self._nu_adjoint, self._nu_taped = 0.0, float(self.solver.params.nu)
 
     def _stage(self, base: ParticleArrays, fresh: tuple) -> ParticleArrays:
         """A state that shares ``base``'s arrays but for ``fresh``, new ones (the initial state's values, which
@@ -285,6 +322,7 @@ class TapedRun:
     def _launch(self) -> None:
         k, p, dt, dev, s = self.kernels, self.solver.params, self.dt, self.device, self.state
         self._gravity_adjoint = np.zeros(3)
+        self._nu_adjoint, self._nu_taped = 0.0, float(p.nu)
         first = self.stages[0]
         if self.previous is None:  # the rates at the start (a continued segment takes the previous one's)
             wp.copy(first.rho_pred, self.rho0)
@@ -299,7 +337,8 @@ class TapedRun:
     def _rates(self, s: ParticleArrays) -> None:
         """The wall state and the force pass at stage ``s`` (its pressures set), and with a body force its
         accelerations the pair sums' plus the field; on a tape, a hook that adds the accelerations' adjoints to the
-        uniform body force's before the force pass's adjoint takes them."""
+        uniform body force's (and their products with the laminar accelerations to the viscosity's) before the force
+        pass's adjoint takes them."""
         n, n_all, p, lists, dev = self.state.n_active, self.state.n, self.solver.params, self.solver.lists, self.device
         pairs = self._pair_views.get(id(s), s)
         if self.key.walls:
@@ -307,12 +346,19 @@ class TapedRun:
             wp.launch(self.kernels["wall_finish"], n_all - n, inputs=[n, p, pairs], device=dev)
         wp.launch(self.kernels["force"], n, inputs=[0, p, pairs, lists], device=dev)
         if self.tape is not None:
-            self.tape.record_func(backward=lambda: self._add_gravity_adjoint(pairs), arrays=[pairs.a])
+            last = s is self._mid[-1]  # the backward pass reaches it first: the sums start there
+            laminar = pairs.a_laminar.numpy()[:n].copy() if self.key.laminar else None
+            self.tape.record_func(backward=lambda: self._add_uniform_adjoints(pairs, last, laminar), arrays=[pairs.a])
         if pairs is not s:
             wp.launch(_add_field, n, inputs=[pairs.a, self.body_force, s.a], device=dev)
 
-    def _add_gravity_adjoint(self, s: ParticleArrays) -> None:
-        self._gravity_adjoint += s.a.grad.numpy()[: self.state.n_active].astype(np.float64).sum(axis=0)
+    def _add_uniform_adjoints(self, s: ParticleArrays, start: bool, laminar: np.ndarray | None) -> None:
+        if start:
+            self._gravity_adjoint, self._nu_adjoint = np.zeros(3), 0.0
+        grad = s.a.grad.numpy()[: self.state.n_active].astype(np.float64)
+        self._gravity_adjoint += grad.sum(axis=0)
+        if laminar is not None:
+            self._nu_adjoint += float(np.sum(grad * laminar))
 
     def probe_pressure(self, point, stage: int = -1) -> wp.array:
         """The pressure [Pa] at ``point`` [m] (``dim`` coordinates) at ``stages[stage]``, the Shepard-normalised SPH
@@ -328,6 +374,22 @@ class TapedRun:
         wp.launch(gather, self.state.n_active, inputs=[self.solver.params, self.stages[stage], point3, sums],
                   device=self.device)
         wp.launch(finish, 1, inputs=[sums, out], device=self.device)
+        return out
+
+    def gauge_height(self, position, stage: int = -1, bottom: float = 0.0) -> wp.array:
+        """The free surface's height [m] over a level bottom at height ``bottom`` [m] at the horizontal
+        ``position`` [m] (x in 2D, ``(x, z)`` in 3D) at ``stages[stage]``: ``bottom`` plus the liquid column's depth
+        there (:func:`gauge_kernel`), as a 1-element array on the tape, used as :meth:`probe_pressure`'s."""
+        position = tuple(float(c) for c in np.atleast_1d(position))
+        dim = self.solver.config.dim
+        if dim < 2 or len(position) != dim - 1:
+            raise ValueError(f"position must have {dim - 1} horizontal coordinates (2D or 3D), got {len(position)}")
+        if not math.isfinite(bottom):
+            raise ValueError(f"bottom must be a finite height [m], got {bottom!r}")
+        point = wp.vec3(position[0], 0.0, position[1] if dim == 3 else 0.0)
+        out = wp.full(1, float(bottom), dtype=float, device=self.device, requires_grad=True)
+        wp.launch(gauge_kernel(self.key), self.state.n_active, inputs=[self.solver.params, self.stages[stage], point,
+                                                                       out], device=self.device)
         return out
 
     def backward_from(self, later: TapedRun) -> None:
@@ -359,6 +421,32 @@ class TapedRun:
             raise ValueError("gravity_gradient: the walls' pressure and delta-SPH's hydrostatic part depend on "
                              "gravity too; not differentiated (a run without walls and delta = 0 only)")
         return self._gravity_adjoint[: self.solver.config.dim].copy()
+
+    @property
+    def nu(self) -> float:
+        """The laminar kinematic viscosity [m^2/s] the run's kernels read (``config.nu`` to start). Assign a new
+        value, > 0, before :meth:`forward` (not between it and ``backward``: the adjoints read it as it stands);
+        ``ValueError`` for a run without laminar viscosity (``config.nu = 0``), whose kernels have no such term."""
+        return float(self.solver.params.nu)
+
+    @nu.setter
+    def nu(self, value: float) -> None:
+        if not self.key.laminar:
+            raise ValueError("nu: the run has no laminar viscosity (build it with config.nu > 0)")
+        if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0.0):
+            raise ValueError(f"nu must be a positive, finite kinematic viscosity [m^2/s], got {value!r}")
+        self.solver.params.nu = float(value)
+
+    def viscosity_gradient(self) -> float:
+        """After ``tape.backward``: ``d loss / d nu`` [loss units per m^2/s], the derivative by the laminar kinematic
+        viscosity (Morris, Fox & Zhu 1997, J. Comput. Phys. 136, 214). Every force pass's laminar acceleration is
+        ``nu`` times a sum of the pass's state, and ``nu`` enters nowhere else at a fixed step, so the derivative is
+        the sum over the passes of their acceleration adjoints dotted with ``a_laminar / nu`` (gathered as the
+        backward pass reaches each). This segment's part: over segments (``previous=``), add each one's.
+        ``ValueError`` without laminar viscosity."""
+        if not self.key.laminar:
+            raise ValueError("viscosity_gradient: the run has no laminar viscosity (build it with config.nu > 0)")
+        return self._nu_adjoint / self._nu_taped
 
 
 

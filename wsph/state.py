@@ -24,7 +24,7 @@ OPTIONAL = {"u": float, "u_pred": float, "du": float, "alpha": float, "div_v": f
             "body": wp.int32, "x_body": wp.vec3, "f_wall": wp.vec3, "f_shear": wp.vec3,
             "force_scale": wp.vec2, "kind": wp.int32,
             "drift": wp.vec3, "v_sig": float, "grad_rho": wp.vec3, "renorm": wp.mat33,
-            "wall_sum_w": wp.vec2, "wall_sum_r": wp.vec3, "wall_sum_v": wp.vec3}
+            "wall_sum_w": wp.vec2, "wall_sum_r": wp.vec3, "wall_sum_v": wp.vec3, "a_laminar": wp.vec3}
 PER_PARTICLE = CORE + tuple(OPTIONAL)
 ENERGY_ARRAYS = ("u", "u_pred", "du")
 
@@ -68,6 +68,7 @@ class ParticleArrays:
     wall_sum_w: wp.array(dtype=wp.vec2)
     wall_sum_r: wp.array(dtype=wp.vec3)
     wall_sum_v: wp.array(dtype=wp.vec3)
+    a_laminar: wp.array(dtype=wp.vec3)
 
 
 @wp.kernel(enable_backward=False)
@@ -133,6 +134,8 @@ class ParticleState:
         wall_sum_w, wall_sum_r, wall_sum_v: in a taped run (:mod:`wsph.gradients`), each wall particle's sums of
             its fluid, ``(sum W, sum P W)`` [1/m^d, Pa/m^d], ``sum rho W r_wf`` [kg/m^(2d-1)] and ``sum W v``
             [1/(m^(d-1) s)], which the wall pass stores for a kernel of its own to finish, else (0,).
+        a_laminar: in a taped run with laminar viscosity, each fluid particle's laminar acceleration [m/s^2] (the
+            part of ``a`` proportional to ``nu``, which gives d loss / d nu), else (0,).
         dt_p: per-particle stable time step [s], (n,).
         ids: stable particle ids, (n,), int32.
         arrays: all of the above as one :class:`ParticleArrays` struct (what the solver's kernels take).

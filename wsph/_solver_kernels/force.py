@@ -383,6 +383,8 @@ def force_pass(spec: Spec, mode: int) -> PairPass:
                 state.drho[i] = s.drho
             if wp.static(key.shifting):
                 state.grad_c[i] = s.grad_c
+            if wp.static(spec.backward and key.laminar):  # a taped run's d/d nu (wsph.gradients)
+                state.a_laminar[i] = visc
             dt_i = courant_dt(params.courant, a.ell, s.v_sig)
             if wp.static(key.laminar):
                 dt_i = viscous_dt(dt_i, a.ell, params.nu)
