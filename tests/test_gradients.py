@@ -582,3 +582,69 @@ def test_gauge_height_gradient_matches_finite_differences():
     assert np.median(richardson[:, 0]) < 5e-4 and richardson[:, 0].max() < 5e-3, richardson[:, 0]
     with pytest.raises(ValueError, match="horizontal coordinates"):
         run.gauge_height((1.0, 0.5))
+
+
+@wp.kernel
+def piston_rows(amplitude: wp.array(dtype=float), omega: float, dt: float, start: wp.array(dtype=wp.vec3),
+                moving: wp.array(dtype=float), wall_x: wp.array2d(dtype=wp.vec3), wall_v: wp.array2d(dtype=wp.vec3),
+                wall_a: wp.array2d(dtype=wp.vec3)):
+    """A piston's rows: ``X(t) = A sin(omega t)`` along x for the walls marked ``moving`` (1), at t = (k + 1) dt."""
+    k, j = wp.tid()
+    t = float(k + 1) * dt
+    s = moving[j] * amplitude[0]
+    wall_x[k, j] = start[j] + wp.vec3(s * wp.sin(omega * t), 0.0, 0.0)
+    wall_v[k, j] = wp.vec3(s * omega * wp.cos(omega * t), 0.0, 0.0)
+    wall_a[k, j] = wp.vec3(-s * omega * omega * wp.sin(omega * t), 0.0, 0.0)
+
+
+def test_wall_motion_gradient_matches_finite_differences():
+    """A kinematic wall as an input: the still tank's right wall a piston, ``X(t) = A sin(omega t)``, whose rows
+    (``wall_motion=True``) a pipeline kernel writes from an amplitude array on its own tape; the probe's pressure
+    beside the piston after 50 steps (a quarter period: A = 5 mm, omega = 67.6 rad/s), d p / d A against central
+    differences in A. Measured: d p / d A = -7.11e5 Pa/m (p = 2097 Pa, the piston drawn back by A), within 3.7e-2,
+    6.9e-3, 1.2e-3, 1.3e-3 and 1.6e-5 of the differences at eps = 0.4, 0.2, 0.1, 0.05 and 0.025 A: eps^2 to a floor
+    of ~1e-3, the float32 positions' resolution (4e-7 m at x = 2 m) over the perturbation (eps A ~ 2.5e-4 m). With
+    A = 0 the moving run's velocities are the fixed walls' run's, bit for bit."""
+    scene, run = still_tank()
+    run = TapedRun(run.solver.config, run.state, run.dt, run.steps, wall_motion=True)
+    n, n_all = run.state.n_active, run.state.n
+    start = wp.array(run.state.x.numpy()[n:], dtype=wp.vec3, device="cpu")
+    moving = wp.array((run.state.x.numpy()[n:, 0] > 2.0 * scene.depth).astype(np.float32), dtype=float,
+                      device="cpu")
+    omega, a0 = 2.0 * math.pi / (4.0 * run.steps * run.dt), 0.005
+    amplitude = wp.array([a0], dtype=float, device="cpu", requires_grad=True)
+    point = (2.0 * scene.depth - 2.0 * scene.spacing, 0.3 * scene.depth)
+    tape = wp.Tape()
+    with tape:
+        wp.launch(piston_rows, (run.steps, n_all - n), inputs=[amplitude, omega, run.dt, start, moving, run.wall_x,
+                                                                run.wall_v, run.wall_a], device="cpu")
+    run.forward(tape=tape)
+    with tape:
+        loss = run.probe_pressure(point)
+    tape.backward(loss)
+    exact = float(amplitude.grad.numpy()[0])
+    still = float(loss.numpy()[0])
+    errors = []
+    for f in (0.4, 0.2, 0.1, 0.05, 0.025):
+        values = []
+        for sign in (1.0, -1.0):
+            wp.launch(piston_rows, (run.steps, n_all - n), inputs=[wp.array([a0 * (1 + sign * f)], dtype=float,
+                                                                            device="cpu"), omega, run.dt, start,
+                                                                   moving, run.wall_x, run.wall_v, run.wall_a],
+                      device="cpu")
+            run.forward(record=False)
+            values.append(float(run.probe_pressure(point).numpy()[0]))
+        errors.append(abs((values[0] - values[1]) / (2.0 * f * a0) - exact) / abs(exact))
+    assert still < 0.5 * float(scene.rho0 * scene.g * 0.7 * scene.depth)  # drawn back: below the hydrostatic
+    assert errors[0] > 3.0 * errors[1] > 9.0 * errors[2], errors  # the eps^2 branch
+    assert max(errors[2:]) < 3e-3, errors
+    wp.launch(piston_rows, (run.steps, n_all - n), inputs=[wp.zeros(1, dtype=float, device="cpu"), omega, run.dt,
+                                                            start, moving, run.wall_x, run.wall_v, run.wall_a],
+              device="cpu")
+    run.forward(record=False)
+    fixed = TapedRun(run.solver.config, run.state, run.dt, run.steps)
+    fixed.forward(record=False)
+    np.testing.assert_array_equal(run.stages[-1].v.numpy(), fixed.stages[-1].v.numpy())
+    periodic = taylor_green(steps=1)
+    with pytest.raises(ValueError, match="no fixed particles"):
+        TapedRun(periodic.solver.config, periodic.state, 1e-4, 1, wall_motion=True)

@@ -169,6 +169,19 @@ def _add_field(a: wp.array(dtype=wp.vec3), field: wp.array(dtype=wp.vec3), out: 
     out[i] = a[i] + field[i]
 
 
+@wp.kernel
+def _move_walls(n_active: int, k: int, wall_x: wp.array2d(dtype=wp.vec3), wall_v: wp.array2d(dtype=wp.vec3),
+                wall_a: wp.array2d(dtype=wp.vec3), out: ParticleArrays):
+    """The fixed particles' positions [m], velocities [m/s] (``v`` and ``v_pred``) and accelerations [m/s^2] from
+    row ``k`` of a prescribed motion."""
+    j = wp.tid()
+    i = n_active + j
+    out.x[i] = wall_x[k, j]
+    out.v[i] = wall_v[k, j]
+    out.v_pred[i] = wall_v[k, j]
+    out.a[i] = wall_a[k, j]
+
+
 class SegmentStart:
     """Where a segment starts: copies of a run's last positions, velocities, densities and rates (``x``, ``v``,
     ``rho``, ``a``, ``drho``), all a later segment reads of it (:func:`checkpointed_backward` keeps these only)."""
@@ -199,6 +212,9 @@ class TapedRun:
             (:func:`checkpointed_backward` keeps only their starts).
         body_force: give the fluid a body force field, :attr:`body_force`, added to every force pass's
             accelerations (the walls' pressure takes ``config.gravity`` only).
+        wall_motion: prescribe the fixed particles' motion step by step, :attr:`wall_x`, :attr:`wall_v` and
+            :attr:`wall_a`, inputs of the tape (a kinematic wall's: a piston's stroke and phase reach the loss
+            through a pipeline kernel that writes them, on the pipeline's tape, before :meth:`forward`).
 
     Attributes:
         solver: the :class:`~wsph.solver.Solver` whose lists, parameters and particle constants the run uses.
@@ -212,11 +228,16 @@ class TapedRun:
         body_force: with ``body_force=True``, the field [m/s^2], a ``wp.vec3`` per particle (n; the fluid's are
             used), 0 to start (assign it before :meth:`forward`), constant over the run, with ``requires_grad``;
             else None.
+        wall_x, wall_v, wall_a: with ``wall_motion=True``, ``wp.vec3`` arrays of shape ``(steps, n_fixed)`` with
+            ``requires_grad``: row k the fixed particles' positions [m], velocities [m/s] and accelerations
+            [m/s^2] at the end of step k (the start is ``x0``'s and ``v0``'s and the state's ``a``), the state's
+            to start; what the drifted state of step k takes for them (the wall pass's pressure takes
+            ``g - a``, Adami et al. 2012, eq. 27; the continuity equation and a no-slip wall take ``v``); else None.
         tape: the ``wp.Tape`` of the last :meth:`forward` (None before, or where it ran without recording).
     """
 
     def __init__(self, config: SolverConfig, state: ParticleState, dt: float, steps: int, device=None,
-                 previous: TapedRun | SegmentStart | None = None, body_force: bool = False):
+                 previous: TapedRun | SegmentStart | None = None, body_force: bool = False, wall_motion: bool = False):
         if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a positive, finite time step [s], got {dt!r}")
         if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
@@ -244,6 +265,7 @@ class TapedRun:
         self.key, self.state, self.device = key, state, self.solver.device
         self.kernels = taped_kernels(key)
         self._x_ref = state.x.numpy()[: state.n_active].copy()
+        self._x_walls = state.x.numpy()[state.n_active:].copy()
         self.x0 = wp.clone(state.x, requires_grad=True)
         self.v0 = wp.clone(state.v, requires_grad=True)
         self.rho0 = wp.clone(state.rho, requires_grad=True)
@@ -268,6 +290,14 @@ class TapedRun:
             for stage in ([] if previous is not None else self.stages[:1]) + self._mid:
                 view = self._stage(stage, ("a",))
                 self._pair_views[id(stage)] = view
+        self.wall_x = self.wall_v = self.wall_a = None
+        if wall_motion:
+            n_fixed = state.n - state.n_active
+            if n_fixed == 0:
+                raise ValueError("wall_motion: the state has no fixed particles to move")
+            for name, start in (("x", state.x), ("v", state.v), ("a", state.a)):
+                rows = np.tile(start.numpy()[state.n_active:], (self.steps, 1, 1))
+                setattr(self, f"wall_{name}", wp.array(rows, dtype=wp.vec3, device=self.device, requires_grad=True))
         self.tape = None
         self._own_tape = False
         self._gravity_adjoint = np.zeros(3)
@@ -304,6 +334,9 @@ class TapedRun:
         else:
             self._launch()
         moved = np.linalg.norm(self._displacement(self.stages[-1].x.numpy()[: self.state.n_active]), axis=1).max()
+        if self.wall_x is not None:  # the walls' rows against where the lists found them
+            rows = self.wall_x.numpy() - self._x_walls
+            moved = max(moved, float(np.linalg.norm(rows, axis=2).max()))
         if moved > self.solver._list_slack:
             raise RuntimeError(f"a particle moved {moved:.4g} m over the taped run, more than half the neighbour "
                                f"lists' skin ({self.solver._list_slack:.4g} m): run shorter segments or take a larger "
@@ -328,9 +361,14 @@ class TapedRun:
             wp.copy(first.rho_pred, self.rho0)
             wp.launch(k["equation_of_state"], s.n_active, inputs=[0, p, first], device=dev)
             self._rates(first)
+        moving = self.wall_x is not None  # the walls drift by the motion's rows, not kick-drift
         for step in range(self.steps):
             before, mid, after = self.stages[step], self._mid[step], self.stages[step + 1]
-            wp.launch(k["kick_drift"], s.n, inputs=[0, p, dt, before, mid], device=dev)
+            wp.launch(k["kick_drift"], s.n_active if moving else s.n, inputs=[0, p, dt, before, mid], device=dev)
+            if moving:
+                wp.launch(_move_walls, s.n - s.n_active, inputs=[s.n_active, step, self.wall_x, self.wall_v,
+                                                                 self.wall_a, self._pair_views.get(id(mid), mid)],
+                          device=dev)
             self._rates(mid)
             wp.launch(k["kick"], s.n_active, inputs=[0, p, dt, mid, after], device=dev)
 
