@@ -648,3 +648,24 @@ def test_wall_motion_gradient_matches_finite_differences():
     periodic = taylor_green(steps=1)
     with pytest.raises(ValueError, match="no fixed particles"):
         TapedRun(periodic.solver.config, periodic.state, 1e-4, 1, wall_motion=True)
+
+
+def test_inverse_piston_example_matches_the_gauge(tmp_path):
+    """examples/inverse_piston.py at 200 particles, 50 steps, 30 Adam iterations: a piston's motion found through
+    the taped run (the walls' rows its input) so that a gauge beside it reads two target heights. Measured: the loss
+    falls 531x (1.21 to 2.3e-3), the heights within 0.047 mm of the targets (which depart 0.28 and 1.06 mm from the
+    readings with the piston at rest), and a plain solver run whose walls the host moves by the found motion reads the taped run's
+    heights to the micrometre (printed to 1e-6 m: the same digits). The motion found, a = 1.74 mm and b = 2.05 mm,
+    is not the target's (3, 2): the two heights fix it only weakly."""
+    script = Path(__file__).resolve().parent.parent / "examples" / "inverse_piston.py"
+    proc = subprocess.run([sys.executable, str(script), "--particles", "200", "--steps", "50", "--iterations", "30"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    fell = float(re.search(r"loss fell ([0-9.e+]+)x in 30 iterations", proc.stdout).group(1))
+    assert fell > 100.0, proc.stdout[-1500:]
+    taped, plain = re.search(r"taped run at the found motion: gauge (.*) m; plain run: gauge (.*) m; targets",
+                             proc.stdout).groups()
+    np.testing.assert_allclose([float(v) for v in plain.split(",")], [float(v) for v in taped.split(",")],
+                               atol=2e-6)
+    misfit = float(re.search(r"largest misfit ([0-9.e+-]+) mm", proc.stdout).group(1))
+    assert misfit < 0.1
