@@ -395,7 +395,8 @@ def test_backward_benchmark_runs(tmp_path):
 def test_checkpointed_backward_gives_the_whole_runs_gradient():
     """checkpointed_backward over 100 steps of the vortex in segments of 10 (the starts kept, each segment's forward
     run again on the backward pass) against one taped run of 100: the same loss and gradients by x0 and v0 (to 1e-5
-    of their largest component; measured: bit-identical), the memory a segment's, 10.6% of the whole run's."""
+    of their largest component; measured: bit-identical) and by nu (the segments' parts added; to 1e-5), the memory
+    a segment's, 10.6% of the whole run's."""
     whole = taylor_green(steps=100)
     wx, wv = field_weights(whole.state.n, 4)
     arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
@@ -414,6 +415,7 @@ def test_checkpointed_backward_gives_the_whole_runs_gradient():
     assert abs(value - float(loss.numpy()[0])) <= 1e-6 * abs(value)
     for a, b in ((whole.x0.grad.numpy(), first.x0.grad.numpy()), (whole.v0.grad.numpy(), first.v0.grad.numpy())):
         assert np.abs(a - b).max() <= 1e-5 * np.abs(a).max(), np.abs(a - b).max() / np.abs(a).max()
+    assert abs(first.viscosity_gradient() - whole.viscosity_gradient()) <= 1e-5 * abs(whole.viscosity_gradient())
     assert first.allocated_bytes < 0.11 * whole.allocated_bytes
     with pytest.raises(ValueError, match="segment_steps"):
         checkpointed_backward(fresh.solver.config, fresh.state, whole.dt, 100, loss_of, segment_steps=0)
@@ -654,9 +656,9 @@ def test_inverse_piston_example_matches_the_gauge(tmp_path):
     """examples/inverse_piston.py at 200 particles, 50 steps, 30 Adam iterations: a piston's motion found through
     the taped run (the walls' rows its input) so that a gauge beside it reads two target heights. Measured: the loss
     falls 531x (1.21 to 2.3e-3), the heights within 0.047 mm of the targets (which depart 0.28 and 1.06 mm from the
-    readings with the piston at rest), and a plain solver run whose walls the host moves by the found motion reads the taped run's
-    heights to the micrometre (printed to 1e-6 m: the same digits). The motion found, a = 1.74 mm and b = 2.05 mm,
-    is not the target's (3, 2): the two heights fix it only weakly."""
+    readings with the piston at rest), and a plain solver run whose walls the host moves by the found motion reads
+    the taped run's heights to the micrometre (printed to 1e-6 m: the same digits). The motion found, a = 1.74 mm
+    and b = 2.05 mm, is not the target's (3, 2): the two heights fix it only weakly."""
     script = Path(__file__).resolve().parent.parent / "examples" / "inverse_piston.py"
     proc = subprocess.run([sys.executable, str(script), "--particles", "200", "--steps", "50", "--iterations", "30"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)

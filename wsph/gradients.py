@@ -27,7 +27,8 @@ What the tape holds, and what it does not:
   divided, stores them and a kernel of their own finishes them (``wall_finish``); the moment normalisations, which
   divide inside the force pass, are refused.
 - The physics: fixed h, the continuity equation, a barotropic EOS (Tait or linear), the pressure gradient in either
-  form, laminar viscosity, delta-SPH's hydrostatic diffusion, gravity, periodic boxes and fixed Adami walls.
+  form, laminar viscosity, delta-SPH's hydrostatic diffusion, gravity, periodic boxes and Adami walls, fixed or
+  moving by prescribed rows (``wall_motion=True``: their positions, velocities and accelerations step by step).
   Artificial viscosity is taped, but it acts on approaching pairs only: where pairs sit at ``v_ab . r_ab = 0`` (a
   liquid at rest) the loss has no derivative, and finite differences do not converge to the tape. Refused with a
   ``ValueError`` naming the setting: :data:`UNSUPPORTED` and density summation. The CPU only (where the solver
@@ -71,7 +72,7 @@ UNSUPPORTED = {
     "switch": "a viscosity switch",
     "balsara": "the Balsara limiter",
     "energy": "an energy equation (use a barotropic EOS)",
-    "bodies": "rigid bodies",
+    "bodies": "rigid bodies (a wall's prescribed motion is TapedRun(..., wall_motion=True))",
     "open_boundaries": "open boundaries (their slots change as particles enter and leave)",
     "damping": "a settling phase",
     "diffusion_renormalised": "delta-SPH's renormalised gradient (use delta_gradient='hydrostatic')",
@@ -480,8 +481,9 @@ class TapedRun:
         viscosity (Morris, Fox & Zhu 1997, J. Comput. Phys. 136, 214). Every force pass's laminar acceleration is
         ``nu`` times a sum of the pass's state, and ``nu`` enters nowhere else at a fixed step, so the derivative is
         the sum over the passes of their acceleration adjoints dotted with ``a_laminar / nu`` (gathered as the
-        backward pass reaches each). This segment's part: over segments (``previous=``), add each one's.
-        ``ValueError`` without laminar viscosity."""
+        backward pass reaches each). This segment's part: over segments (``previous=``), add each one's
+        (:func:`checkpointed_backward` adds them). Each force pass's laminar acceleration is kept on the host for it,
+        12 bytes per particle and step. ``ValueError`` without laminar viscosity."""
         if not self.key.laminar:
             raise ValueError("viscosity_gradient: the run has no laminar viscosity (build it with config.nu > 0)")
         return self._nu_adjoint / self._nu_taped
@@ -496,7 +498,9 @@ def checkpointed_backward(config: SolverConfig, state: ParticleState, dt: float,
     does the same), so the memory is one segment's stages and a start per segment, about ``2 sqrt(steps)``
     states, for twice the forward work. ``loss(run) -> wp.array`` (one element) records the scalar on the last
     segment's tape, from its :attr:`TapedRun.stages`. Returns the first segment, whose ``x0.grad``, ``v0.grad`` and
-    ``rho0.grad`` hold the loss's gradients, and the loss's value. ``state`` ends at the run's start."""
+    ``rho0.grad`` hold the loss's gradients (its :meth:`~TapedRun.gravity_gradient` and
+    :meth:`~TapedRun.viscosity_gradient` the whole run's, every segment's part added), and the loss's value.
+    ``state`` ends at the run's start."""
     if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
         raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
     k = max(1, round(math.sqrt(steps))) if segment_steps is None else segment_steps
@@ -512,6 +516,7 @@ def checkpointed_backward(config: SolverConfig, state: ParticleState, dt: float,
         run = TapedRun(config, state, dt, length, previous=starts[-1])
         run.forward(record=False)
     later, value = None, math.nan
+    gravity, nu = np.zeros(3), 0.0  # the segments' parts of the uniform inputs' derivatives
     for j in reversed(range(len(lengths))):
         if j == 0:
             for name, values in initial.items():
@@ -525,5 +530,7 @@ def checkpointed_backward(config: SolverConfig, state: ParticleState, dt: float,
             value = float(out.numpy()[0])
         else:
             run._backward_from_start(later)
+        gravity, nu = gravity + run._gravity_adjoint, nu + run._nu_adjoint
         later = run
+    later._gravity_adjoint, later._nu_adjoint = gravity, nu
     return later, value
