@@ -23,7 +23,7 @@ import math
 import numpy as np
 import warp as wp
 
-from wsph.gradients import TapedRun, gauge_kernel
+from wsph.gradients import TapedRun, gauge_height
 from wsph.scenes.hydrostatic import Hydrostatic
 from wsph.solver import Solver
 
@@ -86,10 +86,8 @@ def plain_run(particles, cfg, a, b, omega, dt, steps, stages, gauge_x, device) -
             getattr(state, name).assign(host)
         solver.step(dt)
         if k + 1 in stages:
-            out = wp.zeros(1, dtype=float, device=device)
-            wp.launch(gauge_kernel(solver.key), n, inputs=[solver.params, state.arrays, wp.vec3(gauge_x, 0.0, 0.0),
-                                                           out], device=device)
-            heights.append(float(out.numpy()[0]))
+            heights.append(float(gauge_height(solver.key, solver.params, state.arrays, n, (gauge_x,),
+                                              device).numpy()[0]))
     return heights
 
 

@@ -23,6 +23,7 @@ import warp as wp
 
 from wsph import eos
 from wsph.gradients import TapedRun, checkpointed_backward
+from wsph.probes import Probes
 from wsph.scenes.hydrostatic import Hydrostatic
 from wsph.scenes.tank import lattice, pad3
 from wsph.solver import SolverConfig
@@ -561,17 +562,20 @@ def test_viscosity_gradient_matches_finite_differences():
 
 
 def test_gauge_height_gradient_matches_finite_differences():
-    """A differentiable wave gauge (``gauge_height``: the bottom plus the SPH interpolant of the liquid column's
-    depth) at the still tank's centre: it reads the depth H at the start and after 50 steps, and its directional
-    derivatives along 8 random directions of the fluid's positions and velocities match central differences.
-    Measured: the reading 0.99934 H at the start and 0.99938 H after 50 steps; the central differences' median
-    error 8.8e-4 at eps = 0.4 dx, 4.4e-4 at 0.2 dx (largest 2.5e-3), 4.0e-4 at 0.1 dx, then 1.3e-3 and 2.2e-3 at
-    0.05 and 0.025 dx (float32's floor: the depth sums volumes of a liquid near rho0); the Richardson extrapolation
-    from 0.4 dx and 0.2 dx: median 1.5e-4, largest 1.8e-3."""
+    """A differentiable wave gauge (``gauge_height``: where the colour function falls through 1/2, its derivative the
+    implicit function's) at the still tank's centre: it reads the depth H at the start and after 50 steps, as
+    wsph.probes' gauge does, and its directional derivatives along 8 random directions of the fluid's positions and
+    velocities match central differences. Measured: 0.99980 H at the start (wsph.probes' gauge: 0.99974 H) and
+    0.99976 H after 50 steps; the central differences' median error 3.2e-4 at eps = 0.4 dx, 2.4e-4 at 0.2 dx
+    (largest 2.0e-3), 5.1e-4 at 0.1 dx, then 1.4e-3 and 5.1e-3 at 0.05 and 0.025 dx (float32's floor); the
+    Richardson extrapolation from 0.4 dx and 0.2 dx: median 2.6e-4, largest 2.4e-3."""
     scene, run = still_tank()
     position, dx = (scene.depth,), scene.spacing
     run.forward(record=False)
     start = float(run.gauge_height(position, stage=0).numpy()[0])
+    probes = Probes(run.state, run.solver.config.kernel, float(run.state.h.numpy()[0]), 2, [("gauge", "g", position)],
+                    ([0.0, 0.0], [2.0 * scene.depth, 1.5 * scene.depth]))
+    assert abs(probes.sample()[0] - start) < 1e-4 * scene.depth
     end = float(run.gauge_height(position).numpy()[0])
     assert abs(start / scene.depth - 1.0) < 1e-3 and abs(end / scene.depth - 1.0) < 1e-3, (start, end)
     eps = tuple(f * dx for f in (0.4, 0.2, 0.1, 0.05, 0.025))
@@ -655,10 +659,10 @@ def test_wall_motion_gradient_matches_finite_differences():
 def test_inverse_piston_example_matches_the_gauge(tmp_path):
     """examples/inverse_piston.py at 200 particles, 50 steps, 30 Adam iterations: a piston's motion found through
     the taped run (the walls' rows its input) so that a gauge beside it reads two target heights. Measured: the loss
-    falls 531x (1.21 to 2.3e-3), the heights within 0.047 mm of the targets (which depart 0.28 and 1.06 mm from the
-    readings with the piston at rest), and a plain solver run whose walls the host moves by the found motion reads
-    the taped run's heights to the micrometre (printed to 1e-6 m: the same digits). The motion found, a = 1.74 mm
-    and b = 2.05 mm, is not the target's (3, 2): the two heights fix it only weakly."""
+    falls 1.8e4x (2.43 to 1.3e-4), the heights within 0.011 mm of the targets (which depart 0.085 and 1.56 mm from
+    the readings with the piston at rest), and a plain solver run whose walls the host moves by the found motion
+    reads the taped run's heights to the micrometre (printed to 1e-6 m: the same digits). The motion found,
+    a = 2.29 mm and b = 2.62 mm, is not the target's (3, 2): the two heights fix it only weakly."""
     script = Path(__file__).resolve().parent.parent / "examples" / "inverse_piston.py"
     proc = subprocess.run([sys.executable, str(script), "--particles", "200", "--steps", "50", "--iterations", "30"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
@@ -670,4 +674,4 @@ def test_inverse_piston_example_matches_the_gauge(tmp_path):
     np.testing.assert_allclose([float(v) for v in plain.split(",")], [float(v) for v in taped.split(",")],
                                atol=2e-6)
     misfit = float(re.search(r"largest misfit ([0-9.e+-]+) mm", proc.stdout).group(1))
-    assert misfit < 0.1
+    assert misfit < 0.05

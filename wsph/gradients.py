@@ -52,7 +52,6 @@ from functools import lru_cache
 import numpy as np
 import warp as wp
 
-from . import kernels as _kernels
 from ._solver_kernels import LISTED
 from ._solver_kernels.density import create_equation_of_state
 from ._solver_kernels.force import create_force
@@ -63,7 +62,7 @@ from .solver import Solver, SolverConfig
 from .state import OPTIONAL, ParticleArrays, ParticleState
 
 __all__ = ["TapedRun", "SegmentStart", "checkpointed_backward", "UNSUPPORTED", "taped_kernels", "probe_kernels",
-           "gauge_kernel"]
+           "gauge_kernels", "gauge_height"]
 
 # the terms a taped run refuses (flags of wsph.terms.OPTIONS), each with why
 UNSUPPORTED = {
@@ -134,33 +133,56 @@ def probe_kernels(key: KernelKey) -> tuple:
 
 
 @lru_cache(maxsize=None)
-def gauge_kernel(key: KernelKey):
-    """A differentiable wave gauge: ``gauge(params, state, point, depth)`` adds each fluid particle's
-    ``V_b W_{d-1}(|point - x_b|_h, h_b)`` to ``depth[0]``, where ``|.|_h`` is the horizontal distance (y, wsph's up
-    axis, left out) and ``W_{d-1}`` the smoothing kernel of one dimension fewer: the SPH interpolant (Monaghan 1992,
-    ARA&A 30, 543) of the liquid column's depth ``D(x) = int C dy`` at the gauge, ``C`` the colour function (1 in the
-    liquid, 0 outside) and ``V_b = m_b / rho_b`` the particles' volumes [m^d] (the density the force pass sees); [m].
-    Over a level bottom and a surface flat across the support, the bottom's height plus ``D`` is the height at
-    which the colour function ``sum_b V_b W`` falls through 1/2 (what :mod:`wsph.probes`' gauge reads); a smooth
-    sum, where that crossing is a search the tape cannot follow. It needs a full support of fluid across: a
-    gauge nearer a side wall than the support radius reads low. 2D and 3D."""
+def gauge_kernels(key: KernelKey) -> tuple:
+    """A differentiable wave gauge: ``(colour, gather, finish)``. The colour function of the fluid,
+    ``C(s) = sum_b V_b W(|s - x_b|, h_b)`` (``V_b = m_b / rho_b``, the density the force pass sees; 1 in the liquid,
+    0 above it, 1/2 at a flat surface), is what :mod:`wsph.probes`' gauge reads along the vertical line through the
+    gauge: the surface is the height ``eta*`` where it last falls through 1/2 going up. ``colour(params, state,
+    points, n, out)`` (no adjoint) samples it at points for that search; ``gather(params, state, point, sums)`` adds
+    each fluid particle's ``V_b W`` and ``V_b dW/dy`` at ``point = (x, eta*)`` to ``sums[0]`` and ``sums[1]``, and
+    ``finish(sums, eta, out)`` writes the Newton step ``eta* - (C - 1/2) / (dC/dy)`` [m] to ``out[0]``: ``eta*`` itself
+    to the search's interpolation, and on the tape the implicit function's derivative, ``d eta = -dC / (dC/dy)``
+    (``eta*``, a constant of the tape, contributes none). Two kernels, so that the sums reach the division as
+    stored arrays."""
     spec = Spec.of(key, backward=True)
-    w, sep, continuity = _kernels.get(key.kernel).w(key.dim - 1), spec.sep, key.continuity
+    w, dwdr, sep, continuity = spec.w, spec.dwdr, spec.sep, key.continuity
 
-    def gauge(params: SphParams, state: ParticleArrays, point: wp.vec3, depth: wp.array(dtype=float)):
+    @wp.func
+    def volume(state: ParticleArrays, b: int) -> float:
+        rho = state.rho[b]
+        if wp.static(continuity):
+            rho = state.rho_pred[b]
+        return state.m[b] / rho
+
+    def colour(params: SphParams, state: ParticleArrays, points: wp.array(dtype=wp.vec3), n: int,
+               out: wp.array(dtype=float)):
+        k = wp.tid()
+        c = float(0.0)
+        for b in range(n):
+            r = wp.length(sep(points[k] - state.x[b], params.per))
+            if r < params.support * state.h[b]:
+                c += volume(state, b) * w(r, state.h[b])
+        out[k] = c
+
+    def gather(params: SphParams, state: ParticleArrays, point: wp.vec3, sums: wp.array(dtype=float)):
         b = wp.tid()
         dx = sep(point - state.x[b], params.per)
-        dx = wp.vec3(dx[0], 0.0, dx[2])
         r = wp.length(dx)
         h = state.h[b]
         if r < params.support * h:
-            rho = state.rho[b]
-            if wp.static(continuity):
-                rho = state.rho_pred[b]
-            wp.atomic_add(depth, 0, state.m[b] / rho * w(r, h))
+            v = volume(state, b)
+            wp.atomic_add(sums, 0, v * w(r, h))
+            if r > 0.0:
+                wp.atomic_add(sums, 1, v * dwdr(r, h) * dx[1] / r)
 
-    gauge.__name__ = gauge.__qualname__ = f"gauge_depth_{key.suffix}"
-    return wp.kernel(gauge, module="unique")
+    def finish(sums: wp.array(dtype=float), eta: float, out: wp.array(dtype=float)):
+        out[0] = eta - (sums[0] - 0.5) / sums[1]
+
+    colour.__name__ = colour.__qualname__ = f"gauge_colour_{key.suffix}"
+    gather.__name__ = gather.__qualname__ = f"gauge_gather_{key.suffix}"
+    finish.__name__ = finish.__qualname__ = "gauge_finish"
+    return (wp.kernel(colour, enable_backward=False, module="unique"), wp.kernel(gather, module="unique"),
+            wp.kernel(finish, module="unique"))
 
 
 @wp.kernel
@@ -181,6 +203,46 @@ def _move_walls(n_active: int, k: int, wall_x: wp.array2d(dtype=wp.vec3), wall_v
     out.v[i] = wall_v[k, j]
     out.v_pred[i] = wall_v[k, j]
     out.a[i] = wall_a[k, j]
+
+
+def gauge_height(key: KernelKey, params: SphParams, state: ParticleArrays, n_active: int, position,
+                 device=None) -> wp.array:
+    """A wave gauge's reading [m] at the horizontal ``position`` [m] (x in 2D, ``(x, z)`` in 3D) of the fluid (the
+    first ``n_active`` particles of ``state``, the solver's arrays of ``key`` and ``params``): where the colour
+    function last falls through 1/2 going up the vertical line through it (sampled every quarter spacing, linear
+    between samples, as :mod:`wsph.probes`' gauge; the walls' share left out, so a gauge within a support radius of
+    a side wall reads low), as a 1-element array whose derivative on a tape is the implicit function's
+    (:func:`gauge_kernels`). ``ValueError`` where no liquid is under it."""
+    position = tuple(float(c) for c in np.atleast_1d(position))
+    dim = key.dim
+    if dim < 2 or len(position) != dim - 1:
+        raise ValueError(f"position must have {dim - 1} horizontal coordinates (2D or 3D), got {len(position)}")
+    colour, gather, finish = gauge_kernels(key)
+    n = n_active
+    y = state.x.numpy()[:n, 1]
+    reach = float(params.support) * float(state.h.numpy()[:n].max())
+    volume = state.m.numpy()[:n] / (state.rho_pred if key.continuity else state.rho).numpy()[:n]
+    step = 0.25 * float(np.median(volume)) ** (1.0 / dim)
+    heights = np.arange(y.min() - reach, y.max() + reach + step, step)
+    points = np.zeros((len(heights), 3), dtype=np.float32)
+    points[:, 0], points[:, 1] = position[0], heights
+    if dim == 3:
+        points[:, 2] = position[1]
+    c = wp.zeros(len(heights), dtype=float, device=device)
+    wp.launch(colour, len(heights), inputs=[params, state, wp.array(points, dtype=wp.vec3, device=device), n, c],
+              device=device)
+    c = c.numpy()
+    falls = np.nonzero((c[:-1] >= 0.5) & (c[1:] < 0.5))[0]
+    if len(falls) == 0:
+        raise ValueError(f"gauge_height: no liquid under the position {position}")
+    k = falls[-1]
+    eta = float(heights[k] + step * (c[k] - 0.5) / (c[k] - c[k + 1]))
+    point = wp.vec3(position[0], eta, position[1] if dim == 3 else 0.0)
+    sums = wp.zeros(2, dtype=float, device=device, requires_grad=True)
+    out = wp.zeros(1, dtype=float, device=device, requires_grad=True)
+    wp.launch(gather, n, inputs=[params, state, point, sums], device=device)
+    wp.launch(finish, 1, inputs=[sums, eta, out], device=device)
+    return out
 
 
 class SegmentStart:
@@ -415,21 +477,11 @@ class TapedRun:
         wp.launch(finish, 1, inputs=[sums, out], device=self.device)
         return out
 
-    def gauge_height(self, position, stage: int = -1, bottom: float = 0.0) -> wp.array:
-        """The free surface's height [m] over a level bottom at height ``bottom`` [m] at the horizontal
-        ``position`` [m] (x in 2D, ``(x, z)`` in 3D) at ``stages[stage]``: ``bottom`` plus the liquid column's depth
-        there (:func:`gauge_kernel`), as a 1-element array on the tape, used as :meth:`probe_pressure`'s."""
-        position = tuple(float(c) for c in np.atleast_1d(position))
-        dim = self.solver.config.dim
-        if dim < 2 or len(position) != dim - 1:
-            raise ValueError(f"position must have {dim - 1} horizontal coordinates (2D or 3D), got {len(position)}")
-        if not math.isfinite(bottom):
-            raise ValueError(f"bottom must be a finite height [m], got {bottom!r}")
-        point = wp.vec3(position[0], 0.0, position[1] if dim == 3 else 0.0)
-        out = wp.full(1, float(bottom), dtype=float, device=self.device, requires_grad=True)
-        wp.launch(gauge_kernel(self.key), self.state.n_active, inputs=[self.solver.params, self.stages[stage], point,
-                                                                       out], device=self.device)
-        return out
+    def gauge_height(self, position, stage: int = -1) -> wp.array:
+        """The free surface's height [m] at the horizontal ``position`` [m] at ``stages[stage]``
+        (:func:`gauge_height`), as a 1-element array on the tape; used as :meth:`probe_pressure`'s."""
+        return gauge_height(self.key, self.solver.params, self.stages[stage], self.state.n_active, position,
+                            self.device)
 
     def backward_from(self, later: TapedRun) -> None:
         """The backward pass of this segment from the gradients that ``later`` (built with ``previous=self``, its
