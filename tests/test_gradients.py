@@ -26,7 +26,7 @@ from wsph.gradients import TapedRun, checkpointed_backward
 from wsph.probes import Probes
 from wsph.scenes.hydrostatic import Hydrostatic
 from wsph.scenes.tank import lattice, pad3
-from wsph.solver import SolverConfig
+from wsph.solver import Solver, SolverConfig
 from wsph.state import ParticleState
 
 TWO_PI = 2.0 * math.pi
@@ -396,8 +396,9 @@ def test_backward_benchmark_runs(tmp_path):
 def test_checkpointed_backward_gives_the_whole_runs_gradient():
     """checkpointed_backward over 100 steps of the vortex in segments of 10 (the starts kept, each segment's forward
     run again on the backward pass) against one taped run of 100: the same loss and gradients by x0 and v0 (to 1e-5
-    of their largest component; measured: bit-identical) and by nu (the segments' parts added; to 1e-5), the memory
-    a segment's, 10.6% of the whole run's."""
+    of their largest component; measured: bit-identical) and by nu (the segments' parts added; to 1e-5); one
+    segment's taped arrays 10.6% of the whole run's (while one is run again, the next is still held: a peak of about
+    twice that)."""
     whole = taylor_green(steps=100)
     wx, wv = field_weights(whole.state.n, 4)
     arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
@@ -675,3 +676,13 @@ def test_inverse_piston_example_matches_the_gauge(tmp_path):
                                atol=2e-6)
     misfit = float(re.search(r"largest misfit ([0-9.e+-]+) mm", proc.stdout).group(1))
     assert misfit < 0.05
+
+
+def test_the_plain_solver_refuses_to_step_under_a_tape():
+    """Solver.step's kernels have no adjoints: stepped under a wp.Tape it would hand back the loss kernel's own
+    gradient only (the free-streaming one), so it refuses, naming TapedRun."""
+    cfg, state = Hydrostatic(particles=200, t_end=0.01).build("cpu")
+    solver = Solver(cfg, state)
+    solver.step(1e-4)  # outside a tape
+    with wp.Tape(), pytest.raises(RuntimeError, match="Solver.step under a wp.Tape: .* wsph.gradients.TapedRun"):
+        solver.step(1e-4)

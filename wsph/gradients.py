@@ -396,7 +396,9 @@ class TapedRun:
                 self._launch()
         else:
             self._launch()
-        moved = np.linalg.norm(self._displacement(self.stages[-1].x.numpy()[: self.state.n_active]), axis=1).max()
+        n = self.state.n_active  # the farthest any particle got at any step (one may go out and come back)
+        moved = max(float(np.linalg.norm(self._displacement(stage.x.numpy()[:n]), axis=1).max())
+                    for stage in self.stages[1:])
         if self.wall_x is not None:  # the walls' rows against where the lists found them
             rows = self.wall_x.numpy() - self._x_walls
             moved = max(moved, float(np.linalg.norm(rows, axis=2).max()))

@@ -76,6 +76,15 @@ OUTLETS = ("characteristic", "pressure")
 DELTA_GRADIENTS = ("hydrostatic", "renormalised")
 
 
+def _recording_tape():
+    """The ``wp.Tape`` recording launches now, or None (Warp's runtime holds it while a ``with tape:`` block runs)."""
+    try:
+        from warp._src.context import runtime
+    except ImportError:  # Warp releases before the _src layout
+        from warp.context import runtime
+    return getattr(runtime, "tape", None)
+
+
 def check_range(name, value, lo, hi=math.inf, lo_open=False):
     """``value`` as a float, or ``ValueError`` naming ``name`` and the range ``[lo, hi]`` (``(lo, hi]``)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -939,6 +948,10 @@ class Solver:
         transfer (a split run may move particles between its domains before :meth:`finish`)."""
         if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a positive, finite time step [s], got {dt!r}")
+        if _recording_tape() is not None:
+            raise RuntimeError("Solver.step under a wp.Tape: its kernels have no adjoints and overwrite their state, "
+                               "so the tape's gradients would be wrong; record the steps with "
+                               "wsph.gradients.TapedRun (forward(tape=...) records them on a pipeline's own tape)")
         s, k, p, dev = self.state, self.kernels, self.params, self.device
         if self.key.damping and self.time >= self.config.settle_time:
             p.damping = 0.0
