@@ -171,6 +171,7 @@ def test_larger_taylor_green_gradient():
     assert richardson[:, 0].max() < 2e-2, richardson[:, 0]
 
 
+@pytest.mark.slow  # (the fast suite keeps the vortex's, the tank's, nu's and the gauge's checks)
 def test_gravity_gradient_matches_finite_differences():
     """d loss / d g (the uniform body force: the sum of every stage's acceleration adjoints) over 50 steps of the
     vortex without delta-SPH. The pair forces see relative positions and velocities only, so g shifts every
@@ -423,6 +424,7 @@ def test_checkpointed_backward_gives_the_whole_runs_gradient():
         checkpointed_backward(fresh.solver.config, fresh.state, whole.dt, 100, loss_of, segment_steps=0)
 
 
+@pytest.mark.slow  # (the fast suite keeps the vortex's, the tank's, nu's and the gauge's checks)
 def test_three_dimensional_periodic_flow_gradient():
     """3D: a periodic vortex on an 8^3 lattice (Tait EOS, delta-SPH, laminar viscosity), 30 steps, the pressure at a
     probe, 4 random directions of the positions' and velocities' x and y components. Measured: median central error
@@ -445,6 +447,7 @@ def test_three_dimensional_periodic_flow_gradient():
     assert central[:, 1].max() < 5e-3, central[:, 1]
 
 
+@pytest.mark.slow  # (the fast suite keeps the vortex's, the tank's, nu's and the gauge's checks)
 def test_body_force_field_gradient():
     """A body force field on the fluid (``body_force=True``), constant over 50 steps of the vortex without
     delta-SPH: the tape's d loss / d field along 4 random directions of the field against central differences, and
