@@ -83,6 +83,19 @@ def field_value(run: TapedRun, wx: np.ndarray, wv: np.ndarray) -> float:
     return float(np.sum(wx * s) + np.sum(wv * v))
 
 
+def field_tape_loss(run, wx, wv):
+    """A function that launches :func:`field_loss` of the run's last stage with weights ``wx``, ``wv`` (recorded on
+    the tape where called inside it) and returns the loss array."""
+    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
+
+    def tape_loss():
+        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
+        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
+        return loss
+
+    return tape_loss
+
+
 def directional_errors(run: TapedRun, tape_loss, host_loss, count: int, eps: tuple, seed: int, moving: int):
     """Relative errors ``|fd - tape| / |tape|``, shape (count, len(eps)), of the central differences, and of their
     Richardson extrapolations from each eps and the next (half) one, shape (count, len(eps) - 1), along ``count``
@@ -130,12 +143,7 @@ def test_taylor_green_gradient_matches_finite_differences():
     ~1e-4 of 21 (the density near rho0 keeps about 4 significant digits of its departure, which is the pressure)."""
     run = taylor_green()
     wx, wv = field_weights(run.state.n, 1)
-    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
-
-    def tape_loss():
-        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
-        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
-        return loss
+    tape_loss = field_tape_loss(run, wx, wv)
 
     central, richardson = directional_errors(run, tape_loss, lambda: field_value(run, wx, wv), 8, TG_EPS, 3,
                                              run.state.n_active)
@@ -155,12 +163,7 @@ def test_larger_taylor_green_gradient():
     1.0e-2."""
     run = taylor_green(n=32, dt=1e-4, steps=150)
     wx, wv = field_weights(run.state.n, 7)
-    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
-
-    def tape_loss():
-        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
-        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
-        return loss
+    tape_loss = field_tape_loss(run, wx, wv)
 
     central, richardson = directional_errors(run, tape_loss, lambda: field_value(run, wx, wv), 8, TG_EPS, 8,
                                              run.state.n_active)
