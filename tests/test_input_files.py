@@ -160,7 +160,11 @@ def test_liquid_command_line_from_files(meshes, tmp_path, capsys):
     assert not bad.exists()
     assert main(["run", "liquid", "--container-mesh", meshes["stl"], "--fluid", "0,0:1,1", "--out",
                  str(bad / "x.usdc")]) == 2
-    assert "all be 2D or all 3D" in capsys.readouterr().err
+    assert "all be 2D or all 3D, got --fluid 0,0:1,1 2D, --container-mesh" in capsys.readouterr().err
+    assert main(["run", "liquid", "--container-mesh", meshes["stl"], "--out", str(bad / "x.usdc")]) == 2
+    assert ("got the default --fluid 0,0:1,2 2D, --container-mesh" in (err := capsys.readouterr().err)
+            and "a default stands where none is given" in err)
+    assert not bad.exists()
 
 
 def test_a_body_from_a_mesh_file_moves_as_the_box_body_does(tmp_path):

@@ -241,8 +241,8 @@ def _with_stage_options(args, cls, given: dict) -> dict:
         try:
             _check_run_option(name, getattr(args, name))
         except ValueError as exc:
-            given = "--" + name.replace("_", "-") if sources[name] == "command line" else f"{sources[name]}.wsph:{name}"
-            raise ValueError(f"{given} {exc}") from None
+            named = "--" + name.replace("_", "-") if sources[name] == "command line" else f"{sources[name]}.wsph:{name}"
+            raise ValueError(f"{named} {exc}") from None
     args.option_sources = sources
     return kwargs
 

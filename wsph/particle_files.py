@@ -3,7 +3,8 @@
 Formats:
 
 * ``.npy``: an ``(n, dim)`` array of positions [m], or ``(n, 2 dim)``: positions then velocities [m/s];
-* ``.csv``: one particle a line, comma-separated, with a header line naming the columns ``x, y[, z]`` [m] and,
+* ``.csv``: one particle a line, comma-separated, with a header line (``# x,y`` as ``numpy.savetxt`` writes it, or
+  plain; a byte-order mark ignored) naming the columns ``x, y[, z]`` [m] and,
   optionally, ``u, v[, w]`` (or ``vx, vy[, vz]``) [m/s] in any order (other columns are refused, so that a
   mistyped name is not dropped silently); without a header, ``dim`` or ``2 dim`` columns as for ``.npy``.
 
@@ -189,7 +190,7 @@ def read_points(path, dim: int | None = None, spacing: float | None = None) -> F
         raise ValueError(f"points file {path!r} does not exist" + (" (it is a folder)" if os.path.isdir(path) else ""))
     if dim is not None and dim not in (2, 3):
         raise ValueError(f"dim must be 2 or 3, got {dim!r}")
-    position_columns = velocity_columns = None
+    position_columns = velocity_columns = names = None
     try:
         if suffix == ".npy":
             data = np.load(path, allow_pickle=False)
@@ -197,8 +198,6 @@ def read_points(path, dim: int | None = None, spacing: float | None = None) -> F
             with open(path, encoding="utf-8-sig") as f:  # (a spreadsheet's byte-order mark dropped)
                 first = f.readline()
                 names = _header(first)
-                if names is not None:
-                    position_columns, velocity_columns = _columns(names, path, dim)
                 commented = first.lstrip("\ufeff").startswith("#")  # a "# x,y,z" header: a comment to loadtxt
                 f.seek(0)
                 with warnings.catch_warnings():  # no rows: said below
@@ -206,9 +205,9 @@ def read_points(path, dim: int | None = None, spacing: float | None = None) -> F
                     data = np.loadtxt(f, delimiter=",", ndmin=2, comments="#",
                                       skiprows=1 if names is not None and not commented else 0)
     except (OSError, ValueError, UnicodeDecodeError) as exc:
-        if "header must" in str(exc) or "velocities need" in str(exc):
-            raise
         raise ValueError(f"points file {path!r} cannot be read as {suffix[1:].upper()}: {exc}") from None
+    if names is not None:
+        position_columns, velocity_columns = _columns(names, path, dim)
     data = np.asarray(data)
     if data.size == 0:
         raise ValueError(f"points file {path!r} holds no particles")

@@ -380,17 +380,22 @@ class Liquid(LiquidOptions):
         from ..mesh_files import read_mesh
         from ..particle_files import read_points
 
-        def boxes(name, values):
-            return [(Box(lo, hi), f"--{name} {format_point(lo, '')}:{format_point(hi, '')}") for lo, hi in values]
+        def boxes(name, values, default=False):
+            def corner(point):
+                return ",".join(f"{v:g}" for v in point)
+
+            return [(Box(lo, hi), f"{'the default ' if default else ''}--{name} {corner(lo)}:{corner(hi)}")
+                    for lo, hi in values]
 
         def meshes(name, paths):
             return [(read_mesh(p, self.mesh_scale, f"--{name}"), f"--{name} {p}") for p in paths]
 
         given_fluid = self.fluids or self.fluid_meshes or self.fluid_points
+        tank = self.containers or self.container_meshes
         parts = {
-            "fluids": boxes("fluid", self.fluids if given_fluid else (DEFAULT_COLUMN,))
+            "fluids": (boxes("fluid", self.fluids) if given_fluid else boxes("fluid", (DEFAULT_COLUMN,), True))
             + meshes("fluid-mesh", self.fluid_meshes),
-            "containers": boxes("container", self.containers or (() if self.container_meshes else (DEFAULT_TANK,)))
+            "containers": (boxes("container", self.containers) if tank else boxes("container", (DEFAULT_TANK,), True))
             + meshes("container-mesh", self.container_meshes),
             "obstacles": boxes("obstacle", self.obstacles) + meshes("obstacle-mesh", self.obstacle_meshes),
             "points": None,
@@ -404,9 +409,8 @@ class Liquid(LiquidOptions):
         if parts["points"] is not None:
             named.append((f"--fluid-points {self.fluid_points}", parts["points"].dim))
         if len({d for _, d in named}) != 1:
-            defaults = [n for n, _ in named if n.endswith(("0:1,2", "0:4,3"))]
-            hint = (f" ({' and '.join(defaults)}: the defaults where none is given; give your own)" if defaults
-                    else "")
+            defaulted = any(n.startswith("the default") for n, _ in named)
+            hint = " (a default stands where none is given: give your own)" if defaulted else ""
             raise ValueError("the fluid, containers and obstacles must all be 2D or all 3D, got "
                              + ", ".join(f"{n} {d}D" for n, d in named) + hint)
         return parts

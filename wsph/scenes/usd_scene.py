@@ -22,8 +22,8 @@ prim or ``Scope``, anywhere; at most one), so that one file holds the whole run:
 for a name, a bool for a switch. :func:`stage_options` reads them; on the command line ``wsph run FILE.usda`` takes
 them, options given there override them, and the output stage records where each option came from
 (``customLayerData["wsph"]["option_sources"]``: ``"command line"``, the prim's path, or ``"default"``). An option
-given on both prims, an unknown ``wsph:`` attribute there, or a value of the wrong type is refused, naming the prim
-and the attribute.
+given on both prims, an unknown ``wsph:`` attribute there, a ``wsph:`` attribute on a prim that takes none, or a
+value of the wrong type is refused, naming the prim and the attribute.
 
 The stage's ``metersPerUnit`` and ``upAxis`` are honoured: lengths are converted to metres and gravity acts
 along the up axis (a Z-up stage is turned into wsph's y-up frame: ``(x, y, z) -> (x, z, -y)``). The output stage
@@ -93,7 +93,8 @@ def _option_value(value, annotation: str, label: str):
 
 
 def _settings_prim(prim) -> bool:
-    """Whether ``prim`` is a stage's settings prim: named :data:`SETTINGS_PRIM`, typeless or a Scope, no role."""
+    """Whether ``prim`` is a stage's settings prim: named :data:`SETTINGS_PRIM`, without a ``wsph:role`` (its type,
+    a Scope or none, is checked by :func:`stage_options`)."""
     role = prim.GetAttribute("wsph:role")
     return prim.GetName() == SETTINGS_PRIM and not (role and role.HasAuthoredValue())
 
