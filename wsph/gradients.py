@@ -52,6 +52,7 @@ from functools import lru_cache
 import numpy as np
 import warp as wp
 
+from . import precision as _precision
 from ._solver_kernels import LISTED
 from ._solver_kernels.density import create_equation_of_state
 from ._solver_kernels.force import create_force
@@ -88,10 +89,11 @@ WALL_SUMS = ("wall_sum_w", "wall_sum_r", "wall_sum_v")  # the wall pass's sums (
 
 
 @lru_cache(maxsize=None)
-def taped_kernels(key: KernelKey) -> dict:
-    """The solver's kernels of ``key`` that a taped step launches, compiled with adjoints (once per key):
-    kick_drift, equation_of_state, the force pass over full lists, wall_state over the walls' lists, kick."""
-    spec = Spec.of(key, backward=True)
+def taped_kernels(key: KernelKey, precision: str = "float32") -> dict:
+    """The solver's kernels of ``key`` that a taped step launches, compiled with adjoints (once per key and
+    precision, :mod:`wsph.precision`): kick_drift, equation_of_state, the force pass over full lists, wall_state
+    over the walls' lists, kick."""
+    spec = Spec.of(key, backward=True, precision=precision)
     kernels = {"kick_drift": create_kick_drift(spec), "kick": create_kick(spec),
                "equation_of_state": create_equation_of_state(spec), "force": create_force(spec, LISTED)}
     if key.walls:
@@ -101,14 +103,14 @@ def taped_kernels(key: KernelKey) -> dict:
 
 
 @lru_cache(maxsize=None)
-def probe_kernels(key: KernelKey) -> tuple:
+def probe_kernels(key: KernelKey, precision: str = "float32") -> tuple:
     """A differentiable probe of the pressure: ``(gather, finish)``. ``gather(params, state, point, sums)`` adds each
     fluid particle's ``V_b p_b W(|point - x_b|, h_b)`` and ``V_b W`` (``V_b = m_b / rho_b``, the density the force pass
     sees) to ``sums[0]`` and ``sums[1]``; ``finish(sums, out)`` writes their ratio, the Shepard-normalised SPH
     interpolant of the pressure at the point [Pa] (Monaghan 1992, ARA&A 30, 543; the normalisation Shepard's, 1968,
     Proc. ACM National Conference, 517), to ``out[0]``. Two kernels, so that the sums reach the division as stored
-    arrays."""
-    spec = Spec.of(key, backward=True)
+    arrays. In ``precision`` (the state's)."""
+    spec = Spec.of(key, backward=True, precision=precision)
     w, sep, continuity = spec.w, spec.sep, key.continuity
 
     def gather(params: SphParams, state: ParticleArrays, point: wp.vec3, sums: wp.array(dtype=float)):
@@ -129,11 +131,11 @@ def probe_kernels(key: KernelKey) -> tuple:
 
     gather.__name__ = gather.__qualname__ = f"probe_gather_{key.suffix}"
     finish.__name__ = finish.__qualname__ = "probe_finish"
-    return wp.kernel(gather, module="unique"), wp.kernel(finish, module="unique")
+    return _precision.kernel(gather, precision), _precision.kernel(finish, precision)
 
 
 @lru_cache(maxsize=None)
-def gauge_kernels(key: KernelKey) -> tuple:
+def gauge_kernels(key: KernelKey, precision: str = "float32") -> tuple:
     """A differentiable wave gauge: ``(colour, gather, finish)``. The colour function of the fluid,
     ``C(s) = sum_b V_b W(|s - x_b|, h_b)`` (``V_b = m_b / rho_b``, the density the force pass sees; 1 in the liquid,
     0 above it, 1/2 at a flat surface), is what :mod:`wsph.probes`' gauge reads along the vertical line through the
@@ -143,8 +145,8 @@ def gauge_kernels(key: KernelKey) -> tuple:
     ``finish(sums, eta, out)`` writes the Newton step ``eta* - (C - 1/2) / (dC/dy)`` [m] to ``out[0]``: ``eta*`` itself
     to the search's interpolation, and on the tape the implicit function's derivative, ``d eta = -dC / (dC/dy)``
     (``eta*``, a constant of the tape, contributes none). Two kernels, so that the sums reach the division as
-    stored arrays."""
-    spec = Spec.of(key, backward=True)
+    stored arrays. In ``precision`` (the state's)."""
+    spec = Spec.of(key, backward=True, precision=precision)
     w, dwdr, sep, continuity = spec.w, spec.dwdr, spec.sep, key.continuity
 
     @wp.func
@@ -181,18 +183,16 @@ def gauge_kernels(key: KernelKey) -> tuple:
     colour.__name__ = colour.__qualname__ = f"gauge_colour_{key.suffix}"
     gather.__name__ = gather.__qualname__ = f"gauge_gather_{key.suffix}"
     finish.__name__ = finish.__qualname__ = "gauge_finish"
-    return (wp.kernel(colour, enable_backward=False, module="unique"), wp.kernel(gather, module="unique"),
-            wp.kernel(finish, module="unique"))
+    return (_precision.kernel(colour, precision, enable_backward=False), _precision.kernel(gather, precision),
+            _precision.kernel(finish, precision))
 
 
-@wp.kernel
 def _add_field(a: wp.array(dtype=wp.vec3), field: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
     """``out = a + field`` per particle: the accelerations [m/s^2] with a body force field's."""
     i = wp.tid()
     out[i] = a[i] + field[i]
 
 
-@wp.kernel
 def _move_walls(n_active: int, k: int, wall_x: wp.array2d(dtype=wp.vec3), wall_v: wp.array2d(dtype=wp.vec3),
                 wall_a: wp.array2d(dtype=wp.vec3), out: ParticleArrays):
     """The fixed particles' positions [m], velocities [m/s] (``v`` and ``v_pred``) and accelerations [m/s^2] from
@@ -203,6 +203,12 @@ def _move_walls(n_active: int, k: int, wall_x: wp.array2d(dtype=wp.vec3), wall_v
     out.v[i] = wall_v[k, j]
     out.v_pred[i] = wall_v[k, j]
     out.a[i] = wall_a[k, j]
+
+
+@lru_cache(maxsize=None)
+def _motion_kernels(precision: str) -> tuple:
+    """``_add_field`` and ``_move_walls`` as kernels in ``precision``, compiled once."""
+    return tuple(_precision.kernel(fn, precision) for fn in (_add_field, _move_walls))
 
 
 def gauge_height(key: KernelKey, params: SphParams, state: ParticleArrays, n_active: int, position,
@@ -217,7 +223,9 @@ def gauge_height(key: KernelKey, params: SphParams, state: ParticleArrays, n_act
     dim = key.dim
     if dim < 2 or len(position) != dim - 1:
         raise ValueError(f"position must have {dim - 1} horizontal coordinates (2D or 3D), got {len(position)}")
-    colour, gather, finish = gauge_kernels(key)
+    precision = _precision.precision_of(state.x)
+    colour, gather, finish = gauge_kernels(key, precision)
+    vec3, scalar = _precision.typed(wp.vec3, precision), _precision.scalar(precision)
     n = n_active
     y = state.x.numpy()[:n, 1]
     reach = float(params.support) * float(state.h.numpy()[:n].max())
@@ -228,8 +236,8 @@ def gauge_height(key: KernelKey, params: SphParams, state: ParticleArrays, n_act
     points[:, 0], points[:, 1] = position[0], heights
     if dim == 3:
         points[:, 2] = position[1]
-    c = wp.zeros(len(heights), dtype=float, device=device)
-    wp.launch(colour, len(heights), inputs=[params, state, wp.array(points, dtype=wp.vec3, device=device), n, c],
+    c = wp.zeros(len(heights), dtype=scalar, device=device)
+    wp.launch(colour, len(heights), inputs=[params, state, wp.array(points, dtype=vec3, device=device), n, c],
               device=device)
     c = c.numpy()
     falls = np.nonzero((c[:-1] >= 0.5) & (c[1:] < 0.5))[0]
@@ -237,9 +245,9 @@ def gauge_height(key: KernelKey, params: SphParams, state: ParticleArrays, n_act
         raise ValueError(f"gauge_height: no liquid under the position {position}")
     k = falls[-1]
     eta = float(heights[k] + step * (c[k] - 0.5) / (c[k] - c[k + 1]))
-    point = wp.vec3(position[0], eta, position[1] if dim == 3 else 0.0)
-    sums = wp.zeros(2, dtype=float, device=device, requires_grad=True)
-    out = wp.zeros(1, dtype=float, device=device, requires_grad=True)
+    point = vec3(position[0], eta, position[1] if dim == 3 else 0.0)
+    sums = wp.zeros(2, dtype=scalar, device=device, requires_grad=True)
+    out = wp.zeros(1, dtype=scalar, device=device, requires_grad=True)
     wp.launch(gather, n, inputs=[params, state, point, sums], device=device)
     wp.launch(finish, 1, inputs=[sums, eta, out], device=device)
     return out
@@ -300,7 +308,8 @@ class TapedRun:
     """
 
     def __init__(self, config: SolverConfig, state: ParticleState, dt: float, steps: int, device=None,
-                 previous: TapedRun | SegmentStart | None = None, body_force: bool = False, wall_motion: bool = False):
+                 previous: TapedRun | SegmentStart | None = None, body_force: bool = False, wall_motion: bool = False,
+                 precision: str = "float32"):
         if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a positive, finite time step [s], got {dt!r}")
         if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
@@ -318,25 +327,32 @@ class TapedRun:
         if previous is not None:  # the lists recorded where the previous segment ended
             if isinstance(previous, TapedRun) and previous.state is not state:
                 raise ValueError("previous: a segment continues the run of the same state")
-            for name in CARRIED:
-                wp.copy(getattr(state, name), getattr(last, name))
+            for name in CARRIED:  # (rounded to the state's float32: the lists only see them)
+                getattr(state, name).assign(getattr(last, name).numpy().astype(np.float32))
         self.solver = Solver(config, state, device=device)
         key = self.solver.key
         if not key.neighbour_list:
             raise ValueError("a taped run needs the solver's neighbour lists: fixed h, neighbour_skin > 0, the CPU, "
                              "and a recording reach (1 + neighbour_skin) H within half the periodic box")
         self.key, self.state, self.device = key, state, self.solver.device
-        self.kernels = taped_kernels(key)
+        self.precision = _precision.check_precision(precision)
+        self._vec3 = _precision.typed(wp.vec3, precision)
+        self.kernels = taped_kernels(key, precision)
+        self._motion = _motion_kernels(precision)
+        double = precision == "float64"
+        self.params = _precision.to_double(self.solver.params) if double else self.solver.params
+        self._initial = _precision.to_double(state.arrays) if double else state.arrays
         self._x_ref = state.x.numpy()[: state.n_active].copy()
         self._x_walls = state.x.numpy()[state.n_active:].copy()
-        self.x0 = wp.clone(state.x, requires_grad=True)
-        self.v0 = wp.clone(state.v, requires_grad=True)
-        self.rho0 = wp.clone(state.rho, requires_grad=True)
-        self.stages = [self._stage(state.arrays, ("p", "c", "a", "drho", "dt_p", "rho_pred", "v_wall") + WALL_SUMS)]
+        start = self._initial if previous is None else last  # a continued segment: where the last one ended
+        self.x0 = wp.clone(start.x, requires_grad=True)
+        self.v0 = wp.clone(start.v, requires_grad=True)
+        self.rho0 = wp.clone(start.rho, requires_grad=True)
+        self.stages = [self._stage(self._initial, ("p", "c", "a", "drho", "dt_p", "rho_pred", "v_wall") + WALL_SUMS)]
         first = self.stages[0]
         # the force passes' laminar accelerations, one array for all (the stages share it): each pass's copied to
         # the host for d/d nu as it is written (the adjoint's replay, without the neighbour sums, writes 0 over it)
-        first.a_laminar = wp.zeros(state.n if key.laminar else 0, dtype=wp.vec3, device=self.device)
+        first.a_laminar = wp.zeros(state.n if key.laminar else 0, dtype=self._vec3, device=self.device)
         first.x, first.v, first.v_pred, first.rho = self.x0, self.v0, self.v0, self.rho0
         if previous is not None:  # the rates the previous segment's last force pass gave, as inputs
             first.a = wp.clone(last.a, requires_grad=True)
@@ -349,7 +365,7 @@ class TapedRun:
         self.body_force = None
         self._pair_views = {}  # with a body force: each stage as its force pass sees it, the pair sums apart
         if body_force:
-            self.body_force = wp.zeros(state.n, dtype=wp.vec3, device=self.device, requires_grad=True)
+            self.body_force = wp.zeros(state.n, dtype=self._vec3, device=self.device, requires_grad=True)
             for stage in ([] if previous is not None else self.stages[:1]) + self._mid:
                 view = self._stage(stage, ("a",))
                 self._pair_views[id(stage)] = view
@@ -358,26 +374,28 @@ class TapedRun:
             n_fixed = state.n - state.n_active
             if n_fixed == 0:
                 raise ValueError("wall_motion: the state has no fixed particles to move")
-            for name, start in (("x", state.x), ("v", state.v), ("a", state.a)):
-                rows = np.tile(start.numpy()[state.n_active:], (self.steps, 1, 1))
-                setattr(self, f"wall_{name}", wp.array(rows, dtype=wp.vec3, device=self.device, requires_grad=True))
+            for name in ("x", "v", "a"):
+                rows = np.tile(getattr(self._initial, name).numpy()[state.n_active:], (self.steps, 1, 1))
+                setattr(self, f"wall_{name}", wp.array(rows, dtype=self._vec3, device=self.device,
+                                                       requires_grad=True))
         self.tape = None
         self._own_tape = False
         self._gravity_adjoint = np.zeros(3)
-        self._nu_adjoint, self._nu_taped = 0.0, float(self.solver.params.nu)
+        self._nu_adjoint, self._nu_taped = 0.0, float(self.params.nu)
 
     def _stage(self, base: ParticleArrays, fresh: tuple) -> ParticleArrays:
         """A state that shares ``base``'s arrays but for ``fresh``, new ones (the initial state's values, which
         hold where a stage writes the active particles only) that carry gradients."""
-        s = ParticleArrays()
+        s = _precision.typed(ParticleArrays, self.precision)()
         for name in ParticleArrays.vars:
             setattr(s, name, getattr(base, name))
         for name in fresh:
             if name in WALL_SUMS:
                 size = self.state.n if self.key.walls else 0
-                setattr(s, name, wp.zeros(size, dtype=OPTIONAL[name], device=self.device, requires_grad=True))
+                setattr(s, name, wp.zeros(size, dtype=_precision.typed(OPTIONAL[name], self.precision),
+                                          device=self.device, requires_grad=True))
             else:
-                setattr(s, name, wp.clone(getattr(self.state, name), requires_grad=True))
+                setattr(s, name, wp.clone(getattr(self._initial, name), requires_grad=True))
         return s
 
     def forward(self, record: bool = True, tape: wp.Tape | None = None) -> None:
@@ -418,7 +436,7 @@ class TapedRun:
         return d
 
     def _launch(self) -> None:
-        k, p, dt, dev, s = self.kernels, self.solver.params, self.dt, self.device, self.state
+        k, p, dt, dev, s = self.kernels, self.params, self.dt, self.device, self.state
         self._gravity_adjoint = np.zeros(3)
         self._nu_adjoint, self._nu_taped = 0.0, float(p.nu)
         first = self.stages[0]
@@ -431,7 +449,7 @@ class TapedRun:
             before, mid, after = self.stages[step], self._mid[step], self.stages[step + 1]
             wp.launch(k["kick_drift"], s.n_active if moving else s.n, inputs=[0, p, dt, before, mid], device=dev)
             if moving:
-                wp.launch(_move_walls, s.n - s.n_active, inputs=[s.n_active, step, self.wall_x, self.wall_v,
+                wp.launch(self._motion[1], s.n - s.n_active, inputs=[s.n_active, step, self.wall_x, self.wall_v,
                                                                  self.wall_a, self._pair_views.get(id(mid), mid)],
                           device=dev)
             self._rates(mid)
@@ -442,7 +460,7 @@ class TapedRun:
         accelerations the pair sums' plus the field; on a tape, a hook that adds the accelerations' adjoints to the
         uniform body force's (and their products with the laminar accelerations to the viscosity's) before the force
         pass's adjoint takes them."""
-        n, n_all, p, lists, dev = self.state.n_active, self.state.n, self.solver.params, self.solver.lists, self.device
+        n, n_all, p, lists, dev = self.state.n_active, self.state.n, self.params, self.solver.lists, self.device
         pairs = self._pair_views.get(id(s), s)
         if self.key.walls:
             wp.launch(self.kernels["wall_state"], n_all - n, inputs=[n, p, pairs, lists], device=dev)
@@ -453,7 +471,7 @@ class TapedRun:
             laminar = pairs.a_laminar.numpy()[:n].copy() if self.key.laminar else None
             self.tape.record_func(backward=lambda: self._add_uniform_adjoints(pairs, last, laminar), arrays=[pairs.a])
         if pairs is not s:
-            wp.launch(_add_field, n, inputs=[pairs.a, self.body_force, s.a], device=dev)
+            wp.launch(self._motion[0], n, inputs=[pairs.a, self.body_force, s.a], device=dev)
 
     def _add_uniform_adjoints(self, s: ParticleArrays, start: bool, laminar: np.ndarray | None) -> None:
         if start:
@@ -470,11 +488,12 @@ class TapedRun:
         point = tuple(float(c) for c in point)
         if len(point) != self.solver.config.dim:
             raise ValueError(f"point must have {self.solver.config.dim} coordinates, got {len(point)}")
-        gather, finish = probe_kernels(self.key)
-        sums = wp.zeros(2, dtype=float, device=self.device, requires_grad=True)
-        out = wp.zeros(1, dtype=float, device=self.device, requires_grad=True)
-        point3 = wp.vec3(*(point + (0.0,) * (3 - len(point))))
-        wp.launch(gather, self.state.n_active, inputs=[self.solver.params, self.stages[stage], point3, sums],
+        gather, finish = probe_kernels(self.key, self.precision)
+        scalar = _precision.scalar(self.precision)
+        sums = wp.zeros(2, dtype=scalar, device=self.device, requires_grad=True)
+        out = wp.zeros(1, dtype=scalar, device=self.device, requires_grad=True)
+        point3 = self._vec3(*(point + (0.0,) * (3 - len(point))))
+        wp.launch(gather, self.state.n_active, inputs=[self.params, self.stages[stage], point3, sums],
                   device=self.device)
         wp.launch(finish, 1, inputs=[sums, out], device=self.device)
         return out
@@ -482,7 +501,7 @@ class TapedRun:
     def gauge_height(self, position, stage: int = -1) -> wp.array:
         """The free surface's height [m] at the horizontal ``position`` [m] at ``stages[stage]``
         (:func:`gauge_height`), as a 1-element array on the tape; used as :meth:`probe_pressure`'s."""
-        return gauge_height(self.key, self.solver.params, self.stages[stage], self.state.n_active, position,
+        return gauge_height(self.key, self.params, self.stages[stage], self.state.n_active, position,
                             self.device)
 
     def backward_from(self, later: TapedRun) -> None:
@@ -520,7 +539,7 @@ class TapedRun:
         """The laminar kinematic viscosity [m^2/s] the run's kernels read (``config.nu`` to start). Assign a new
         value, > 0, before :meth:`forward` (not between it and ``backward``: the adjoints read it as it stands);
         ``ValueError`` for a run without laminar viscosity (``config.nu = 0``), whose kernels have no such term."""
-        return float(self.solver.params.nu)
+        return float(self.params.nu)
 
     @nu.setter
     def nu(self, value: float) -> None:
@@ -528,7 +547,7 @@ class TapedRun:
             raise ValueError("nu: the run has no laminar viscosity (build it with config.nu > 0)")
         if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0.0):
             raise ValueError(f"nu must be a positive, finite kinematic viscosity [m^2/s], got {value!r}")
-        self.solver.params.nu = float(value)
+        self.params.nu = float(value)
 
     def viscosity_gradient(self) -> float:
         """After ``tape.backward``: ``d loss / d nu`` [loss units per m^2/s], the derivative by the laminar kinematic
@@ -545,7 +564,7 @@ class TapedRun:
 
 
 def checkpointed_backward(config: SolverConfig, state: ParticleState, dt: float, steps: int, loss,
-                          segment_steps: int | None = None) -> tuple[TapedRun, float]:
+                          segment_steps: int | None = None, precision: str = "float32") -> tuple[TapedRun, float]:
     """``steps`` fixed steps of ``dt`` [s] in segments of ``segment_steps`` (default ``round(sqrt(steps))``), of which
     only each segment's start is kept: the backward pass runs each segment's forward again, on a tape, from the
     last segment to the first (checkpointing, Griewank & Walther 2008, ch. 12; Warp's ``example_fluid_checkpoint``
@@ -563,11 +582,11 @@ def checkpointed_backward(config: SolverConfig, state: ParticleState, dt: float,
     lengths = [k] * (steps // k) + ([steps % k] if steps % k else [])
     initial = {name: wp.clone(getattr(state, name)) for name in CARRIED}
     starts = [None]
-    run = TapedRun(config, state, dt, lengths[0])
+    run = TapedRun(config, state, dt, lengths[0], precision=precision)
     run.forward(record=False)
     for length in lengths[1:]:
         starts.append(SegmentStart(run))
-        run = TapedRun(config, state, dt, length, previous=starts[-1])
+        run = TapedRun(config, state, dt, length, previous=starts[-1], precision=precision)
         run.forward(record=False)
     later, value = None, math.nan
     gravity, nu = np.zeros(3), 0.0  # the segments' parts of the uniform inputs' derivatives
@@ -575,7 +594,7 @@ def checkpointed_backward(config: SolverConfig, state: ParticleState, dt: float,
         if j == 0:
             for name, values in initial.items():
                 wp.copy(getattr(state, name), values)
-        run = TapedRun(config, state, dt, lengths[j], previous=starts[j])
+        run = TapedRun(config, state, dt, lengths[j], previous=starts[j], precision=precision)
         run.forward()
         if later is None:
             with run.tape:

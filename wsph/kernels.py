@@ -49,6 +49,8 @@ from functools import lru_cache
 import numpy as np
 import warp as wp
 
+from . import precision as _precision
+
 __all__ = [
     "SmoothingKernel",
     "get",
@@ -394,7 +396,7 @@ def get(name: str) -> SmoothingKernel:
 
 
 @lru_cache(maxsize=None)
-def _evaluation_kernel(name: str, dim: int, derivative: bool):
+def _evaluation_kernel(name: str, dim: int, derivative: bool, precision: str):
     kernel = get(name)
     fn = kernel.dwdr(dim) if derivative else kernel.w(dim)
 
@@ -403,10 +405,11 @@ def _evaluation_kernel(name: str, dim: int, derivative: bool):
         out[i] = fn(r[i], h)
 
     evaluate_kernel.__name__ = evaluate_kernel.__qualname__ = f"evaluate_{name}_{dim}d_{int(derivative)}"
-    return wp.kernel(evaluate_kernel, enable_backward=False, module="unique")
+    return _precision.kernel(evaluate_kernel, precision, enable_backward=False)
 
 
-def evaluate(name: str, r, h: float, dim: int, derivative: bool = False, device=None) -> np.ndarray:
+def evaluate(name: str, r, h: float, dim: int, derivative: bool = False, device=None,
+             precision: str = "float32") -> np.ndarray:
     """Evaluate W(r, h) (or dW/dr) of kernel ``name`` at the distances ``r`` with a Warp kernel.
 
     Args:
@@ -416,23 +419,28 @@ def evaluate(name: str, r, h: float, dim: int, derivative: bool = False, device=
         dim: dimension, 1, 2 or 3.
         derivative: return dW/dr [1/m^(dim+1)] instead of W [1/m^dim].
         device: Warp device (default ``"cpu"``).
+        precision: ``"float32"`` (the solver's) or ``"float64"`` (:mod:`wsph.precision`: the same funcs in double
+            precision).
 
     Returns:
-        A float32 NumPy array of the same shape as ``r``.
+        A NumPy array of ``precision`` of the same shape as ``r``.
     """
     get(name)
+    _precision.check_precision(precision)
     if dim not in (1, 2, 3):
         raise ValueError(f"dim must be 1, 2 or 3, got {dim!r}")
     h = float(h)
     if not (math.isfinite(h) and h > 0.0):
         raise ValueError(f"h must be a positive finite length, got {h!r}")
-    r_np = np.asarray(r, dtype=np.float32)
+    r_np = np.asarray(r, dtype=np.float64 if precision == "float64" else np.float32)
     if not np.all(np.isfinite(r_np)) or np.any(r_np < 0.0):
         raise ValueError("r must hold non-negative finite distances")
     device = device or "cpu"
     flat = r_np.ravel()
-    r_wp = wp.array(flat, dtype=float, device=device)
-    out = wp.empty(flat.size, dtype=float, device=device)
+    scalar = _precision.scalar(precision)
+    r_wp = wp.array(flat, dtype=scalar, device=device)
+    out = wp.empty(flat.size, dtype=scalar, device=device)
     if flat.size:
-        wp.launch(_evaluation_kernel(name, dim, bool(derivative)), flat.size, inputs=[r_wp, h, out], device=device)
+        wp.launch(_evaluation_kernel(name, dim, bool(derivative), precision), flat.size, inputs=[r_wp, h, out],
+                  device=device)
     return out.numpy().reshape(r_np.shape)

@@ -9,6 +9,7 @@ import warp as wp
 
 from .. import eos as _eos
 from .. import kernels as _kernels
+from .. import precision as _precision
 from .. import terms as _terms
 from ..neighbours import Periodicity, separation
 
@@ -171,6 +172,9 @@ class Spec:
         pressure, sound_speed, density_of: the EOS funcs (``density_of`` None for the ideal gas).
         backward: compile the kernels with their adjoints (:mod:`wsph.gradients`), named ``..._taped``; the
             solver's own kernels have none.
+        precision: ``"float32"`` (the solver's) or ``"float64"``: the funcs, and the kernels :meth:`kernel` makes,
+            in double precision (:func:`wsph.precision.double`; their structs ``double(SphParams)`` and
+            ``double(ParticleArrays)``), named ``..._f64``.
     """
 
     key: KernelKey
@@ -183,16 +187,20 @@ class Spec:
     sound_speed: object
     density_of: object
     backward: bool = False
+    precision: str = "float32"
 
     @classmethod
-    def of(cls, key: KernelKey, backward: bool = False) -> Spec:
+    def of(cls, key: KernelKey, backward: bool = False, precision: str = "float32") -> Spec:
         kernel = _kernels.get(key.kernel)
         pressure, sound_speed, density_of = _eos.FUNCTIONS[key.eos]
-        return cls(key, float(key.dim), kernel.w(key.dim), kernel.dwdr(key.dim), kernel.dwdr_inv(key.dim),
-                   separation(key.periodic), pressure, sound_speed, density_of, backward)
+        funcs = (kernel.w(key.dim), kernel.dwdr(key.dim), kernel.dwdr_inv(key.dim), separation(key.periodic),
+                 pressure, sound_speed, density_of)
+        if _precision.check_precision(precision) == "float64":
+            funcs = tuple(None if f is None else _precision.double(f) for f in funcs)
+        return cls(key, float(key.dim), *funcs, backward, precision)
 
     def kernel(self, fn, name: str):
         """``fn`` as a Warp kernel named ``sph_<name>_<key suffix>`` (``_taped`` with adjoints) in a module of its
         own."""
         fn.__name__ = fn.__qualname__ = f"sph_{name}_{self.key.suffix}" + ("_taped" if self.backward else "")
-        return wp.kernel(fn, enable_backward=self.backward, module="unique")
+        return _precision.kernel(fn, self.precision, self.backward)
