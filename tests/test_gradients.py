@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from wsph import eos
+from wsph import eos, precision
 from wsph.gradients import TapedRun, checkpointed_backward
 from wsph.probes import Probes
 from wsph.scenes.hydrostatic import Hydrostatic
@@ -42,9 +42,10 @@ def verify_array_access():
 
 
 def taylor_green(n: int = 16, steps: int = 100, dt: float = 2e-4, gravity=None, skin: float = 0.6,
-                 delta: float = 0.1) -> TapedRun:
+                 delta: float = 0.1, precision: str = "float32") -> TapedRun:
     """The Taylor-Green vortex (U = 1, c0 = 10, nu = 0.01, delta-SPH) on an n x n lattice at h = 2 dx, taped over
-    ``steps`` steps of ``dt`` (100 x 2e-4 s: 0.02 s, about a third of the lists' half skin at the largest speed)."""
+    ``steps`` steps of ``dt`` (100 x 2e-4 s: 0.02 s, about a third of the lists' half skin at the largest speed) in
+    ``precision``."""
     cfg = SolverConfig(dim=2, eos=eos.linear(1.0, 10.0), kernel="wendland_c4", h_factor=2.0, adaptive_h=False,
                        density="continuity", delta=delta, viscosity="none", nu=0.01, box_lo=(0.0, 0.0),
                        box_hi=(1.0, 1.0), periodic=(True, True), pressure_gradient="difference", neighbour_skin=skin,
@@ -55,16 +56,19 @@ def taylor_green(n: int = 16, steps: int = 100, dt: float = 2e-4, gravity=None, 
     rho = 1.0 - 0.25 * (np.cos(2 * x) + np.cos(2 * y)) / 100.0
     state = ParticleState.for_config(cfg, pad3(pts), pad3(v), np.full(len(pts), 1.0 / len(pts)), rho,
                                      smoothing_lengths=np.full(len(pts), 2.0 / n), device="cpu")
-    return TapedRun(cfg, state, dt, steps)
+    return TapedRun(cfg, state, dt, steps, precision=precision)
 
 
-@wp.kernel
-def field_loss(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), wx: wp.array(dtype=wp.vec3),
-               wv: wp.array(dtype=wp.vec3), loss: wp.array(dtype=float)):
+def _field_loss(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), wx: wp.array(dtype=wp.vec3),
+                wv: wp.array(dtype=wp.vec3), loss: wp.array(dtype=float)):
     """``sum_i wx_i . sin(2 pi x_i) + wv_i . v_i`` (periodic in x, so a wrap does not jump it)."""
     i = wp.tid()
     s = wp.vec3(wp.sin(6.283185307179586 * x[i][0]), wp.sin(6.283185307179586 * x[i][1]), 0.0)
     wp.atomic_add(loss, 0, wp.dot(wx[i], s) + wp.dot(wv[i], v[i]))
+
+
+FIELD_LOSS = {p: precision.kernel(_field_loss, p) for p in precision.PRECISIONS}
+field_loss = FIELD_LOSS["float32"]
 
 
 def field_weights(n: int, seed: int):
@@ -86,11 +90,12 @@ def field_value(run: TapedRun, wx: np.ndarray, wv: np.ndarray) -> float:
 def field_tape_loss(run, wx, wv):
     """A function that launches :func:`field_loss` of the run's last stage with weights ``wx``, ``wv`` (recorded on
     the tape where called inside it) and returns the loss array."""
-    arrays = [wp.array(w, dtype=wp.vec3, device="cpu") for w in (wx, wv)]
+    arrays = [wp.array(w, dtype=precision.typed(wp.vec3, run.precision), device="cpu") for w in (wx, wv)]
 
     def tape_loss():
-        loss = wp.zeros(1, dtype=float, device="cpu", requires_grad=True)
-        wp.launch(field_loss, run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss], device="cpu")
+        loss = wp.zeros(1, dtype=precision.scalar(run.precision), device="cpu", requires_grad=True)
+        wp.launch(FIELD_LOSS[run.precision], run.state.n, inputs=[run.stages[-1].x, run.stages[-1].v, *arrays, loss],
+                  device="cpu")
         return loss
 
     return tape_loss
@@ -106,6 +111,7 @@ def directional_errors(run: TapedRun, tape_loss, host_loss, count: int, eps: tup
     run.tape.backward(loss)
     gx, gv = run.x0.grad.numpy().astype(np.float64), run.v0.grad.numpy().astype(np.float64)
     x0, v0 = run.x0.numpy().copy(), run.v0.numpy().copy()
+    dtype = x0.dtype  # the run's precision
     rng = np.random.default_rng(seed)
     central = np.zeros((count, len(eps)))
     richardson = np.zeros((count, len(eps) - 1))
@@ -118,8 +124,8 @@ def directional_errors(run: TapedRun, tape_loss, host_loss, count: int, eps: tup
         for e in eps:
             values = []
             for sign in (1.0, -1.0):
-                run.x0.assign((x0 + sign * e * d[0]).astype(np.float32))
-                run.v0.assign((v0 + sign * e * d[1]).astype(np.float32))
+                run.x0.assign((x0 + sign * e * d[0]).astype(dtype))
+                run.v0.assign((v0 + sign * e * d[1]).astype(dtype))
                 run.forward(record=False)
                 values.append(host_loss())
             fd.append((values[0] - values[1]) / (2.0 * e))
@@ -134,7 +140,8 @@ def directional_errors(run: TapedRun, tape_loss, host_loss, count: int, eps: tup
 TG_EPS = (0.04, 0.02, 0.01, 0.005, 0.0025)
 
 
-def test_taylor_green_gradient_matches_finite_differences():
+@pytest.mark.slow  # (float32's floor; the fast suite checks the tape in float64)
+def test_taylor_green_gradient_in_float32():
     """100 steps of the periodic Taylor-Green vortex (256 particles): a field loss's directional derivatives along
     8 random directions. Measured: the central differences' median error falls as eps^2 (9.3e-3 at eps = 0.04,
     2.4e-3 at 0.02, 7.2e-4 at 0.01; largest 1.3e-3 there) to a float32 floor (1.0e-3 at 0.005, 1.3e-3 at 0.0025,
@@ -154,24 +161,59 @@ def test_taylor_green_gradient_matches_finite_differences():
     assert np.median(richardson[:, 1]) < 6e-4
 
 
-@pytest.mark.slow
-def test_larger_taylor_green_gradient():
-    """The larger case: 1024 particles (32 x 32), 150 steps of 1e-4 s, 8 directions. Measured: the central
-    differences' median error 2.7e-2 at eps = 0.04, 3.7e-3 at 0.02, 2.7e-3 at 0.01, then 5.7e-3 and 6.2e-3 (the
-    float32 floor rises with the particle count: the loss's round-off sums over more particles, the derivative
-    along a unit direction does not grow); the Richardson extrapolation from 0.04 and 0.02: median 1.2e-3, largest
-    1.0e-2."""
-    run = taylor_green(n=32, dt=1e-4, steps=150)
-    wx, wv = field_weights(run.state.n, 7)
-    tape_loss = field_tape_loss(run, wx, wv)
+# eps for the float64 checks: the truncation branch (eps^2) over the first three, the plateau, the round-off branch
+F64_EPS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
 
-    central, richardson = directional_errors(run, tape_loss, lambda: field_value(run, wx, wv), 8, TG_EPS, 8,
-                                             run.state.n_active)
+
+def assert_converges(central: np.ndarray, best: float):
+    """The float64 checks' shape: the central differences' median error falls as eps^2 over F64_EPS's first three
+    (100x per decade, within a factor 2), reaches its plateau, where the largest over the directions is below
+    ``best``, and rises again below it (round-off over eps)."""
     median = np.median(central, axis=0)
-    assert median[0] > 5.0 * median[2]
-    assert median[2] < 5e-3
-    assert np.median(richardson[:, 0]) < 2.5e-3
-    assert richardson[:, 0].max() < 2e-2, richardson[:, 0]
+    for k in (0, 1):
+        assert 50.0 < median[k] / median[k + 1] < 200.0, median
+    plateau = int(np.argmin(median))
+    assert plateau >= 3 and central[:, plateau].max() < best, central[:, plateau]
+    assert median[-1] > 10.0 * median[plateau], median
+
+
+def test_taylor_green_gradient_in_float64():
+    """The issue's check: 100 steps of the periodic Taylor-Green vortex (256 particles), kernels in float64
+    (``precision="float64"``, wsph.precision), a field loss's directional derivatives along 8 random directions.
+    Measured: the central differences' median error 8.9e-4, 8.9e-6 and 8.9e-8 at eps = 1e-2, 1e-3 and 1e-4 (eps^2),
+    the plateau at 1e-5 (largest 3.1e-9, median 1.1e-9), then 7.4e-9 and 1.6e-7 (round-off over eps). Bound at the
+    plateau 1e-6: the issue asks 1e-3."""
+    run = taylor_green(precision="float64")
+    wx, wv = field_weights(run.state.n, 1)
+    central, _ = directional_errors(run, field_tape_loss(run, wx, wv), lambda: field_value(run, wx, wv), 8, F64_EPS,
+                                    3, run.state.n_active)
+    assert_converges(central, 1e-6)
+
+
+def test_still_tank_probe_gradient_in_float64():
+    """The issue's check with walls: 50 steps of the still tank (200 fluid particles, Adami walls), the probe's
+    pressure 0.3 H above the bottom's centre, 8 random directions, kernels in float64, eps from 0.1 dx to 1e-6 dx
+    (10 F64_EPS in units of the spacing). Measured: median error 9.3e-4, 9.3e-6, 9.3e-8 at 0.1, 0.01 and
+    1e-3 dx, the plateau at 1e-4 dx (largest 9.8e-9), then 1.3e-8 and 1.5e-7. Bound at the plateau 1e-6."""
+    scene, run = still_tank(precision="float64")
+    point = (scene.depth, 0.3 * scene.depth)
+    eps = tuple(10.0 * e * scene.spacing for e in F64_EPS)
+    central, _ = directional_errors(run, lambda: run.probe_pressure(point),
+                                    lambda: float(run.probe_pressure(point).numpy()[0]), 8, eps, 5,
+                                    run.state.n_active)
+    assert_converges(central, 1e-6)
+
+
+@pytest.mark.slow
+def test_larger_taylor_green_gradient_in_float64():
+    """The larger case, float64: 1024 particles (32 x 32), 150 steps of 1e-4 s, 8 directions. Measured: median
+    error 1.7e-3, 1.7e-5 and 1.7e-7 at eps = 1e-2, 1e-3 and 1e-4, the plateau at 1e-5 (largest 2.9e-8, median
+    3.8e-9), then 3.0e-8 and 2.4e-7."""
+    run = taylor_green(n=32, dt=1e-4, steps=150, precision="float64")
+    wx, wv = field_weights(run.state.n, 7)
+    central, _ = directional_errors(run, field_tape_loss(run, wx, wv), lambda: field_value(run, wx, wv), 8, F64_EPS,
+                                    8, run.state.n_active)
+    assert_converges(central, 1e-6)
 
 
 @pytest.mark.slow  # (the fast suite keeps the vortex's, the tank's, nu's and the gauge's checks)
@@ -210,19 +252,20 @@ def test_gravity_gradient_matches_finite_differences():
         taylor_green(steps=1, gravity=(0.5, -0.3)).gravity_gradient()
 
 
-def still_tank(steps: int = 50, alpha: float = 0.0, c0_factor: float = 10.0):
+def still_tank(steps: int = 50, alpha: float = 0.0, c0_factor: float = 10.0, precision: str = "float32"):
     """The still tank (Hydrostatic, 200 fluid particles, Adami walls, Tait EOS with c0 = c0_factor sqrt(g H), delta-SPH
     0.1, artificial viscosity ``alpha`` (none by default), the plain pressure gradient) taped over ``steps`` steps of
-    half the stable step."""
+    half the stable step in ``precision``."""
     scene = Hydrostatic(particles=200, settle_time=0.0, pressure_normalised=False, alpha=alpha, c0_factor=c0_factor)
     cfg, state = scene.build(device="cpu")
     cfg = dataclasses.replace(cfg, neighbour_skin=0.3)
     probe = TapedRun(cfg, state, 1e-4, 1)
     dt = 0.5 * probe.solver.stable_dt()
-    return scene, TapedRun(cfg, state, dt, steps)
+    return scene, TapedRun(cfg, state, dt, steps, precision=precision)
 
 
-def test_still_tank_probe_gradient_matches_finite_differences():
+@pytest.mark.slow  # (float32's floor; the fast suite checks the tape in float64)
+def test_still_tank_probe_gradient_in_float32():
     """50 steps of the still tank with walls: the pressure at a probe 0.3 H above the bottom's centre, directional
     derivatives along 8 random directions of the fluid's positions and velocities, eps in units of the spacing.
     Measured: the central differences' median error falls as eps^2 from 1.5e-2 at eps = 0.4 dx to 4.7e-3 at 0.2 dx
