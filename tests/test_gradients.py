@@ -640,10 +640,9 @@ def test_gauge_height_gradient_matches_finite_differences():
         run.gauge_height((1.0, 0.5))
 
 
-@wp.kernel
-def piston_rows(amplitude: wp.array(dtype=float), omega: float, dt: float, start: wp.array(dtype=wp.vec3),
-                moving: wp.array(dtype=float), wall_x: wp.array2d(dtype=wp.vec3), wall_v: wp.array2d(dtype=wp.vec3),
-                wall_a: wp.array2d(dtype=wp.vec3)):
+def _piston_rows(amplitude: wp.array(dtype=float), omega: float, dt: float, start: wp.array(dtype=wp.vec3),
+                 moving: wp.array(dtype=float), wall_x: wp.array2d(dtype=wp.vec3), wall_v: wp.array2d(dtype=wp.vec3),
+                 wall_a: wp.array2d(dtype=wp.vec3)):
     """A piston's rows: ``X(t) = A sin(omega t)`` along x for the walls marked ``moving`` (1), at t = (k + 1) dt."""
     k, j = wp.tid()
     t = float(k + 1) * dt
@@ -651,6 +650,10 @@ def piston_rows(amplitude: wp.array(dtype=float), omega: float, dt: float, start
     wall_x[k, j] = start[j] + wp.vec3(s * wp.sin(omega * t), 0.0, 0.0)
     wall_v[k, j] = wp.vec3(s * omega * wp.cos(omega * t), 0.0, 0.0)
     wall_a[k, j] = wp.vec3(-s * omega * omega * wp.sin(omega * t), 0.0, 0.0)
+
+
+PISTON_ROWS = {p: precision.kernel(_piston_rows, p) for p in precision.PRECISIONS}
+piston_rows = PISTON_ROWS["float32"]
 
 
 def test_wall_motion_gradient_matches_finite_differences():
@@ -704,6 +707,55 @@ def test_wall_motion_gradient_matches_finite_differences():
     periodic = taylor_green(steps=1)
     with pytest.raises(ValueError, match="no fixed particles"):
         TapedRun(periodic.solver.config, periodic.state, 1e-4, 1, wall_motion=True)
+
+
+def test_wall_force_and_its_gradient_in_float64():
+    """A body force as an output: the fluid's force on the still tank's right wall (``wall_force``), a piston
+    ``X(t) = A sin(omega t)`` as in the wall-motion check, kernels in float64. At rest its x component is the
+    hydrostatic thrust rho g H^2 / 2 (measured 0.979 of it: the walls' SPH pressure at 200 particles) and the
+    bottom's vertical force the fluid's weight (0.978); d F_x / d A after 50 steps against central differences in
+    A: measured error 1.8e-3 and 3.1e-4 at eps = 0.1 and 0.01 A, then 6.9e-9 and 5.5e-10 at 1e-3 and 1e-4 A (no
+    eps^2 branch above 1e-3 A: the larger strokes reach a non-smooth term of the run, not identified here)."""
+    scene, run = still_tank(precision="float64")
+    run = TapedRun(run.solver.config, run.state, run.dt, run.steps, wall_motion=True, precision="float64")
+    n, n_all = run.state.n_active, run.state.n
+    walls = run.state.x.numpy()[n:]
+    right, bottom = walls[:, 0] > 2.0 * scene.depth, walls[:, 1] < 0.0
+    vec3, scalar, rows = wp.vec3d, wp.float64, PISTON_ROWS["float64"]
+    start = wp.array(walls, dtype=vec3, device="cpu")
+    moving = wp.array(right.astype(np.float64), dtype=scalar, device="cpu")
+    omega, a0 = 2.0 * math.pi / (4.0 * run.steps * run.dt), 0.005
+
+    def launch_rows(a):
+        wp.launch(rows, (run.steps, n_all - n), inputs=[a, omega, run.dt, start, moving, run.wall_x, run.wall_v,
+                                                         run.wall_a], device="cpu")
+
+    launch_rows(wp.zeros(1, dtype=scalar, device="cpu"))
+    run.forward(record=False)
+    thrust = 0.5 * scene.rho0 * scene.g * scene.depth ** 2
+    weight = float(run.state.m.numpy()[:n].sum()) * scene.g
+    assert abs(run.wall_force(right).numpy()[0, 0] / thrust - 1.0) < 0.05
+    assert abs(-run.wall_force(bottom).numpy()[0, 1] / weight - 1.0) < 0.05
+    amplitude = wp.array([a0], dtype=scalar, device="cpu", requires_grad=True)
+    tape = wp.Tape()
+    with tape:
+        launch_rows(amplitude)
+    run.forward(tape=tape)
+    with tape:
+        force = run.wall_force(right)
+    tape.backward(grads={force: wp.array([vec3(1.0, 0.0, 0.0)], dtype=vec3, device="cpu")})
+    exact = float(amplitude.grad.numpy()[0])
+    errors = []
+    for f in (0.1, 0.01, 1e-3, 1e-4):
+        values = []
+        for sign in (1.0, -1.0):
+            launch_rows(wp.array([a0 * (1 + sign * f)], dtype=scalar, device="cpu"))
+            run.forward(record=False)
+            values.append(float(run.wall_force(right).numpy()[0, 0]))
+        errors.append(abs((values[0] - values[1]) / (2.0 * f * a0) - exact) / abs(exact))
+    assert max(errors[2:]) < 1e-6 and errors[1] > 100.0 * errors[2], errors
+    with pytest.raises(ValueError, match="walls must be a boolean per fixed particle"):
+        run.wall_force(right[:-1])
 
 
 def test_inverse_piston_example_matches_the_gauge(tmp_path):

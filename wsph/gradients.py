@@ -54,6 +54,7 @@ import warp as wp
 
 from . import precision as _precision
 from ._solver_kernels import LISTED
+from ._solver_kernels.bodies import create_body_force
 from ._solver_kernels.density import create_equation_of_state
 from ._solver_kernels.force import create_force
 from ._solver_kernels.integrate import create_kick, create_kick_drift
@@ -63,7 +64,7 @@ from .solver import Solver, SolverConfig
 from .state import OPTIONAL, ParticleArrays, ParticleState
 
 __all__ = ["TapedRun", "SegmentStart", "checkpointed_backward", "UNSUPPORTED", "taped_kernels", "probe_kernels",
-           "gauge_kernels", "gauge_height"]
+           "gauge_kernels", "gauge_height", "wall_force_kernels"]
 
 # the terms a taped run refuses (flags of wsph.terms.OPTIONS), each with why
 UNSUPPORTED = {
@@ -185,6 +186,25 @@ def gauge_kernels(key: KernelKey, precision: str = "float32") -> tuple:
     finish.__name__ = finish.__qualname__ = "gauge_finish"
     return (_precision.kernel(colour, precision, enable_backward=False), _precision.kernel(gather, precision),
             _precision.kernel(finish, precision))
+
+
+@lru_cache(maxsize=None)
+def wall_force_kernels(key: KernelKey, precision: str = "float32") -> tuple:
+    """A differentiable force of the fluid on marked walls: ``(per_wall, total)``. ``per_wall(offset, params, state,
+    lists)``, a thread per wall particle from ``offset``, is :func:`wsph._solver_kernels.bodies.create_body_force`'s
+    pass over the walls' lists (``key`` with the ``bodies`` flag): ``f_w = -sum_a m_a (dv_a/dt)_w``, the force pass's
+    pressure and viscous pair terms of each fluid particle with wall particle w, for the walls whose ``state.body``
+    is >= 0, into ``state.f_wall`` [N] (2D [N/m]); ``total(state, offset, out)`` adds them into ``out[0]``. In
+    ``precision``."""
+    spec = Spec.of(key.with_flags(bodies=True), backward=True, precision=precision)
+
+    def total(state: ParticleArrays, offset: int, out: wp.array(dtype=wp.vec3)):
+        i = wp.tid() + offset
+        if state.body[i] >= 0:
+            wp.atomic_add(out, 0, state.f_wall[i])
+
+    total.__name__ = total.__qualname__ = "wall_force_total"
+    return create_body_force(spec, LISTED), _precision.kernel(total, precision)
 
 
 def _add_field(a: wp.array(dtype=wp.vec3), field: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
@@ -496,6 +516,34 @@ class TapedRun:
         wp.launch(gather, self.state.n_active, inputs=[self.params, self.stages[stage], point3, sums],
                   device=self.device)
         wp.launch(finish, 1, inputs=[sums, out], device=self.device)
+        return out
+
+    def wall_force(self, walls, step: int = -1) -> wp.array:
+        """The force [N] (2D: per unit depth, [N/m]) the fluid exerts on the fixed particles marked by ``walls``
+        (a boolean per fixed particle, ``n - n_active``; a piston, a gate, a kinematic body's particles) at the
+        drifted state of step ``step`` (``-1``: the last), where that step's force pass ran: the sum over them of
+        ``-sum_a m_a (dv_a/dt)_w``, the fluid particles' pressure and viscous pair accelerations due to each
+        (:func:`wall_force_kernels`, the body force of :mod:`wsph.bodies` with the pressure taken as it stands), as a
+        1-element ``wp.vec3`` array on the tape; used as :meth:`probe_pressure`'s."""
+        n, n_all = self.state.n_active, self.state.n
+        mask = np.asarray(walls, dtype=bool).reshape(-1)
+        if mask.shape != (n_all - n,) or not mask.any():
+            raise ValueError(f"walls must be a boolean per fixed particle ({n_all - n}) with at least one set, got "
+                             f"shape {np.shape(walls)} and {int(mask.sum())} set")
+        per_wall, total = wall_force_kernels(self.key, self.precision)
+        base = self._mid[step]
+        view = self._stage(base, ())
+        body = np.full(n_all, -1, dtype=np.int32)
+        body[n:][mask] = 0
+        view.body = wp.array(body, dtype=wp.int32, device=self.device)
+        scale = _precision.typed(wp.vec2, self.precision)
+        view.force_scale = wp.array(np.ones((n_all, 2)), dtype=scale, device=self.device)
+        vec3 = self._vec3
+        view.f_wall = wp.zeros(n_all, dtype=vec3, device=self.device, requires_grad=True)
+        view.f_shear = wp.zeros(n_all, dtype=vec3, device=self.device, requires_grad=True)
+        out = wp.zeros(1, dtype=vec3, device=self.device, requires_grad=True)
+        wp.launch(per_wall, n_all - n, inputs=[n, self.params, view, self.solver.lists], device=self.device)
+        wp.launch(total, n_all - n, inputs=[view, n, out], device=self.device)
         return out
 
     def gauge_height(self, position, stage: int = -1) -> wp.array:
