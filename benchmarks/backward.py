@@ -5,8 +5,10 @@ one process: the plain solver (``Solver.step``, half lists where they apply), th
 (:meth:`wsph.gradients.TapedRun.forward`, the kernels with adjoints over full lists, a state per stage) and the
 tape's backward pass from the probe pressure. Memory is what the taped run allocates for its stages, with their
 gradient arrays, per step and per particle (fluid and walls); one thread (the CPU launches are not split).
+``--precision float64`` tapes the run with the kernels in double precision (:mod:`wsph.precision`; the plain step
+stays float32, the baseline).
 
-Usage:  python benchmarks/backward.py [--particles 800] [--steps 50] [--rounds 3] [--json]
+Usage:  python benchmarks/backward.py [--particles 800] [--steps 50] [--rounds 3] [--precision float32] [--json]
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ def main(argv=None) -> int:
     parser.add_argument("--particles", type=int, default=800, help="fluid particles of the still tank (about)")
     parser.add_argument("--steps", type=int, default=50)
     parser.add_argument("--rounds", type=int, default=3, help="rounds of each timing; the median is reported")
+    parser.add_argument("--precision", choices=("float32", "float64"), default="float32",
+                        help="the taped run's precision (the plain step is float32)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     wp.config.log_level = wp.LOG_WARNING
@@ -44,7 +48,7 @@ def main(argv=None) -> int:
     cfg, state = build()
     solver = Solver(cfg, state)
     dt = 0.5 * solver.stable_dt()
-    run = TapedRun(*build(), dt, args.steps)
+    run = TapedRun(*build(), dt, args.steps, precision=args.precision)
     point = (scene.depth, 0.3 * scene.depth)
 
     def plain():
@@ -72,7 +76,7 @@ def main(argv=None) -> int:
     n = run.state.n
     stage_bytes = run.allocated_bytes
     per = 1e6 / (args.steps * n)
-    out = {"particles": n, "fluid": run.state.n_active, "steps": args.steps, "dt": dt,
+    out = {"particles": n, "fluid": run.state.n_active, "steps": args.steps, "dt": dt, "precision": args.precision,
            "plain_us_per_step_particle": t_plain * per, "taped_forward_us_per_step_particle": t_fwd * per,
            "backward_us_per_step_particle": t_bwd * per, "backward_over_plain": t_bwd / t_plain,
            "taped_forward_over_plain": t_fwd / t_plain,
@@ -80,7 +84,8 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"still tank, {n} particles ({run.state.n_active} fluid), {args.steps} steps of {dt:.3g} s, 1 thread")
+        print(f"still tank, {n} particles ({run.state.n_active} fluid), {args.steps} steps of {dt:.3g} s, 1 thread, "
+              f"taped in {args.precision}")
         print(f"  plain step     {out['plain_us_per_step_particle']:.3f} us per step and particle")
         print(f"  taped forward  {out['taped_forward_us_per_step_particle']:.3f} us "
               f"({out['taped_forward_over_plain']:.2f}x the plain step)")

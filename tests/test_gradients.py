@@ -328,6 +328,8 @@ def test_refuses_what_it_does_not_differentiate():
             TapedRun(run.solver.config, run.state, bad, 1)
     with pytest.raises(ValueError, match="steps"):
         TapedRun(run.solver.config, run.state, 1e-4, 0)
+    with pytest.raises(ValueError, match="precision must be one of float32, float64, got 'double'"):
+        TapedRun(run.solver.config, run.state, 1e-4, 1, precision="double")
 
 
 def test_a_particle_past_the_lists_skin_is_refused():

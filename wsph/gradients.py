@@ -5,7 +5,8 @@ solver's own kernels compiled with their adjoints (``Spec.of(key, backward=True)
 state, force pass and closing kick writing a state of its own, so that no array the tape recorded is overwritten
 before ``backward()`` (Warp evaluates a kernel's adjoint at its arrays' values as they stand then). What the
 pipeline measures of any step (:attr:`TapedRun.stages`; :meth:`TapedRun.probe_pressure`,
-:meth:`TapedRun.gauge_height`, a particle field) is a scalar loss its own kernel writes inside ``with run.tape:``;
+:meth:`TapedRun.gauge_height`, :meth:`TapedRun.wall_force`, a particle field) is a scalar loss its own kernel writes
+inside ``with run.tape:``;
 ``run.tape.backward(loss)`` then leaves ``d loss / d x0``, ``d loss / d v0`` and ``d loss / d rho0`` in
 ``run.x0.grad``, ``run.v0.grad`` and ``run.rho0.grad`` (:meth:`TapedRun.gravity_gradient` its derivative by a
 uniform body force, :meth:`TapedRun.viscosity_gradient` by the laminar viscosity :attr:`TapedRun.nu`).
@@ -32,7 +33,13 @@ What the tape holds, and what it does not:
   Artificial viscosity is taped, but it acts on approaching pairs only: where pairs sit at ``v_ab . r_ab = 0`` (a
   liquid at rest) the loss has no derivative, and finite differences do not converge to the tape. Refused with a
   ``ValueError`` naming the setting: :data:`UNSUPPORTED` and density summation. The CPU only (where the solver
-  keeps its lists); float32, as the solver.
+  keeps its lists).
+- Precision: float32, as the solver, or ``precision="float64"``: the same kernels in double precision
+  (:mod:`wsph.precision`), the stages, inputs and gradients float64 arrays (the lists and the initial state are the
+  solver's). Finite differences resolve a float32 run's derivatives to about 1e-2 to 1e-3 (the pressure is the
+  density's small departure from rho0, which float32 keeps to about 4 digits), a float64 run's to about 1e-9:
+  float64 is how the tape's adjoints are checked, and what an optimisation that needs more than 3 digits of its
+  gradient takes (twice the memory; ``benchmarks/backward.py --precision float64``).
 - Memory: every step keeps a state of its own, about 244 bytes per step and particle with the gradients
   (``benchmarks/backward.py``); :func:`checkpointed_backward` keeps only each segment's start and runs each
   segment's forward again on the backward pass (about ``2 sqrt(steps)`` states for twice the forward work).
@@ -306,6 +313,11 @@ class TapedRun:
         wall_motion: prescribe the fixed particles' motion step by step, :attr:`wall_x`, :attr:`wall_v` and
             :attr:`wall_a`, inputs of the tape (a kinematic wall's: a piston's stroke and phase reach the loss
             through a pipeline kernel that writes them, on the pipeline's tape, before :meth:`forward`).
+        precision: ``"float32"`` (the solver's) or ``"float64"`` (the kernels in double precision,
+            :mod:`wsph.precision`): the dtype of the stages, :attr:`x0`, :attr:`v0`, :attr:`rho0`,
+            :attr:`body_force`, the wall rows and their gradients (``wp.vec3d`` and ``wp.float64`` in float64; a loss
+            kernel takes them as they are: ``wsph.precision.kernel(fn, "float64")`` makes one from float32
+            source).
 
     Attributes:
         solver: the :class:`~wsph.solver.Solver` whose lists, parameters and particle constants the run uses.
@@ -325,6 +337,8 @@ class TapedRun:
             to start; what the drifted state of step k takes for them (the wall pass's pressure takes
             ``g - a``, Adami et al. 2012, eq. 27; the continuity equation and a no-slip wall take ``v``); else None.
         tape: the ``wp.Tape`` of the last :meth:`forward` (None before, or where it ran without recording).
+        precision: ``"float32"`` or ``"float64"``.
+        params: the run-time parameters the kernels read (the solver's ``params``; in float64 a copy of them).
     """
 
     def __init__(self, config: SolverConfig, state: ParticleState, dt: float, steps: int, device=None,
@@ -334,6 +348,7 @@ class TapedRun:
             raise ValueError(f"dt must be a positive, finite time step [s], got {dt!r}")
         if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
             raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+        _precision.check_precision(precision)
         config = dataclasses.replace(config, half_list=False, sort_every=0)
         key = config.kernel_key()
         refused = [why for flag, why in UNSUPPORTED.items() if getattr(key, flag)]
@@ -355,7 +370,7 @@ class TapedRun:
             raise ValueError("a taped run needs the solver's neighbour lists: fixed h, neighbour_skin > 0, the CPU, "
                              "and a recording reach (1 + neighbour_skin) H within half the periodic box")
         self.key, self.state, self.device = key, state, self.solver.device
-        self.precision = _precision.check_precision(precision)
+        self.precision = precision
         self._vec3 = _precision.typed(wp.vec3, precision)
         self.kernels = taped_kernels(key, precision)
         self._motion = _motion_kernels(precision)
