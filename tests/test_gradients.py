@@ -22,7 +22,7 @@ import pytest
 import warp as wp
 
 from wsph import eos, precision
-from wsph.gradients import TapedRun, checkpointed_backward
+from wsph.gradients import KinematicBody, TapedRun, checkpointed_backward
 from wsph.probes import Probes
 from wsph.scenes.hydrostatic import Hydrostatic
 from wsph.scenes.tank import lattice, pad3
@@ -717,7 +717,8 @@ def test_wall_force_and_its_gradient_in_float64():
     hydrostatic thrust rho g H^2 / 2 (measured 0.979 of it: the walls' SPH pressure at 200 particles) and the
     bottom's vertical force the fluid's weight (0.978); d F_x / d A after 50 steps against central differences in
     A: measured error 1.8e-3 and 3.1e-4 at eps = 0.1 and 0.01 A, then 6.9e-9 and 5.5e-10 at 1e-3 and 1e-4 A (no
-    eps^2 branch above 1e-3 A: the larger strokes reach a non-smooth term of the run, not identified here)."""
+    eps^2 branch above 1e-3 A: the larger strokes cross the kink of the walls' pressure clamped at 0; with the
+    clamp taken out, 1.2e-4, 1.2e-6, 1.2e-8 and 3.5e-11)."""
     scene, run = still_tank(precision="float64")
     run = TapedRun(run.solver.config, run.state, run.dt, run.steps, wall_motion=True, precision="float64")
     n, n_all = run.state.n_active, run.state.n
@@ -758,6 +759,71 @@ def test_wall_force_and_its_gradient_in_float64():
     assert max(errors[2:]) < 1e-6 and errors[1] > 100.0 * errors[2], errors
     with pytest.raises(ValueError, match="walls must be a boolean per fixed particle"):
         run.wall_force(right[:-1])
+
+
+def _flap_pose(amplitude: wp.array(dtype=float), omega: float, dt: float, rotation: wp.array(dtype=wp.quat),
+               angular_velocity: wp.array(dtype=wp.vec3), angular_acceleration: wp.array(dtype=wp.vec3)):
+    """A flap's pose at t = (k + 1) dt: turned about z by ``theta = A sin(omega t)``, its rates theta' and theta''."""
+    k = wp.tid()
+    t = float(k + 1) * dt
+    a = amplitude[0]
+    rotation[k] = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), a * wp.sin(omega * t))
+    angular_velocity[k] = wp.vec3(0.0, 0.0, a * omega * wp.cos(omega * t))
+    angular_acceleration[k] = wp.vec3(0.0, 0.0, -a * omega * omega * wp.sin(omega * t))
+
+
+FLAP_POSE = precision.kernel(_flap_pose, "float64")
+
+
+def test_kinematic_body_pose_gradient_in_float64():
+    """A kinematic body's pose as an input: the still tank's right wall a flap hinged at its foot,
+    ``theta(t) = A sin(omega t)`` (A = 5 mrad, a quarter period over 50 steps), the pose written by a pipeline kernel
+    from A and the rows by ``KinematicBody.write``, both on the pipeline's tape; the probe's pressure beside the
+    flap (0.3 H up), d p / d A against central differences in A, float64. Measured: d p / d A = 4.30e5 Pa/rad (the
+    flap turned towards the water raises it), error 1.8e-5, 1.7e-5, 3.6e-6 and 6.2e-10 at eps = 0.1, 0.01, 1e-3 and
+    1e-4 A. No eps^2 branch above 1e-4 A: the walls' pressure is clamped at 0 (wsph.terms' Adami wall pressure), a
+    kink that wall particles near the free surface cross at the larger strokes; with the clamp taken out the same
+    run's errors are 9.6e-6, 9.6e-8, 9.6e-10 and 1.2e-10 (eps^2). At A = 0 the rows are the start's and the run the
+    fixed walls' bit for bit."""
+    scene, run = still_tank(precision="float64")
+    run = TapedRun(run.solver.config, run.state, run.dt, run.steps, wall_motion=True, precision="float64")
+    n = run.state.n_active
+    right = run.state.x.numpy()[n:, 0] > 2.0 * scene.depth
+    flap = KinematicBody(run, right, origin=(2.0 * scene.depth, 0.0))
+    omega, a0 = 2.0 * math.pi / (4.0 * run.steps * run.dt), 0.005
+    point = (2.0 * scene.depth - 2.0 * scene.spacing, 0.3 * scene.depth)
+
+    def pose(a):
+        wp.launch(FLAP_POSE, run.steps, inputs=[a, omega, run.dt, flap.rotation, flap.angular_velocity,
+                                                flap.angular_acceleration], device="cpu")
+        flap.write()
+
+    def pressure_at(a):
+        pose(wp.array([a], dtype=wp.float64, device="cpu"))
+        run.forward(record=False)
+        return float(run.probe_pressure(point).numpy()[0])
+
+    amplitude = wp.array([a0], dtype=wp.float64, device="cpu", requires_grad=True)
+    tape = wp.Tape()
+    with tape:
+        pose(amplitude)
+    run.forward(tape=tape)
+    with tape:
+        loss = run.probe_pressure(point)
+    tape.backward(loss)
+    exact = float(amplitude.grad.numpy()[0])
+    errors = [abs((pressure_at(a0 * (1 + f)) - pressure_at(a0 * (1 - f))) / (2.0 * f * a0) - exact) / abs(exact)
+              for f in (0.1, 0.01, 1e-3, 1e-4)]
+    assert exact > 0.0
+    assert errors[3] < 1e-6 and errors[3] < 1e-3 * errors[0], errors
+    pressure_at(0.0)
+    fixed = TapedRun(run.solver.config, run.state, run.dt, run.steps, precision="float64")
+    fixed.forward(record=False)
+    np.testing.assert_array_equal(run.stages[-1].v.numpy(), fixed.stages[-1].v.numpy())
+    with pytest.raises(ValueError, match="wall_motion=True"):
+        KinematicBody(fixed, right)
+    with pytest.raises(ValueError, match="origin must be 2 finite coordinates"):
+        KinematicBody(run, right, origin=(1.0, 2.0, 3.0))
 
 
 def test_inverse_piston_example_matches_the_gauge(tmp_path):

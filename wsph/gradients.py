@@ -34,6 +34,8 @@ What the tape holds, and what it does not:
   liquid at rest) the loss has no derivative, and finite differences do not converge to the tape. Refused with a
   ``ValueError`` naming the setting: :data:`UNSUPPORTED` and density summation. The CPU only (where the solver
   keeps its lists).
+- Kinks: the artificial viscosity (approaching pairs only) and the walls' pressure clamped at 0 (near the free
+  surface) are not differentiable where the run sits on them; the tape is the derivative of the side the run is on.
 - Precision: float32, as the solver, or ``precision="float64"``: the same kernels in double precision
   (:mod:`wsph.precision`), the stages, inputs and gradients float64 arrays (the lists and the initial state are the
   solver's). Finite differences resolve a float32 run's derivatives to about 1e-2 to 1e-3 (the pressure is the
@@ -71,7 +73,7 @@ from .solver import Solver, SolverConfig
 from .state import OPTIONAL, ParticleArrays, ParticleState
 
 __all__ = ["TapedRun", "SegmentStart", "checkpointed_backward", "UNSUPPORTED", "taped_kernels", "probe_kernels",
-           "gauge_kernels", "gauge_height", "wall_force_kernels"]
+           "gauge_kernels", "gauge_height", "wall_force_kernels", "KinematicBody"]
 
 # the terms a taped run refuses (flags of wsph.terms.OPTIONS), each with why
 UNSUPPORTED = {
@@ -624,6 +626,95 @@ class TapedRun:
             raise ValueError("viscosity_gradient: the run has no laminar viscosity (build it with config.nu > 0)")
         return self._nu_adjoint / self._nu_taped
 
+
+
+def _body_rows(offsets: wp.array(dtype=wp.vec3), marked: wp.array(dtype=int),
+               position: wp.array(dtype=wp.vec3), rotation: wp.array(dtype=wp.quat),
+               velocity: wp.array(dtype=wp.vec3), angular_velocity: wp.array(dtype=wp.vec3),
+               acceleration: wp.array(dtype=wp.vec3), angular_acceleration: wp.array(dtype=wp.vec3),
+               wall_x: wp.array2d(dtype=wp.vec3), wall_v: wp.array2d(dtype=wp.vec3),
+               wall_a: wp.array2d(dtype=wp.vec3)):
+    """Row k of the marked fixed particles from a rigid motion: ``x = X_k + R_k r``, ``v = V_k + w_k x R_k r``,
+    ``a = A_k + dw_k x R_k r + w_k x (w_k x R_k r)`` (``r`` the body-frame offset from the reference point)."""
+    k, m = wp.tid()
+    j = marked[m]
+    r = wp.quat_rotate(rotation[k], offsets[m])
+    w = angular_velocity[k]
+    wall_x[k, j] = position[k] + r
+    wall_v[k, j] = velocity[k] + wp.cross(w, r)
+    wall_a[k, j] = acceleration[k] + wp.cross(angular_acceleration[k], r) + wp.cross(w, wp.cross(w, r))
+
+
+@lru_cache(maxsize=None)
+def _body_rows_kernel(precision: str):
+    return _precision.kernel(_body_rows, precision)
+
+
+class KinematicBody:
+    """A rigid motion of some of a taped run's fixed particles (a flap, a paddle, an obstacle moved by the
+    pipeline) whose pose and velocities step by step are inputs of the tape.
+
+    The run's fixed particles marked by ``walls`` move as one rigid body about the reference point ``origin``: row
+    k (the end of step k, ``t = (k + 1) dt``) of :attr:`TapedRun.wall_x`, ``wall_v`` and ``wall_a`` is written from
+    the pose ``position[k]`` (where the reference point is [m]) and ``rotation[k]`` (a quaternion from the start's
+    orientation), the reference point's ``velocity[k]`` [m/s] and ``acceleration[k]`` [m/s^2], and the
+    ``angular_velocity[k]`` [rad/s] and ``angular_acceleration[k]`` [rad/s^2] (vectors; about z in 2D), by
+    :meth:`write`. The arrays are the pipeline's to fill (its kernels on its tape, from its own parameters) and the
+    velocities and accelerations must be the pose's derivatives (nothing checks it: the walls' pressure takes
+    ``a``, the continuity equation ``v``). A pose and its motion as inputs is what a ``wsph.bodies`` kinematic body
+    is on the plain solver; its particles here are the run's own fixed particles.
+
+    Args:
+        run: a :class:`TapedRun` built with ``wall_motion=True``.
+        walls: a boolean per fixed particle (``n - n_active``), the body's.
+        origin: the reference point at the start [m] (``dim`` coordinates; a hinge, a centre), the marked particles'
+            centroid by default.
+
+    Attributes:
+        position, velocity, acceleration, angular_velocity, angular_acceleration: ``(steps,)`` vector arrays of the
+            run's precision with ``requires_grad``; at rest to start (``position`` the origin, the rest 0).
+        rotation: ``(steps,)`` quaternions (``wp.quat`` or ``wp.quatd``), the identity to start.
+    """
+
+    def __init__(self, run: TapedRun, walls, origin=None):
+        if run.wall_x is None:
+            raise ValueError("KinematicBody: the run must be built with wall_motion=True")
+        n, n_all, dim = run.state.n_active, run.state.n, run.solver.config.dim
+        mask = np.asarray(walls, dtype=bool).reshape(-1)
+        if mask.shape != (n_all - n,) or not mask.any():
+            raise ValueError(f"walls must be a boolean per fixed particle ({n_all - n}) with at least one set, got "
+                             f"shape {np.shape(walls)} and {int(mask.sum())} set")
+        x = run._initial.x.numpy()[n:].astype(np.float64)
+        if origin is None:
+            point = x[mask].mean(axis=0)
+        else:
+            point = np.zeros(3)
+            given = np.asarray(origin, dtype=np.float64).reshape(-1)
+            if given.shape != (dim,) or not np.all(np.isfinite(given)):
+                raise ValueError(f"origin must be {dim} finite coordinates [m], got {origin!r}")
+            point[:dim] = given
+        self.run, self.steps = run, run.steps
+        vec3, dev = run._vec3, run.device
+        self._marked = wp.array(np.nonzero(mask)[0].astype(np.int32), dtype=int, device=dev)
+        self._offsets = wp.array(x[mask] - point, dtype=vec3, device=dev)
+
+        def rows(values):
+            return wp.array(np.tile(values, (self.steps, 1)), dtype=vec3, device=dev, requires_grad=True)
+
+        self.position = rows(point)
+        self.velocity, self.acceleration = rows(np.zeros(3)), rows(np.zeros(3))
+        self.angular_velocity, self.angular_acceleration = rows(np.zeros(3)), rows(np.zeros(3))
+        self.rotation = wp.array(np.tile([0.0, 0.0, 0.0, 1.0], (self.steps, 1)),
+                                 dtype=_precision.typed(wp.quat, run.precision), device=dev, requires_grad=True)
+
+    def write(self) -> None:
+        """Write the marked particles' rows of the run's ``wall_x``, ``wall_v`` and ``wall_a`` from the pose arrays
+        (launch it on the pipeline's tape, after its kernels that fill them and before ``run.forward(tape=...)``)."""
+        run = self.run
+        wp.launch(_body_rows_kernel(run.precision), (self.steps, self._marked.shape[0]),
+                  inputs=[self._offsets, self._marked, self.position, self.rotation, self.velocity,
+                          self.angular_velocity, self.acceleration, self.angular_acceleration, run.wall_x,
+                          run.wall_v, run.wall_a], device=run.device)
 
 
 def checkpointed_backward(config: SolverConfig, state: ParticleState, dt: float, steps: int, loss,
