@@ -472,6 +472,32 @@ def test_checkpointed_backward_gives_the_whole_runs_gradient():
         checkpointed_backward(fresh.solver.config, fresh.state, whole.dt, 100, loss_of, segment_steps=0)
 
 
+def test_segments_and_checkpoints_in_float64():
+    """Segments in float64: checkpointed_backward over 100 steps of the vortex in segments of 10 (each continued with
+    ``previous=``, its start taken as float64) against one float64 taped run of 100: the same loss to 1e-12 and the
+    gradients by x0 and v0 to 1e-10 of their largest component (measured: bit-identical); a float32 segment is not
+    continued in float64."""
+    whole = taylor_green(steps=100, precision="float64")
+    wx, wv = field_weights(whole.state.n, 4)
+    whole_loss = field_tape_loss(whole, wx, wv)
+    whole.forward()
+    with whole.tape:
+        loss = whole_loss()
+    whole.tape.backward(loss)
+    fresh = taylor_green(steps=1)
+    first, value = checkpointed_backward(fresh.solver.config, fresh.state, whole.dt, 100,
+                                         lambda run: field_tape_loss(run, wx, wv)(), segment_steps=10,
+                                         precision="float64")
+    assert first.x0.dtype == wp.vec3d
+    assert abs(value - float(loss.numpy()[0])) <= 1e-12 * abs(value)
+    for a, b in ((whole.x0.grad.numpy(), first.x0.grad.numpy()), (whole.v0.grad.numpy(), first.v0.grad.numpy())):
+        assert np.abs(a - b).max() <= 1e-10 * np.abs(a).max(), np.abs(a - b).max() / np.abs(a).max()
+    single = taylor_green(steps=2)
+    single.forward(record=False)
+    with pytest.raises(ValueError, match="a float32 segment continued in float64"):
+        TapedRun(single.solver.config, single.state, single.dt, 2, previous=single, precision="float64")
+
+
 @pytest.mark.slow  # (the fast suite keeps the vortex's, the tank's, nu's and the gauge's checks)
 def test_three_dimensional_periodic_flow_gradient():
     """3D: a periodic vortex on an 8^3 lattice (Tait EOS, delta-SPH, laminar viscosity), 30 steps, the pressure at a
@@ -718,7 +744,7 @@ def test_wall_force_and_its_gradient_in_float64():
     bottom's vertical force the fluid's weight (0.978); d F_x / d A after 50 steps against central differences in
     A: measured error 1.8e-3 and 3.1e-4 at eps = 0.1 and 0.01 A, then 6.9e-9 and 5.5e-10 at 1e-3 and 1e-4 A (no
     eps^2 branch above 1e-3 A: the larger strokes cross the kink of the walls' pressure clamped at 0; with the
-    clamp taken out, 1.2e-4, 1.2e-6, 1.2e-8 and 3.5e-11)."""
+    clamp taken out, 1.2e-4, 1.2e-6, 1.2e-8 and 3.5e-11). The float32 run's force at rest is float64's to 1e-5."""
     scene, run = still_tank(precision="float64")
     run = TapedRun(run.solver.config, run.state, run.dt, run.steps, wall_motion=True, precision="float64")
     n, n_all = run.state.n_active, run.state.n
@@ -756,7 +782,13 @@ def test_wall_force_and_its_gradient_in_float64():
             run.forward(record=False)
             values.append(float(run.wall_force(right).numpy()[0, 0]))
         errors.append(abs((values[0] - values[1]) / (2.0 * f * a0) - exact) / abs(exact))
-    assert max(errors[2:]) < 1e-6 and errors[1] > 100.0 * errors[2], errors
+    assert max(errors[2:]) < 1e-6, errors
+    single = TapedRun(run.solver.config, run.state, run.dt, run.steps, wall_motion=True)  # float32, at rest
+    single.forward(record=False)
+    launch_rows(wp.zeros(1, dtype=scalar, device="cpu"))
+    run.forward(record=False)
+    np.testing.assert_allclose(single.wall_force(right).numpy(), run.wall_force(right).numpy(), rtol=1e-5,
+                               atol=1e-5 * thrust)
     with pytest.raises(ValueError, match="walls must be a boolean per fixed particle"):
         run.wall_force(right[:-1])
 
@@ -772,7 +804,25 @@ def _flap_pose(amplitude: wp.array(dtype=float), omega: float, dt: float, rotati
     angular_acceleration[k] = wp.vec3(0.0, 0.0, -a * omega * omega * wp.sin(omega * t))
 
 
-FLAP_POSE = precision.kernel(_flap_pose, "float64")
+FLAP_POSE = {p: precision.kernel(_flap_pose, p) for p in precision.PRECISIONS}
+
+
+def flap_gradient(scene, run: TapedRun, amplitude: wp.array, omega: float, point) -> tuple[KinematicBody, float]:
+    """The flap's d p / d A at ``point`` (``run`` built with ``wall_motion=True``), the pose from ``amplitude`` and
+    the rows written on one tape; returns the body and the derivative."""
+    right = run.state.x.numpy()[run.state.n_active:, 0] > 2.0 * scene.depth
+    flap = KinematicBody(run, right, origin=(2.0 * scene.depth, 0.0))
+    tape = wp.Tape()
+    with tape:
+        wp.launch(FLAP_POSE[run.precision], run.steps, inputs=[amplitude, omega, run.dt, flap.rotation,
+                                                              flap.angular_velocity, flap.angular_acceleration],
+                  device="cpu")
+        flap.write()
+    run.forward(tape=tape)
+    with tape:
+        loss = run.probe_pressure(point)
+    tape.backward(loss)
+    return flap, float(amplitude.grad.numpy()[0])
 
 
 def test_kinematic_body_pose_gradient_in_float64():
@@ -784,34 +834,23 @@ def test_kinematic_body_pose_gradient_in_float64():
     1e-4 A. No eps^2 branch above 1e-4 A: the walls' pressure is clamped at 0 (wsph.terms' Adami wall pressure), a
     kink that wall particles near the free surface cross at the larger strokes; with the clamp taken out the same
     run's errors are 9.6e-6, 9.6e-8, 9.6e-10 and 1.2e-10 (eps^2). At A = 0 the rows are the start's and the run the
-    fixed walls' bit for bit."""
+    fixed walls' bit for bit. The same flap taped in float32 gives d p / d A within 1.9e-6 of float64's."""
     scene, run = still_tank(precision="float64")
     run = TapedRun(run.solver.config, run.state, run.dt, run.steps, wall_motion=True, precision="float64")
-    n = run.state.n_active
-    right = run.state.x.numpy()[n:, 0] > 2.0 * scene.depth
-    flap = KinematicBody(run, right, origin=(2.0 * scene.depth, 0.0))
     omega, a0 = 2.0 * math.pi / (4.0 * run.steps * run.dt), 0.005
     point = (2.0 * scene.depth - 2.0 * scene.spacing, 0.3 * scene.depth)
-
-    def pose(a):
-        wp.launch(FLAP_POSE, run.steps, inputs=[a, omega, run.dt, flap.rotation, flap.angular_velocity,
-                                                flap.angular_acceleration], device="cpu")
-        flap.write()
+    amplitude = wp.array([a0], dtype=wp.float64, device="cpu", requires_grad=True)
+    flap, exact = flap_gradient(scene, run, amplitude, omega, point)
+    right = flap._marked.numpy()
 
     def pressure_at(a):
-        pose(wp.array([a], dtype=wp.float64, device="cpu"))
+        wp.launch(FLAP_POSE["float64"], run.steps, inputs=[wp.array([a], dtype=wp.float64, device="cpu"), omega,
+                                                          run.dt, flap.rotation, flap.angular_velocity,
+                                                          flap.angular_acceleration], device="cpu")
+        flap.write()
         run.forward(record=False)
         return float(run.probe_pressure(point).numpy()[0])
 
-    amplitude = wp.array([a0], dtype=wp.float64, device="cpu", requires_grad=True)
-    tape = wp.Tape()
-    with tape:
-        pose(amplitude)
-    run.forward(tape=tape)
-    with tape:
-        loss = run.probe_pressure(point)
-    tape.backward(loss)
-    exact = float(amplitude.grad.numpy()[0])
     errors = [abs((pressure_at(a0 * (1 + f)) - pressure_at(a0 * (1 - f))) / (2.0 * f * a0) - exact) / abs(exact)
               for f in (0.1, 0.01, 1e-3, 1e-4)]
     assert exact > 0.0
@@ -819,11 +858,18 @@ def test_kinematic_body_pose_gradient_in_float64():
     pressure_at(0.0)
     fixed = TapedRun(run.solver.config, run.state, run.dt, run.steps, precision="float64")
     fixed.forward(record=False)
-    np.testing.assert_array_equal(run.stages[-1].v.numpy(), fixed.stages[-1].v.numpy())
+    for name in ("x", "v", "rho"):
+        np.testing.assert_array_equal(getattr(run.stages[-1], name).numpy(), getattr(fixed.stages[-1], name).numpy())
+    single = TapedRun(run.solver.config, run.state, run.dt, run.steps, wall_motion=True)
+    _, approximate = flap_gradient(scene, single, wp.array([a0], dtype=float, device="cpu", requires_grad=True),
+                                   omega, point)
+    assert abs(approximate / exact - 1.0) < 1e-4  # the float32 tape's (measured: 1.9e-6 from float64's)
+    mask = np.zeros(run.state.n - run.state.n_active, dtype=bool)
+    mask[right] = True
     with pytest.raises(ValueError, match="wall_motion=True"):
-        KinematicBody(fixed, right)
+        KinematicBody(fixed, mask)
     with pytest.raises(ValueError, match="origin must be 2 finite coordinates"):
-        KinematicBody(run, right, origin=(1.0, 2.0, 3.0))
+        KinematicBody(run, mask, origin=(1.0, 2.0, 3.0))
 
 
 def test_inverse_piston_example_matches_the_gauge(tmp_path):

@@ -71,6 +71,7 @@ from ._solver_kernels.key import KernelKey, Spec, SphParams
 from ._solver_kernels.walls import create_wall_finish, create_wall_state
 from .solver import Solver, SolverConfig
 from .state import OPTIONAL, ParticleArrays, ParticleState
+from .terms import rigid_point_acceleration, rigid_point_velocity
 
 __all__ = ["TapedRun", "SegmentStart", "checkpointed_backward", "UNSUPPORTED", "taped_kernels", "probe_kernels",
            "gauge_kernels", "gauge_height", "wall_force_kernels", "KinematicBody"]
@@ -208,6 +209,7 @@ def wall_force_kernels(key: KernelKey, precision: str = "float32") -> tuple:
     spec = Spec.of(key.with_flags(bodies=True), backward=True, precision=precision)
 
     def total(state: ParticleArrays, offset: int, out: wp.array(dtype=wp.vec3)):
+        """``out[0] += f_wall`` [N] of the marked wall particles (``body >= 0``), a thread per wall from ``offset``."""
         i = wp.tid() + offset
         if state.body[i] >= 0:
             wp.atomic_add(out, 0, state.f_wall[i])
@@ -364,6 +366,8 @@ class TapedRun:
         if previous is not None:  # the lists recorded where the previous segment ended
             if isinstance(previous, TapedRun) and previous.state is not state:
                 raise ValueError("previous: a segment continues the run of the same state")
+            if _precision.precision_of(last.x) != precision:
+                raise ValueError(f"previous: a {_precision.precision_of(last.x)} segment continued in {precision}")
             for name in CARRIED:  # (rounded to the state's float32: the lists only see them)
                 getattr(state, name).assign(getattr(last, name).numpy().astype(np.float32))
         self.solver = Solver(config, state, device=device)
@@ -541,12 +545,9 @@ class TapedRun:
         drifted state of step ``step`` (``-1``: the last), where that step's force pass ran: the sum over them of
         ``-sum_a m_a (dv_a/dt)_w``, the fluid particles' pressure and viscous pair accelerations due to each
         (:func:`wall_force_kernels`, the body force of :mod:`wsph.bodies` with the pressure taken as it stands), as a
-        1-element ``wp.vec3`` array on the tape; used as :meth:`probe_pressure`'s."""
+        1-element ``wp.vec3`` array (``wp.vec3d`` in float64) on the tape; used as :meth:`probe_pressure`'s."""
         n, n_all = self.state.n_active, self.state.n
-        mask = np.asarray(walls, dtype=bool).reshape(-1)
-        if mask.shape != (n_all - n,) or not mask.any():
-            raise ValueError(f"walls must be a boolean per fixed particle ({n_all - n}) with at least one set, got "
-                             f"shape {np.shape(walls)} and {int(mask.sum())} set")
+        mask = _wall_mask(self, walls)
         per_wall, total = wall_force_kernels(self.key, self.precision)
         base = self._mid[step]
         view = self._stage(base, ())
@@ -634,20 +635,31 @@ def _body_rows(offsets: wp.array(dtype=wp.vec3), marked: wp.array(dtype=int),
                acceleration: wp.array(dtype=wp.vec3), angular_acceleration: wp.array(dtype=wp.vec3),
                wall_x: wp.array2d(dtype=wp.vec3), wall_v: wp.array2d(dtype=wp.vec3),
                wall_a: wp.array2d(dtype=wp.vec3)):
-    """Row k of the marked fixed particles from a rigid motion: ``x = X_k + R_k r``, ``v = V_k + w_k x R_k r``,
-    ``a = A_k + dw_k x R_k r + w_k x (w_k x R_k r)`` (``r`` the body-frame offset from the reference point)."""
+    """Row k of the marked fixed particles (``marked[m]``, their body-frame offsets ``offsets[m]`` [m] from the
+    reference point) from a rigid motion: positions [m] ``X_k + R_k r``, velocities [m/s] and accelerations [m/s^2]
+    of the rigid point (:func:`wsph.terms.rigid_point_velocity`, :func:`wsph.terms.rigid_point_acceleration`)."""
     k, m = wp.tid()
     j = marked[m]
     r = wp.quat_rotate(rotation[k], offsets[m])
-    w = angular_velocity[k]
     wall_x[k, j] = position[k] + r
-    wall_v[k, j] = velocity[k] + wp.cross(w, r)
-    wall_a[k, j] = acceleration[k] + wp.cross(angular_acceleration[k], r) + wp.cross(w, wp.cross(w, r))
+    wall_v[k, j] = rigid_point_velocity(velocity[k], angular_velocity[k], r)
+    wall_a[k, j] = rigid_point_acceleration(acceleration[k], angular_acceleration[k], angular_velocity[k], r)
 
 
 @lru_cache(maxsize=None)
 def _body_rows_kernel(precision: str):
+    """``_body_rows`` as a kernel in ``precision``, compiled once."""
     return _precision.kernel(_body_rows, precision)
+
+
+def _wall_mask(run: TapedRun, walls) -> np.ndarray:
+    """``walls`` as a boolean per fixed particle of ``run``; ``ValueError`` for another shape or none set."""
+    n_fixed = run.state.n - run.state.n_active
+    mask = np.asarray(walls, dtype=bool).reshape(-1)
+    if mask.shape != (n_fixed,) or not mask.any():
+        raise ValueError(f"walls must be a boolean per fixed particle ({n_fixed}) with at least one set, got "
+                         f"shape {np.shape(walls)} and {int(mask.sum())} set")
+    return mask
 
 
 class KinematicBody:
@@ -679,11 +691,8 @@ class KinematicBody:
     def __init__(self, run: TapedRun, walls, origin=None):
         if run.wall_x is None:
             raise ValueError("KinematicBody: the run must be built with wall_motion=True")
-        n, n_all, dim = run.state.n_active, run.state.n, run.solver.config.dim
-        mask = np.asarray(walls, dtype=bool).reshape(-1)
-        if mask.shape != (n_all - n,) or not mask.any():
-            raise ValueError(f"walls must be a boolean per fixed particle ({n_all - n}) with at least one set, got "
-                             f"shape {np.shape(walls)} and {int(mask.sum())} set")
+        n, dim = run.state.n_active, run.solver.config.dim
+        mask = _wall_mask(run, walls)
         x = run._initial.x.numpy()[n:].astype(np.float64)
         if origin is None:
             point = x[mask].mean(axis=0)

@@ -10,8 +10,13 @@ expressions are left as they are. The variants are registered in Warp modules of
 (``wsph.float64.<module>``), so the float32 modules are not touched.
 
 What it is for: checking the adjoints of :mod:`wsph.gradients` against finite differences, which in float32 resolve
-a derivative to about 1e-2 only (the loss's round-off over the finite difference's step); the same kernels in
-float64 resolve it to 1e-6. The solver itself runs in float32.
+a derivative to about 1e-3 to 1e-2 only (the loss's round-off over the finite difference's step); the same kernels
+in float64 resolve it to about 1e-9 (``tests/test_gradients.py``). The solver itself runs in float32.
+
+What is rewritten, and what is not: names the source reads directly (``f(x)``, ``Params``, ``c``) and
+``wp.<type>``; not a func reached through a module attribute (``terms.f(x)``), funcs or floats inside containers
+(tuples, dicts), NumPy scalars or vector constants, nor a func's other overloads (``@wp.func`` twice under one
+name: the one the name holds is made double). Warp then reports the type mismatch where one is left float32.
 
 :func:`to_double` converts a struct instance's values (arrays copied as float64, scalars and vectors cast) and
 :func:`double_array` one array. ``precision`` arguments across wsph take ``"float32"`` or ``"float64"``
@@ -21,6 +26,7 @@ float64 resolve it to 1e-6. The solver itself runs in float32.
 from __future__ import annotations
 
 import ast
+import builtins
 import inspect
 import linecache
 import textwrap
@@ -101,9 +107,20 @@ def double_type(t):
     return t
 
 
+_STATIC = "_static_"  # the prefix of a name inside ``wp.static(...)``, bound to its float32 value
+_STATIC_VALUE = "_wsph_static_value"  # the name of _static_value in a variant's namespace
+
+
+def _static_value(v):
+    """A ``wp.static`` expression's value in a variant: a Python float as ``wp.float64``, anything else as it is."""
+    return wp.float64(v) if isinstance(v, float) else v
+
+
 class _Literals(ast.NodeTransformer):
     """Every float literal ``c`` -> ``wp.float64(c)``, ``float`` and ``wp.<float32 type>`` -> ``wp.<float64 type>``
-    (:data:`_TYPE_NAMES`), outside ``wp.static(...)`` (evaluated in Python)."""
+    (:data:`_TYPE_NAMES`), outside ``wp.static(...)``; inside it (evaluated in Python at code generation) each name
+    ``x`` -> ``_static_x``, bound to its own value, the literals left as they are, and the value, where it is a
+    Python float, made a ``wp.float64`` constant (:func:`_static_value`)."""
 
     def visit_Attribute(self, node):
         if isinstance(node.value, ast.Name) and node.value.id == "wp" and node.attr in _TYPE_NAMES:
@@ -113,6 +130,11 @@ class _Literals(ast.NodeTransformer):
     def visit_Call(self, node):
         f = node.func
         if isinstance(f, ast.Attribute) and f.attr == "static" or isinstance(f, ast.Name) and f.id == "static":
+            for arg in node.args:
+                for n in ast.walk(arg):
+                    if isinstance(n, ast.Name):
+                        n.id = _STATIC + n.id
+            node.args = [ast.Call(ast.Name(_STATIC_VALUE, ast.Load()), [arg], []) for arg in node.args]
             return node
         return self.generic_visit(node)
 
@@ -158,9 +180,17 @@ def _python_function(fn):
     text = ast.unparse(tree) + "\n"
     filename = f"<{_MODULE}.{fn.__module__}.{fn.__qualname__}>"
     linecache.cache[filename] = (len(text), None, text.splitlines(True), filename)
-    used = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}  # only these: a func is made when it is used
+    # the names the body reads from its scope (not its arguments or locals): only these are made double, when used
+    names = [n for n in ast.walk(node) if isinstance(n, ast.Name)]
+    local = {n.id for n in names if not isinstance(n.ctx, ast.Load)} | {a.arg for a in ast.walk(node.args)
+                                                                         if isinstance(a, ast.arg)}
+    used = {n.id for n in names if isinstance(n.ctx, ast.Load)} - local
     scope = fn.__globals__ | inspect.getclosurevars(fn).nonlocals
     namespace = {name: _value(scope[name]) for name in used if name in scope}
+    static_scope = vars(builtins) | scope
+    namespace.update({name: static_scope[name[len(_STATIC):]] for name in used
+                      if name.startswith(_STATIC) and name[len(_STATIC):] in static_scope})
+    namespace[_STATIC_VALUE] = _static_value
     namespace["wp"] = wp
     namespace["__name__"] = f"{_MODULE}.{fn.__module__}"
     namespace["__builtins__"] = fn.__globals__.get("__builtins__", __builtins__)
@@ -196,8 +226,11 @@ def double(obj):
         if obj.is_builtin():
             return obj
         _VARIANTS[id(obj)] = (obj, None)  # while it is made
-        inline = {"forceinline": True, "noinline": False}.get(obj.inline_hint)
-        out = wp.func(_python_function(obj.func), inline=inline)
+        try:
+            inline = {"forceinline": True, "noinline": False}.get(obj.inline_hint)
+            out = wp.func(_python_function(obj.func), inline=inline)
+        finally:
+            del _VARIANTS[id(obj)]
     elif inspect.isfunction(obj):
         out = _python_function(obj)
     else:
