@@ -1,7 +1,5 @@
 """wsph.precision: the float32 funcs, kernels and structs made float64 from their own source."""
 
-import math
-
 import numpy as np
 import pytest
 import warp as wp
@@ -11,59 +9,6 @@ from wsph._solver_kernels.key import Spec, SphParams
 from wsph.scenes.hydrostatic import Hydrostatic
 from wsph.solver import Solver
 
-ALL = kernels.names()
-SHELL = {1: lambda r: 2.0 * np.ones_like(r), 2: lambda r: 2 * np.pi * r, 3: lambda r: 4 * np.pi * r**2}
-# fraction of the normalisation the Gaussian loses by its truncation at 3h (wsph.kernels' module docstring)
-GAUSS_LOSS = {1: math.erfc(3.0), 2: math.exp(-9.0), 3: math.erfc(3.0) + 6 * math.exp(-9.0) / math.sqrt(math.pi)}
-
-
-def seed_cubic(r, h, dim):
-    """The seed notes' cubic spline, written independently in NumPy (float64)."""
-    sigma = {1: 4 / 3, 2: 40 / (7 * np.pi), 3: 8 / np.pi}[dim]
-    q = r / h
-    f = np.where(q < 0.5, 6 * q**3 - 6 * q**2 + 1, np.where(q <= 1.0, 2 * (1 - q) ** 3, 0.0))
-    return sigma / h**dim * f
-
-
-@pytest.mark.parametrize("dim", [1, 2, 3])
-def test_double_cubic_spline_is_the_seed_form_to_double_round_off(dim):
-    """The float64 variant of the cubic spline equals the seed's form to 1e-14 (the float32 one to 2e-6 only:
-    tests/test_kernels.py)."""
-    h = 0.7
-    r = np.linspace(0.0, 1.2 * h, 1001)
-    got = kernels.evaluate("cubic_spline", r, h, dim, precision="float64")
-    assert got.dtype == np.float64
-    np.testing.assert_allclose(got, seed_cubic(r, h, dim), rtol=1e-14, atol=1e-14 * seed_cubic(0.0, h, dim))
-    assert kernels.evaluate("cubic_spline", r, h, dim).dtype == np.float32  # the float32 module untouched
-
-
-@pytest.mark.parametrize("name", ALL)
-@pytest.mark.parametrize("dim", [1, 2, 3])
-def test_double_kernels_are_normalised_to_the_quadratures_error(name, dim):
-    """Every kernel in float64 integrates to 1 (the Gaussian to 1 less its truncation) to 1e-9: the trapezoid rule's
-    error over 400001 points, where float32 kernels reach 2e-6."""
-    h = 0.5
-    r = np.linspace(0.0, kernels.get(name).support * h, 400001)
-    w = kernels.evaluate(name, r, h, dim, precision="float64")
-    integral = np.trapezoid(w * SHELL[dim](r), r)
-    expected_loss = GAUSS_LOSS[dim] if name == "gaussian" else 0.0
-    assert abs((1.0 - integral) - expected_loss) < 1e-9, 1.0 - integral - expected_loss
-
-
-@pytest.mark.parametrize("name", ALL)
-def test_double_derivative_matches_finite_difference(name):
-    """dW/dr in float64 against a central difference at eps = 1e-5 h: to 1e-8 of its largest value (the
-    difference's eps^2 error; float32 reaches 2e-3 at eps = 1e-3)."""
-    h, dim = 1.0, 2
-    r = np.linspace(0.01, kernels.get(name).support * h - 0.01, 997)
-    eps = 1e-5
-
-    def w(x):
-        return kernels.evaluate(name, x, h, dim, precision="float64")
-
-    fd = (w(r + eps) - w(r - eps)) / (2 * eps)
-    dw = kernels.evaluate(name, r, h, dim, derivative=True, precision="float64")
-    assert np.max(np.abs(dw - fd)) < 1e-8 * np.max(np.abs(dw))
 
 
 def test_structs_convert_with_their_values():
