@@ -10,7 +10,6 @@ from wsph.scenes.hydrostatic import Hydrostatic
 from wsph.solver import Solver
 
 
-
 def test_structs_convert_with_their_values():
     """``to_double`` of the solver's parameters: every field (the nested structs' too) checked, each float32 scalar
     and vector float64 with the same value, float32 arrays copied as float64, integer arrays and the grid's id
