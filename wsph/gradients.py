@@ -736,7 +736,8 @@ def checkpointed_backward(config: SolverConfig, state: ParticleState, dt: float,
     segment's tape, from its :attr:`TapedRun.stages`. Returns the first segment, whose ``x0.grad``, ``v0.grad`` and
     ``rho0.grad`` hold the loss's gradients (its :meth:`~TapedRun.gravity_gradient` and
     :meth:`~TapedRun.viscosity_gradient` the whole run's, every segment's part added), and the loss's value.
-    ``state`` ends at the run's start."""
+    ``state`` ends at the run's start. ``precision``: every segment's (:class:`TapedRun`'s ``precision``; the loss
+    kernel takes its arrays)."""
     if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
         raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
     k = max(1, round(math.sqrt(steps))) if segment_steps is None else segment_steps

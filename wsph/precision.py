@@ -5,8 +5,9 @@ precision). :func:`double` makes a float64 variant of a Warp func, a kernel's Py
 rewriting its source as Warp would compile it: the annotations and constructors ``float``, ``wp.vec3``,
 ``wp.mat33`` (every float32 vector and matrix type) become ``wp.float64``, ``wp.vec3d`` and ``wp.mat33d``, every
 float literal ``c`` becomes ``wp.float64(c)`` (Warp types a literal float32), and every func and struct the source
-refers to (in its globals or its closure) is made double as well, recursively; integer types and ``wp.static``
-expressions are left as they are. The variants are registered in Warp modules of their own
+refers to (in its globals or its closure) is made double as well, recursively; integer types are left as they
+are, and a ``wp.static`` expression is evaluated with the float32 values of its names (a float result becomes a
+float64 constant). The variants are registered in Warp modules of their own
 (``wsph.float64.<module>``), so the float32 modules are not touched.
 
 What it is for: checking the adjoints of :mod:`wsph.gradients` against finite differences, which in float32 resolve
@@ -107,7 +108,7 @@ def double_type(t):
     return t
 
 
-_STATIC = "_static_"  # the prefix of a name inside ``wp.static(...)``, bound to its float32 value
+_STATIC = "_static_"  # the prefix of a name inside ``wp.static(...)``, bound to its own (unconverted) value
 _STATIC_VALUE = "_wsph_static_value"  # the name of _static_value in a variant's namespace
 
 
